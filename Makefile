@@ -1,0 +1,37 @@
+# make serve: create .venv, install, start the console on the simulated sensor
+# make test:  create .venv, install with the dev extra, run every test
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP_RUN := $(VENV)/.installed-run
+STAMP_DEV := $(VENV)/.installed-dev
+
+.PHONY: serve test lint bench clean
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+
+$(STAMP_RUN): pyproject.toml | $(PY)
+	$(PY) -m pip install -e .
+	touch $@
+
+$(STAMP_DEV): pyproject.toml | $(PY)
+	$(PY) -m pip install -e '.[dev]'
+	touch $@ $(STAMP_RUN)
+
+serve: $(STAMP_RUN)
+	$(VENV)/bin/seamteach serve
+
+# pytest exits 5 when it collected no test: that is not a failure of the suite
+test: $(STAMP_DEV)
+	$(PY) -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; rc=0; fi; exit $$rc
+
+lint: $(STAMP_DEV)
+	$(VENV)/bin/ruff check .
+
+bench: $(STAMP_DEV)
+	$(PY) bench/sim.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

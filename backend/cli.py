@@ -1,0 +1,114 @@
+"""The ``seamteach`` command line."""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from core.errors import FormatError
+
+app = typer.Typer(help="seamteach: vision-aided 3D path teaching for narrow butt joints.",
+                  no_args_is_help=True, add_completion=False)
+console = Console(stderr=True)
+
+
+def _version() -> str:
+    try:
+        return version("seamteach")
+    except PackageNotFoundError:  # running from a source tree without installing
+        return "0+unknown"
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        typer.echo(f"seamteach {_version()}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version_: Annotated[bool, typer.Option("--version", callback=_version_callback,
+                                           is_eager=True, help="Print the version and exit.")]
+    = False,
+) -> None:
+    """seamteach: vision-aided 3D path teaching for narrow butt joints."""
+
+
+def _progress() -> Progress:
+    return Progress(TextColumn("[progress.description]{task.description}"), BarColumn(),
+                    MofNCompleteColumn(), TimeRemainingColumn(), console=console)
+
+
+@app.command()
+def record(
+    out: Annotated[Path, typer.Option("--out", help="Recording folder to create.")],
+    workpiece: Annotated[str, typer.Option(help="flat, s_curve, corner, saddle or lifted.")]
+    = "saddle",
+    frames: Annotated[int | None, typer.Option(min=1, help="Frames to record "
+                                               "(default: the whole seam).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of defects, texture and noise.")] = 0,
+    speed: Annotated[float, typer.Option(min=1.0, max=20000.0, help="Travel speed, mm/min.")]
+    = 2300.0,
+    fps: Annotated[float, typer.Option(min=1.0, max=1000.0, help="Frame rate, 1/s.")] = 30.0,
+    gap: Annotated[float, typer.Option(min=0.01, max=0.5, help="Gap width, mm.")] = 0.06,
+    material: Annotated[str | None, typer.Option(help="stainless or aluminium "
+                                                 "(default: the workpiece's).")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing folder.")] = False,
+) -> None:
+    """Record a simulated open-loop teaching run (with ground_truth.json)."""
+    from core.sim.openloop import frames_for_range
+    from core.sim.record import record as record_run
+    from core.sim.workpieces import make_workpiece
+
+    try:
+        wp = make_workpiece(workpiece, seed=seed, gap=gap, material=material)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    if out.exists() and not overwrite:
+        console.print(f"[red]error:[/] {out} already exists (use --overwrite to replace it)")
+        raise typer.Exit(2)
+    total = frames or frames_for_range(wp, speed, fps)
+    needed = frames_for_range(wp, speed, fps)
+    if total > needed:
+        console.print(f"[yellow]note:[/] the teaching range of '{wp.name}' is covered in "
+                      f"{needed} frames; the last {total - needed} look past it")
+    with _progress() as bar:
+        task = bar.add_task(f"recording {wp.name}", total=total)
+        summary = record_run(wp, out, total, speed, fps, seed, overwrite=overwrite,
+                             progress=lambda done, _n: bar.update(task, completed=done))
+    console.print(f"wrote {summary.frames} frames ({summary.led_frames} LED, seam visible in "
+                  f"{summary.seam_frames}) covering {summary.seconds:.2f} s to {summary.out}")
+
+
+@app.command()
+def check(recording: Annotated[Path, typer.Argument(help="Recording folder.")]) -> None:
+    """Validate a recording folder and decode every frame."""
+    from core.recording import Recording
+
+    try:
+        rec = Recording.open(recording)
+        with _progress() as bar:
+            task = bar.add_task("decoding", total=len(rec))
+            for i in range(len(rec)):
+                rec.image(i)
+                bar.update(task, advance=1)
+    except FormatError as exc:
+        console.print(f"[red]invalid:[/] {exc}")
+        raise typer.Exit(1) from None
+    lights = [f.light for f in rec.frames]
+    console.print(f"ok: {len(rec)} frames ({lights.count('led')} LED, "
+                  f"{lights.count('laser')} laser), {rec.image_size[0]}×{rec.image_size[1]} px, "
+                  f"{rec.fps:g} fps")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()
