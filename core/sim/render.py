@@ -260,13 +260,18 @@ class Renderer:
         if a[-1] < a[0]:
             a, b = a[::-1], b[::-1]
         if np.all(np.diff(a) > 0):
-            steps = np.arange(max(int(np.ceil(a[0])), 0),
-                              min(int(np.floor(a[-1])), (w if axis == 0 else h) - 1) + 1)
+            grad = np.gradient(b, a) if len(a) > 2 else np.full(2, (b[-1] - b[0]) / (a[-1] - a[0]))
+            slope = float(np.abs(grad).max())
+            r = int(np.ceil(halfwidth * np.sqrt(1.0 + min(slope, 3.0) ** 2)))
+            # the band reaches ``halfwidth`` beyond both ends (the line continues there)
+            steps = np.arange(max(int(np.ceil(a[0])) - halfwidth, 0),
+                              min(int(np.floor(a[-1])) + halfwidth, (w if axis == 0 else h) - 1)
+                              + 1)
             if steps.size == 0:
                 return empty, empty
             centre = np.interp(steps, a, b)
-            slope = np.abs(np.gradient(b, a)).max() if len(a) > 2 else abs((b[-1] - b[0]) / (a[-1] - a[0]))
-            r = int(np.ceil(halfwidth * np.sqrt(1.0 + min(slope, 3.0) ** 2)))
+            centre = np.where(steps < a[0], b[0] + (steps - a[0]) * grad[0], centre)
+            centre = np.where(steps > a[-1], b[-1] + (steps - a[-1]) * grad[-1], centre)
             across = np.rint(centre).astype(np.intp)[:, None] + np.arange(-r, r + 1)
             along = np.broadcast_to(steps[:, None], across.shape)
             ok = (across >= 0) & (across < (h if axis == 0 else w))

@@ -1,0 +1,33 @@
+"""Shared fixtures: the simulator's rig and renderers (built once per session)."""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import pytest
+
+from core.sim.render import RenderConfig, Renderer
+from core.sim.rig import SimRig, default_rig
+from core.sim.workpieces import make_workpiece
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+SAMPLE = SHARED / "samples" / "recording-s-curve"
+
+
+@cache
+def renderer(name: str, noise: bool = True, gap: float = 0.06) -> Renderer:
+    """A renderer of a built-in workpiece (cached: texture generation takes a second)."""
+    return Renderer(default_rig(), make_workpiece(name, gap=gap), RenderConfig(noise=noise))
+
+
+@pytest.fixture(scope="session")
+def rig() -> SimRig:
+    return default_rig()
+
+
+@pytest.fixture(scope="session")
+def sample_dir() -> Path:
+    if not SAMPLE.is_dir():
+        pytest.fail(f"the shared sample recording is missing: {SAMPLE}")
+    return SAMPLE
