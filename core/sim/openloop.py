@@ -39,8 +39,10 @@ def centring_sx(renderer: Renderer, stage: NDArray[np.float64], iterations: int 
 def start_stage(renderer: Renderer, y_work: float) -> NDArray[np.float64]:
     """Stage position that puts the camera centre over workpiece y = ``y_work``, seam
     centred."""
-    cam_y = float(renderer.rig.T_world_camera[1, 3])
-    s = np.array([0.0, cam_y - y_work])
+    T_wc = renderer.rig.T_world_camera
+    seam_work = transforms.apply(renderer.wp.T_work_part,
+                                 renderer.wp.part.seam_points(np.array([y_work])))[0]
+    s = np.array([T_wc[0, 3] - seam_work[0], T_wc[1, 3] - y_work])
     # where the optical axis meets the surface shifts with tilt and height: correct y
     for _ in range(3):
         T_pc = renderer.T_part_camera(s)

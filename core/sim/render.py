@@ -41,7 +41,7 @@ class RenderConfig:
     laser_peak: float = 340.0  # DN at a stripe centre before clipping: saturates
     laser_ambient: float = 5.0  # DN of plain metal in laser frames
     gap_darkness: float = 0.95  # fraction of the light lost inside the gap
-    psf_sigma_px: float = 0.7  # optics blur, Gaussian σ (px)
+    psf_sigma_px: float = 0.5  # optics blur, Gaussian σ (px); pixel area adds 1/12 px²
     read_noise: float = 1.5  # DN
     electrons_per_dn: float = 40.0  # shot noise: σ² = read² + I / electrons_per_dn
     speckle_contrast: float = 0.3
@@ -321,7 +321,8 @@ class Renderer:
                     else np.array([1.0, 0.0]))
         seam_dir = seam_dir / max(np.linalg.norm(seam_dir), 1e-9)
         blur_perp = abs(blur[0] * seam_dir[1] - blur[1] * seam_dir[0])
-        sigma_gap = px_mm * np.sqrt(cfg.psf_sigma_px**2 + blur_perp**2 / 12.0)
+        # optics, pixel area (box of 1 px: σ² = 1/12) and motion across the seam
+        sigma_gap = px_mm * np.sqrt(cfg.psf_sigma_px**2 + (1.0 + blur_perp**2) / 12.0)
 
         amap = self.albedo
         col_c, row_c = amap.texel_coords(surf[..., 0], surf[..., 1])
@@ -344,8 +345,9 @@ class Renderer:
             cos_view = np.clip(np.sum(n_part * view, axis=-1), 0.05, 1.0)
             z_cam = (surf - T_pc[:3, 3]) @ T_pc[:3, :3][:, 2]  # depth along optical axis
             ref_depth = float(self.rig.T_world_camera[2, 3])
-            illum_c = (cfg.led_level / ALBEDO_SCALE) * self._vignette * cos_view**2 * (
-                ref_depth / z_cam) ** 2
+            # an area light close to the part: falls off with tilt and distance, mildly
+            illum_c = (cfg.led_level / ALBEDO_SCALE) * self._vignette * cos_view * (
+                ref_depth / z_cam)
             image = cv2.multiply(refl, self._upsample(illum_c), dtype=cv2.CV_32F)
         else:
             # laser frames: the ambient light is too dim for texture to show above the
@@ -400,7 +402,7 @@ class Renderer:
             x, y = surface_xy(rows, cols)
             dist = x * n_p[0] + y * n_p[1] + self.wp.part.height(x, y) * n_p[2] - d_p
             node = self._nearest_node(rows, cols)
-            sigma2 = self.rig.laser_sigma**2 + (cfg.psf_sigma_px * grad_c[node]) ** 2
+            sigma2 = self.rig.laser_sigma**2 + (cfg.psf_sigma_px**2 + 1 / 12) * grad_c[node] ** 2
             intensity = gain_c[node] * np.exp(-0.5 * dist * dist / sigma2)
             intensity *= self._sample_albedo(x, y)
             if cfg.noise:
