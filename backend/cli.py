@@ -14,7 +14,7 @@ from core.errors import FormatError
 
 app = typer.Typer(help="seamteach: vision-aided 3D path teaching for narrow butt joints.",
                   no_args_is_help=True, add_completion=False)
-console = Console(stderr=True)
+console = Console(stderr=True, soft_wrap=True)
 
 
 def _version() -> str:

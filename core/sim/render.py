@@ -34,7 +34,7 @@ class RenderConfig:
     """Appearance and sensor parameters of the twin (defaults: the paper's setup)."""
 
     grid_step: int = 16  # px between exact ray–surface intersections
-    led_level: float = 226.0  # DN of plain metal (reflectance 1) at the image centre
+    led_level: float = 238.0  # DN of plain metal (reflectance 1) at the image centre
     vignetting: float = 0.22  # relative brightness lost in the image corners
     led_exposure: float = 0.3e-3  # s
     laser_exposure: float = 0.6e-3  # s
