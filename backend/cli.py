@@ -106,6 +106,37 @@ def check(recording: Annotated[Path, typer.Argument(help="Recording folder.")]) 
                   f"{rec.fps:g} fps")
 
 
+@app.command()
+def serve(
+    host: Annotated[str | None, typer.Option(help="Address to bind (default 127.0.0.1).")]
+    = None,
+    api_port: Annotated[int | None, typer.Option(help="REST API port (default 8000).")] = None,
+    viser_port: Annotated[int | None, typer.Option(help="Console port (default 8080).")]
+    = None,
+    workpiece: Annotated[str | None, typer.Option(help="Simulated workpiece.")] = None,
+) -> None:
+    """Start the console (REST API + viser scene) on the simulated sensor."""
+    import uvicorn
+
+    from backend.app import create_app
+    from backend.settings import Settings
+    from core.sim.workpieces import canonical_name
+
+    overrides = {k: v for k, v in {"host": host, "api_port": api_port,
+                                   "viser_port": viser_port, "workpiece": workpiece}.items()
+                 if v is not None}
+    settings = Settings(**overrides)
+    try:
+        canonical_name(settings.workpiece)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    console.print(f"seamteach {_version()}: API on http://{settings.host}:{settings.api_port}, "
+                  f"console on http://{settings.host}:{settings.viser_port} "
+                  f"(simulated sensor, workpiece '{settings.workpiece}')")
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.api_port,
+                log_level="info")
+
+
 def main() -> None:
     app()
 

@@ -50,7 +50,8 @@ class CameraModel:
         if K[0, 0] <= 0 or K[1, 1] <= 0:
             raise ValueError("camera matrix focal lengths fx, fy must be positive")
         if dist.size not in _DIST_SIZES or not np.all(np.isfinite(dist)):
-            raise ValueError(f"distortion must have 4, 5, 8, 12 or 14 finite values, got {dist.size}")
+            raise ValueError("distortion must have 4, 5, 8, 12 or 14 finite values, "
+                             f"got {dist.size}")
         w, h = (int(v) for v in self.image_size)
         if w <= 0 or h <= 0:
             raise ValueError(f"image_size must be positive [width, height], got {self.image_size}")
@@ -154,8 +155,8 @@ class CameraModel:
             x = xy[bad]
             h = 1e-7
             base = self._project_normalized(x)
-            jx = (self._project_normalized(x + [h, 0.0]) - base) / h
-            jy = (self._project_normalized(x + [0.0, h]) - base) / h
+            jx = (self._project_normalized(x + np.array([h, 0.0])) - base) / h
+            jy = (self._project_normalized(x + np.array([0.0, h])) - base) / h
             J = np.stack([jx, jy], axis=2)  # N×2×2, d(uv)/d(xy)
             step = np.linalg.solve(J, -r[bad][..., None])[..., 0]
             xy[bad] = x + step

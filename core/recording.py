@@ -145,7 +145,8 @@ class Recording:
         size = meta.get("image_size")
         if (not isinstance(size, Sequence) or len(size) != 2
                 or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
-            raise FormatError(f"{meta_path}: 'image_size' must be [width, height], positive integers")
+            raise FormatError(f"{meta_path}: 'image_size' must be [width, height], "
+                              "positive integers")
         fps = meta.get("fps")
         if not _number(fps) or fps <= 0:
             raise FormatError(f"{meta_path}: 'fps' must be a positive number")

@@ -49,8 +49,10 @@ def default_rig(working_distance: float = 30.0, camera_ahead: float = 40.0) -> S
     Camera 1600×1200 px, f ≈ 2400 px (12.5 µm/px at 30 mm), mild distortion, mounted
     ``camera_ahead`` mm ahead of the torch along +y, looking down with a ~2.5° tilt; its
     x axis runs along the travel direction, so the seam crosses the image left to right.
-    The cross-line laser sits 24 mm to the side of the lens: its two planes make an X at
-    ±45° in the image, both crossing the seam, neither through the optical centre.
+    The cross-line laser sits 24 mm behind the lens along the travel direction (camera
+    −x): its two planes make an X at ±45° in the image, both crossing the seam, neither
+    through the optical centre; as the working distance changes the X slides along the
+    seam instead of off it.
     """
     K = np.array([[2402.5, 0.0, 803.2], [0.0, 2398.8, 596.7], [0.0, 0.0, 1.0]])
     dist = np.array([-0.045, 0.12, 0.0004, -0.0003, 0.0])
@@ -66,7 +68,7 @@ def default_rig(working_distance: float = 30.0, camera_ahead: float = 40.0) -> S
     T_camera_world = transforms.invert(T_world_camera)
     c0 = transforms.apply(T_camera_world, centre_w)
     n_ref = transforms.rotate(T_camera_world, [0.0, 0.0, 1.0])
-    emitter = np.array([1.5, -24.0, 2.0])
+    emitter = np.array([-24.0, 1.5, 2.0])
     planes = []
     for sign, shift in ((1.0, 0.15), (-1.0, -0.1)):
         direction = np.array([1.0, sign, 0.0]) / np.sqrt(2.0)

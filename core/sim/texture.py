@@ -30,7 +30,8 @@ class AlbedoMap:
     y0: float
     texel: float
 
-    def texel_coords(self, x: NDArray, y: NDArray) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    def texel_coords(self, x: NDArray, y: NDArray
+                     ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """(column, row) texel coordinates of part points (x, y), float32 for cv2.remap."""
         return (((x - self.x0) / self.texel).astype(np.float32),
                 ((y - self.y0) / self.texel).astype(np.float32))

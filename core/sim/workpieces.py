@@ -106,7 +106,8 @@ class Workpiece:
 
 
 def _random_defects(part: Part, y_range: tuple[float, float], rng: np.random.Generator,
-                    scratches: bool, tacks: bool) -> tuple[tuple[Scratch, ...], tuple[TackWeld, ...]]:
+                    scratches: bool, tacks: bool
+                    ) -> tuple[tuple[Scratch, ...], tuple[TackWeld, ...]]:
     """Scratches all over the visible plate, tack welds on the seam inside ``y_range``."""
     y0, y1 = part.seam_span
     out_s: list[Scratch] = []

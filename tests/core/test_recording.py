@@ -140,7 +140,7 @@ def test_bad_calibration_inside_a_recording(rec_dir: Path) -> None:
     doc = json.loads(cal.read_text())
     doc["laser_planes"][0]["normal"] = [0.0, 1.0, 1.0]
     cal.write_text(json.dumps(doc))
-    with pytest.raises(FormatError, match=r"calibration.json: laser_planes\[0\]\.normal has length"):
+    with pytest.raises(FormatError, match=r"laser_planes\[0\]\.normal has length"):
         Recording.open(rec_dir)
 
 
