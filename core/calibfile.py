@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.atomic import atomic_write_text
 from core.camera import CameraModel
-from core.errors import FormatError, check_format_version
+from core.errors import FormatError, check_format_version, read_json_file
 from core.transforms import is_rigid
 
 CALIBRATION_FORMAT = "seamteach-calibration/1"
@@ -175,18 +175,7 @@ def calibration_from_dict(doc: Any, where: str = "calibration") -> Calibration:
 def load_calibration(path: str | Path) -> Calibration:
     """Read and validate a ``calibration.json`` file."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FormatError(f"{path}: calibration file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FormatError(f"{path}: cannot read calibration: {exc}") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{path}: invalid JSON at line {exc.lineno} column {exc.colno}: "
-                          f"{exc.msg}") from None
-    return calibration_from_dict(doc, str(path))
+    return calibration_from_dict(read_json_file(path), str(path))
 
 
 def save_calibration(calibration: Calibration, path: str | Path) -> Path:

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from core.atomic import atomic_directory
 from core.calibfile import Calibration, load_calibration
-from core.errors import FormatError, check_format_version
+from core.errors import FormatError, check_format_version, read_json_file
 
 RECORDING_FORMAT = "seamteach-recording/1"
 Light = Literal["led", "laser"]
@@ -106,20 +106,6 @@ def png_header(path: Path) -> tuple[int, int, int, int]:
     return width, height, depth, colour
 
 
-def _read_json(path: Path) -> Any:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FormatError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FormatError(f"{path}: cannot read: {exc}") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{path}: invalid JSON at line {exc.lineno} column {exc.colno}: "
-                          f"{exc.msg}") from None
-
-
 @dataclass(frozen=True)
 class Recording:
     """A validated recording folder. Images are decoded on demand by :meth:`image`."""
@@ -138,7 +124,7 @@ class Recording:
         if not path.is_dir():
             raise FormatError(f"{path}: recording folder not found")
         meta_path = path / "recording.json"
-        meta = _read_json(meta_path)
+        meta = read_json_file(meta_path)
         if not isinstance(meta, dict):
             raise FormatError(f"{meta_path}: must be a JSON object")
         check_format_version(meta.get("format"), "seamteach-recording", 1, str(meta_path))
@@ -236,7 +222,7 @@ class Recording:
     def ground_truth(self) -> dict[str, Any] | None:
         """The optional ``ground_truth.json`` beside the recording, parsed, or None."""
         gt = self.path / "ground_truth.json"
-        return _read_json(gt) if gt.exists() else None
+        return read_json_file(gt) if gt.exists() else None
 
 
 class RecordingWriter:
