@@ -41,6 +41,7 @@ class GrooveParams:
     base_gap: int = 12  # rows between the candidate and the bright bands beside it
     base_rows: int = 12  # rows of each bright band
     window: int = 8  # half window (rows) of the sub-pixel centroid and width
+    min_base_fraction: float = 0.06  # of full scale: darker surroundings are no lit metal
     link_tolerance_px: float = 2.5  # continuity between neighbouring candidates
     max_slope: float = 1.0  # |dv/du| the groove may have in the image (45°)
     min_chain_fraction: float = 0.15  # of the sampled columns, to call a groove found
@@ -112,7 +113,8 @@ def detect_groove(image: np.ndarray, params: GrooveParams | None = None) -> Groo
 # -- the improved detector -------------------------------------------------------------
 def _column_candidates(cols_t: np.ndarray, p: GrooveParams) -> tuple[np.ndarray, ...]:
     """Per sampled column (rows of ``cols_t``, n×H): sub-pixel centre of the darkest spot,
-    its depth (darkest / local base) and the darkness integral across it (px)."""
+    its depth (darkest / local base), the darkness integral across it (px) and the local
+    base level."""
     n, h = cols_t.shape
     rows = np.argmin(cols_t, axis=1)
     idx = np.arange(n)[:, None]
@@ -137,7 +139,7 @@ def _column_candidates(cols_t: np.ndarray, p: GrooveParams) -> tuple[np.ndarray,
     lost[(win_rows < 0) | (win_rows >= h)] = 0.0
     integral = lost.sum(axis=1)
     return (centre.astype(np.float64), depth_ratio.astype(np.float64),
-            integral.astype(np.float64))
+            integral.astype(np.float64), base)
 
 
 def _segments(u: np.ndarray, v: np.ndarray, p: GrooveParams) -> list[np.ndarray]:
@@ -296,9 +298,10 @@ def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
     # the sampled columns as contiguous rows (one pass over the image)
     cols_t = cv2.transpose(cv2.resize(image, (u_all.size, h), interpolation=cv2.INTER_NEAREST)
                            if step > 1 else np.ascontiguousarray(image))
-    centre, depth, integral = _column_candidates(cols_t, p)
+    centre, depth, integral, base_level = _column_candidates(cols_t, p)
     # (a saturated base only makes the depth look shallower: no need to drop it)
     dark = depth <= p.max_depth_ratio
+    dark &= base_level >= p.min_base_fraction * np.iinfo(image.dtype).max  # lit metal only
     idx = np.flatnonzero(dark)
     if idx.size < max(3, p.min_chain_fraction * u_all.size):
         return GrooveDetection.failed(f"no dark groove: only {idx.size} of {u_all.size} "

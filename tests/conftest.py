@@ -31,3 +31,11 @@ def sample_dir() -> Path:
     if not SAMPLE.is_dir():
         pytest.fail(f"the shared sample recording is missing: {SAMPLE}")
     return SAMPLE
+
+
+@cache
+def open_loop_frames(name: str) -> tuple:
+    """All frames of the default open-loop run over a workpiece (cached per session)."""
+    from core.sim.openloop import open_loop_run
+
+    return tuple(open_loop_run(make_workpiece(name)))

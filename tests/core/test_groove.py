@@ -1,0 +1,119 @@
+"""Groove detection against the simulator's ground truth, and its failure modes."""
+
+import numpy as np
+import pytest
+
+from core.groove import GrooveParams, detect_groove
+from core.scoring import polyline_distance
+from core.sim.workpieces import WORKPIECES
+from tests.conftest import open_loop_frames, renderer
+
+
+def _errors(name: str, params: GrooveParams) -> tuple[np.ndarray, int, int]:
+    errors, frames, invalid = [], 0, 0
+    for f in open_loop_frames(name):
+        if f.light != "led" or len(f.truth.seam_px) < 100:
+            continue
+        frames += 1
+        d = detect_groove(f.image, params)
+        if not d.valid:
+            invalid += 1
+            continue
+        assert np.all(np.diff(d.pixels[:, 0]) > 0)  # ordered by u
+        assert np.diff(d.pixels[:, 0]).max() <= 4.0 + 1e-9 or params.mode == "paper"
+        errors.append(polyline_distance(d.pixels, f.truth.seam_px))
+    return np.concatenate(errors), frames, invalid
+
+
+@pytest.mark.parametrize("name", WORKPIECES)
+def test_improved_detector_meets_the_accuracy_targets(name: str) -> None:
+    err, frames, invalid = _errors(name, GrooveParams())
+    assert frames >= 20 and invalid == 0
+    rms = float(np.sqrt(np.mean(err**2)))
+    assert rms <= 0.3, rms
+    assert err.max() <= 1.5, err.max()  # never follows a scratch, bridges tack welds
+
+
+@pytest.mark.parametrize("name", ["s_curve", "corner"])
+def test_improved_detector_beats_the_paper_on_curves(name: str) -> None:
+    improved, _, _ = _errors(name, GrooveParams())
+    paper, _, _ = _errors(name, GrooveParams.paper())
+    assert np.sqrt(np.mean(improved**2)) < 0.5 * np.sqrt(np.mean(paper**2))
+    assert improved.max() < paper.max()
+
+
+def test_tack_welds_are_bridged_and_flagged() -> None:
+    r = renderer("flat", True)
+    wp = r.wp
+    tack = wp.tacks[0]
+    from core.sim.openloop import start_stage
+
+    s = start_stage(r, tack.y)
+    img, truth = r.render("led", s, [0.0, -38.3], np.random.default_rng(0))
+    d = detect_groove(img)
+    assert d.valid and d.interpolated.any()
+    bridged = d.pixels[d.interpolated]
+    assert polyline_distance(bridged, truth.seam_px).max() < 1.5
+    assert np.isnan(d.width_px[d.interpolated]).all()
+
+
+def test_gap_width_is_measured() -> None:
+    for gap in (0.03, 0.06, 0.1):
+        r = renderer("flat", True, gap)
+        from core.sim.openloop import start_stage
+
+        img, _ = r.render("led", start_stage(r, 60.0), [0.0, -38.3], np.random.default_rng(1))
+        d = detect_groove(img)
+        width_mm = d.median_width_px * 30.0 / r.rig.camera.fx
+        assert abs(width_mm - gap) < 0.01, (gap, width_mm)
+
+
+def _synthetic(angle_deg: float = 0.0, offset: float = 0.0, dtype=np.uint8) -> np.ndarray:
+    h, w = 1200, 1600
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
+    a = np.radians(angle_deg)
+    d = (vv - 600 - offset) * np.cos(a) - (uu - 800) * np.sin(a)
+    img = 220.0 * (1 - 0.9 * np.exp(-0.5 * (d / 1.8) ** 2))
+    img += np.random.default_rng(0).normal(0, 2, img.shape)
+    top = 255 if dtype == np.uint8 else 65535
+    return np.clip(img * top / 255, 0, top).astype(dtype)
+
+
+@pytest.mark.parametrize("angle", [-30.0, 0.0, 30.0])
+def test_groove_at_an_angle_and_16_bit(angle: float) -> None:
+    for dtype in (np.uint8, np.uint16):
+        d = detect_groove(_synthetic(angle, dtype=dtype))
+        assert d.valid, d.reason
+        a = np.radians(angle)
+        v_true = 600 + (d.pixels[:, 0] - 800) * np.tan(a)
+        assert np.abs(d.pixels[:, 1] - v_true).max() < 0.5
+
+
+def test_groove_leaving_the_image() -> None:
+    img = _synthetic(30.0, offset=300.0)  # crosses the bottom edge
+    d = detect_groove(img)
+    assert d.valid and d.pixels[:, 0].max() < 1400 and d.pixels[:, 1].max() <= 1199
+
+
+@pytest.mark.parametrize("image, words", [
+    (np.full((1200, 1600), 200, np.uint8), "no dark groove"),
+    (np.full((1200, 1600), 255, np.uint8), "no dark groove"),
+    (np.zeros((1200, 1600), np.uint8), "no dark groove"),
+])
+def test_no_groove_is_a_result_with_a_reason(image, words) -> None:
+    for params in (GrooveParams(), GrooveParams.paper()):
+        d = detect_groove(image, params)
+        assert not d.valid and d.reason and len(d.pixels) == 0
+    assert words in detect_groove(image).reason
+
+
+def test_strided_input_and_bad_input() -> None:
+    img = _synthetic()
+    big = np.zeros((1200, 3200), np.uint8)
+    big[:, ::2] = img
+    d = detect_groove(big[:, ::2])
+    assert d.valid and np.abs(d.pixels[:, 1] - 600).max() < 0.5
+    with pytest.raises(ValueError, match="2-D"):
+        detect_groove(np.zeros((10, 10, 3), np.uint8))
+    with pytest.raises(ValueError, match="uint8 or uint16"):
+        detect_groove(np.zeros((100, 100), np.float32))
