@@ -22,6 +22,7 @@ pixel at ``[0, 0]``.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -336,7 +337,7 @@ def _longest_dark_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     padded[:, 1:-1] = mask.T
     d = np.diff(padded, axis=1)
     sc, sr = np.nonzero(d == 1)  # column, start row (row-major over the transposed)
-    ec, er = np.nonzero(d == -1)
+    _, er = np.nonzero(d == -1)  # starts and ends pair up in the same order
     lengths = er - sr
     centre = np.full(w, np.nan)
     best = np.zeros(w, np.int64)
@@ -360,7 +361,7 @@ def _detect_paper(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
     keep_v: list[np.ndarray] = []
     edges = np.linspace(0, w, p.strips + 1).astype(int)
     theta_step = np.radians(p.hough_theta_deg)
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
+    for a, b in itertools.pairwise(edges):
         cols = np.arange(a, b)
         ok = np.isfinite(centre[a:b])
         if ok.sum() < 2:

@@ -199,6 +199,15 @@ class LaserPoints:
     def __len__(self) -> int:
         return len(self.points_cam)
 
+    @staticmethod
+    def concat(parts: list[LaserPoints]) -> LaserPoints:
+        """All points of several sets (e.g. of the laser frames around an LED frame)."""
+        if not parts:
+            return LaserPoints(np.zeros((0, 3)), np.zeros(0, np.intp), np.zeros((0, 2)))
+        return LaserPoints(np.vstack([p.points_cam for p in parts]),
+                           np.concatenate([p.plane for p in parts]),
+                           np.vstack([p.uv for p in parts]))
+
 
 def triangulate(stripes: StripeSet, calibration: Calibration) -> LaserPoints:
     """3D points of every stripe centre on its calibrated light plane."""
@@ -212,6 +221,5 @@ def triangulate(stripes: StripeSet, calibration: Calibration) -> LaserPoints:
         pts.append(q[ok])
         ids.append(np.full(int(ok.sum()), s.plane, np.intp))
         uvs.append(s.uv[ok])
-    if not pts:
-        return LaserPoints(np.zeros((0, 3)), np.zeros(0, np.intp), np.zeros((0, 2)))
-    return LaserPoints(np.concatenate(pts), np.concatenate(ids), np.concatenate(uvs))
+    return LaserPoints.concat([LaserPoints(q, i, uv) for q, i, uv in zip(pts, ids, uvs,
+                                                                          strict=True)])

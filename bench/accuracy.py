@@ -1,0 +1,92 @@
+"""Accuracy of the vision core, improved vs the paper's algorithms, on simulated runs.
+
+For every built-in workpiece (default noise, scratches, tack welds, exact calibration):
+2D groove error (px, distance to the true seam_px), 3D position error (mm, distance to
+the true seam), normal error (°) and gap width error (mm). Paper mode: the published
+groove detector, and the Gaussian-weighted plane fit on the next laser frame without
+motion compensation.
+
+    python bench/accuracy.py [--workpieces flat,saddle] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from core.fusion import FusionParams, fuse, motion_compensate, to_workpiece
+from core.groove import GrooveParams, detect_groove
+from core.laser import LaserPoints, extract_stripes, triangulate
+from core.scoring import polyline_distance
+from core.sim.openloop import open_loop_run
+from core.sim.rig import default_rig
+from core.sim.workpieces import WORKPIECES, make_workpiece
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a**2))) if a.size else float("nan")
+
+
+def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
+    cal = default_rig().calibration()
+    wp = make_workpiece(name, seed=seed)
+    seam, normals = wp.seam_truth()
+    tree = cKDTree(seam)
+    frames = list(open_loop_run(wp, seed=seed))
+    laser = {f.index: triangulate(extract_stripes(f.image, cal), cal)
+             for f in frames if f.light == "laser"}
+    out = {}
+    for mode in ("improved", "paper"):
+        gp = GrooveParams() if mode == "improved" else GrooveParams.paper()
+        fp = FusionParams() if mode == "improved" else FusionParams.paper()
+        e2, e3, ang, wid, invalid = [], [], [], [], 0
+        for f in frames:
+            if f.light != "led" or len(f.truth.seam_px) < 100 or f.index + 1 not in laser:
+                continue
+            g = detect_groove(f.image, gp)
+            if not g.valid:
+                invalid += 1
+                continue
+            e2.append(polyline_distance(g.pixels, f.truth.seam_px))
+            if mode == "improved":
+                parts = [motion_compensate(laser[k], cal, frames[k].stage, f.stage)
+                         for k in (f.index - 1, f.index + 1) if k in laser]
+                pts = LaserPoints.concat(parts)
+            else:
+                pts = laser[f.index + 1]
+            sp = fuse(g, pts, cal, fp)
+            if not sp.valid:
+                continue
+            P, N = to_workpiece(sp.points_cam, sp.normals_cam, cal, f.stage)
+            e3.append(polyline_distance(P, seam))
+            _, k = tree.query(P)
+            ang.append(np.degrees(np.arccos(np.clip(np.sum(N * normals[k], axis=1), -1, 1))))
+            wid.append(sp.width_mm[np.isfinite(sp.width_mm)] - wp.gap)
+        e2a, e3a, anga, wida = (np.concatenate(x) if x else np.zeros(0)
+                                for x in (e2, e3, ang, wid))
+        out[mode] = {"2d_rms": _rms(e2a), "2d_max": float(e2a.max()), "invalid": invalid,
+                     "3d_rms": _rms(e3a), "3d_max": float(e3a.max()),
+                     "n_rms": _rms(anga), "n_max": float(anga.max()),
+                     "w_p95": float(np.percentile(np.abs(wida), 95))}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workpieces", default=",".join(WORKPIECES))
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    head = (f"{'workpiece':<9} {'mode':<9} {'2D rms px':>9} {'2D max':>7} {'3D rms mm':>10} "
+            f"{'3D max':>7} {'n rms °':>8} {'n max °':>8} {'width p95 mm':>13}")
+    print(head)
+    for name in args.workpieces.split(","):
+        for mode, r in evaluate(name, args.seed).items():
+            print(f"{name:<9} {mode:<9} {r['2d_rms']:>9.3f} {r['2d_max']:>7.2f} "
+                  f"{r['3d_rms']:>10.4f} {r['3d_max']:>7.4f} {r['n_rms']:>8.3f} "
+                  f"{r['n_max']:>8.3f} {r['w_p95']:>13.4f}")
+
+
+if __name__ == "__main__":
+    main()

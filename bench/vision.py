@@ -1,0 +1,74 @@
+"""Speed of the vision core on simulated 1600×1200 frames, one core.
+
+Medians over N frames of: groove detection (improved and paper mode), stripes +
+triangulation, fusion; and, measured in the same run as the baseline, one read pass
+over the image (``image.min(axis=0)``), with each stage's ratio to it.
+
+    python bench/vision.py [--frames 100] [--workpiece saddle]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import cv2
+import numpy as np
+
+from core.fusion import FusionParams, fuse, motion_compensate
+from core.groove import GrooveParams, detect_groove
+from core.laser import LaserPoints, extract_stripes, triangulate
+from core.sim.openloop import open_loop_run
+from core.sim.rig import default_rig
+from core.sim.workpieces import make_workpiece
+
+
+def _median_ms(fn, items) -> float:
+    times = []
+    for item in items:
+        t = time.perf_counter()
+        fn(item)
+        times.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(times))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=100, help="LED and laser frames each")
+    ap.add_argument("--workpiece", default="saddle")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    cal = default_rig().calibration()
+    frames = []
+    seed = 0
+    while sum(f.light == "led" for f in frames) < args.frames:
+        frames += list(open_loop_run(make_workpiece(args.workpiece), seed=seed))
+        seed += 1
+    led = [f for f in frames if f.light == "led"][: args.frames]
+    laser = [f for f in frames if f.light == "laser"][: args.frames]
+    read = _median_ms(lambda f: f.image.min(axis=0), led * 3)
+    groove = _median_ms(lambda f: detect_groove(f.image), led)
+    paper = _median_ms(lambda f: detect_groove(f.image, GrooveParams.paper()), led)
+    stripes = _median_ms(lambda f: triangulate(extract_stripes(f.image, cal), cal), laser)
+    # fusion inputs prepared outside the timed call
+    pts = [triangulate(extract_stripes(f.image, cal), cal) for f in laser]
+    inputs = []
+    for i, f in enumerate(led[: len(pts) - 1]):
+        a = motion_compensate(pts[i], cal, laser[i].stage, f.stage)
+        b = motion_compensate(pts[i + 1], cal, laser[i + 1].stage, f.stage)
+        inputs.append((detect_groove(f.image), LaserPoints.concat([a, b])))
+    fusion = _median_ms(lambda gp: fuse(gp[0], gp[1], cal, FusionParams()), inputs)
+    print(f"workpiece {args.workpiece}, {len(led)} LED and {len(laser)} laser frames, "
+          f"1600×1200, OpenCV threads 1")
+    print(f"{'stage':<40} {'median ms':>10} {'× read pass':>12}")
+    for name, ms in (("read pass: image.min(axis=0)", read),
+                     ("LED: groove detection (improved)", groove),
+                     ("LED: groove detection (paper mode)", paper),
+                     ("laser: stripes + triangulation", stripes),
+                     ("fusion (2 motion-compensated frames)", fusion)):
+        print(f"{name:<40} {ms:>10.3f} {ms / read:>12.1f}")
+    print(f"improved groove vs paper mode: {paper / groove:.1f}× faster")
+
+
+if __name__ == "__main__":
+    main()
