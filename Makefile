@@ -32,6 +32,8 @@ lint: $(STAMP_DEV)
 
 bench: $(STAMP_DEV)
 	$(PY) bench/sim.py
+	$(PY) bench/vision.py
+	$(PY) bench/accuracy.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
