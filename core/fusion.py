@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
 
 from core import transforms
 from core.calibfile import Calibration
@@ -173,14 +174,25 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     pick = np.unique(np.r_[np.arange(0, len(px), step), centre_idx])
     rays = cam.rays(px[pick])
     P = laser.points_cam
+    uv = cam.project(P)
     if p.groove_clearance_px > 0:
         # stripe points at the gap's edges are biased (the gap swallows part of the
         # stripe's profile): keep only points clear of the groove in this image
-        clear = polyline_distance(cam.project(P), px) > p.groove_clearance_px + 0.5 * \
-            np.nan_to_num(groove.median_width_px)
-        P = P[clear]
+        clear = polyline_distance(uv, px) > p.groove_clearance_px + 0.5 * np.nan_to_num(
+            groove.median_width_px)
+        P, uv = P[clear], uv[clear]
         if len(P) < p.min_points:
             return SeamPoints.failed(f"too few laser points clear of the groove ({len(P)})")
+    # cheap image-space preselection: the pixels with enough points within the support
+    # radius (in px at the points' depth), and only the points near those pixels
+    radius_px = 1.2 * p.support_mm * cam.fx / float(np.median(P[:, 2]))
+    tree = cKDTree(uv)
+    supported = tree.query_ball_point(px[pick], r=radius_px, return_length=True) >= p.min_points
+    if not np.any(supported):
+        return SeamPoints.failed("no groove pixel has enough laser points near its ray")
+    pick, rays = pick[supported], rays[supported]
+    dist_px, _ = cKDTree(px[pick]).query(uv)
+    P = P[dist_px <= radius_px]
     proj = P @ rays.T  # N×M: distance² of each point to each ray is |P|² − (P·r)²
     d2 = np.maximum(np.einsum("ij,ij->i", P, P)[:, None] - proj**2, 0.0)
     near = d2 <= p.support_mm**2
