@@ -39,7 +39,7 @@ def main() -> None:
     cv2.setNumThreads(1)
     rig = default_rig()
     rng = np.random.default_rng(0)
-    img = np.zeros((1200, 1600), np.uint8)
+    img = np.random.default_rng(0).integers(0, 256, (1200, 1600), dtype=np.uint8)
     read_ms = _median_ms(lambda: img.min(axis=0), 200)
     print(f"baseline: one read pass over a 1600×1200 frame (image.min(axis=0)) "
           f"{read_ms:.3f} ms, OpenCV threads: 1")
