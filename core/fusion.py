@@ -16,7 +16,7 @@ out of the material, toward the camera.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,9 +47,6 @@ class FusionParams:
     def paper(cls) -> FusionParams:
         """The paper's Gaussian-weighted plane fit."""
         return cls(quadric=False, robust_iterations=0, groove_clearance_px=0.0)
-
-    def with_(self, **changes: object) -> FusionParams:
-        return replace(self, **changes)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ pixel at ``[0, 0]``.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 import cv2
@@ -56,9 +56,6 @@ class GrooveParams:
     def paper(cls) -> GrooveParams:
         """The paper's algorithm, as published."""
         return cls(mode="paper")
-
-    def with_(self, **changes: object) -> GrooveParams:
-        return replace(self, **changes)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
