@@ -9,18 +9,18 @@ from core.sim.workpieces import WORKPIECES
 from tests.conftest import open_loop_frames, renderer
 
 
-def _errors(name: str, params: GrooveParams) -> tuple[np.ndarray, int, int]:
+def _errors(name: str, setting: GrooveParams) -> tuple[np.ndarray, int, int]:
     errors, frames, invalid = [], 0, 0
     for f in open_loop_frames(name):
         if f.light != "led" or len(f.truth.seam_px) < 100:
             continue
         frames += 1
-        d = detect_groove(f.image, params)
+        d = detect_groove(f.image, setting)
         if not d.valid:
             invalid += 1
             continue
         assert np.all(np.diff(d.pixels[:, 0]) > 0)  # ordered by u
-        assert np.diff(d.pixels[:, 0]).max() <= 4.0 + 1e-9 or params.mode == "paper"
+        assert np.diff(d.pixels[:, 0]).max() <= 4.0 + 1e-9  # at most 4 px apart
         errors.append(polyline_distance(d.pixels, f.truth.seam_px))
     return np.concatenate(errors), frames, invalid
 
@@ -29,8 +29,8 @@ def _errors(name: str, params: GrooveParams) -> tuple[np.ndarray, int, int]:
 def test_improved_detector_meets_the_accuracy_targets(name: str) -> None:
     err, frames, invalid = _errors(name, GrooveParams())
     assert frames >= 20 and invalid == 0
-    rms = float(np.sqrt(np.mean(err**2)))
-    assert rms <= 0.3, rms
+    rms_px = float(np.sqrt(np.mean(err**2)))
+    assert rms_px <= 0.3, rms_px
     assert err.max() <= 1.5, err.max()  # never follows a scratch, bridges tack welds
 
 

@@ -104,9 +104,9 @@ def test_groove_centre_in_clean_frames_sits_on_the_true_seam(name: str) -> None:
     assert len(offsets) > 600
     # the column profile of a sloped groove is symmetric about the centre line too
     # (texture inside the gap modulates single columns; there is no bias)
-    rms = float(np.sqrt(np.mean(offsets**2)))
-    assert abs(offsets.mean()) < 0.03 and rms < 0.25 and np.abs(offsets).max() < 1.0, (
-        offsets.mean(), rms, np.abs(offsets).max())
+    spread_px = float(np.sqrt(np.mean(offsets**2)))
+    assert abs(offsets.mean()) < 0.03 and spread_px < 0.25 and np.abs(offsets).max() < 1.0, (
+        offsets.mean(), spread_px, np.abs(offsets).max())
 
 
 def stripe_centres(img: np.ndarray, poly: np.ndarray, halfwin: int = 14) -> np.ndarray:
