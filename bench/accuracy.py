@@ -16,9 +16,9 @@ import argparse
 import numpy as np
 from scipy.spatial import cKDTree
 
-from core.fusion import FusionParams, fuse, motion_compensate, to_workpiece
+from core.fusion import FusionParams, fuse, laser_near, to_workpiece
 from core.groove import GrooveParams, detect_groove
-from core.laser import LaserPoints, extract_stripes, triangulate
+from core.laser import extract_stripes, triangulate
 from core.scoring import polyline_distance
 from core.sim.openloop import open_loop_run
 from core.sim.rig import default_rig
@@ -51,9 +51,9 @@ def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
                 continue
             e2.append(polyline_distance(g.pixels, f.truth.seam_px))
             if mode == "improved":
-                parts = [motion_compensate(laser[k], cal, frames[k].stage, f.stage)
-                         for k in (f.index - 1, f.index + 1) if k in laser]
-                pts = LaserPoints.concat(parts)
+                pts = laser_near([(laser[k], frames[k].stage) for k in
+                                  (f.index - 3, f.index - 1, f.index + 1, f.index + 3)
+                                  if k in laser], cal, f.stage)
             else:
                 pts = laser[f.index + 1]
             sp = fuse(g, pts, cal, fp)

@@ -15,9 +15,9 @@ import time
 import cv2
 import numpy as np
 
-from core.fusion import FusionParams, fuse, motion_compensate
+from core.fusion import FusionParams, fuse, laser_near
 from core.groove import GrooveParams, detect_groove
-from core.laser import LaserPoints, extract_stripes, triangulate
+from core.laser import extract_stripes, triangulate
 from core.sim.openloop import open_loop_run
 from core.sim.rig import default_rig
 from core.sim.workpieces import make_workpiece
@@ -53,10 +53,9 @@ def main() -> None:
     # fusion inputs prepared outside the timed call
     pts = [triangulate(extract_stripes(f.image, cal), cal) for f in laser]
     inputs = []
-    for i, f in enumerate(led[: len(pts) - 1]):
-        a = motion_compensate(pts[i], cal, laser[i].stage, f.stage)
-        b = motion_compensate(pts[i + 1], cal, laser[i + 1].stage, f.stage)
-        inputs.append((detect_groove(f.image), LaserPoints.concat([a, b])))
+    for i, f in enumerate(led[: len(pts) - 3]):
+        near = [(pts[j], laser[j].stage) for j in range(max(i - 1, 0), i + 3)]
+        inputs.append((detect_groove(f.image), laser_near(near, cal, f.stage)))
     fusion = _median_ms(lambda gp: fuse(gp[0], gp[1], cal, FusionParams()), inputs)
     print(f"workpiece {args.workpiece}, {len(led)} LED and {len(laser)} laser frames, "
           f"1600×1200, OpenCV threads 1")
@@ -65,7 +64,7 @@ def main() -> None:
                      ("LED: groove detection (improved)", groove),
                      ("LED: groove detection (paper mode)", paper),
                      ("laser: stripes + triangulation", stripes),
-                     ("fusion (2 motion-compensated frames)", fusion)):
+                     ("fusion (4 motion-compensated frames)", fusion)):
         print(f"{name:<40} {ms:>10.3f} {ms / read:>12.1f}")
     print(f"improved groove vs paper mode: {paper / groove:.1f}× faster")
 

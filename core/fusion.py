@@ -5,10 +5,14 @@ points near it, each weighted by a Gaussian of its distance to the ray (the pape
 Eqs. 6-14: weighted centroid and covariance, the smallest eigenvector is the normal).
 
 Improvements over the paper (``FusionParams()``; ``FusionParams.paper()`` is the
-baseline): laser points of the laser frames before *and* after the LED frame, moved into
-the LED frame's camera coordinates with the stage positions (:func:`motion_compensate`:
-the workpiece moves ~1.3 mm between frames at 2300 mm/min and 30 fps), and a local
-quadric instead of a plane where the surface curves.
+baseline): the laser points of the laser frames around the LED frame (k ± 1 and k ± 3),
+moved into the LED frame's camera coordinates with the stage positions
+(:func:`motion_compensate`, :func:`laser_near`: the workpiece moves ~1.3 mm between
+frames at 2300 mm/min and 30 fps), so that the support around each ray is dense and
+nearly symmetric and a small Gaussian support can be used where the surface curves;
+points at the gap's edges (biased) and off the plane (robust refits) are left out; a
+pixel needs enough weight close to its ray; where a wider fit agrees with the narrow one
+(the surface is flat there) the wider, less noisy one is taken.
 
 All points and normals are in the camera frame of the LED frame, in mm; normals point
 out of the material, toward the camera.
@@ -31,14 +35,15 @@ from core.scoring import polyline_distance
 
 @dataclass(frozen=True)
 class FusionParams:
-    sigma_mm: float = 0.8  # Gaussian weight of a laser point by its distance to the ray
-    support_mm: float = 2.5  # points farther from the ray are ignored
+    sigma_mm: float = 0.6  # Gaussian weight of a laser point by its distance to the ray
+    support_mm: float = 3.0  # points farther from the ray are ignored (and beyond 3σ)
     min_points: int = 12
-    quadric: bool = False  # local quadric refinement where the surface curves (experimental)
+    min_weight: float = 10.0  # sum of weights a pixel needs: points close to its ray
+    flat_sigma_mm: float | None = 1.0  # a wider fit, used where it agrees with the narrow
+    flat_agreement_deg: float = 0.15
+    normal_field_mm: float | None = 3.0  # radius of the normal-field fit (None: off)
     pixel_step: int = 8  # evaluate every n-th groove pixel (px along u)
     min_spread_mm: float = 0.25  # the points must span a surface, not a line
-    curved_rms_mm: float = 0.006  # plane residual above which a quadric is fitted
-    quadric_reg: float = 1e-2  # ridge weight on the quadric's curvature terms
     robust_iterations: int = 2  # refits without the points off the plane
     min_outlier_mm: float = 0.02  # never call a point within this of the plane an outlier
     groove_clearance_px: float = 6.0  # laser points this close to the groove are dropped
@@ -46,7 +51,8 @@ class FusionParams:
     @classmethod
     def paper(cls) -> FusionParams:
         """The paper's Gaussian-weighted plane fit."""
-        return cls(quadric=False, robust_iterations=0, groove_clearance_px=0.0)
+        return cls(sigma_mm=0.8, support_mm=2.5, min_weight=0.0, robust_iterations=0,
+                   groove_clearance_px=0.0, flat_sigma_mm=None, normal_field_mm=None)
 
 
 @dataclass(frozen=True)
@@ -96,41 +102,47 @@ def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser
     return LaserPoints(points.points_cam + shift_cam, points.plane, points.uv)
 
 
-def _quadric(P: NDArray, w: NDArray, ray: NDArray, c: NDArray, frame: NDArray,
-             t: float, reg_weight: float) -> tuple[NDArray, NDArray, float]:
-    """Refine a plane solution with a local quadric height field over the plane.
+def _normal_field(centroids: NDArray, normals: NDArray, at: NDArray, weight: NDArray,
+                  radius: float, ridge: float = 0.05) -> NDArray[np.float64]:
+    """Normals at the points ``at`` from a linear normal field fitted to the plane fits.
 
-    ``frame`` columns: (normal, minor axis, major axis) of the weighted point cloud;
-    ``t`` the ray parameter of the plane intersection. Returns (point, normal, rms).
+    A plane fit's normal is the surface normal at its weighted centroid, not at the ray's
+    intersection; on a curved surface with one-sided support the two differ (by
+    offset / radius). Fitting n(c) ≈ a + B (c − X_j) to the fits within ``radius`` mm and
+    taking a evaluates the normal field at X_j itself (and averages the noise).
     """
-    n, e2, e1 = frame[:, 0], frame[:, 1], frame[:, 2]
-    D = P - c
-    a, b, hgt = D @ e1, D @ e2, D @ n
-    A = np.stack([np.ones_like(a), a, b, a * a, a * b, b * b], axis=1)
-    wsum = w.sum()
-    Aw = A * w[:, None]
-    reg = np.diag([0.0, 0.0, 0.0, reg_weight, reg_weight, reg_weight]) * wsum
-    q = np.linalg.solve(Aw.T @ A + reg, Aw.T @ hgt)
-    rms = float(np.sqrt(np.sum(w * (hgt - A @ q) ** 2) / wsum))
+    out = normals.copy()
+    if len(normals) < 6:
+        return out
+    for j in range(len(at)):
+        near = np.flatnonzero(np.linalg.norm(centroids - at[j], axis=1) <= radius)
+        if near.size < 6:
+            continue
+        D = centroids[near] - at[j]
+        A = np.concatenate([np.ones((near.size, 1)), D], axis=1)  # k×4
+        w = weight[near]
+        Aw = A * w[:, None]
+        reg = ridge * w.sum() * np.diag([0.0, 1.0, 1.0, 1.0])
+        coef = np.linalg.solve(Aw.T @ A + reg, Aw.T @ normals[near])  # 4×3
+        n = coef[0] / np.linalg.norm(coef[0])
+        out[j] = n if n @ normals[j] > 0 else -n
+    return out
 
-    def height(tt: float) -> tuple[float, float, float, float]:
-        d = tt * ray - c
-        aa, bb = d @ e1, d @ e2
-        h = q[0] + q[1] * aa + q[2] * bb + q[3] * aa * aa + q[4] * aa * bb + q[5] * bb * bb
-        return d @ n - h, q[1] + 2 * q[3] * aa + q[4] * bb, q[2] + q[4] * aa + 2 * q[5] * bb, 0.0
 
-    for _ in range(6):  # Newton on f(t) = n·(t·r − c) − h(a(t), b(t))
-        f, ga, gb, _unused = height(t)
-        df = ray @ n - ga * (ray @ e1) - gb * (ray @ e2)
-        if abs(df) < 1e-9:
-            break
-        t -= f / df
-    _f, ga, gb, _unused = height(t)
-    normal = n - ga * e1 - gb * e2
-    normal /= np.linalg.norm(normal)
-    if normal @ ray > 0:
-        normal = -normal
-    return t * ray, normal, rms
+def _robust_planes(P: NDArray, d2: NDArray, near: NDArray, sigma: float, p: FusionParams
+                   ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
+    """Gaussian-weighted plane per ray (weights from squared ray distances ``d2``, N×M),
+    refitted without the points off the plane (stripe ends biased by the gap, specks).
+    Returns centroids, eigenvalues, eigenvectors, weight sums and the final weights."""
+    W = np.where(near & (d2 <= (3.0 * sigma) ** 2), np.exp(-0.5 * d2 / sigma**2), 0.0)
+    c, evals, evecs, wsum = _weighted_planes(P, W)
+    for _ in range(p.robust_iterations):
+        n0 = evecs[:, :, 0]
+        resid = P @ n0.T - np.einsum("ij,ij->i", n0, c)[None, :]
+        limit = np.maximum(3.0 * np.sqrt(np.maximum(evals[:, 0], 0.0)), p.min_outlier_mm)
+        W = np.where(np.abs(resid) <= limit[None, :], W, 0.0)
+        c, evals, evecs, wsum = _weighted_planes(P, W)
+    return c, evals, evecs, wsum, W
 
 
 def _weighted_planes(P: NDArray, W: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
@@ -197,18 +209,19 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     if not np.any(ok):
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     pick, rays, d2, near = pick[ok], rays[ok], d2[:, ok], near[:, ok]
-    W = np.where(near, np.exp(-0.5 * d2 / p.sigma_mm**2), 0.0)  # N×M
-    c, evals, evecs, wsum = _weighted_planes(P, W)
-    for _ in range(p.robust_iterations):
-        # drop points off the fitted plane (stripe ends biased by the gap, specks)
-        n0 = evecs[:, :, 0]
-        resid = P @ n0.T - np.einsum("ij,ij->i", n0, c)[None, :]
-        limit = np.maximum(3.0 * np.sqrt(np.maximum(evals[:, 0], 0.0)), p.min_outlier_mm)
-        W = np.where(np.abs(resid) <= limit[None, :], W, 0.0)
-        c, evals, evecs, wsum = _weighted_planes(P, W)
+    c, evals, evecs, wsum, W = _robust_planes(P, d2, near, p.sigma_mm, p)
+    if p.flat_sigma_mm:
+        # where the wide fit agrees with the narrow one the surface is flat there: take
+        # the wide fit, which averages more points (less noise); where they disagree
+        # the surface curves and the narrow support is the better local plane
+        c2, ev2, V2, ws2, W2 = _robust_planes(P, d2, near, p.flat_sigma_mm, p)
+        cosang = np.abs(np.einsum("ij,ij->i", evecs[:, :, 0], V2[:, :, 0]))
+        flat = (cosang >= np.cos(np.radians(p.flat_agreement_deg))) & (ws2 >= p.min_weight)
+        c[flat], evals[flat], evecs[flat], W[:, flat] = c2[flat], ev2[flat], V2[flat], W2[:, flat]
+        wsum = np.where(flat, ws2, wsum)
     near = W > 0
     spread = np.sqrt(np.maximum(evals[:, 1], 0.0))
-    good = spread >= p.min_spread_mm
+    good = (spread >= p.min_spread_mm) & (wsum >= p.min_weight)
     n = evecs[:, :, 0]
     n = n * np.where(np.einsum("ij,ij->i", n, c) > 0, -1.0, 1.0)[:, None]  # toward camera
     denom = np.einsum("ij,ij->i", n, rays)
@@ -217,16 +230,13 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     X = t[:, None] * rays
     rms = np.sqrt(np.maximum(evals[:, 0], 0.0))
     normals = n.copy()
-    if p.quadric:
-        for j in np.flatnonzero(good & (rms > p.curved_rms_mm)):
-            sel = np.flatnonzero(near[:, j])
-            X[j], normals[j], rms[j] = _quadric(P[sel], W[sel, j], rays[j], c[j], evecs[j],
-                                                 float(t[j]), p.quadric_reg)
     if not np.any(good):
         return SeamPoints.failed("the laser points near the groove do not span a surface "
                                  "(a single stripe)")
     pick, X, normals, rays, rms, wsum = pick[good], X[good], normals[good], rays[good], \
         rms[good], wsum[good]
+    if p.normal_field_mm:
+        normals = _normal_field(c[good], normals, X, wsum, p.normal_field_mm)
     widths = _gap_widths(groove, pick, X, normals, cam)
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
     return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre)
@@ -248,6 +258,14 @@ def _gap_widths(groove: GrooveDetection, pick: NDArray, X: NDArray, normals: NDA
     q0 = e0 * (k / np.einsum("ij,ij->i", e0, normals))[:, None]
     q1 = e1 * (k / np.einsum("ij,ij->i", e1, normals))[:, None]
     return np.where(np.isfinite(wpx), np.linalg.norm(q1 - q0, axis=1), np.nan)
+
+
+def laser_near(frames: list[tuple[LaserPoints, ArrayLike]], calibration: Calibration,
+               stage_led: ArrayLike) -> LaserPoints:
+    """The laser points of several laser frames, each given with its stage position,
+    moved into the camera frame of an LED frame at ``stage_led`` and merged."""
+    return LaserPoints.concat([motion_compensate(points, calibration, stage, stage_led)
+                               for points, stage in frames])
 
 
 def to_workpiece(points_cam: NDArray, normals_cam: NDArray, calibration: Calibration,

@@ -91,9 +91,11 @@ def _column_peaks(cols_t: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]
         wts = np.clip(vals - 0.5 * peak[:, None], 0.0, None)
         wsum = wts.sum(axis=1)
         centre = rows + (wts @ offs.astype(np.float32)) / np.maximum(wsum, 1e-6)
-        out_c.append(idx)
-        out_v.append(centre)
-        out_i.append(peak)
+        # a centroid window cut by the image border is biased: no centre there
+        inside = (rows >= w) & (rows < h - w)
+        out_c.append(idx[inside])
+        out_v.append(centre[inside])
+        out_i.append(peak[inside])
         # blank this peak (and its flanks) before looking for the second one
         sep = np.clip(rows[:, None] + np.arange(-p.separation_px, p.separation_px + 1), 0,
                       h - 1)

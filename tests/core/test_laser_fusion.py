@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from core.fusion import FusionParams, fuse, motion_compensate, to_workpiece
+from core.fusion import FusionParams, fuse, laser_near, to_workpiece
 from core.groove import detect_groove
 from core.laser import LaserPoints, extract_stripes, triangulate
 from core.scoring import polyline_distance
@@ -13,6 +13,11 @@ from core.sim.workpieces import WORKPIECES, make_workpiece
 from tests.conftest import open_loop_frames
 
 CAL = default_rig().calibration()
+
+
+def NEIGHBOURS(k: int) -> tuple[int, ...]:
+    """The laser frames fused with LED frame k."""
+    return (k - 3, k - 1, k + 1, k + 3)
 
 
 @pytest.mark.parametrize("name", WORKPIECES)
@@ -74,8 +79,8 @@ def _fused_errors(name: str, params: FusionParams, compensate: bool):
         if f.light != "led" or len(f.truth.seam_px) < 100 or f.index + 1 not in laser:
             continue
         if compensate:
-            pts = LaserPoints.concat([motion_compensate(laser[k], CAL, frames[k].stage, f.stage)
-                          for k in (f.index - 1, f.index + 1) if k in laser])
+            pts = laser_near([(laser[k], frames[k].stage) for k in NEIGHBOURS(f.index)
+                              if k in laser], CAL, f.stage)
         else:
             pts = laser[f.index + 1]
         sp = fuse(detect_groove(f.image), pts, CAL, params)
@@ -99,8 +104,8 @@ def test_fused_seam_position_and_width(name: str) -> None:
     assert np.all(np.isfinite(ang))
 
 
-@pytest.mark.parametrize("name", ["flat", "s_curve", "corner", "lifted"])
-def test_fused_normals_on_plates(name: str) -> None:
+@pytest.mark.parametrize("name", WORKPIECES)
+def test_fused_normals(name: str) -> None:
     _, ang, _, _ = _fused_errors(name, FusionParams(), compensate=True)
     assert np.sqrt(np.mean(ang**2)) <= 0.3 and ang.max() <= 1.0, (ang.max())
 
