@@ -117,3 +117,36 @@ def test_strided_input_and_bad_input() -> None:
         detect_groove(np.zeros((10, 10, 3), np.uint8))
     with pytest.raises(ValueError, match="uint8 or uint16"):
         detect_groove(np.zeros((100, 100), np.float32))
+
+
+def test_a_long_scratch_near_the_seam_is_not_followed() -> None:
+    """A 6 mm scratch 0.4 mm beside the seam and nearly parallel to it, as dark as a
+    deep scratch gets, under a tack weld that hides the gap."""
+    from dataclasses import replace
+
+    from core.sim.openloop import start_stage
+    from core.sim.render import Renderer
+    from core.sim.rig import default_rig
+    from core.sim.workpieces import Scratch, TackWeld, make_workpiece
+
+    base = make_workpiece("flat", scratches=False, tacks=False)
+    wp = replace(base, scratches=(Scratch((0.4, 27.0), (0.55, 33.0), 0.03, 0.65),),
+                 tacks=(TackWeld(30.0, 3.0, 1.6),))
+    r = Renderer(default_rig(), wp)
+    for y in (28.0, 30.0, 32.0):
+        img, truth = r.render("led", start_stage(r, y), [0.0, -38.3], np.random.default_rng(2))
+        d = detect_groove(img)
+        assert d.valid, d.reason
+        assert polyline_distance(d.pixels, truth.seam_px).max() < 1.5
+
+
+def test_laser_stripes_in_16_bit() -> None:
+    from core.laser import extract_stripes
+    from core.sim.rig import default_rig
+
+    f = next(f for f in open_loop_frames("flat") if f.light == "laser")
+    cal = default_rig().calibration()
+    a = extract_stripes(f.image, cal)
+    b = extract_stripes(f.image.astype(np.uint16) * 257, cal)
+    for sa, sb in zip(a.stripes, b.stripes, strict=True):
+        assert len(sa.uv) == len(sb.uv) and np.allclose(sa.uv, sb.uv, atol=0.05)
