@@ -24,13 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from core import transforms
 from core.calibfile import Calibration
 from core.groove import GrooveDetection
 from core.laser import LaserPoints
-from core.scoring import polyline_distance
 
 
 @dataclass(frozen=True)
@@ -42,9 +40,9 @@ class FusionParams:
     flat_sigma_mm: float | None = 1.0  # a wider fit, used where it agrees with the narrow
     flat_agreement_deg: float = 0.15
     normal_field_mm: float | None = 3.0  # radius of the normal-field fit (None: off)
-    pixel_step: int = 8  # evaluate every n-th groove pixel (px along u)
+    pixel_step: int = 16  # evaluate a groove pixel every n px along u
     min_spread_mm: float = 0.25  # the points must span a surface, not a line
-    robust_iterations: int = 2  # refits without the points off the plane
+    robust_iterations: int = 1  # refits without the points off the plane
     min_outlier_mm: float = 0.02  # never call a point within this of the plane an outlier
     groove_clearance_px: float = 6.0  # laser points this close to the groove are dropped
 
@@ -114,18 +112,23 @@ def _normal_field(centroids: NDArray, normals: NDArray, at: NDArray, weight: NDA
     out = normals.copy()
     if len(normals) < 6:
         return out
-    for j in range(len(at)):
-        near = np.flatnonzero(np.linalg.norm(centroids - at[j], axis=1) <= radius)
-        if near.size < 6:
-            continue
-        D = centroids[near] - at[j]
-        A = np.concatenate([np.ones((near.size, 1)), D], axis=1)  # k×4
-        w = weight[near]
-        Aw = A * w[:, None]
-        reg = ridge * w.sum() * np.diag([0.0, 1.0, 1.0, 1.0])
-        coef = np.linalg.solve(Aw.T @ A + reg, Aw.T @ normals[near])  # 4×3
-        n = coef[0] / np.linalg.norm(coef[0])
-        out[j] = n if n @ normals[j] > 0 else -n
+    # all pixels at once: K[i, j] weights fit i in the neighbourhood of point j
+    dist = np.linalg.norm(centroids[:, None, :] - at[None, :, :], axis=2)  # M×M
+    K = np.where(dist <= radius, weight[:, None], 0.0)
+    enough = (K > 0).sum(axis=0) >= 6
+    D = centroids[:, None, :] - at[None, :, :]  # M×M×3, centroid i relative to point j
+    A = np.concatenate([np.ones(D.shape[:2] + (1,)), D], axis=2)  # M×M×4
+    lhs = np.einsum("ij,ija,ijb->jab", K, A, A)  # M×4×4
+    lhs += ridge * K.sum(axis=0)[:, None, None] * np.diag([0.0, 1.0, 1.0, 1.0])
+    rhs = np.einsum("ij,ija,ic->jac", K, A, normals)  # M×4×3
+    ok = np.flatnonzero(enough)
+    if ok.size == 0:
+        return out
+    coef = np.linalg.solve(lhs[ok], rhs[ok])  # k×4×3
+    n = coef[:, 0, :]
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    sign = np.where(np.einsum("ij,ij->i", n, normals[ok]) < 0, -1.0, 1.0)
+    out[ok] = n * sign[:, None]
     return out
 
 
@@ -184,24 +187,33 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     rays = cam.rays(px[pick])
     P = laser.points_cam
     uv = cam.project(P)
-    if p.groove_clearance_px > 0:
-        # stripe points at the gap's edges are biased (the gap swallows part of the
-        # stripe's profile): keep only points clear of the groove in this image
-        clear = polyline_distance(uv, px) > p.groove_clearance_px + 0.5 * np.nan_to_num(
-            groove.median_width_px)
-        P, uv = P[clear], uv[clear]
-        if len(P) < p.min_points:
-            return SeamPoints.failed(f"too few laser points clear of the groove ({len(P)})")
-    # cheap image-space preselection: the pixels with enough points within the support
-    # radius (in px at the points' depth), and only the points near those pixels
+    # the groove is a function of u: each point's offset across it, from the groove's v
+    # at the point's column (foreshortened by the groove's slope)
+    v_groove = np.interp(uv[:, 0], px[:, 0], px[:, 1], left=np.nan, right=np.nan)
+    slope = np.gradient(px[:, 1], px[:, 0]) if len(px) > 1 else np.zeros(1)
+    across = np.abs(uv[:, 1] - v_groove) / np.sqrt(1.0 + np.interp(uv[:, 0], px[:, 0],
+                                                                    slope) ** 2)
     radius_px = 1.2 * p.support_mm * cam.fx / float(np.median(P[:, 2]))
-    tree = cKDTree(uv)
-    supported = tree.query_ball_point(px[pick], r=radius_px, return_length=True) >= p.min_points
+    # stripe points at the gap's edges are biased (the gap swallows part of the stripe's
+    # profile): only points clear of the groove, and within the support of its rays
+    clearance = p.groove_clearance_px + 0.5 * np.nan_to_num(groove.median_width_px) \
+        if p.groove_clearance_px > 0 else -1.0
+    keep = (across > clearance) & (across <= radius_px)
+    P, uv = P[keep], uv[keep]
+    if len(P) < p.min_points:
+        return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
+    # the pixels with enough points within the support radius (counted along u)
+    u_sorted = np.sort(uv[:, 0])
+    u_pick = px[pick, 0]
+    count = (np.searchsorted(u_sorted, u_pick + radius_px, side="right")
+             - np.searchsorted(u_sorted, u_pick - radius_px, side="left"))
+    supported = count >= p.min_points
     if not np.any(supported):
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     pick, rays = pick[supported], rays[supported]
-    dist_px, _ = cKDTree(px[pick]).query(uv)
-    P = P[dist_px <= radius_px]
+    inside = (uv[:, 0] >= px[pick, 0].min() - radius_px) & (uv[:, 0] <= px[pick, 0].max()
+                                                              + radius_px)
+    P = P[inside]
     proj = P @ rays.T  # N×M: distance² of each point to each ray is |P|² − (P·r)²
     d2 = np.maximum(np.einsum("ij,ij->i", P, P)[:, None] - proj**2, 0.0)
     near = d2 <= p.support_mm**2
