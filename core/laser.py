@@ -75,17 +75,41 @@ def expected_slopes(calibration: Calibration) -> NDArray[np.float64]:
     return np.array(out)
 
 
+def _polyfit(x: np.ndarray, y: np.ndarray, deg: int) -> np.ndarray:
+    """Least-squares polynomial (highest power first, as numpy's), centred for
+    conditioning: returns (coefficients, centre) packed as an array [centre, c_deg..c_0]."""
+    x0 = float(x.mean()) if x.size else 0.0
+    V = np.vander(x - x0, deg + 1)
+    coef, *_ = np.linalg.lstsq(V, y, rcond=None)
+    return np.r_[x0, coef]
+
+
+def _polyval(packed: np.ndarray, x: np.ndarray) -> np.ndarray:
+    x0, coef = packed[0], packed[1:]
+    out = np.zeros_like(np.asarray(x, dtype=np.float64))
+    for c in coef:
+        out = out * (x - x0) + c
+    return out
+
+
+def _polyslope(packed: np.ndarray, x: np.ndarray) -> np.ndarray:
+    x0, coef = packed[0], packed[1:]
+    deg = coef.size - 1
+    return _polyval(np.r_[x0, coef[:-1] * np.arange(deg, 0, -1)], x) if deg > 0 else \
+        np.zeros_like(np.asarray(x, dtype=np.float64))
+
+
 def _column_peaks(cols_t: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]:
     """Two brightest, separated peaks per column: (column index, centre row, peak)."""
     n, h = cols_t.shape
-    work = cols_t.astype(np.float32)
+    work = cols_t.copy()
     idx = np.arange(n)
     out_c, out_v, out_i = [], [], []
     w = p.window
     offs = np.arange(-w, w + 1)
     for _ in range(2):
         rows = np.argmax(work, axis=1)
-        peak = work[idx, rows]
+        peak = work[idx, rows].astype(np.float32)
         win = np.clip(rows[:, None] + offs[None, :], 0, h - 1)
         vals = cols_t[idx[:, None], win].astype(np.float32)
         wts = np.clip(vals - 0.5 * peak[:, None], 0.0, None)
@@ -99,7 +123,7 @@ def _column_peaks(cols_t: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]
         # blank this peak (and its flanks) before looking for the second one
         sep = np.clip(rows[:, None] + np.arange(-p.separation_px, p.separation_px + 1), 0,
                       h - 1)
-        work[idx[:, None], sep] = 0.0
+        work[idx[:, None], sep] = 0
     return np.concatenate(out_c), np.concatenate(out_v).astype(np.float64), np.concatenate(out_i)
 
 
@@ -114,12 +138,13 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     free = np.flatnonzero(~taken)
     if free.size < 6:
         return np.zeros(0, np.intp)
-    pts = np.stack([u[free], v[free]], axis=1).astype(np.float32).reshape(-1, 1, 2)
+    # the Hough search only seeds the fit: every other peak and 2° steps are plenty
+    pts = np.stack([u[free[::2]], v[free[::2]]], axis=1).astype(np.float32).reshape(-1, 1, 2)
     theta0 = (np.arctan(slope) + np.pi / 2) % np.pi
     span = np.radians(p.angle_range_deg)
     lo, hi = max(theta0 - span, 0.0), min(theta0 + span, np.pi)
     lines = cv2.HoughLinesPointSet(pts, 1, 1, -image_diag, image_diag, p.hough_rho_px,
-                                   lo, hi, np.radians(1.0))
+                                   lo, hi, np.radians(2.0))
     if lines is None:
         return np.zeros(0, np.intp)
     _votes, rho, theta = lines.reshape(-1, 3)[0]
@@ -129,8 +154,8 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     for tol in (6 * tol0, 3 * tol0, 2 * tol0, tol0):
         if inl.size < 6:
             return np.zeros(0, np.intp)
-        coef = np.polyfit(u[inl], v[inl], 2)
-        inl = free[np.abs(np.polyval(coef, u[free]) - v[free]) <= tol]
+        coef = _polyfit(u[inl], v[inl], 2)
+        inl = free[np.abs(_polyval(coef, u[free]) - v[free]) <= tol]
     return inl
 
 
@@ -181,9 +206,9 @@ def _drop_crossing(stripes: list[Stripe], clearance_px: float) -> list[Stripe]:
     drop each stripe's points within ``clearance_px`` of the other stripe."""
     out = []
     for s, other in ((stripes[0], stripes[1]), (stripes[1], stripes[0])):
-        coef = np.polyfit(other.uv[:, 0], other.uv[:, 1], 2)
-        slope = np.polyval(np.polyder(coef), s.uv[:, 0])
-        dist = np.abs(s.uv[:, 1] - np.polyval(coef, s.uv[:, 0])) / np.sqrt(1 + slope**2)
+        coef = _polyfit(other.uv[:, 0], other.uv[:, 1], 2)
+        slope = _polyslope(coef, s.uv[:, 0])
+        dist = np.abs(s.uv[:, 1] - _polyval(coef, s.uv[:, 0])) / np.sqrt(1 + slope**2)
         keep = dist > clearance_px
         out.append(Stripe(s.plane, s.uv[keep], s.intensity[keep]))
     return sorted(out, key=lambda s: s.plane)
