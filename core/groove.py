@@ -22,6 +22,7 @@ pixel at ``[0, 0]``.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass, field
 from typing import Literal
@@ -243,6 +244,16 @@ def _refine_corners(u: np.ndarray, v: np.ndarray, k: int = 3, min_turn_deg: floa
     return v, near
 
 
+@functools.cache
+def _quadratic_operators(half: int, skip: int) -> tuple[np.ndarray, np.ndarray]:
+    """For neighbours at offsets ±(skip+1..half): the weights that give a least-squares
+    quadratic's value at offset 0, and the hat matrix (fit values at the neighbours)."""
+    offs = np.r_[-half:-skip, skip + 1:half + 1].astype(np.float64)
+    A = np.stack([np.ones_like(offs), offs, offs**2], axis=1)
+    pinv = np.linalg.pinv(A)
+    return pinv[0], (A @ pinv).T
+
+
 def _repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int = 6,
                      skip: int = 1, limit_px: float = 0.7) -> tuple[np.ndarray, np.ndarray]:
     """Check each point against a quadratic through its neighbours 2..``half`` samples
@@ -253,15 +264,14 @@ def _repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int =
     bad = np.zeros(n, bool)
     if n < 2 * half + 1:
         return v, bad
-    offs = np.r_[-half:-skip, skip + 1:half + 1].astype(np.float64)
-    A = np.stack([np.ones_like(offs), offs, offs**2], axis=1)
-    w0 = np.linalg.pinv(A)[0]  # value at offset 0 from the neighbours
+    w0, hat = _quadratic_operators(half, skip)
     win = np.lib.stride_tricks.sliding_window_view(v, 2 * half + 1)
-    uwin = np.lib.stride_tricks.sliding_window_view(u, 2 * half + 1)
-    uniform = np.all(np.isclose(np.diff(uwin, axis=1), uwin[:, 1:2] - uwin[:, :1]), axis=1)
+    # uniformly spaced window: its two ends are 2·half steps apart
+    step = np.median(np.diff(u))
+    uniform = np.abs((u[2 * half:] - u[: n - 2 * half]) - 2 * half * step) < 1e-6 * step
     neigh = np.concatenate([win[:, :half - skip], win[:, half + 1 + skip:]], axis=1)
     pred = neigh @ w0
-    resid = neigh - (neigh @ np.linalg.pinv(A).T) @ A.T
+    resid = neigh - neigh @ hat
     quiet = np.sqrt(np.mean(resid**2, axis=1)) < 0.35
     centre = np.arange(half, n - half)
     off_curve = (np.abs(v[centre] - pred) > limit_px) & uniform & quiet & ~keep[centre]
