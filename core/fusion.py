@@ -11,8 +11,9 @@ moved into the LED frame's camera coordinates with the stage positions
 frames at 2300 mm/min and 30 fps), so that the support around each ray is dense and
 nearly symmetric and a small Gaussian support can be used where the surface curves;
 points at the gap's edges (biased) and off the plane (robust refits) are left out; a
-pixel needs enough weight close to its ray; where a wider fit agrees with the narrow one
-(the surface is flat there) the wider, less noisy one is taken.
+pixel needs enough weight close to its ray; the normal at each ray point comes from a
+linear normal field fitted to the neighbouring plane fits (a plane's normal belongs to
+its weighted centroid, which one-sided support moves off the ray on curved parts).
 
 All points and normals are in the camera frame of the LED frame, in mm; normals point
 out of the material, toward the camera.
@@ -37,10 +38,8 @@ class FusionParams:
     support_mm: float = 3.0  # points farther from the ray are ignored (and beyond 3σ)
     min_points: int = 12
     min_weight: float = 10.0  # sum of weights a pixel needs: points close to its ray
-    flat_sigma_mm: float | None = 1.0  # a wider fit, used where it agrees with the narrow
-    flat_agreement_deg: float = 0.15
     normal_field_mm: float | None = 3.0  # radius of the normal-field fit (None: off)
-    pixel_step: int = 16  # evaluate a groove pixel every n px along u
+    pixel_step: int = 32  # evaluate a groove pixel every n px along u (0.4 mm)
     min_spread_mm: float = 0.25  # the points must span a surface, not a line
     robust_iterations: int = 1  # refits without the points off the plane
     min_outlier_mm: float = 0.02  # never call a point within this of the plane an outlier
@@ -50,7 +49,7 @@ class FusionParams:
     def paper(cls) -> FusionParams:
         """The paper's Gaussian-weighted plane fit."""
         return cls(sigma_mm=0.8, support_mm=2.5, min_weight=0.0, robust_iterations=0,
-                   groove_clearance_px=0.0, flat_sigma_mm=None, normal_field_mm=None)
+                   groove_clearance_px=0.0, normal_field_mm=None)
 
 
 @dataclass(frozen=True)
@@ -186,6 +185,17 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     pick = np.unique(np.r_[np.arange(0, len(px), step), centre_idx])
     rays = cam.rays(px[pick])
     P = laser.points_cam
+    radius_px = 1.2 * p.support_mm * cam.fx / float(np.median(P[:, 2]))
+    # a pinhole projection (distortion is a few px at most here) drops the points far
+    # from the groove before the exact projection of the rest
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u0 = cam.fx * P[:, 0] / P[:, 2] + cam.cx
+        v0 = cam.fy * P[:, 1] / P[:, 2] + cam.cy
+    band = np.abs(v0 - np.interp(u0, px[:, 0], px[:, 1])) <= radius_px + 20.0
+    band &= (u0 >= px[0, 0] - radius_px - 20.0) & (u0 <= px[-1, 0] + radius_px + 20.0)
+    P = P[band]
+    if len(P) < p.min_points:
+        return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
     uv = cam.project(P)
     # the groove is a function of u: each point's offset across it, from the groove's v
     # at the point's column (foreshortened by the groove's slope)
@@ -193,7 +203,6 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     slope = np.gradient(px[:, 1], px[:, 0]) if len(px) > 1 else np.zeros(1)
     across = np.abs(uv[:, 1] - v_groove) / np.sqrt(1.0 + np.interp(uv[:, 0], px[:, 0],
                                                                     slope) ** 2)
-    radius_px = 1.2 * p.support_mm * cam.fx / float(np.median(P[:, 2]))
     # stripe points at the gap's edges are biased (the gap swallows part of the stripe's
     # profile): only points clear of the groove, and within the support of its rays
     clearance = p.groove_clearance_px + 0.5 * np.nan_to_num(groove.median_width_px) \
@@ -222,15 +231,6 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     pick, rays, d2, near = pick[ok], rays[ok], d2[:, ok], near[:, ok]
     c, evals, evecs, wsum, W = _robust_planes(P, d2, near, p.sigma_mm, p)
-    if p.flat_sigma_mm:
-        # where the wide fit agrees with the narrow one the surface is flat there: take
-        # the wide fit, which averages more points (less noise); where they disagree
-        # the surface curves and the narrow support is the better local plane
-        c2, ev2, V2, ws2, W2 = _robust_planes(P, d2, near, p.flat_sigma_mm, p)
-        cosang = np.abs(np.einsum("ij,ij->i", evecs[:, :, 0], V2[:, :, 0]))
-        flat = (cosang >= np.cos(np.radians(p.flat_agreement_deg))) & (ws2 >= p.min_weight)
-        c[flat], evals[flat], evecs[flat], W[:, flat] = c2[flat], ev2[flat], V2[flat], W2[:, flat]
-        wsum = np.where(flat, ws2, wsum)
     near = W > 0
     spread = np.sqrt(np.maximum(evals[:, 1], 0.0))
     good = (spread >= p.min_spread_mm) & (wsum >= p.min_weight)
