@@ -183,7 +183,10 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     step = max(int(round(p.pixel_step / max(spacing, 1e-9))), 1)
     centre_idx = int(np.argmin(np.abs(px[:, 0] - cam.cx)))
     pick = np.unique(np.r_[np.arange(0, len(px), step), centre_idx])
-    rays = cam.rays(px[pick])
+    # one undistortion for the pixels and the ends of their gap widths
+    end0, end1 = _gap_ends(groove, pick)
+    all_rays = cam.rays(np.concatenate([px[pick], end0, end1]))
+    rays, ends0, ends1 = np.split(all_rays, 3)
     P = laser.points_cam
     radius_px = 1.2 * p.support_mm * cam.fx / float(np.median(P[:, 2]))
     # a pinhole projection (distortion is a few px at most here) drops the points far
@@ -220,6 +223,7 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     if not np.any(supported):
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     pick, rays = pick[supported], rays[supported]
+    ends0, ends1 = ends0[supported], ends1[supported]
     inside = (uv[:, 0] >= px[pick, 0].min() - radius_px) & (uv[:, 0] <= px[pick, 0].max()
                                                               + radius_px)
     P = P[inside]
@@ -230,6 +234,7 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     if not np.any(ok):
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     pick, rays, d2, near = pick[ok], rays[ok], d2[:, ok], near[:, ok]
+    ends0, ends1 = ends0[ok], ends1[ok]
     c, evals, evecs, wsum, W = _robust_planes(P, d2, near, p.sigma_mm, p)
     near = W > 0
     spread = np.sqrt(np.maximum(evals[:, 1], 0.0))
@@ -249,27 +254,30 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         rms[good], wsum[good]
     if p.normal_field_mm:
         normals = _normal_field(c[good], normals, X, wsum, p.normal_field_mm)
-    widths = _gap_widths(groove, pick, X, normals, cam)
+    widths = _gap_widths(groove.width_px[pick], ends0[good], ends1[good], X, normals)
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
     return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre)
 
 
-def _gap_widths(groove: GrooveDetection, pick: NDArray, X: NDArray, normals: NDArray,
-                cam) -> NDArray[np.float64]:
-    """Gap width (mm): the groove's width across it, back-projected onto the local
-    surface plane at each fused point."""
+def _gap_ends(groove: GrooveDetection, pick: NDArray) -> tuple[NDArray, NDArray]:
+    """The two pixels half a gap width to either side of each picked groove pixel,
+    across the groove (the pixel itself where the width was not measured)."""
     px = groove.pixels
     tangent = np.gradient(px, axis=0) if len(px) > 1 else np.array([[1.0, 0.0]])
     t = tangent[pick] / np.maximum(np.linalg.norm(tangent[pick], axis=1, keepdims=True), 1e-9)
     m = np.stack([-t[:, 1], t[:, 0]], axis=1)
-    wpx = groove.width_px[pick]
-    half = 0.5 * np.nan_to_num(wpx)[:, None] * m
-    ends = cam.rays(np.concatenate([px[pick] - half, px[pick] + half]))
-    e0, e1 = ends[: len(pick)], ends[len(pick):]
+    half = 0.5 * np.nan_to_num(groove.width_px[pick])[:, None] * m
+    return px[pick] - half, px[pick] + half
+
+
+def _gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals: NDArray
+                ) -> NDArray[np.float64]:
+    """Gap width (mm): the rays ``e0``, ``e1`` through the two ends of the groove's width
+    met with the local surface plane (through X, normal n) at each fused point."""
     k = np.einsum("ij,ij->i", normals, X)
     q0 = e0 * (k / np.einsum("ij,ij->i", e0, normals))[:, None]
     q1 = e1 * (k / np.einsum("ij,ij->i", e1, normals))[:, None]
-    return np.where(np.isfinite(wpx), np.linalg.norm(q1 - q0, axis=1), np.nan)
+    return np.where(np.isfinite(width_px), np.linalg.norm(q1 - q0, axis=1), np.nan)
 
 
 def laser_near(frames: list[tuple[LaserPoints, ArrayLike]], calibration: Calibration,
