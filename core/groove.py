@@ -110,21 +110,40 @@ def detect_groove(image: np.ndarray, params: GrooveParams | None = None) -> Groo
 
 
 # -- the improved detector -------------------------------------------------------------
-def _column_candidates(cols_t: np.ndarray, p: GrooveParams) -> tuple[np.ndarray, ...]:
-    """Per sampled column (rows of ``cols_t``, n×H): sub-pixel centre of the darkest spot,
-    its depth (darkest / local base), the darkness integral across it (px) and the local
-    base level."""
-    n, h = cols_t.shape
-    rows = np.argmin(cols_t, axis=1)
-    idx = np.arange(n)[:, None]
+def _darkest_rows(image: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Row of the darkest pixel in each of the given columns.
+
+    Searched on every other row first (the gap is over two pixels wide, so a sampled row
+    always lies inside it), then refined among the three full-resolution rows around it:
+    half the memory traffic of a full search.
+    """
+    h, w = image.shape
+    step = int(cols[1] - cols[0]) if cols.size > 1 else 1
+    if h % 2 == 0 and w == step * cols.size:  # nearest-neighbour resize hits the samples
+        sampled = cv2.resize(image, (cols.size, h // 2), interpolation=cv2.INTER_NEAREST)
+    else:
+        sampled = np.ascontiguousarray(image[::2][:, cols])
+    coarse = cv2.transpose(sampled)
+    r2 = 2 * np.argmin(coarse, axis=1)
+    cand = np.clip(r2[:, None] + np.array([-1, 0, 1])[None, :], 0, h - 1)
+    return cand[np.arange(cols.size), np.argmin(image[cand, cols[:, None]], axis=1)]
+
+
+def _column_candidates(image: np.ndarray, cols: np.ndarray, p: GrooveParams
+                       ) -> tuple[np.ndarray, ...]:
+    """Per sampled column: sub-pixel centre of the darkest spot, its depth (darkest /
+    local base), the darkness integral across it (px) and the local base level."""
+    h = image.shape[0]
+    rows = _darkest_rows(image, cols)
+    idx = cols[:, None]
     w = p.window
     # bright bands on both sides (clipped into the image): their median is the base
     off = np.concatenate([np.arange(-p.base_gap - p.base_rows, -p.base_gap),
                           np.arange(p.base_gap + 1, p.base_gap + p.base_rows + 1)])
-    band = cols_t[idx, np.clip(rows[:, None] + off[None, :], 0, h - 1)].astype(np.float32)
+    band = image[np.clip(rows[:, None] + off[None, :], 0, h - 1), idx].astype(np.float32)
     base = np.maximum(np.partition(band, off.size // 2, axis=1)[:, off.size // 2], 1.0)
     win_rows = rows[:, None] + np.arange(-w, w + 1)[None, :]
-    vals = cols_t[idx, np.clip(win_rows, 0, h - 1)].astype(np.float32)
+    vals = image[np.clip(win_rows, 0, h - 1), idx].astype(np.float32)
     dark = np.clip(1.0 - vals / base[:, None], 0.0, 1.0)
     dark[(win_rows < 0) | (win_rows >= h)] = 0.0
     depth_ratio = vals[:, w] / base
@@ -300,13 +319,10 @@ def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.
 
 
 def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
-    h, w = image.shape
+    w = image.shape[1]
     step = max(int(p.column_step), 1)
     u_all = np.arange(0, w, step, dtype=np.float64)
-    # the sampled columns as contiguous rows (one pass over the image)
-    cols_t = cv2.transpose(cv2.resize(image, (u_all.size, h), interpolation=cv2.INTER_NEAREST)
-                           if step > 1 else np.ascontiguousarray(image))
-    centre, depth, integral, base_level = _column_candidates(cols_t, p)
+    centre, depth, integral, base_level = _column_candidates(image, u_all.astype(np.intp), p)
     # (a saturated base only makes the depth look shallower: no need to drop it)
     dark = depth <= p.max_depth_ratio
     dark &= base_level >= p.min_base_fraction * np.iinfo(image.dtype).max  # lit metal only

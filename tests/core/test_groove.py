@@ -150,3 +150,11 @@ def test_laser_stripes_in_16_bit() -> None:
     b = extract_stripes(f.image.astype(np.uint16) * 257, cal)
     for sa, sb in zip(a.stripes, b.stripes, strict=True):
         assert len(sa.uv) == len(sb.uv) and np.allclose(sa.uv, sb.uv, atol=0.05)
+
+
+def test_odd_image_sizes() -> None:
+    img = _synthetic(10.0)[:1197, :1597]
+    d = detect_groove(img)
+    assert d.valid
+    v_true = 600 + (d.pixels[:, 0] - 800) * np.tan(np.radians(10.0))
+    assert np.abs(d.pixels[:, 1] - v_true).max() < 0.5
