@@ -99,31 +99,43 @@ def _polyslope(packed: np.ndarray, x: np.ndarray) -> np.ndarray:
         np.zeros_like(np.asarray(x, dtype=np.float64))
 
 
-def _column_peaks(cols_t: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]:
-    """Two brightest, separated peaks per column: (column index, centre row, peak)."""
-    n, h = cols_t.shape
-    work = cols_t.copy()
+def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
+                  ) -> tuple[np.ndarray, ...]:
+    """Two brightest, separated peaks per sampled column: (index into ``cols``, centre
+    row, peak value).
+
+    The peaks are searched on every other row (a stripe is several pixels wide), their
+    centroids computed on the full-resolution column around them.
+    """
+    h, w = image.shape
+    n = cols.size
+    step = int(cols[1] - cols[0]) if n > 1 else 1
+    if h % 2 == 0 and w == step * n:  # nearest-neighbour resize hits the samples
+        sampled = cv2.resize(image, (n, h // 2), interpolation=cv2.INTER_NEAREST)
+    else:
+        sampled = np.ascontiguousarray(image[::2][:, cols])
+    work = cv2.transpose(sampled)  # n × h/2, one row per column
     idx = np.arange(n)
     out_c, out_v, out_i = [], [], []
-    w = p.window
-    offs = np.arange(-w, w + 1)
+    win_half = p.window
+    offs = np.arange(-win_half, win_half + 1)
+    sep = np.arange(-(p.separation_px // 2), p.separation_px // 2 + 1)
     for _ in range(2):
-        rows = np.argmax(work, axis=1)
-        peak = work[idx, rows].astype(np.float32)
+        r2 = np.argmax(work, axis=1)
+        rows = np.clip(2 * r2, 0, h - 1)
         win = np.clip(rows[:, None] + offs[None, :], 0, h - 1)
-        vals = cols_t[idx[:, None], win].astype(np.float32)
+        vals = image[win, cols[:, None]].astype(np.float32)
+        peak = vals.max(axis=1)
         wts = np.clip(vals - 0.5 * peak[:, None], 0.0, None)
         wsum = wts.sum(axis=1)
         centre = rows + (wts @ offs.astype(np.float32)) / np.maximum(wsum, 1e-6)
         # a centroid window cut by the image border is biased: no centre there
-        inside = (rows >= w) & (rows < h - w)
+        inside = (centre >= win_half) & (centre < h - 1 - win_half)
         out_c.append(idx[inside])
         out_v.append(centre[inside])
         out_i.append(peak[inside])
         # blank this peak (and its flanks) before looking for the second one
-        sep = np.clip(rows[:, None] + np.arange(-p.separation_px, p.separation_px + 1), 0,
-                      h - 1)
-        work[idx[:, None], sep] = 0
+        work[idx[:, None], np.clip(r2[:, None] + sep[None, :], 0, work.shape[1] - 1)] = 0
     return np.concatenate(out_c), np.concatenate(out_v).astype(np.float64), np.concatenate(out_i)
 
 
@@ -175,10 +187,7 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
     scale = 255.0 / np.iinfo(image.dtype).max
     step = max(int(p.column_step), 1)
     u_cols = np.arange(0, w, step, dtype=np.float64)
-    sampled = (cv2.resize(image, (u_cols.size, h), interpolation=cv2.INTER_NEAREST)
-               if step > 1 else image)
-    cols_t = cv2.transpose(np.ascontiguousarray(sampled))
-    c, v, peak = _column_peaks(cols_t, p)
+    c, v, peak = _column_peaks(image, u_cols.astype(np.intp), p)
     peak = peak * scale
     level = float(np.percentile(peak, 90)) if peak.size else 0.0
     strong = peak >= max(p.min_peak, p.min_relative_peak * level)
