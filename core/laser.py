@@ -157,7 +157,7 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     lo, hi = max(theta0 - span, 0.0), min(theta0 + span, np.pi)
     lines = cv2.HoughLinesPointSet(pts, 1, 1, -image_diag, image_diag, p.hough_rho_px,
                                    lo, hi, np.radians(2.0))
-    if lines is None:
+    if lines is None or lines.size == 0:
         return np.zeros(0, np.intp)
     _votes, rho, theta = lines.reshape(-1, 3)[0]
     dist = np.abs(u[free] * np.cos(theta) + v[free] * np.sin(theta) - rho)
