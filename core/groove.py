@@ -393,7 +393,7 @@ def _detect_paper(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
         max_rho = float(np.hypot(w, h))
         lines = cv2.HoughLinesPointSet(pts.reshape(-1, 1, 2), 1, 1, -max_rho, max_rho,
                                        p.hough_rho_px, 0.0, np.pi, theta_step)
-        if lines is None:
+        if lines is None or lines.size == 0:
             continue
         _votes, rho, theta = lines.reshape(-1, 3)[0]
         # HoughLinesPointSet cells are centred on its sampled (rho, theta)
