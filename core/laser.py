@@ -80,7 +80,8 @@ def _polyfit(x: np.ndarray, y: np.ndarray, deg: int) -> np.ndarray:
     conditioning: returns (coefficients, centre) packed as an array [centre, c_deg..c_0]."""
     x0 = float(x.mean()) if x.size else 0.0
     V = np.vander(x - x0, deg + 1)
-    coef, *_ = np.linalg.lstsq(V, y, rcond=None)
+    # normal equations: a (deg+1)² solve (x is centred, and a few hundred px wide)
+    coef = np.linalg.solve(V.T @ V + 1e-9 * np.eye(deg + 1), V.T @ y)
     return np.r_[x0, coef]
 
 
@@ -163,7 +164,7 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     dist = np.abs(u[free] * np.cos(theta) + v[free] * np.sin(theta) - rho)
     inl = free[dist <= 3 * p.hough_rho_px]
     tol0 = p.fit_tolerance_px
-    for tol in (6 * tol0, 3 * tol0, 2 * tol0, tol0):
+    for tol in (6 * tol0, 2 * tol0, tol0):
         if inl.size < 6:
             return np.zeros(0, np.intp)
         coef = _polyfit(u[inl], v[inl], 2)
