@@ -67,7 +67,8 @@ class GrooveDetection:
     ``column_step`` px apart (1 px in paper mode), interpolated stretches included;
     ``interpolated``: N bools, True where the point was bridged (no measurement there);
     ``width_px``: N gap widths across the groove in px (NaN where interpolated or not
-    measured); ``valid`` False with a ``reason`` when no groove was found.
+    measured); ``depth``: N darkest-pixel / local-base ratios (NaN where not measured;
+    empty in paper mode); ``valid`` False with a ``reason`` when no groove was found.
     """
 
     valid: bool
