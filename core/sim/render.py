@@ -81,9 +81,23 @@ def _inside_runs(uv: NDArray[np.float64], size: tuple[int, int]) -> list[NDArray
     if idx.size == 0:
         return runs
     breaks = np.flatnonzero(np.diff(idx) > 1)
+    lo, hi = np.array([-0.5, -0.5]), np.array([w - 0.5, h - 0.5])
     for part in np.split(idx, breaks + 1):
-        if part.size >= 2:
-            runs.append(uv[part])
+        if part.size < 2:
+            continue
+        run = [uv[part]]
+        # extend the run to where the polyline crosses the image border
+        for inner, outer, at_start in ((part[0], part[0] - 1, True),
+                                       (part[-1], part[-1] + 1, False)):
+            if 0 <= outer < len(uv) and np.all(np.isfinite(uv[outer])):
+                a, b = uv[inner], uv[outer]
+                d = b - a
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t_exit = np.where(d > 0, (hi - a) / d, np.where(d < 0, (lo - a) / d, np.inf))
+                t = float(np.clip(np.min(t_exit), 0.0, 1.0))
+                edge = (a + t * d)[None, :]
+                run = [edge, *run] if at_start else [*run, edge]
+        runs.append(np.concatenate(run))
     return runs
 
 

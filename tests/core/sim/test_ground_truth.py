@@ -116,7 +116,7 @@ def stripe_centres(img: np.ndarray, poly: np.ndarray, halfwin: int = 14) -> np.n
     for u, v in poly[::3]:
         c, r0 = int(round(u)), int(round(v)) - halfwin
         r1 = r0 + 2 * halfwin + 1
-        if r0 < 0 or r1 > img.shape[0]:
+        if r0 < 0 or r1 > img.shape[0] or not 0 <= c < img.shape[1]:
             continue
         col = img[r0:r1, c].astype(np.float64)
         w = np.clip(col - 0.2 * col.max(), 0, None)
