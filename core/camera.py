@@ -97,10 +97,28 @@ class CameraModel:
         out = np.full((flat.shape[0], 2), np.nan)
         front = flat[:, 2] > 0
         if np.any(front):
-            uv, _ = cv2.projectPoints(flat[front].reshape(-1, 1, 3), np.zeros(3), np.zeros(3),
-                                      self.K, self.dist)
-            out[front] = uv.reshape(-1, 2)
+            q = flat[front]
+            out[front] = self._distort_to_pixels(q[:, :2] / q[:, 2:3])
         return out.reshape(*p.shape[:-1], 2)
+
+    def _distort_to_pixels(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Normalized coordinates (N×2) to pixels: OpenCV's model, in numpy for the
+        4/5-coefficient models (same formula as cv2.projectPoints), OpenCV otherwise."""
+        d = self.dist
+        if d.size > 5:
+            p = np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)
+            uv, _ = cv2.projectPoints(p.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.K, d)
+            return uv.reshape(-1, 2)
+        k1, k2, p1, p2 = d[:4]
+        k3 = d[4] if d.size == 5 else 0.0
+        x, y = xy[:, 0], xy[:, 1]
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+        K = self.K
+        # (as cv2.projectPoints: the skew entry K[0, 1] is not used)
+        return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1)
 
     def normalized(self, uv: ArrayLike) -> NDArray[np.float64]:
         """Undistorted normalized coordinates ``(x/z, y/z)`` (…×2) of pixels ``uv`` (…×2).
@@ -138,9 +156,7 @@ class CameraModel:
         return self.rays(np.stack([uu, vv], axis=-1), normalize=normalize)
 
     def _project_normalized(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
-        p = np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)
-        uv, _ = cv2.projectPoints(p.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.K, self.dist)
-        return uv.reshape(-1, 2)
+        return self._distort_to_pixels(xy)
 
     def _refine(self, xy: NDArray[np.float64], uv: NDArray[np.float64],
                 tol_px: float = 1e-4, max_iter: int = 10) -> NDArray[np.float64]:

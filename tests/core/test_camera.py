@@ -79,3 +79,17 @@ def test_invalid_intrinsics_are_refused(K, dist, size, match) -> None:
 def test_bad_pixel_array_shape() -> None:
     with pytest.raises(ValueError, match=r"\(\.\.\., 2\)"):
         default_rig().camera.rays(np.zeros((4, 3)))
+
+
+@pytest.mark.parametrize("dist", [np.array([-0.28, 0.07, 0.001, -0.0003, 0.1]),
+                                  np.array([-0.2, 0.05, 0.001, 0.002]),
+                                  np.array([-0.2, 0.05, 0.001, 0.002, 0.01, 0.001, 0.0, 0.0])])
+def test_projection_is_opencvs(dist) -> None:
+    import cv2
+
+    cam = CameraModel((640, 480), np.array([[532.8, 0.0, 342.5], [0, 532.9, 233.9], [0, 0, 1]]),
+                      dist)
+    rng = np.random.default_rng(0)
+    p = np.c_[rng.uniform(-12, 12, (2000, 2)), rng.uniform(20, 40, 2000)]
+    ref, _ = cv2.projectPoints(p.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), cam.K, dist)
+    assert np.abs(cam.project(p) - ref.reshape(-1, 2)).max() < 1e-9
