@@ -132,10 +132,10 @@ def _normal_field(centroids: NDArray, normals: NDArray, at: NDArray, weight: NDA
 
 
 def _robust_planes(P: NDArray, d2: NDArray, near: NDArray, sigma: float, p: FusionParams
-                   ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
+                   ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """Gaussian-weighted plane per ray (weights from squared ray distances ``d2``, N×M),
     refitted without the points off the plane (stripe ends biased by the gap, specks).
-    Returns centroids, eigenvalues, eigenvectors, weight sums and the final weights."""
+    Returns centroids, eigenvalues, eigenvectors and weight sums."""
     W = np.where(near & (d2 <= (3.0 * sigma) ** 2), np.exp(-0.5 * d2 / sigma**2), 0.0)
     c, evals, evecs, wsum = _weighted_planes(P, W)
     for _ in range(p.robust_iterations):
@@ -144,7 +144,7 @@ def _robust_planes(P: NDArray, d2: NDArray, near: NDArray, sigma: float, p: Fusi
         limit = np.maximum(3.0 * np.sqrt(np.maximum(evals[:, 0], 0.0)), p.min_outlier_mm)
         W = np.where(np.abs(resid) <= limit[None, :], W, 0.0)
         c, evals, evecs, wsum = _weighted_planes(P, W)
-    return c, evals, evecs, wsum, W
+    return c, evals, evecs, wsum
 
 
 def _weighted_planes(P: NDArray, W: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
@@ -235,8 +235,7 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     pick, rays, d2, near = pick[ok], rays[ok], d2[:, ok], near[:, ok]
     ends0, ends1 = ends0[ok], ends1[ok]
-    c, evals, evecs, wsum, W = _robust_planes(P, d2, near, p.sigma_mm, p)
-    near = W > 0
+    c, evals, evecs, wsum = _robust_planes(P, d2, near, p.sigma_mm, p)
     spread = np.sqrt(np.maximum(evals[:, 1], 0.0))
     good = (spread >= p.min_spread_mm) & (wsum >= p.min_weight)
     n = evecs[:, :, 0]
@@ -246,12 +245,10 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     t = np.einsum("ij,ij->i", n, c) / np.where(good, denom, 1.0)
     X = t[:, None] * rays
     rms = np.sqrt(np.maximum(evals[:, 0], 0.0))
-    normals = n.copy()
     if not np.any(good):
         return SeamPoints.failed("the laser points near the groove do not span a surface "
                                  "(a single stripe)")
-    pick, X, normals, rays, rms, wsum = pick[good], X[good], normals[good], rays[good], \
-        rms[good], wsum[good]
+    pick, X, normals, rms, wsum = pick[good], X[good], n[good], rms[good], wsum[good]
     if p.normal_field_mm:
         normals = _normal_field(c[good], normals, X, wsum, p.normal_field_mm)
     widths = _gap_widths(groove.width_px[pick], ends0[good], ends1[good], X, normals)

@@ -31,6 +31,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from core.columns import every_other_row
+
 
 @dataclass(frozen=True)
 class GrooveParams:
@@ -118,14 +120,8 @@ def _darkest_rows(image: np.ndarray, cols: np.ndarray) -> np.ndarray:
     always lies inside it), then refined among the three full-resolution rows around it:
     half the memory traffic of a full search.
     """
-    h, w = image.shape
-    step = int(cols[1] - cols[0]) if cols.size > 1 else 1
-    if h % 2 == 0 and w == step * cols.size:  # nearest-neighbour resize hits the samples
-        sampled = cv2.resize(image, (cols.size, h // 2), interpolation=cv2.INTER_NEAREST)
-    else:
-        sampled = np.ascontiguousarray(image[::2][:, cols])
-    coarse = cv2.transpose(sampled)
-    r2 = 2 * np.argmin(coarse, axis=1)
+    h = image.shape[0]
+    r2 = 2 * np.argmin(every_other_row(image, cols), axis=1)
     cand = np.clip(r2[:, None] + np.array([-1, 0, 1])[None, :], 0, h - 1)
     return cand[np.arange(cols.size), np.argmin(image[cand, cols[:, None]], axis=1)]
 

@@ -3,12 +3,13 @@
 :func:`extract_stripes` samples every ``column_step``-th column, takes the two brightest
 peaks of each column, refines each to a sub-pixel centre (intensity-weighted centroid
 above half the peak, which is exact for saturated, flat-topped stripes as well) and
-assigns each peak to a light plane from the calibration: the plane's expected image
-direction gives every peak an intercept; the densest intercept cluster of each plane
-seeds a robust quadratic fit of that stripe (stripes bend on curved parts), whose
-inliers are the stripe. Peaks that fit neither stripe — speckle, stray reflections,
-the other stripe — are dropped; where the gap swallows the light there is simply no
-peak. Never the order of detection decides the plane.
+assigns each peak to a light plane from the calibration: a Hough search restricted to
+directions near the plane's expected image direction finds that plane's stripe and seeds
+a quadratic fit with shrinking tolerance (stripes bend on curved parts), whose inliers
+are the stripe. Peaks that fit neither stripe — speckle, stray reflections — are
+dropped, and so are the points where the two stripes cross (merged profiles); where the
+gap swallows the light there is simply no peak. Never the order of detection decides
+the plane.
 
 :func:`triangulate` intersects each centre's camera ray with its plane,
 ``Q = d / (nᵀS) · S`` (camera frame, mm).
@@ -23,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.calibfile import Calibration
+from core.columns import every_other_row
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,8 @@ def expected_slopes(calibration: Calibration) -> NDArray[np.float64]:
     """Image slope dv/du of each plane's stripe on a surface facing the camera.
 
     On a plane of constant depth the stripe satisfies n_x·x + n_y·y = const in
-    normalized coordinates, so its image direction is (−n_y/fy·fx … ): (−n_y·fx, n_x·fy).
+    normalized coordinates x = (u − cx)/fx, y = (v − cy)/fy, so its image direction is
+    (du, dv) = (−n_y·fx, n_x·fy).
     """
     cam = calibration.camera
     out = []
@@ -108,14 +111,9 @@ def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
     The peaks are searched on every other row (a stripe is several pixels wide), their
     centroids computed on the full-resolution column around them.
     """
-    h, w = image.shape
+    h = image.shape[0]
     n = cols.size
-    step = int(cols[1] - cols[0]) if n > 1 else 1
-    if h % 2 == 0 and w == step * n:  # nearest-neighbour resize hits the samples
-        sampled = cv2.resize(image, (n, h // 2), interpolation=cv2.INTER_NEAREST)
-    else:
-        sampled = np.ascontiguousarray(image[::2][:, cols])
-    work = cv2.transpose(sampled)  # n × h/2, one row per column
+    work = every_other_row(image, cols)  # n × h/2, one row per column (a copy)
     idx = np.arange(n)
     out_c, out_v, out_i = [], [], []
     win_half = p.window
@@ -184,7 +182,6 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
     if (w, h) != calibration.image_size:
         raise ValueError(f"image is {w}×{h}, the calibration is for "
                          f"{calibration.image_size[0]}×{calibration.image_size[1]}")
-    planes = calibration.laser_planes
     scale = 255.0 / np.iinfo(image.dtype).max
     step = max(int(p.column_step), 1)
     u_cols = np.arange(0, w, step, dtype=np.float64)
@@ -197,8 +194,9 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
     slopes = expected_slopes(calibration)
     stripes: list[Stripe] = []
     reasons: dict[int, str] = {}
-    # the plane whose stripe is more distinct (more peaks near its direction) first
-    for i in np.argsort(-np.abs(slopes)) if len(planes) > 1 else [0]:
+    # a fixed order (steepest expected stripe first); the planes share no peaks, as the
+    # taken ones are removed and the crossing is dropped below
+    for i in np.argsort(-np.abs(slopes)):
         inl = _fit_stripe(u, v, float(slopes[i]), p, taken, float(np.hypot(w, h)))
         if inl.size == 0:
             reasons[int(i)] = "no stripe of this plane's direction in the image"
@@ -248,15 +246,12 @@ class LaserPoints:
 
 def triangulate(stripes: StripeSet, calibration: Calibration) -> LaserPoints:
     """3D points of every stripe centre on its calibrated light plane."""
-    pts, ids, uvs = [], [], []
+    parts = []
     for s in stripes.stripes:
         if not len(s.uv):
             continue
         rays = calibration.camera.rays(s.uv, normalize=False)
         q = calibration.laser_planes[s.plane].intersect_rays(rays)
         ok = np.all(np.isfinite(q), axis=1)
-        pts.append(q[ok])
-        ids.append(np.full(int(ok.sum()), s.plane, np.intp))
-        uvs.append(s.uv[ok])
-    return LaserPoints.concat([LaserPoints(q, i, uv) for q, i, uv in zip(pts, ids, uvs,
-                                                                          strict=True)])
+        parts.append(LaserPoints(q[ok], np.full(int(ok.sum()), s.plane, np.intp), s.uv[ok]))
+    return LaserPoints.concat(parts)

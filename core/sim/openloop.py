@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from core import transforms
 from core.sim.render import RenderConfig, Renderer
+from core.sim.rig import SimRig
 from core.sim.sensor import SimFrame, SimSensor
 from core.sim.stage import SimStage
 from core.sim.workpieces import Workpiece
@@ -64,7 +65,8 @@ def frames_for_range(workpiece: Workpiece, speed_mm_min: float, fps: float) -> i
 
 def open_loop_run(workpiece: Workpiece, frames: int | None = None, speed_mm_min: float = 2300.0,
                   fps: float = 30.0, seed: int = 0, tracking_error: float = 0.08,
-                  config: RenderConfig | None = None, phase: int = 0) -> Iterator[SimFrame]:
+                  config: RenderConfig | None = None, phase: int = 0,
+                  rig: SimRig | None = None) -> Iterator[SimFrame]:
     """Yield ``frames`` frames (default: the whole teaching range) of an open-loop run.
 
     The stage travels along −y at ``speed_mm_min`` (the camera moves along +y over the
@@ -77,7 +79,8 @@ def open_loop_run(workpiece: Workpiece, frames: int | None = None, speed_mm_min:
     if n <= 0:
         raise ValueError("frames must be positive")
     stage = SimStage()
-    sensor = SimSensor(workpiece, stage, fps=fps, config=config, seed=seed, phase=phase)
+    sensor = SimSensor(workpiece, stage, rig=rig, fps=fps, config=config, seed=seed,
+                       phase=phase)
     renderer = sensor.renderer
     start = start_stage(renderer, workpiece.y_range[0])
     stage.axes[0].position, stage.axes[1].position = float(start[0]), float(start[1])

@@ -12,7 +12,7 @@ import numpy as np
 from core.recording import RecordingWriter
 from core.sim.openloop import frames_for_range, open_loop_run
 from core.sim.render import RenderConfig
-from core.sim.rig import default_rig
+from core.sim.rig import SimRig, default_rig
 from core.sim.sensor import SimFrame
 from core.sim.workpieces import Workpiece
 
@@ -30,11 +30,10 @@ def _px(points: np.ndarray) -> list[list[float]]:
     return np.round(points, 3).tolist()
 
 
-def ground_truth_document(workpiece: Workpiece, frames: list[dict[str, Any]],
+def ground_truth_document(workpiece: Workpiece, rig: SimRig, frames: list[dict[str, Any]],
                           laser_frames: list[dict[str, Any]]) -> dict[str, Any]:
     """The ``ground_truth.json`` document (formats.md) with the twin's extra keys."""
     seam, normals = workpiece.seam_truth(spacing=0.02)
-    rig = default_rig()
     doc: dict[str, Any] = {"name": workpiece.name}
     doc.update(workpiece.describe())
     doc.update({
@@ -58,7 +57,8 @@ def record(workpiece: Workpiece, out: str | Path, frames: int | None = None,
     called after each frame.
     """
     total = frames if frames is not None else frames_for_range(workpiece, speed_mm_min, fps)
-    calibration = default_rig().calibration()
+    rig = default_rig()
+    calibration = rig.calibration()
     meta = {"speed_mm_min": speed_mm_min,
             "description": f"simulated open-loop run over '{workpiece.name}' "
                            f"({workpiece.material}, gap {workpiece.gap} mm, seed {seed})",
@@ -69,7 +69,7 @@ def record(workpiece: Workpiece, out: str | Path, frames: int | None = None,
     last: SimFrame | None = None
     with RecordingWriter(out, calibration, fps, meta, overwrite=overwrite) as writer:
         for done, frame in enumerate(open_loop_run(workpiece, total, speed_mm_min, fps, seed,
-                                                   config=config), start=1):
+                                                   config=config, rig=rig), start=1):
             writer.add_frame(frame.image, frame.light, frame.t, frame.stage,
                              exposure_s=frame.exposure)
             entry: dict[str, Any] = {"index": frame.index, "seam_px": _px(frame.truth.seam_px),
@@ -86,6 +86,6 @@ def record(workpiece: Workpiece, out: str | Path, frames: int | None = None,
             if progress is not None:
                 progress(done, total)
         writer.write_json("ground_truth.json",
-                          ground_truth_document(workpiece, gt_frames, gt_laser))
+                          ground_truth_document(workpiece, rig, gt_frames, gt_laser))
     seconds = last.t if last is not None else 0.0
     return RecordSummary(Path(out), total, led, seam_frames, seconds)
