@@ -39,7 +39,7 @@ class FusionParams:
     min_points: int = 12
     min_weight: float = 10.0  # sum of weights a pixel needs: points close to its ray
     normal_field_mm: float | None = 3.0  # radius of the normal-field fit (None: off)
-    pixel_step: int = 32  # evaluate a groove pixel every n px along u (0.4 mm)
+    pixel_step: int = 48  # evaluate a groove pixel every n px along u (0.6 mm)
     min_spread_mm: float = 0.25  # the points must span a surface, not a line
     robust_iterations: int = 1  # refits without the points off the plane
     min_outlier_mm: float = 0.02  # never call a point within this of the plane an outlier
@@ -101,67 +101,42 @@ def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser
 
 def _normal_field(centroids: NDArray, normals: NDArray, at: NDArray, weight: NDArray,
                   radius: float, ridge: float = 0.05) -> NDArray[np.float64]:
-    """Normals at the points ``at`` from a linear normal field fitted to the plane fits.
+    """Normals at the points ``at`` (M×3) from a linear normal field fitted to the plane
+    fits (centroids and normals M×3, weights M; camera frame, mm).
 
     A plane fit's normal is the surface normal at its weighted centroid, not at the ray's
     intersection; on a curved surface with one-sided support the two differ (by
-    offset / radius). Fitting n(c) ≈ a + B (c − X_j) to the fits within ``radius`` mm and
-    taking a evaluates the normal field at X_j itself (and averages the noise).
+    offset / radius). Fitting n(c) ≈ a + B (c − X_j) to the fits within ``radius`` mm
+    (weighted least squares, ridge ``ridge`` mm² on B) and taking a evaluates the normal
+    field at X_j itself (and averages the noise). In centred form a = n̄ − B (c̄ − X_j),
+    Bᵀ = (Σcc + ridge·I)⁻¹ Σcn, with all weighted moments from one matrix product.
     """
     out = normals.copy()
-    if len(normals) < 6:
+    m = len(normals)
+    if m < 6:
         return out
-    # all pixels at once: K[i, j] weights fit i in the neighbourhood of point j
-    dist = np.linalg.norm(centroids[:, None, :] - at[None, :, :], axis=2)  # M×M
-    K = np.where(dist <= radius, weight[:, None], 0.0)
-    enough = (K > 0).sum(axis=0) >= 6
-    D = centroids[:, None, :] - at[None, :, :]  # M×M×3, centroid i relative to point j
-    A = np.concatenate([np.ones(D.shape[:2] + (1,)), D], axis=2)  # M×M×4
-    lhs = np.einsum("ij,ija,ijb->jab", K, A, A)  # M×4×4
-    lhs += ridge * K.sum(axis=0)[:, None, None] * np.diag([0.0, 1.0, 1.0, 1.0])
-    rhs = np.einsum("ij,ija,ic->jac", K, A, normals)  # M×4×3
-    ok = np.flatnonzero(enough)
+    dist2 = np.einsum("ijk,ijk->ij", D := centroids[:, None, :] - at[None, :, :], D)
+    K = np.where(dist2 <= radius**2, weight[:, None], 0.0)  # K[i, j]: fit i near point j
+    ok = np.flatnonzero((K > 0).sum(axis=0) >= 6)
     if ok.size == 0:
         return out
-    coef = np.linalg.solve(lhs[ok], rhs[ok])  # k×4×3
-    n = coef[:, 0, :]
+    G = np.concatenate([np.ones((m, 1)), centroids, normals,
+                        (centroids[:, :, None] * centroids[:, None, :]).reshape(m, 9),
+                        (centroids[:, :, None] * normals[:, None, :]).reshape(m, 9)], axis=1)
+    mo = K[:, ok].T @ G  # k×25 weighted sums
+    mo /= mo[:, :1]
+    cb, nb = mo[:, 1:4], mo[:, 4:7]
+    Scc = mo[:, 7:16].reshape(-1, 3, 3) - cb[:, :, None] * cb[:, None, :]
+    Scn = mo[:, 16:25].reshape(-1, 3, 3) - cb[:, :, None] * nb[:, None, :]
+    A = Scc + ridge * np.eye(3)  # k×3×3, positive definite
+    adj = _adjugate(A)
+    det = np.einsum("ki,ki->k", A[:, 0], adj[:, :, 0])
+    Bt = (adj @ Scn) / det[:, None, None]  # k×3×3: n ≈ a + (c − X)ᵀ Bᵀ
+    n = nb - np.einsum("ki,kij->kj", cb - at[ok], Bt)
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     sign = np.where(np.einsum("ij,ij->i", n, normals[ok]) < 0, -1.0, 1.0)
     out[ok] = n * sign[:, None]
     return out
-
-
-def _robust_planes(P: NDArray, d2: NDArray, near: NDArray, sigma: float, p: FusionParams
-                   ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-    """Gaussian-weighted plane per ray (weights from squared ray distances ``d2``, N×M),
-    refitted without the points off the plane (stripe ends biased by the gap, specks).
-    Returns centroids, eigenvalues, eigenvectors and weight sums."""
-    W = np.where(near & (d2 <= (3.0 * sigma) ** 2), np.exp(-0.5 * d2 / sigma**2), 0.0)
-    c, evals, evecs, wsum = _weighted_planes(P, W)
-    for _ in range(p.robust_iterations):
-        n0 = evecs[:, :, 0]
-        resid = P @ n0.T - np.einsum("ij,ij->i", n0, c)[None, :]
-        limit = np.maximum(3.0 * np.sqrt(np.maximum(evals[:, 0], 0.0)), p.min_outlier_mm)
-        W = np.where(np.abs(resid) <= limit[None, :], W, 0.0)
-        c, evals, evecs, wsum = _weighted_planes(P, W)
-    return c, evals, evecs, wsum
-
-
-def _weighted_planes(P: NDArray, W: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-    """Weighted centroid, covariance eigenvalues (ascending) and eigenvectors of the
-    points ``P`` (N×3) for each weight column of ``W`` (N×M): the paper's Eqs. 6-14."""
-    wsum = np.maximum(W.sum(axis=0), 1e-12)
-    c = (W.T @ P) / wsum[:, None]
-    # weighted second moments from the 6 distinct products (one matrix product)
-    ii, jj = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
-    m6 = (W.T @ (P[:, ii] * P[:, jj])) / wsum[:, None]
-    S = np.empty((len(wsum), 3, 3))
-    S[:, ii, jj] = m6
-    S[:, jj, ii] = m6
-    S -= c[:, :, None] * c[:, None, :]
-    evals, evecs = np.linalg.eigh(S)
-    return c, evals, evecs, wsum
-
 
 def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
          params: FusionParams | None = None) -> SeamPoints:
@@ -171,6 +146,10 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     :func:`motion_compensate`). Evaluates every ``pixel_step``-th px of the groove and
     always the pixel nearest the image centre column. A pixel whose nearby laser points
     do not span a surface (e.g. one stripe only: a line) gets no point.
+
+    The laser points are compared with the groove in undistorted normalized coordinates
+    (the groove's picked pixels are undistorted once; the points only divided by z), so
+    that no laser point has to be projected through the lens model.
     """
     p = params or FusionParams()
     if not groove.valid:
@@ -179,76 +158,86 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         return SeamPoints.failed(f"too few laser points ({len(laser)})")
     cam = calibration.camera
     px = groove.pixels
-    spacing = float(np.median(np.diff(px[:, 0]))) if len(px) > 1 else 1.0
+    n_px = len(px)
+    spacing = (px[-1, 0] - px[0, 0]) / (n_px - 1) if n_px > 1 else 1.0
     step = max(int(round(p.pixel_step / max(spacing, 1e-9))), 1)
     centre_idx = int(np.argmin(np.abs(px[:, 0] - cam.cx)))
-    pick = np.unique(np.r_[np.arange(0, len(px), step), centre_idx])
-    # one undistortion for the pixels and the ends of their gap widths
+    pick = np.arange(0, n_px, step)
+    if centre_idx % step:
+        pick = np.sort(np.r_[pick, centre_idx])
+    # one undistortion for the picked pixels and the ends of their gap widths (z = 1 rays)
     end0, end1 = _gap_ends(groove, pick)
-    all_rays = cam.rays(np.concatenate([px[pick], end0, end1]))
+    all_rays = cam.rays(np.concatenate([px[pick], end0, end1]), normalize=False)
     rays, ends0, ends1 = np.split(all_rays, 3)
+    gx, gy = rays[:, 0], rays[:, 1]  # the groove in normalized coordinates
+    if n_px > 1 and np.any(np.diff(gx) <= 0):
+        return SeamPoints.failed("the groove is not a function of the image column")
+    # each laser point's distance across the groove (normalized units, foreshortened by
+    # the groove's slope): points at the gap's edges are biased (the gap swallows part
+    # of the stripe's profile), so only points clear of the groove, and within the
+    # support of its rays
     P = laser.points_cam
-    radius_px = 1.2 * p.support_mm * cam.fx / float(np.median(P[:, 2]))
-    # a pinhole projection (distortion is a few px at most here) drops the points far
-    # from the groove before the exact projection of the rest
+    z = P[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        u0 = cam.fx * P[:, 0] / P[:, 2] + cam.cx
-        v0 = cam.fy * P[:, 1] / P[:, 2] + cam.cy
-    band = np.abs(v0 - np.interp(u0, px[:, 0], px[:, 1])) <= radius_px + 20.0
-    band &= (u0 >= px[0, 0] - radius_px - 20.0) & (u0 <= px[-1, 0] + radius_px + 20.0)
-    P = P[band]
-    if len(P) < p.min_points:
-        return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
-    uv = cam.project(P)
-    # the groove is a function of u: each point's offset across it, from the groove's v
-    # at the point's column (foreshortened by the groove's slope)
-    v_groove = np.interp(uv[:, 0], px[:, 0], px[:, 1], left=np.nan, right=np.nan)
-    slope = np.gradient(px[:, 1], px[:, 0]) if len(px) > 1 else np.zeros(1)
-    across = np.abs(uv[:, 1] - v_groove) / np.sqrt(1.0 + np.interp(uv[:, 0], px[:, 0],
-                                                                    slope) ** 2)
-    # stripe points at the gap's edges are biased (the gap swallows part of the stripe's
-    # profile): only points clear of the groove, and within the support of its rays
-    clearance = p.groove_clearance_px + 0.5 * np.nan_to_num(groove.median_width_px) \
+        x, y = P[:, 0] / z, P[:, 1] / z
+    slope = np.diff(gy) / np.diff(gx) if len(gx) > 1 else np.zeros(1)
+    slope = np.interp(x, 0.5 * (gx[1:] + gx[:-1]), slope) if len(gx) > 1 else 0.0
+    across = np.abs(y - np.interp(x, gx, gy, left=np.nan, right=np.nan)) / np.sqrt(
+        1.0 + slope**2)
+    width = groove.median_width_px
+    clearance = (p.groove_clearance_px + (0.5 * width if width == width else 0.0)) / cam.fy \
         if p.groove_clearance_px > 0 else -1.0
-    keep = (across > clearance) & (across <= radius_px)
-    P, uv = P[keep], uv[keep]
+    reach = min(p.support_mm, 3.0 * p.sigma_mm)  # no weight beyond 3σ
+    keep = (across > clearance) & (across * z <= 1.2 * reach) & (z > 0)
+    P, x = P[keep], x[keep]
     if len(P) < p.min_points:
         return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
-    # the pixels with enough points within the support radius (counted along u)
-    u_sorted = np.sort(uv[:, 0])
-    u_pick = px[pick, 0]
-    count = (np.searchsorted(u_sorted, u_pick + radius_px, side="right")
-             - np.searchsorted(u_sorted, u_pick - radius_px, side="left"))
-    supported = count >= p.min_points
-    if not np.any(supported):
+    # the picked pixels with enough points near them along the groove
+    x_sorted = np.sort(x)
+    origin = P.mean(axis=0)  # moments are taken about a point near the data (conditioning)
+    reach_x = 1.2 * reach / origin[2]
+    count = (np.searchsorted(x_sorted, gx + reach_x, side="right")
+             - np.searchsorted(x_sorted, gx - reach_x, side="left"))
+    supported = np.flatnonzero(count >= p.min_points)
+    if supported.size == 0:
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
+    P = P[(x >= gx[supported[0]] - reach_x) & (x <= gx[supported[-1]] + reach_x)]
     pick, rays = pick[supported], rays[supported]
     ends0, ends1 = ends0[supported], ends1[supported]
-    inside = (uv[:, 0] >= px[pick, 0].min() - radius_px) & (uv[:, 0] <= px[pick, 0].max()
-                                                              + radius_px)
-    P = P[inside]
-    proj = P @ rays.T  # N×M: distance² of each point to each ray is |P|² − (P·r)²
-    d2 = np.maximum(np.einsum("ij,ij->i", P, P)[:, None] - proj**2, 0.0)
-    near = d2 <= p.support_mm**2
-    ok = near.sum(axis=0) >= p.min_points
-    if not np.any(ok):
+    unit = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    Q = P - origin
+    # distance² of each point to each ray: |P|² − (P·r)²  (N×M)
+    d2 = np.maximum(np.einsum("ij,ij->i", P, P)[:, None] - (P @ unit.T) ** 2, 0.0)
+    inside = d2 <= reach**2
+    W = np.exp(d2 * (-0.5 / p.sigma_mm**2))
+    W *= inside
+    ok = np.flatnonzero(inside.sum(axis=0) >= p.min_points)
+    if ok.size == 0:
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
-    pick, rays, d2, near = pick[ok], rays[ok], d2[:, ok], near[:, ok]
+    pick, rays, W = pick[ok], rays[ok], W[:, ok]
     ends0, ends1 = ends0[ok], ends1[ok]
-    c, evals, evecs, wsum = _robust_planes(P, d2, near, p.sigma_mm, p)
+    F = _moment_features(Q)
+    c, S, wsum = _weighted_moments(F, W)
+    evals, evecs = np.linalg.eigh(S)
+    n, var = evecs[:, :, 0], evals[:, 0]
     spread = np.sqrt(np.maximum(evals[:, 1], 0.0))
-    good = (spread >= p.min_spread_mm) & (wsum >= p.min_weight)
-    n = evecs[:, :, 0]
+    for _ in range(p.robust_iterations):
+        # refit without the points off the plane (stripe ends biased by the gap, specks)
+        resid = Q @ n.T - np.einsum("ij,ij->i", n, c)
+        limit = np.maximum(3.0 * np.sqrt(np.maximum(var, 0.0)), p.min_outlier_mm)
+        W *= np.abs(resid) <= limit
+        c, S, wsum = _weighted_moments(F, W)
+        n, var = _inverse_iteration(S, n)
+    c = c + origin
     n = n * np.where(np.einsum("ij,ij->i", n, c) > 0, -1.0, 1.0)[:, None]  # toward camera
     denom = np.einsum("ij,ij->i", n, rays)
-    good &= np.abs(denom) > 1e-6
-    t = np.einsum("ij,ij->i", n, c) / np.where(good, denom, 1.0)
-    X = t[:, None] * rays
-    rms = np.sqrt(np.maximum(evals[:, 0], 0.0))
+    good = (spread >= p.min_spread_mm) & (wsum >= p.min_weight) & (np.abs(denom) > 1e-6)
     if not np.any(good):
         return SeamPoints.failed("the laser points near the groove do not span a surface "
                                  "(a single stripe)")
-    pick, X, normals, rms, wsum = pick[good], X[good], n[good], rms[good], wsum[good]
+    X = rays[good] * (np.einsum("ij,ij->i", n[good], c[good]) / denom[good])[:, None]
+    pick, normals, wsum = pick[good], n[good], wsum[good]
+    rms = np.sqrt(np.maximum(var[good], 0.0))
     if p.normal_field_mm:
         normals = _normal_field(c[good], normals, X, wsum, p.normal_field_mm)
     widths = _gap_widths(groove.width_px[pick], ends0[good], ends1[good], X, normals)
@@ -256,16 +245,74 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre)
 
 
+_II, _JJ = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
+
+
+def _moment_features(Q: NDArray) -> NDArray[np.float64]:
+    """[1, x, y, z, xx, xy, xz, yy, yz, zz] per point (N×10): the weighted sums of all
+    plane fits are then one matrix product."""
+    F = np.empty((len(Q), 10))
+    F[:, 0] = 1.0
+    F[:, 1:4] = Q
+    F[:, 4:] = Q[:, _II] * Q[:, _JJ]
+    return F
+
+
+def _weighted_moments(F: NDArray, W: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """Weighted centroids (M×3), covariances (M×3×3) and weight sums (M) of the points
+    behind the features ``F`` (N×10, :func:`_moment_features`), one fit per weight column
+    of ``W`` (N×M): the paper's Eqs. 6-14 (the normal is the covariance's eigenvector of
+    the smallest eigenvalue)."""
+    m = W.T @ F  # M×10
+    wsum = np.maximum(m[:, 0], 1e-12)
+    m = m / wsum[:, None]
+    c = m[:, 1:4]
+    S = np.empty((len(wsum), 3, 3))
+    S[:, _II, _JJ] = m[:, 4:]
+    S[:, _JJ, _II] = m[:, 4:]
+    S -= c[:, :, None] * c[:, None, :]
+    return c, S, wsum
+
+
+def _adjugate(S: NDArray) -> NDArray[np.float64]:
+    """Adjugates of symmetric 3×3 matrices (M×3×3): S·adj(S) = det(S)·I. Explicit
+    cofactors; numpy's batched LAPACK calls cost more than this for a few dozen 3×3."""
+    a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
+    d, e, f = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
+    adj = np.empty_like(S)
+    adj[:, 0, 0] = d * f - e * e
+    adj[:, 1, 1] = a * f - c * c
+    adj[:, 2, 2] = a * d - b * b
+    adj[:, 0, 1] = adj[:, 1, 0] = c * e - b * f
+    adj[:, 0, 2] = adj[:, 2, 0] = b * e - c * d
+    adj[:, 1, 2] = adj[:, 2, 1] = b * c - a * e
+    return adj
+
+
+def _inverse_iteration(S: NDArray, n0: NDArray) -> tuple[NDArray, NDArray]:
+    """Eigenvector of the smallest eigenvalue of each covariance ``S`` (M×3×3) from a
+    close start ``n0`` (M×3 unit, the normal before a robust refit), and its eigenvalue.
+
+    One step of inverse iteration (S⁻¹n ∝ adj(S)·n) reduces the error by λ₀/λ₁, the plane
+    residual² over the spread² (~1e-4 here): from a start within a degree, exact."""
+    n = np.einsum("kij,kj->ki", _adjugate(S), n0)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n *= np.where(np.einsum("ij,ij->i", n, n0) < 0, -1.0, 1.0)[:, None]
+    return n, np.einsum("ki,kij,kj->k", n, S, n)
+
 def _gap_ends(groove: GrooveDetection, pick: NDArray) -> tuple[NDArray, NDArray]:
     """The two pixels half a gap width to either side of each picked groove pixel,
     across the groove (the pixel itself where the width was not measured)."""
     px = groove.pixels
-    tangent = np.gradient(px, axis=0) if len(px) > 1 else np.array([[1.0, 0.0]])
-    t = tangent[pick] / np.maximum(np.linalg.norm(tangent[pick], axis=1, keepdims=True), 1e-9)
-    m = np.stack([-t[:, 1], t[:, 0]], axis=1)
-    half = 0.5 * np.nan_to_num(groove.width_px[pick])[:, None] * m
+    last = len(px) - 1
+    t = px[np.minimum(pick + 1, last)] - px[np.maximum(pick - 1, 0)] if last else \
+        np.array([[1.0, 0.0]])
+    w = groove.width_px[pick]
+    scale = np.where(np.isfinite(w), 0.5 * w, 0.0) / np.maximum(np.hypot(t[:, 0], t[:, 1]),
+                                                                1e-9)
+    half = np.empty_like(t)
+    half[:, 0], half[:, 1] = -t[:, 1] * scale, t[:, 0] * scale
     return px[pick] - half, px[pick] + half
-
 
 def _gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals: NDArray
                 ) -> NDArray[np.float64]:
