@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core import transforms
+from core import _planefit, transforms
 from core.calibfile import Calibration
 from core.groove import GrooveDetection
 from core.laser import LaserPoints
@@ -99,45 +99,6 @@ def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser
     return LaserPoints(points.points_cam + shift_cam, points.plane, points.uv)
 
 
-def _normal_field(centroids: NDArray, normals: NDArray, at: NDArray, weight: NDArray,
-                  radius: float, ridge: float = 0.05) -> NDArray[np.float64]:
-    """Normals at the points ``at`` (M×3) from a linear normal field fitted to the plane
-    fits (centroids and normals M×3, weights M; camera frame, mm).
-
-    A plane fit's normal is the surface normal at its weighted centroid, not at the ray's
-    intersection; on a curved surface with one-sided support the two differ (by
-    offset / radius). Fitting n(c) ≈ a + B (c − X_j) to the fits within ``radius`` mm
-    (weighted least squares, ridge ``ridge`` mm² on B) and taking a evaluates the normal
-    field at X_j itself (and averages the noise). In centred form a = n̄ − B (c̄ − X_j),
-    Bᵀ = (Σcc + ridge·I)⁻¹ Σcn, with all weighted moments from one matrix product.
-    """
-    out = normals.copy()
-    m = len(normals)
-    if m < 6:
-        return out
-    dist2 = np.einsum("ijk,ijk->ij", D := centroids[:, None, :] - at[None, :, :], D)
-    K = np.where(dist2 <= radius**2, weight[:, None], 0.0)  # K[i, j]: fit i near point j
-    ok = np.flatnonzero((K > 0).sum(axis=0) >= 6)
-    if ok.size == 0:
-        return out
-    G = np.concatenate([np.ones((m, 1)), centroids, normals,
-                        (centroids[:, :, None] * centroids[:, None, :]).reshape(m, 9),
-                        (centroids[:, :, None] * normals[:, None, :]).reshape(m, 9)], axis=1)
-    mo = K[:, ok].T @ G  # k×25 weighted sums
-    mo /= mo[:, :1]
-    cb, nb = mo[:, 1:4], mo[:, 4:7]
-    Scc = mo[:, 7:16].reshape(-1, 3, 3) - cb[:, :, None] * cb[:, None, :]
-    Scn = mo[:, 16:25].reshape(-1, 3, 3) - cb[:, :, None] * nb[:, None, :]
-    A = Scc + ridge * np.eye(3)  # k×3×3, positive definite
-    adj = _adjugate(A)
-    det = np.einsum("ki,ki->k", A[:, 0], adj[:, :, 0])
-    Bt = (adj @ Scn) / det[:, None, None]  # k×3×3: n ≈ a + (c − X)ᵀ Bᵀ
-    n = nb - np.einsum("ki,kij->kj", cb - at[ok], Bt)
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    sign = np.where(np.einsum("ij,ij->i", n, normals[ok]) < 0, -1.0, 1.0)
-    out[ok] = n * sign[:, None]
-    return out
-
 def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
          params: FusionParams | None = None) -> SeamPoints:
     """3D seam points for the groove pixels that have laser support (camera frame).
@@ -193,45 +154,29 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     if len(P) < p.min_points:
         return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
     # the picked pixels with enough points near them along the groove
-    x_sorted = np.sort(x)
+    order = np.argsort(x)
+    P, x = P[order], x[order]
     origin = P.mean(axis=0)  # moments are taken about a point near the data (conditioning)
     reach_x = 1.2 * reach / origin[2]
-    count = (np.searchsorted(x_sorted, gx + reach_x, side="right")
-             - np.searchsorted(x_sorted, gx - reach_x, side="left"))
-    supported = np.flatnonzero(count >= p.min_points)
+    # each picked pixel's candidates: the points within reach along the groove
+    lo = np.searchsorted(x, gx - reach_x, side="left")
+    hi = np.searchsorted(x, gx + reach_x, side="right")
+    supported = np.flatnonzero(hi - lo >= p.min_points)
     if supported.size == 0:
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
-    P = P[(x >= gx[supported[0]] - reach_x) & (x <= gx[supported[-1]] + reach_x)]
     pick, rays = pick[supported], rays[supported]
     ends0, ends1 = ends0[supported], ends1[supported]
     unit = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    Q = P - origin
-    # distance² of each point to each ray: |P|² − (P·r)²  (N×M)
-    d2 = np.maximum(np.einsum("ij,ij->i", P, P)[:, None] - (P @ unit.T) ** 2, 0.0)
-    inside = d2 <= reach**2
-    W = np.exp(d2 * (-0.5 / p.sigma_mm**2))
-    W *= inside
-    ok = np.flatnonzero(inside.sum(axis=0) >= p.min_points)
-    if ok.size == 0:
-        return SeamPoints.failed("no groove pixel has enough laser points near its ray")
-    pick, rays, W = pick[ok], rays[ok], W[:, ok]
-    ends0, ends1 = ends0[ok], ends1[ok]
-    F = _moment_features(Q)
-    c, S, wsum = _weighted_moments(F, W)
-    evals, evecs = np.linalg.eigh(S)
-    n, var = evecs[:, :, 0], evals[:, 0]
-    spread = np.sqrt(np.maximum(evals[:, 1], 0.0))
-    for _ in range(p.robust_iterations):
-        # refit without the points off the plane (stripe ends biased by the gap, specks)
-        resid = Q @ n.T - np.einsum("ij,ij->i", n, c)
-        limit = np.maximum(3.0 * np.sqrt(np.maximum(var, 0.0)), p.min_outlier_mm)
-        W *= np.abs(resid) <= limit
-        c, S, wsum = _weighted_moments(F, W)
-        n, var = _inverse_iteration(S, n)
-    c = c + origin
-    n = n * np.where(np.einsum("ij,ij->i", n, c) > 0, -1.0, 1.0)[:, None]  # toward camera
+    c, n, var, var1, wsum, count = _planefit.plane_fits(
+        P, P - origin, lo[supported], hi[supported], unit, reach, p.sigma_mm,
+        p.robust_iterations, p.min_outlier_mm)
+    c += origin
     denom = np.einsum("ij,ij->i", n, rays)
-    good = (spread >= p.min_spread_mm) & (wsum >= p.min_weight) & (np.abs(denom) > 1e-6)
+    with np.errstate(invalid="ignore"):
+        good = ((count >= p.min_points) & (var1 >= p.min_spread_mm**2)
+                & (wsum >= p.min_weight) & (np.abs(denom) > 1e-6))
+    if not np.any(count >= p.min_points):
+        return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     if not np.any(good):
         return SeamPoints.failed("the laser points near the groove do not span a surface "
                                  "(a single stripe)")
@@ -239,66 +184,12 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     pick, normals, wsum = pick[good], n[good], wsum[good]
     rms = np.sqrt(np.maximum(var[good], 0.0))
     if p.normal_field_mm:
-        normals = _normal_field(c[good], normals, X, wsum, p.normal_field_mm)
+        normals = _planefit.normal_field(c[good], normals, X, wsum, p.normal_field_mm,
+                                         0.05, 6)
     widths = _gap_widths(groove.width_px[pick], ends0[good], ends1[good], X, normals)
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
     return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre)
 
-
-_II, _JJ = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
-
-
-def _moment_features(Q: NDArray) -> NDArray[np.float64]:
-    """[1, x, y, z, xx, xy, xz, yy, yz, zz] per point (N×10): the weighted sums of all
-    plane fits are then one matrix product."""
-    F = np.empty((len(Q), 10))
-    F[:, 0] = 1.0
-    F[:, 1:4] = Q
-    F[:, 4:] = Q[:, _II] * Q[:, _JJ]
-    return F
-
-
-def _weighted_moments(F: NDArray, W: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """Weighted centroids (M×3), covariances (M×3×3) and weight sums (M) of the points
-    behind the features ``F`` (N×10, :func:`_moment_features`), one fit per weight column
-    of ``W`` (N×M): the paper's Eqs. 6-14 (the normal is the covariance's eigenvector of
-    the smallest eigenvalue)."""
-    m = W.T @ F  # M×10
-    wsum = np.maximum(m[:, 0], 1e-12)
-    m = m / wsum[:, None]
-    c = m[:, 1:4]
-    S = np.empty((len(wsum), 3, 3))
-    S[:, _II, _JJ] = m[:, 4:]
-    S[:, _JJ, _II] = m[:, 4:]
-    S -= c[:, :, None] * c[:, None, :]
-    return c, S, wsum
-
-
-def _adjugate(S: NDArray) -> NDArray[np.float64]:
-    """Adjugates of symmetric 3×3 matrices (M×3×3): S·adj(S) = det(S)·I. Explicit
-    cofactors; numpy's batched LAPACK calls cost more than this for a few dozen 3×3."""
-    a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
-    d, e, f = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
-    adj = np.empty_like(S)
-    adj[:, 0, 0] = d * f - e * e
-    adj[:, 1, 1] = a * f - c * c
-    adj[:, 2, 2] = a * d - b * b
-    adj[:, 0, 1] = adj[:, 1, 0] = c * e - b * f
-    adj[:, 0, 2] = adj[:, 2, 0] = b * e - c * d
-    adj[:, 1, 2] = adj[:, 2, 1] = b * c - a * e
-    return adj
-
-
-def _inverse_iteration(S: NDArray, n0: NDArray) -> tuple[NDArray, NDArray]:
-    """Eigenvector of the smallest eigenvalue of each covariance ``S`` (M×3×3) from a
-    close start ``n0`` (M×3 unit, the normal before a robust refit), and its eigenvalue.
-
-    One step of inverse iteration (S⁻¹n ∝ adj(S)·n) reduces the error by λ₀/λ₁, the plane
-    residual² over the spread² (~1e-4 here): from a start within a degree, exact."""
-    n = np.einsum("kij,kj->ki", _adjugate(S), n0)
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    n *= np.where(np.einsum("ij,ij->i", n, n0) < 0, -1.0, 1.0)[:, None]
-    return n, np.einsum("ki,kij,kj->k", n, S, n)
 
 def _gap_ends(groove: GrooveDetection, pick: NDArray) -> tuple[NDArray, NDArray]:
     """The two pixels half a gap width to either side of each picked groove pixel,

@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.columns import every_other_row
+from core.columns import sampled_columns
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,11 @@ class GrooveDetection:
     def median_width_px(self) -> float:
         """Median measured gap width (px), NaN when none was measured."""
         w = self.width_px[np.isfinite(self.width_px)]
-        return float(np.median(w)) if w.size else float("nan")
+        if not w.size:
+            return float("nan")
+        k = w.size // 2  # (np.partition: a fraction of np.median's overhead)
+        part = np.partition(w, [k - 1, k] if w.size % 2 == 0 else [k])
+        return float(0.5 * (part[k - 1] + part[k])) if w.size % 2 == 0 else float(part[k])
 
     @staticmethod
     def failed(reason: str) -> GrooveDetection:
@@ -121,7 +125,7 @@ def _darkest_rows(image: np.ndarray, cols: np.ndarray) -> np.ndarray:
     half the memory traffic of a full search.
     """
     h = image.shape[0]
-    r2 = 2 * np.argmin(every_other_row(image, cols), axis=1)
+    r2 = 2 * np.argmin(sampled_columns(image, cols), axis=1)
     cand = np.clip(r2[:, None] + np.array([-1, 0, 1])[None, :], 0, h - 1)
     return cand[np.arange(cols.size), np.argmin(image[cand, cols[:, None]], axis=1)]
 

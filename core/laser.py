@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.calibfile import Calibration
-from core.columns import every_other_row
+from core.columns import sampled_columns
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,8 @@ class StripeParams:
     min_peak: float = 40.0  # DN (8-bit scale) a stripe peak must reach
     min_relative_peak: float = 0.3  # … and this fraction of the frame's stripe level
     separation_px: int = 12  # rows between the two peaks of a column
+    search_row_step: int = 4  # rows between samples of the coarse peak search (keep it
+    # below the stripe's width along a column: the centroid is then full resolution)
     window: int = 10  # half window of the centroid (rows)
     angle_range_deg: float = 25.0  # search around each plane's expected image direction
     hough_rho_px: float = 4.0
@@ -78,29 +80,41 @@ def expected_slopes(calibration: Calibration) -> NDArray[np.float64]:
     return np.array(out)
 
 
-def _polyfit(x: np.ndarray, y: np.ndarray, deg: int) -> np.ndarray:
-    """Least-squares polynomial (highest power first, as numpy's), centred for
-    conditioning: returns (coefficients, centre) packed as an array [centre, c_deg..c_0]."""
-    x0 = float(x.mean()) if x.size else 0.0
-    V = np.vander(x - x0, deg + 1)
-    # normal equations: a (deg+1)² solve (x is centred, and a few hundred px wide)
-    coef = np.linalg.solve(V.T @ V + 1e-9 * np.eye(deg + 1), V.T @ y)
-    return np.r_[x0, coef]
+@dataclass(frozen=True)
+class _Quadratic:
+    """v(u) = a·t² + b·t + c with t = u − u0 (centred for conditioning)."""
 
+    u0: float
+    a: float
+    b: float
+    c: float
 
-def _polyval(packed: np.ndarray, x: np.ndarray) -> np.ndarray:
-    x0, coef = packed[0], packed[1:]
-    out = np.zeros_like(np.asarray(x, dtype=np.float64))
-    for c in coef:
-        out = out * (x - x0) + c
-    return out
+    @staticmethod
+    def fit(u: np.ndarray, v: np.ndarray) -> _Quadratic:
+        """Least squares from the normal equations (closed form: a 3×3 solve by numpy's
+        LAPACK costs more than the whole sum for a few hundred points)."""
+        u0 = float(u.mean())
+        t = u - u0
+        t2 = t * t
+        s1, s2, s3, s4 = float(t.sum()), float(t2.sum()), float(t2 @ t), float(t2 @ t2)
+        b0, b1, b2 = float(v.sum()), float(t @ v), float(t2 @ v)
+        s0 = float(u.size)
+        # Cramer's rule on [[s4, s3, s2], [s3, s2, s1], [s2, s1, s0]]·(a, b, c) = (b2, b1, b0)
+        m00, m01, m02 = s2 * s0 - s1 * s1, s3 * s0 - s1 * s2, s3 * s1 - s2 * s2
+        det = s4 * m00 - s3 * m01 + s2 * m02
+        if abs(det) < 1e-12 * max(s4 * s2 * s0, 1e-300):  # all u (nearly) equal
+            return _Quadratic(u0, 0.0, 0.0, b0 / max(s0, 1.0))
+        a = (b2 * m00 - s3 * (b1 * s0 - s1 * b0) + s2 * (b1 * s1 - s2 * b0)) / det
+        b = (s4 * (b1 * s0 - s1 * b0) - b2 * m01 + s2 * (s3 * b0 - b1 * s2)) / det
+        c = (s4 * (s2 * b0 - s1 * b1) - s3 * (s3 * b0 - s1 * b2) + s2 * (s3 * b1 - s2 * b2)) / det
+        return _Quadratic(u0, a, b, c)
 
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        t = u - self.u0
+        return (self.a * t + self.b) * t + self.c
 
-def _polyslope(packed: np.ndarray, x: np.ndarray) -> np.ndarray:
-    x0, coef = packed[0], packed[1:]
-    deg = coef.size - 1
-    return _polyval(np.r_[x0, coef[:-1] * np.arange(deg, 0, -1)], x) if deg > 0 else \
-        np.zeros_like(np.asarray(x, dtype=np.float64))
+    def slope(self, u: np.ndarray) -> np.ndarray:
+        return 2.0 * self.a * (u - self.u0) + self.b
 
 
 def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
@@ -108,47 +122,55 @@ def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
     """Two brightest, separated peaks per sampled column: (index into ``cols``, centre
     row, peak value).
 
-    The peaks are searched on every other row (a stripe is several pixels wide), their
-    centroids computed on the full-resolution column around them.
+    The peaks are searched on every ``search_row_step``-th row (a stripe is several
+    pixels wide), their centroids computed on the full-resolution column around them.
     """
     h = image.shape[0]
     n = cols.size
-    work = every_other_row(image, cols)  # n × h/2, one row per column (a copy)
+    rs = max(int(p.search_row_step), 1)
+    work = sampled_columns(image, cols, rs)  # n × h/rs, one row per column (a copy)
     idx = np.arange(n)
     out_c, out_v, out_i = [], [], []
     win_half = p.window
     offs = np.arange(-win_half, win_half + 1)
-    sep = np.arange(-(p.separation_px // 2), p.separation_px // 2 + 1)
-    for _ in range(2):
-        r2 = np.argmax(work, axis=1)
-        rows = np.clip(2 * r2, 0, h - 1)
-        win = np.clip(rows[:, None] + offs[None, :], 0, h - 1)
-        vals = image[win, cols[:, None]].astype(np.float32)
+    offs32 = offs.astype(np.float32)
+    half_sep = -(-p.separation_px // rs)  # samples blanked either side of a peak
+    sep = np.arange(-half_sep, half_sep + 1)
+    flat = image.reshape(-1) if image.flags.c_contiguous else None
+    for k in range(2):
+        rsamp = np.argmax(work, axis=1)
+        # (a window cut by the border would be biased; its centre is dropped below)
+        rows = np.clip(rs * rsamp, win_half, h - 1 - win_half)
+        win = rows[:, None] + offs[None, :]
+        vals = (flat[win * image.shape[1] + cols[:, None]] if flat is not None
+                else image[win, cols[:, None]]).astype(np.float32)
         peak = vals.max(axis=1)
-        wts = np.clip(vals - 0.5 * peak[:, None], 0.0, None)
-        wsum = wts.sum(axis=1)
-        centre = rows + (wts @ offs.astype(np.float32)) / np.maximum(wsum, 1e-6)
+        wts = np.maximum(vals - 0.5 * peak[:, None], 0.0)
+        centre = rows + (wts @ offs32) / np.maximum(wts.sum(axis=1), 1e-6)
         # a centroid window cut by the image border is biased: no centre there
         inside = (centre >= win_half) & (centre < h - 1 - win_half)
         out_c.append(idx[inside])
         out_v.append(centre[inside])
         out_i.append(peak[inside])
-        # blank this peak (and its flanks) before looking for the second one
-        work[idx[:, None], np.clip(r2[:, None] + sep[None, :], 0, work.shape[1] - 1)] = 0
+        if k == 0:  # blank this peak (and its flanks) before looking for the second one
+            work[idx[:, None], np.clip(rsamp[:, None] + sep[None, :], 0,
+                                       work.shape[1] - 1)] = 0
     return np.concatenate(out_c), np.concatenate(out_v).astype(np.float64), np.concatenate(out_i)
 
 
 def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
-                taken: np.ndarray, image_diag: float) -> np.ndarray:
-    """Indices of the peaks that form the stripe whose image slope is about ``slope``.
+                taken: np.ndarray, image_diag: float) -> tuple[np.ndarray, _Quadratic | None]:
+    """Indices of the peaks that form the stripe whose image slope is about ``slope``,
+    and the stripe's quadratic v(u).
 
     A Hough search over lines within ±``angle_range_deg`` of the expected direction (the
     real direction depends on the surface) finds the stripe; a quadratic fitted with
     shrinking tolerance then follows its bend on curved parts.
     """
+    none = np.zeros(0, np.intp), None
     free = np.flatnonzero(~taken)
     if free.size < 6:
-        return np.zeros(0, np.intp)
+        return none
     # the Hough search only seeds the fit: every other peak and 2° steps are plenty
     pts = np.stack([u[free[::2]], v[free[::2]]], axis=1).astype(np.float32).reshape(-1, 1, 2)
     theta0 = (np.arctan(slope) + np.pi / 2) % np.pi
@@ -157,17 +179,18 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     lines = cv2.HoughLinesPointSet(pts, 1, 1, -image_diag, image_diag, p.hough_rho_px,
                                    lo, hi, np.radians(2.0))
     if lines is None or lines.size == 0:
-        return np.zeros(0, np.intp)
+        return none
     _votes, rho, theta = lines.reshape(-1, 3)[0]
-    dist = np.abs(u[free] * np.cos(theta) + v[free] * np.sin(theta) - rho)
-    inl = free[dist <= 3 * p.hough_rho_px]
+    uf, vf = u[free], v[free]
+    inl = np.abs(uf * np.cos(theta) + vf * np.sin(theta) - rho) <= 3 * p.hough_rho_px
     tol0 = p.fit_tolerance_px
+    quad = None
     for tol in (6 * tol0, 2 * tol0, tol0):
-        if inl.size < 6:
-            return np.zeros(0, np.intp)
-        coef = _polyfit(u[inl], v[inl], 2)
-        inl = free[np.abs(_polyval(coef, u[free]) - v[free]) <= tol]
-    return inl
+        if np.count_nonzero(inl) < 6:
+            return none
+        quad = _Quadratic.fit(uf[inl], vf[inl])
+        inl = np.abs(quad(uf) - vf) <= tol
+    return free[inl], quad
 
 
 def extract_stripes(image: np.ndarray, calibration: Calibration,
@@ -187,39 +210,43 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
     u_cols = np.arange(0, w, step, dtype=np.float64)
     c, v, peak = _column_peaks(image, u_cols.astype(np.intp), p)
     peak = peak * scale
-    level = float(np.percentile(peak, 90)) if peak.size else 0.0
+    k90 = int(0.9 * (peak.size - 1))
+    level = float(np.partition(peak, k90)[k90]) if peak.size else 0.0  # 90th percentile
     strong = peak >= max(p.min_peak, p.min_relative_peak * level)
     u = u_cols[c]
     taken = ~strong
     slopes = expected_slopes(calibration)
     stripes: list[Stripe] = []
+    curves: dict[int, _Quadratic] = {}
     reasons: dict[int, str] = {}
     # a fixed order (steepest expected stripe first); the planes share no peaks, as the
     # taken ones are removed and the crossing is dropped below
     for i in np.argsort(-np.abs(slopes)):
-        inl = _fit_stripe(u, v, float(slopes[i]), p, taken, float(np.hypot(w, h)))
-        if inl.size == 0:
+        inl, quad = _fit_stripe(u, v, float(slopes[i]), p, taken, float(np.hypot(w, h)))
+        if quad is None:
             reasons[int(i)] = "no stripe of this plane's direction in the image"
+        else:
+            curves[int(i)] = quad
         taken[inl] = True
         order = inl[np.argsort(u[inl])]
         stripes.append(Stripe(int(i), np.stack([u[order], v[order]], axis=1), peak[order]))
     stripes.sort(key=lambda s: s.plane)
-    if len(stripes) == 2 and all(len(s.uv) >= 6 for s in stripes):
-        stripes = _drop_crossing(stripes, 1.5 * p.separation_px)
+    if len(curves) == 2:
+        stripes = _drop_crossing(stripes, curves, 1.5 * p.separation_px)
     return StripeSet(tuple(stripes), reasons)
 
 
-def _drop_crossing(stripes: list[Stripe], clearance_px: float) -> list[Stripe]:
+def _drop_crossing(stripes: list[Stripe], curves: dict[int, _Quadratic],
+                   clearance_px: float) -> list[Stripe]:
     """Where the two stripes cross their profiles merge and the centres are biased:
-    drop each stripe's points within ``clearance_px`` of the other stripe."""
+    drop each stripe's points within ``clearance_px`` of the other stripe's curve."""
     out = []
     for s, other in ((stripes[0], stripes[1]), (stripes[1], stripes[0])):
-        coef = _polyfit(other.uv[:, 0], other.uv[:, 1], 2)
-        slope = _polyslope(coef, s.uv[:, 0])
-        dist = np.abs(s.uv[:, 1] - _polyval(coef, s.uv[:, 0])) / np.sqrt(1 + slope**2)
+        curve, u = curves[other.plane], s.uv[:, 0]
+        dist = np.abs(s.uv[:, 1] - curve(u)) / np.sqrt(1 + curve.slope(u) ** 2)
         keep = dist > clearance_px
         out.append(Stripe(s.plane, s.uv[keep], s.intensity[keep]))
-    return sorted(out, key=lambda s: s.plane)
+    return out
 
 
 @dataclass(frozen=True)
@@ -245,13 +272,17 @@ class LaserPoints:
 
 
 def triangulate(stripes: StripeSet, calibration: Calibration) -> LaserPoints:
-    """3D points of every stripe centre on its calibrated light plane."""
-    parts = []
-    for s in stripes.stripes:
-        if not len(s.uv):
-            continue
-        rays = calibration.camera.rays(s.uv, normalize=False)
-        q = calibration.laser_planes[s.plane].intersect_rays(rays)
-        ok = np.all(np.isfinite(q), axis=1)
-        parts.append(LaserPoints(q[ok], np.full(int(ok.sum()), s.plane, np.intp), s.uv[ok]))
-    return LaserPoints.concat(parts)
+    """3D points of every stripe centre on its calibrated light plane (one undistortion
+    for all stripes)."""
+    parts = [s for s in stripes.stripes if len(s.uv)]
+    if not parts:
+        return LaserPoints.concat([])
+    uv = np.concatenate([s.uv for s in parts])
+    plane = np.concatenate([np.full(len(s.uv), s.plane, np.intp) for s in parts])
+    rays = calibration.camera.rays(uv, normalize=False)
+    q = np.full_like(rays, np.nan)
+    for s in parts:
+        sel = plane == s.plane
+        q[sel] = calibration.laser_planes[s.plane].intersect_rays(rays[sel])
+    ok = np.all(np.isfinite(q), axis=1)
+    return LaserPoints(q[ok], plane[ok], uv[ok])
