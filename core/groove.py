@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.columns import sampled_columns
+from core.columns import darkest_rows
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,7 @@ def _darkest_rows(image: np.ndarray, cols: np.ndarray) -> np.ndarray:
     half the memory traffic of a full search.
     """
     h = image.shape[0]
-    r2 = 2 * np.argmin(sampled_columns(image, cols), axis=1)
+    r2 = darkest_rows(image, cols, 2)
     cand = np.clip(r2[:, None] + np.array([-1, 0, 1])[None, :], 0, h - 1)
     return cand[np.arange(cols.size), np.argmin(image[cand, cols[:, None]], axis=1)]
 

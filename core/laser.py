@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.calibfile import Calibration
-from core.columns import sampled_columns
+from core.columns import brightest_rows
 
 
 @dataclass(frozen=True)
@@ -128,19 +128,18 @@ def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
     h = image.shape[0]
     n = cols.size
     rs = max(int(p.search_row_step), 1)
-    work = sampled_columns(image, cols, rs)  # n × h/rs, one row per column (a copy)
     idx = np.arange(n)
     out_c, out_v, out_i = [], [], []
     win_half = p.window
     offs = np.arange(-win_half, win_half + 1)
     offs32 = offs.astype(np.float32)
-    half_sep = -(-p.separation_px // rs)  # samples blanked either side of a peak
-    sep = np.arange(-half_sep, half_sep + 1)
     flat = image.reshape(-1) if image.flags.c_contiguous else None
-    for k in range(2):
-        rsamp = np.argmax(work, axis=1)
+    first = brightest_rows(image, cols, rs)
+    # the second peak: the brightest sample farther than separation_px from the first
+    second = brightest_rows(image, cols, rs, first, p.separation_px)
+    for found in (first, second):
         # (a window cut by the border would be biased; its centre is dropped below)
-        rows = np.clip(rs * rsamp, win_half, h - 1 - win_half)
+        rows = np.clip(found, win_half, h - 1 - win_half)
         win = rows[:, None] + offs[None, :]
         vals = (flat[win * image.shape[1] + cols[:, None]] if flat is not None
                 else image[win, cols[:, None]]).astype(np.float32)
@@ -148,13 +147,10 @@ def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
         wts = np.maximum(vals - 0.5 * peak[:, None], 0.0)
         centre = rows + (wts @ offs32) / np.maximum(wts.sum(axis=1), 1e-6)
         # a centroid window cut by the image border is biased: no centre there
-        inside = (centre >= win_half) & (centre < h - 1 - win_half)
+        inside = (centre >= win_half) & (centre < h - 1 - win_half) & (found >= 0)
         out_c.append(idx[inside])
         out_v.append(centre[inside])
         out_i.append(peak[inside])
-        if k == 0:  # blank this peak (and its flanks) before looking for the second one
-            work[idx[:, None], np.clip(rsamp[:, None] + sep[None, :], 0,
-                                       work.shape[1] - 1)] = 0
     return np.concatenate(out_c), np.concatenate(out_v).astype(np.float64), np.concatenate(out_i)
 
 
