@@ -13,6 +13,8 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from core import _lens
+
 _DIST_SIZES = (4, 5, 8, 12, 14)
 #: Pixel reprojection tolerance of the iterative undistortion.
 RAY_TOLERANCE_PX = 1e-6
@@ -123,9 +125,10 @@ class CameraModel:
     def normalized(self, uv: ArrayLike) -> NDArray[np.float64]:
         """Undistorted normalized coordinates ``(x/z, y/z)`` (…×2) of pixels ``uv`` (…×2).
 
-        OpenCV's iterative undistortion run to convergence, then checked by projecting
-        back; any pixel whose ray does not reproject within 1e-3 px is refined by
-        Gauss-Newton steps, so the result is accurate to 1e-3 px everywhere in the image.
+        For the 4/5-coefficient models, Newton's method on the model itself (compiled,
+        to 1e-4 px reprojection); any pixel where it does not converge, and the 8/12/14-
+        coefficient models, go through OpenCV's iterative undistortion run to convergence
+        and Gauss-Newton refinement. Accurate to 1e-3 px everywhere in the image.
         """
         uv = np.asarray(uv, dtype=np.float64)
         if uv.shape[-1] != 2:
@@ -133,8 +136,16 @@ class CameraModel:
         flat = uv.reshape(-1, 2)
         if flat.shape[0] == 0:
             return np.zeros((*uv.shape[:-1], 2))
-        xy = _undistort_normalized(flat, self.K, self.dist)
-        xy = self._refine(xy, flat)
+        d = self.dist
+        if d.size <= 5:  # compiled Newton inverse of the same model; OpenCV where it fails
+            k3 = float(d[4]) if d.size == 5 else 0.0
+            xy, bad = _lens.undistort(np.ascontiguousarray(flat), self.fx, self.fy, self.cx,
+                                      self.cy, float(d[0]), float(d[1]), float(d[2]),
+                                      float(d[3]), k3, 1e-4)
+            if np.any(bad):
+                xy[bad] = self._refine(_undistort_normalized(flat[bad], self.K, d), flat[bad])
+        else:
+            xy = self._refine(_undistort_normalized(flat, self.K, d), flat)
         return xy.reshape(*uv.shape[:-1], 2)
 
     def rays(self, uv: ArrayLike, normalize: bool = True) -> NDArray[np.float64]:

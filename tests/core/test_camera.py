@@ -93,3 +93,20 @@ def test_projection_is_opencvs(dist) -> None:
     p = np.c_[rng.uniform(-12, 12, (2000, 2)), rng.uniform(20, 40, 2000)]
     ref, _ = cv2.projectPoints(p.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), cam.K, dist)
     assert np.abs(cam.project(p) - ref.reshape(-1, 2)).max() < 1e-9
+
+
+def test_pixels_newton_cannot_invert_fall_back_to_opencv(monkeypatch) -> None:
+    from core import _lens
+
+    cam = STRONG
+    uv = np.array([[5.0, 7.0], [cam.width / 2 + 3.3, cam.height / 2 - 1.1],
+                   [cam.width - 2.0, 1.0]])
+    fast = cam.normalized(uv)
+
+    def fails_everywhere(uv, *args):
+        return np.full((len(uv), 2), np.nan), np.ones(len(uv), bool)
+
+    monkeypatch.setattr(_lens, "undistort", fails_everywhere)
+    slow = cam.normalized(uv)
+    np.testing.assert_allclose(cam.project(np.column_stack([slow, np.ones(3)])), uv, atol=1e-3)
+    np.testing.assert_allclose(slow, fast, atol=1e-6)
