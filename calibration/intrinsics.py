@@ -1,0 +1,167 @@
+"""Camera intrinsics by Zhang's method (``cv2.calibrateCamera``) from chessboard views.
+
+Corners are found and refined per image; views whose reprojection error stands out are
+rejected one at a time (worst first) and the camera recalibrated; the result reports
+the RMS, each view's error, the rejected views and why, and warns when the views do not
+cover the image or the board is never tilted (focal length and distortion are then
+poorly determined).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from calibration.board import SUBPIX_CRITERIA, SUBPIX_WINDOW, Chessboard, find_corners
+from calibration.errors import CalibrationError
+from core.camera import CameraModel
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class IntrinsicsOptions:
+    """``reject_factor``: a view is an outlier if its RMS exceeds this × the median view
+    RMS (and ``reject_min_px``); ``None`` keeps every view. ``flags``: cv2.CALIB_*."""
+
+    window: tuple[int, int] = (7, 7)
+    criteria: tuple[int, int, float] = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT,
+                                        100, 1e-3)
+    flags: int = 0
+    reject_factor: float | None = 2.5
+    reject_min_px: float = 0.3
+    min_views: int = 3
+    min_coverage: float = 0.5  # fraction of a 5×5 grid over the image the corners reach
+    min_tilt_deg: float = 10.0
+
+    @classmethod
+    def opencv_sample_test(cls) -> IntrinsicsOptions:
+        """The settings of OpenCV's own test on its sample images: cornerSubPix window
+        (5, 5), EPS+COUNT 30 / 0.1, flags 0, no rejection."""
+        return cls(window=SUBPIX_WINDOW, criteria=SUBPIX_CRITERIA, reject_factor=None)
+
+
+@dataclass(frozen=True)
+class ViewResult:
+    """One board view: its file ``name``, reprojection RMS (px) and the board pose
+    ``T_camera_board`` (4×4, mm) in the calibrated camera."""
+
+    name: str
+    rms_px: float
+    T_camera_board: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class IntrinsicsResult:
+    """The calibrated camera, overall RMS reprojection error (px), the views used, the
+    views rejected with the reason (name → reason), and warnings."""
+
+    camera: CameraModel
+    rms_px: float
+    views: tuple[ViewResult, ...]
+    rejected: dict[str, str]
+    warnings: tuple[str, ...]
+
+
+def _pose(rvec: np.ndarray, tvec: np.ndarray) -> NDArray[np.float64]:
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(rvec)[0]
+    T[:3, 3] = np.asarray(tvec).reshape(3)
+    return T
+
+
+def calibrate_intrinsics(images: Sequence[tuple[str, np.ndarray]], board: Chessboard,
+                         options: IntrinsicsOptions | None = None,
+                         progress: Progress | None = None) -> IntrinsicsResult:
+    """Calibrate from named grey images (name, H×W uint8/uint16) of ``board``.
+
+    Raises :class:`CalibrationError` for images of different sizes, a board found in
+    fewer than ``min_views`` images (naming the images without it), or a calibration
+    that does not converge.
+    """
+    opt = options or IntrinsicsOptions()
+    if not images:
+        raise CalibrationError("no board images given")
+    sizes = {img.shape[:2] for _, img in images}
+    if len(sizes) > 1:
+        listing = ", ".join(f"{name} {img.shape[1]}×{img.shape[0]}" for name, img in images)
+        raise CalibrationError(f"board images have different sizes: {listing}")
+    h, w = images[0][1].shape[:2]
+    found: list[tuple[str, NDArray]] = []
+    rejected: dict[str, str] = {}
+    for name, img in images:
+        c = find_corners(img, board, opt.window, opt.criteria)
+        if progress:
+            progress(name)
+        if c.found:
+            found.append((name, c.uv))
+        else:
+            rejected[name] = c.reason
+    if len(found) < opt.min_views:
+        missing = ", ".join(rejected) or "none"
+        raise CalibrationError(
+            f"the {board.cols}×{board.rows} board was found in {len(found)} of "
+            f"{len(images)} images, at least {opt.min_views} are needed "
+            f"(not found in: {missing})")
+    obj = board.object_points()
+    while True:
+        result = _calibrate(found, obj, (w, h), opt.flags)
+        rms, K, dist, per_view, poses = result
+        if opt.reject_factor is None or len(found) <= opt.min_views:
+            break
+        worst = int(np.argmax(per_view))
+        limit = max(opt.reject_factor * float(np.median(per_view)), opt.reject_min_px)
+        if per_view[worst] <= limit:
+            break
+        rejected[found[worst][0]] = (f"reprojection error {per_view[worst]:.3f} px, over "
+                                     f"{limit:.3f} px ({opt.reject_factor:g}× the median)")
+        del found[worst]
+    camera = CameraModel((w, h), K, dist.reshape(-1)[:5] if dist.size >= 5 else dist)
+    views = tuple(ViewResult(name, float(e), T)
+                  for (name, _), e, T in zip(found, per_view, poses, strict=True))
+    return IntrinsicsResult(camera, float(rms), views, rejected,
+                            _warnings(found, views, (w, h), opt))
+
+
+def _calibrate(found: list[tuple[str, NDArray]], obj: NDArray, size: tuple[int, int],
+               flags: int) -> tuple[float, NDArray, NDArray, NDArray, list[NDArray]]:
+    objpoints = [obj] * len(found)
+    imgpoints = [uv.astype(np.float32).reshape(-1, 1, 2) for _, uv in found]
+    try:
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(objpoints, imgpoints, size, None,
+                                                         None, flags=flags)
+    except cv2.error as e:
+        names = ", ".join(name for name, _ in found)
+        raise CalibrationError(f"calibration failed on {names}: {e.err}") from None
+    if not np.all(np.isfinite(K)) or not np.all(np.isfinite(dist)):
+        raise CalibrationError("calibration did not converge (degenerate views?)")
+    per_view = []
+    for (_, uv), r, t in zip(found, rvecs, tvecs, strict=True):
+        proj, _ = cv2.projectPoints(obj, r, t, K, dist)
+        per_view.append(float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - uv) ** 2,
+                                                      axis=1)))))
+    poses = [_pose(r, t) for r, t in zip(rvecs, tvecs, strict=True)]
+    return float(rms), K, dist, np.array(per_view), poses
+
+
+def _warnings(found: list[tuple[str, NDArray]], views: tuple[ViewResult, ...],
+              size: tuple[int, int], opt: IntrinsicsOptions) -> tuple[str, ...]:
+    w, h = size
+    uv = np.vstack([c for _, c in found])
+    cells = np.unique(np.clip((uv[:, 0] * 5 // w), 0, 4) * 5 + np.clip(uv[:, 1] * 5 // h, 0, 4))
+    out = []
+    coverage = cells.size / 25.0
+    if coverage < opt.min_coverage:
+        out.append(f"the board views cover {coverage:.0%} of the image (5×5 grid); "
+                   "distortion is poorly determined away from them: add views near the "
+                   "edges and corners")
+    tilts = [np.degrees(np.arccos(abs(v.T_camera_board[2, 2]))) for v in views]
+    if max(tilts) < opt.min_tilt_deg:
+        out.append(f"the board is never tilted more than {max(tilts):.1f}° toward the "
+                   "camera; focal length and principal point are poorly determined: add "
+                   "views tilted 20–45°")
+    return tuple(out)
