@@ -137,6 +137,11 @@ def serve(
                 log_level="info")
 
 
+from backend.cli_calibrate import app as _calibrate_app  # noqa: E402
+
+app.add_typer(_calibrate_app, name="calibrate")
+
+
 def main() -> None:
     app()
 

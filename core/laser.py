@@ -17,7 +17,7 @@ the plane.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -189,28 +189,36 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     return free[inl], quad
 
 
-def extract_stripes(image: np.ndarray, calibration: Calibration,
-                    params: StripeParams | None = None) -> StripeSet:
-    """Stripe centres of a laser frame (H×W uint8/uint16), one stripe per light plane."""
-    p = params or StripeParams()
+def _check_image(image: np.ndarray) -> None:
     if not isinstance(image, np.ndarray) or image.ndim != 2:
         raise ValueError(f"image must be a 2-D array, got {getattr(image, 'shape', None)}")
     if image.dtype not in (np.uint8, np.uint16):
         raise ValueError(f"image must be uint8 or uint16, got {image.dtype}")
-    h, w = image.shape
-    if (w, h) != calibration.image_size:
-        raise ValueError(f"image is {w}×{h}, the calibration is for "
-                         f"{calibration.image_size[0]}×{calibration.image_size[1]}")
+
+
+def _strong_peaks(image: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]:
+    """Column peaks (u, v px; peak on the 8-bit scale) and the mask of the weak ones."""
     scale = 255.0 / np.iinfo(image.dtype).max
     step = max(int(p.column_step), 1)
-    u_cols = np.arange(0, w, step, dtype=np.float64)
+    u_cols = np.arange(0, image.shape[1], step, dtype=np.float64)
     c, v, peak = _column_peaks(image, u_cols.astype(np.intp), p)
     peak = peak * scale
     k90 = int(0.9 * (peak.size - 1))
     level = float(np.partition(peak, k90)[k90]) if peak.size else 0.0  # 90th percentile
     strong = peak >= max(p.min_peak, p.min_relative_peak * level)
-    u = u_cols[c]
-    taken = ~strong
+    return u_cols[c], v, peak, ~strong
+
+
+def extract_stripes(image: np.ndarray, calibration: Calibration,
+                    params: StripeParams | None = None) -> StripeSet:
+    """Stripe centres of a laser frame (H×W uint8/uint16), one stripe per light plane."""
+    p = params or StripeParams()
+    _check_image(image)
+    h, w = image.shape
+    if (w, h) != calibration.image_size:
+        raise ValueError(f"image is {w}×{h}, the calibration is for "
+                         f"{calibration.image_size[0]}×{calibration.image_size[1]}")
+    u, v, peak, taken = _strong_peaks(image, p)
     slopes = expected_slopes(calibration)
     stripes: list[Stripe] = []
     curves: dict[int, _Quadratic] = {}
@@ -230,6 +238,32 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
     if len(curves) == 2:
         stripes = _drop_crossing(stripes, curves, 1.5 * p.separation_px)
     return StripeSet(tuple(stripes), reasons)
+
+
+def extract_lines(image: np.ndarray, n_lines: int = 2, params: StripeParams | None = None
+                  ) -> list[Stripe]:
+    """Stripes of a laser image without a calibration (e.g. on a calibration board): the
+    ``n_lines`` strongest stripe curves of any direction, ordered by their image angle
+    (atan of the mean slope dv/du, ascending); ``plane`` is that rank. Fewer are returned
+    when fewer are found; the crossing of two stripes is dropped from both."""
+    p = replace(params or StripeParams(), angle_range_deg=90.0)
+    _check_image(image)
+    h, w = image.shape
+    u, v, peak, taken = _strong_peaks(image, p)
+    found: list[tuple[np.ndarray, _Quadratic]] = []
+    for _ in range(n_lines):
+        inl, quad = _fit_stripe(u, v, 0.0, p, taken, float(np.hypot(w, h)))
+        if quad is None:
+            break
+        taken[inl] = True
+        found.append((inl[np.argsort(u[inl])], quad))
+    found.sort(key=lambda f: float(np.arctan(f[1].slope(u[f[0]]).mean())))
+    stripes = [Stripe(k, np.stack([u[i], v[i]], axis=1), peak[i])
+               for k, (i, _) in enumerate(found)]
+    if len(stripes) == 2:
+        stripes = _drop_crossing(stripes, {k: q for k, (_, q) in enumerate(found)},
+                                 1.5 * p.separation_px)
+    return stripes
 
 
 def _drop_crossing(stripes: list[Stripe], curves: dict[int, _Quadratic],
