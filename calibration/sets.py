@@ -84,13 +84,13 @@ def read_laser_set(path: str | Path) -> tuple[Chessboard, list[LaserPose]]:
     path = Path(path)
     doc = _manifest(path, LASER_SET)
     board = _board(doc, path)
-    poses = []
+    files = []
     for i, item in enumerate(_list(doc, "poses", path)):
         if not isinstance(item.get("board"), str) or not isinstance(item.get("laser"), str):
             raise FormatError(f"{path}: poses[{i}] needs 'board' and 'laser' file names")
-        (bname, bimg), (lname, limg) = load_images([path.parent / item["board"],
-                                                    path.parent / item["laser"]])
-        poses.append(LaserPose(bname, bimg, lname, limg))
+        files += [path.parent / item["board"], path.parent / item["laser"]]
+    images = load_images(files)  # every unreadable file named at once
+    poses = [LaserPose(*images[k], *images[k + 1]) for k in range(0, len(images), 2)]
     return board, poses
 
 
