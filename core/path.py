@@ -1,0 +1,265 @@
+"""The taught path: raw fused points in the workpiece frame, and the processed path
+(outliers rejected, smoothed without rounding corners, resampled at a fixed spacing with
+tangent, normal and gap width), read and written as ``seamteach-path/1``.
+
+The stage travels along y, so the seam is a function of the workpiece y over the taught
+stretch; processing works on that parameter and resamples by arc length.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.atomic import atomic_write_text
+from core.errors import FormatError, check_format_version, read_json_file
+
+PATH_FORMAT = "seamteach-path/1"
+
+
+@dataclass(frozen=True)
+class RawPoints:
+    """Fused seam points in travel order (workpiece frame, mm): ``p`` N×3, ``n`` N×3 unit
+    normals, ``t`` N exposure times (s) and ``frame`` N LED frame indices they came from,
+    ``width`` N gap widths (mm, NaN unmeasured), ``weight`` N (fusion support)."""
+
+    p: NDArray[np.float64]
+    n: NDArray[np.float64]
+    t: NDArray[np.float64]
+    frame: NDArray[np.int64]
+    width: NDArray[np.float64]
+    weight: NDArray[np.float64]
+
+    @staticmethod
+    def empty() -> RawPoints:
+        z = np.zeros(0)
+        return RawPoints(np.zeros((0, 3)), np.zeros((0, 3)), z, np.zeros(0, np.int64), z, z)
+
+    def __len__(self) -> int:
+        return len(self.p)
+
+    @staticmethod
+    def concat(parts: list[RawPoints]) -> RawPoints:
+        if not parts:
+            return RawPoints.empty()
+        return RawPoints(*(np.concatenate([getattr(q, k) for q in parts])
+                           for k in ("p", "n", "t", "frame", "width", "weight")))
+
+
+@dataclass(frozen=True)
+class PathParams:
+    spacing_mm: float = 1.0  # resampling step along the path
+    window_mm: float = 0.6  # half width of the local fits (smaller keeps corners sharper)
+    outlier_mm: float = 0.05  # never reject a point closer than this to the local fit
+    outlier_sigma: float = 4.0  # … else reject beyond this many robust σ
+
+
+@dataclass(frozen=True)
+class ProcessedPath:
+    """Resampled path (workpiece frame): ``p`` M×3, ``tangent`` M×3 and ``n`` M×3 unit,
+    ``width`` M (mm, NaN where unmeasured), ``t`` and ``frame`` of the nearest raw
+    point, ``inliers``: mask over the raw points that were used."""
+
+    p: NDArray[np.float64]
+    tangent: NDArray[np.float64]
+    n: NDArray[np.float64]
+    width: NDArray[np.float64]
+    t: NDArray[np.float64]
+    frame: NDArray[np.int64]
+    inliers: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
+
+    def __len__(self) -> int:
+        return len(self.p)
+
+    @property
+    def length_mm(self) -> float:
+        return float(np.linalg.norm(np.diff(self.p, axis=0), axis=1).sum()) if len(self) > 1 \
+            else 0.0
+
+
+def _local_linear(y: NDArray, values: NDArray, at: NDArray, half: float, w: NDArray
+                  ) -> tuple[NDArray, NDArray]:
+    """Weighted local linear fits of ``values`` (N×k) against ``y`` (sorted) at ``at``
+    with a triangular kernel of half width ``half``: (fitted M×k, support weight M)."""
+    lo = np.searchsorted(y, at - half)
+    hi = np.searchsorted(y, at + half, side="right")
+    out = np.full((len(at), values.shape[1]), np.nan)
+    support = np.zeros(len(at))
+    for i, (a, b) in enumerate(zip(lo, hi, strict=True)):
+        if b - a < 3:
+            continue
+        d = y[a:b] - at[i]
+        k = w[a:b] * np.maximum(1.0 - np.abs(d) / half, 0.0)
+        s0, s1, s2 = k.sum(), k @ d, k @ (d * d)
+        det = s0 * s2 - s1 * s1
+        if s0 <= 0 or det <= 1e-12 * s0 * s0:
+            continue
+        vk = values[a:b] * k[:, None]
+        t0, t1 = vk.sum(axis=0), d @ vk
+        out[i] = (s2 * t0 - s1 * t1) / det  # intercept of the line at d = 0
+        support[i] = s0
+    return out, support
+
+
+def process(raw: RawPoints, params: PathParams | None = None) -> ProcessedPath:
+    """The processed path from raw points (see the module). Empty when fewer than 3
+    points."""
+    p = params or PathParams()
+    n_raw = len(raw)
+    if n_raw < 3:
+        z = np.zeros((0, 3))
+        return ProcessedPath(z, z, z, np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
+                             np.zeros(n_raw, bool))
+    order = np.argsort(raw.p[:, 1], kind="stable")
+    y = raw.p[order, 1]
+    xz = raw.p[order][:, [0, 2]]
+    w = np.ones(n_raw)
+    # robust pass: residuals from a fit without each neighbourhood's outliers
+    keep = np.ones(n_raw, bool)
+    for _ in range(3):
+        fit, _ = _local_linear(y[keep], xz[keep], y, p.window_mm * 2, w[keep])
+        resid = np.linalg.norm(xz - fit, axis=1)
+        ok = np.isfinite(resid)
+        mad = float(np.median(resid[ok & keep])) if np.any(ok & keep) else 0.0
+        limit = max(p.outlier_sigma * 1.4826 * mad, p.outlier_mm)
+        new = ok & (resid <= limit)
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    yk, wk = y[keep], w[keep]
+    fine = np.arange(yk[0], yk[-1] + 1e-9, min(0.1, p.spacing_mm / 4))
+    cols = np.column_stack([xz[keep], raw.n[order][keep], raw.width[order][keep]])
+    fit, support = _local_linear(yk, np.nan_to_num(cols), fine, p.window_mm, wk)
+    good = support > 0
+    fine, fit = fine[good], fit[good]
+    if len(fine) < 2:
+        z = np.zeros((0, 3))
+        return ProcessedPath(z, z, z, np.zeros(0), np.zeros(0), np.zeros(0, np.int64), keep)
+    curve = np.column_stack([fit[:, 0], fine, fit[:, 1]])
+    # resample by arc length
+    seg = np.linalg.norm(np.diff(curve, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    stations = np.arange(0.0, s[-1] + 1e-9, p.spacing_mm)
+    P = np.column_stack([np.interp(stations, s, curve[:, k]) for k in range(3)])
+    N = np.column_stack([np.interp(stations, s, fit[:, 2 + k]) for k in range(3)])
+    tangent = np.gradient(P, axis=0) if len(P) > 1 else np.array([[0.0, 1.0, 0.0]])
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    N -= np.einsum("ij,ij->i", N, tangent)[:, None] * tangent  # normal ⟂ tangent
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-12)
+    # width: the local median of the measured widths (NaN where none)
+    wraw = raw.width[order][keep]
+    width = np.full(len(P), np.nan)
+    for i, yy in enumerate(P[:, 1]):
+        sel = np.abs(yk - yy) <= p.window_mm
+        vals = wraw[sel]
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            width[i] = float(np.median(vals))
+    nearest = np.clip(np.searchsorted(yk, P[:, 1]), 0, len(yk) - 1)
+    inliers = np.zeros(n_raw, bool)
+    inliers[order[keep]] = True
+    return ProcessedPath(P, tangent, N, width, raw.t[order][keep][nearest],
+                         raw.frame[order][keep][nearest], inliers)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One LED frame's groove for the path document: ``seam_px`` K×2 (empty if none)."""
+
+    frame: int
+    valid: bool
+    seam_px: NDArray[np.float64]
+
+
+def path_document(path: ProcessedPath, detections: list[Detection], raw: RawPoints | None,
+                  meta: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The ``seamteach-path/1`` document (formats.md), with tangent, gap width and the raw
+    points as extra keys."""
+    def r(a: NDArray, nd: int = 5) -> list:
+        return np.round(a, nd).tolist()
+
+    doc: dict[str, Any] = dict(meta or {})
+    doc.update({"format": PATH_FORMAT, "units": "mm", "frame": "workpiece"})
+    doc["points"] = [
+        {"p": r(path.p[i]), "n": r(path.n[i], 6), "t": round(float(path.t[i]), 6),
+         "frame": int(path.frame[i]), "tangent": r(path.tangent[i], 6),
+         "width_mm": None if not np.isfinite(path.width[i]) else round(float(path.width[i]), 5)}
+        for i in range(len(path))]
+    doc["detections"] = [{"frame": d.frame, "valid": bool(d.valid),
+                          "seam_px": r(d.seam_px, 2) if d.valid else []} for d in detections]
+    if raw is not None:
+        doc["raw_points"] = {"p": r(raw.p), "n": r(raw.n, 6), "t": r(raw.t, 6),
+                             "frame": raw.frame.tolist(),
+                             "width_mm": [None if not np.isfinite(x) else round(float(x), 5)
+                                          for x in raw.width]}
+    return doc
+
+
+def save_path(doc: dict[str, Any], out: str | Path) -> Path:
+    """Write a path document atomically."""
+    atomic_write_text(Path(out), json.dumps(doc, separators=(",", ":")))
+    return Path(out)
+
+
+@dataclass(frozen=True)
+class PathFile:
+    """A read ``seamteach-path/1``: points (M×3), normals (M×3), t (M), frame (M), the
+    detections, and the whole document (extra keys included)."""
+
+    p: NDArray[np.float64]
+    n: NDArray[np.float64]
+    t: NDArray[np.float64]
+    frame: NDArray[np.int64]
+    detections: list[Detection]
+    document: dict[str, Any]
+
+
+def path_from_document(doc: Any, where: str = "path") -> PathFile:
+    """Validate a ``seamteach-path/1`` document; errors name the entry and field."""
+    if not isinstance(doc, dict):
+        raise FormatError(f"{where}: a path must be a JSON object")
+    check_format_version(doc.get("format"), "seamteach-path", 1, where)
+    if doc.get("units", "mm") != "mm" or doc.get("frame", "workpiece") != "workpiece":
+        raise FormatError(f"{where}: units must be 'mm' and frame 'workpiece'")
+    pts = doc.get("points")
+    if not isinstance(pts, list):
+        raise FormatError(f"{where}: 'points' must be a list")
+    P, N, T, F = [], [], [], []
+    for i, e in enumerate(pts):
+        if not isinstance(e, dict):
+            raise FormatError(f"{where}: points[{i}] must be an object")
+        for key, size in (("p", 3), ("n", 3)):
+            v = e.get(key)
+            if (not isinstance(v, list) or len(v) != size
+                    or not all(isinstance(x, int | float) and np.isfinite(x) for x in v)):
+                raise FormatError(f"{where}: points[{i}].{key} must be {size} finite numbers")
+        norm = float(np.linalg.norm(e["n"]))
+        if abs(norm - 1.0) > 1e-3:
+            raise FormatError(f"{where}: points[{i}].n has length {norm:.4g}, must be unit")
+        t, f = e.get("t", 0.0), e.get("frame", -1)
+        if not isinstance(t, int | float) or not isinstance(f, int):
+            raise FormatError(f"{where}: points[{i}].t must be a number, frame an integer")
+        P.append(e["p"])
+        N.append(e["n"])
+        T.append(float(t))
+        F.append(int(f))
+    dets = []
+    for i, d in enumerate(doc.get("detections", [])):
+        if not isinstance(d, dict) or not isinstance(d.get("frame"), int):
+            raise FormatError(f"{where}: detections[{i}] needs an integer 'frame'")
+        px = np.asarray(d.get("seam_px", []), dtype=np.float64).reshape(-1, 2) \
+            if d.get("seam_px") else np.zeros((0, 2))
+        dets.append(Detection(int(d["frame"]), bool(d.get("valid", len(px) > 0)), px))
+    as_arr = np.asarray
+    return PathFile(as_arr(P, float).reshape(-1, 3), as_arr(N, float).reshape(-1, 3),
+                    as_arr(T, float), as_arr(F, np.int64), dets, doc)
+
+
+def load_path(path: str | Path) -> PathFile:
+    p = Path(path)
+    return path_from_document(read_json_file(p), str(p))

@@ -1,0 +1,351 @@
+"""The teaching session: one worker thread that reads frames from a source, detects the
+groove (LED frames) and the stripes (laser frames), steers the stage to keep the seam
+centred, fuses each LED frame with the laser frames around it and assembles the path.
+
+States: ``idle`` → ``running`` → ``finishing`` → ``done``, or ``error`` with the reason.
+:meth:`TeachingSession.snapshot` returns the latest immutable :class:`SessionState`; the
+worker replaces it after every frame, so readers never block the worker and a slow
+reader simply sees a newer state next time (no backlog).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.fusion import FusionParams, fuse, laser_near, to_workpiece
+from core.groove import GrooveDetection, GrooveParams, detect_groove
+from core.laser import LaserPoints, StripeParams, StripeSet, extract_stripes, triangulate
+from core.path import Detection, PathParams, ProcessedPath, RawPoints, process
+from core.sources import Frame, FrameSource
+from core.tracking import PIController, TrackingParams, seam_offset
+
+STATES = ("idle", "running", "finishing", "done", "error")
+
+
+@dataclass(frozen=True)
+class TeachConfig:
+    groove: GrooveParams = field(default_factory=GrooveParams)
+    stripes: StripeParams = field(default_factory=StripeParams)
+    fusion: FusionParams = field(default_factory=FusionParams)
+    tracking: TrackingParams = field(default_factory=TrackingParams)
+    path: PathParams = field(default_factory=PathParams)
+    #: laser frames within this many frame periods of an LED frame are fused with it
+    pair_window_frames: float = 3.5
+    #: the session finishes when the groove has been lost over this much travel (mm)
+    lost_distance_mm: float = 6.0
+    #: points of the tracking-error history kept for the display
+    history: int = 300
+
+
+@dataclass(frozen=True)
+class SessionState:
+    """What the console and the API show. Arrays are never modified after publication.
+
+    ``raw``: the fused points so far as chunks (one per fused LED frame, workpiece frame),
+    so a viewer can send only the new ones; ``path``: the processed path once done;
+    ``laser_work``: the latest laser frame's points (workpiece frame, N×3 mm);
+    ``tracking``: (t s, error mm) pairs, newest last; ``timings_ms``: moving averages per
+    stage; ``fps``: frames processed per second of wall time.
+    """
+
+    state: str = "idle"
+    reason: str = ""
+    source: str = ""
+    frames: int = 0
+    led_frames: int = 0
+    laser_frames: int = 0
+    dropped: int = 0
+    last_problem: str = ""
+    fps: float = 0.0
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    led_image: np.ndarray | None = None
+    laser_image: np.ndarray | None = None
+    groove: GrooveDetection | None = None
+    stripes: StripeSet | None = None
+    laser_work: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    tracking_error_mm: float = float("nan")
+    tracking: tuple[tuple[float, float], ...] = ()
+    raw: tuple[RawPoints, ...] = ()
+    path: ProcessedPath | None = None
+    stage: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+
+    @property
+    def raw_points(self) -> RawPoints:
+        return RawPoints.concat(list(self.raw))
+
+    @property
+    def finished(self) -> bool:
+        return self.state in ("done", "error")
+
+
+@dataclass
+class _PendingLed:
+    frame: Frame
+    groove: GrooveDetection
+
+
+class TeachingSession:
+    """One teaching run over ``source`` (see the module). ``recorder``: an entered-on-
+    start :class:`core.recording.RecordingWriter`-like object with ``add_frame``; every
+    frame is recorded as it arrives."""
+
+    def __init__(self, source: FrameSource, config: TeachConfig | None = None,
+                 recorder: Any = None) -> None:
+        self.source = source
+        self.config = config or TeachConfig()
+        self.calibration = source.calibration
+        self.recorder = recorder
+        self.detections: list[Detection] = []
+        self._state = SessionState(source=source.name)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # -- control -------------------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is not None:
+            raise RuntimeError("a session runs once; create a new one")
+        self._publish(state="running")
+        self._thread = threading.Thread(target=self._run, name="seamteach-teach", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 1.0) -> bool:
+        """Ask the worker to finish (the path so far is kept) and wait up to ``timeout``
+        seconds; True when the thread has ended."""
+        self._stop.set()
+        return self.join(timeout)
+
+    def join(self, timeout: float | None = None) -> bool:
+        if self._thread is None:
+            return True
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    def run(self) -> SessionState:
+        """Run to the end in the calling thread's company (start + join)."""
+        self.start()
+        self.join()
+        return self.snapshot()
+
+    def snapshot(self) -> SessionState:
+        with self._lock:
+            return self._state
+
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # -- the worker ----------------------------------------------------------------
+    def _publish(self, **changes: Any) -> None:
+        with self._lock:
+            self._state = _replace(self._state, **changes)
+
+    def _run(self) -> None:
+        w = _Worker(self)
+        try:
+            if self.recorder is not None:
+                self.recorder.__enter__()
+            reason = w.loop()
+            self._publish(state="finishing", reason=reason)
+            w.finish()
+            self._publish(state="done", path=w.path, reason=reason, **w.counters())
+        except Exception as exc:  # reported, never lost: the thread ends here
+            where = f" (frame {w.current})" if w.current is not None else ""
+            tb = traceback.extract_tb(exc.__traceback__)[-1]
+            self._publish(state="error", reason=f"{type(exc).__name__}: {exc}{where} at "
+                          f"{tb.filename.rsplit('/', 1)[-1]}:{tb.lineno}", **w.counters())
+        finally:
+            try:
+                if self.source.closed_loop:
+                    self.source.command_velocity(0.0, 0.0)
+            finally:
+                self.source.close()
+                if self.recorder is not None and getattr(self.recorder, "count", 1) > 0:
+                    self.recorder.__exit__(None, None, None)
+
+
+class _Worker:
+    """The state of one run, owned by the worker thread."""
+
+    def __init__(self, session: TeachingSession) -> None:
+        self.s = session
+        self.cfg = session.config
+        self.cal = session.calibration
+        self.pid = PIController(self.cfg.tracking)
+        self.window = self.cfg.pair_window_frames / session.source.fps
+        self.pending: deque[_PendingLed] = deque()
+        self.lasers: deque[tuple[float, NDArray, LaserPoints]] = deque()
+        self.raw: list[RawPoints] = []
+        self.path: ProcessedPath | None = None
+        self.current: int | None = None
+        self.last_index = -1
+        self.frames = self.led = self.laser = self.dropped = 0
+        self.problem = ""
+        self.timings: dict[str, float] = {}
+        self.history: deque[tuple[float, float]] = deque(maxlen=self.cfg.history)
+        self.found_once = False
+        self.lost_since: float | None = None  # stage y where the groove was lost
+        # the local surface (workpiece frame) for the tracking error; before the first
+        # fused point: the plane the camera's optical axis meets at its working distance
+        T = self.cal.T_world_camera
+        self.surface_work = (T[:3, 3] + T[:3, 2] * (-T[2, 3] / T[2, 2]) if abs(T[2, 2]) > 0.1
+                             else T[:3, 3] + 30.0 * T[:3, 2], -T[:3, 2].copy())
+        self.surface_known = False
+        self.t_start = time.monotonic()
+        self.fps = 0.0
+
+    def counters(self) -> dict[str, Any]:
+        return {"frames": self.frames, "led_frames": self.led, "laser_frames": self.laser,
+                "dropped": self.dropped, "last_problem": self.problem,
+                "timings_ms": dict(self.timings), "raw": tuple(self.raw), "fps": self.fps}
+
+    def _time(self, name: str, t0: float) -> None:
+        ms = 1e3 * (time.perf_counter() - t0)
+        old = self.timings.get(name)
+        self.timings[name] = ms if old is None else 0.9 * old + 0.1 * ms
+
+    def loop(self) -> str:
+        src = self.s.source
+        while True:
+            if self.s._stop.is_set():
+                return "stopped"
+            frame = src.read()
+            if frame is None:
+                return "end of the source"
+            self.current = frame.index
+            if self.s.recorder is not None and frame.image is not None:
+                self.s.recorder.add_frame(frame.image, frame.light, frame.t, frame.stage)
+            reason = self.step(frame)
+            if reason:
+                return reason
+            if src.closed_loop and src.at_limit():
+                return "the stage reached its travel limit"
+
+    def _drop(self, why: str) -> None:
+        self.dropped += 1
+        self.problem = why
+
+    def step(self, frame: Frame) -> str:
+        """Process one frame; a reason to finish, or ''."""
+        t0 = time.perf_counter()
+        self.frames += 1
+        elapsed = time.monotonic() - self.t_start
+        self.fps = self.frames / elapsed if elapsed > 0 else 0.0
+        if frame.image is None:
+            self._drop(f"frame {frame.index}: {frame.error or 'no image'}")
+            self.s._publish(**self.counters())
+            return ""
+        if frame.index <= self.last_index:
+            self._drop(f"frame {frame.index} arrived after frame {self.last_index}: skipped")
+            self.s._publish(**self.counters())
+            return ""
+        self.last_index = frame.index
+        finish = ""
+        if frame.light == "led":
+            finish = self._led(frame)
+        elif frame.light == "laser":
+            self._laser(frame)
+        else:
+            self._drop(f"frame {frame.index}: unknown light {frame.light!r}")
+        self._fuse_ready(frame.t)
+        self._time("frame", t0)
+        self.s._publish(stage=np.asarray(frame.stage, float)[:2].copy(), **self.counters())
+        return finish
+
+    def _led(self, frame: Frame) -> str:
+        t0 = time.perf_counter()
+        g = detect_groove(frame.image, self.cfg.groove)
+        self._time("groove", t0)
+        self.led += 1
+        self.s.detections.append(Detection(frame.index, g.valid, g.pixels if g.valid
+                                           else np.zeros((0, 2))))
+        t0 = time.perf_counter()
+        p_cam, n_cam = self._surface_in_camera(frame.stage)
+        off = seam_offset(g, self.cal, p_cam, n_cam)
+        src = self.s.source
+        if src.closed_loop:
+            vy = getattr(src, "vy", 0.0) * 60.0  # mm/min
+            ff = off.slope * vy if np.isfinite(off.slope) else 0.0
+            src.command_velocity(self.pid.update(off.error_mm, ff) / 60.0, None)
+        self._time("tracking", t0)
+        if np.isfinite(off.error_mm):
+            self.history.append((frame.t, off.error_mm))
+        y = float(frame.stage[1])
+        if g.valid and np.isfinite(off.error_mm):
+            self.found_once, self.lost_since = True, None
+        elif self.lost_since is None:
+            self.lost_since = y
+        self.s._publish(led_image=frame.image, groove=g, tracking_error_mm=off.error_mm,
+                        tracking=tuple(self.history))
+        if g.valid:
+            self.pending.append(_PendingLed(frame, g))
+        if self.lost_since is not None and abs(y - self.lost_since) > self.cfg.lost_distance_mm:
+            return (f"the groove was lost for {self.cfg.lost_distance_mm:g} mm" if self.found_once
+                    else f"no groove found within {self.cfg.lost_distance_mm:g} mm")
+        return ""
+
+    def _laser(self, frame: Frame) -> None:
+        t0 = time.perf_counter()
+        stripes = extract_stripes(frame.image, self.cal, self.cfg.stripes)
+        pts = triangulate(stripes, self.cal)
+        self._time("laser", t0)
+        self.laser += 1
+        self.lasers.append((frame.t, np.asarray(frame.stage, float), pts))
+        while self.lasers and self.lasers[0][0] < frame.t - 4 * self.window:
+            self.lasers.popleft()
+        work, _ = to_workpiece(pts.points_cam, pts.points_cam, self.cal, frame.stage)
+        self.s._publish(laser_image=frame.image, stripes=stripes, laser_work=work)
+
+    def _surface_in_camera(self, stage: NDArray) -> tuple[NDArray, NDArray]:
+        """The local surface plane (point, normal) in the camera frame at ``stage``."""
+        T = self.cal.T_world_camera
+        R, t = T[:3, :3], T[:3, 3]
+        p_work, n_work = self.surface_work
+        s = np.zeros(3)
+        s[:2] = np.asarray(stage, float)[:2]
+        if not self.surface_known:  # the working plane, fixed to the world, not the part
+            return R.T @ (p_work - t), R.T @ n_work
+        return R.T @ (p_work + s - t), R.T @ n_work
+
+    def _fuse_ready(self, now: float, flush: bool = False) -> None:
+        while self.pending and (flush or self.pending[0].frame.t + self.window < now):
+            item = self.pending.popleft()
+            t0 = time.perf_counter()
+            near = [(pts, st) for t, st, pts in self.lasers
+                    if abs(t - item.frame.t) <= self.window]
+            if not near:
+                continue
+            pts = laser_near(near, self.cal, item.frame.stage)
+            sp = fuse(item.groove, pts, self.cal, self.cfg.fusion)
+            self._time("fusion", t0)
+            if not sp.valid:
+                self.problem = f"frame {item.frame.index}: {sp.reason}"
+                continue
+            P, N = to_workpiece(sp.points_cam, sp.normals_cam, self.cal, item.frame.stage)
+            k = len(P)
+            self.raw.append(RawPoints(P, N, np.full(k, item.frame.t),
+                                      np.full(k, item.frame.index, np.int64), sp.width_mm,
+                                      sp.weight))
+            c = sp.centre if sp.centre >= 0 else k // 2
+            self.surface_work = (P[c], N[c])
+            self.surface_known = True
+
+    def finish(self) -> None:
+        self._fuse_ready(float("inf"), flush=True)
+        t0 = time.perf_counter()
+        self.path = process(RawPoints.concat(self.raw), self.cfg.path)
+        self._time("path", t0)
+
+
+def _replace(state: SessionState, **changes: Any) -> SessionState:
+    from dataclasses import replace
+
+    return replace(state, **changes)

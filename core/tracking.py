@@ -1,0 +1,100 @@
+"""Seam tracking: the paper's PI controller on the x axis, with feed-forward.
+
+Error e (mm): where the seam crosses the image centre column, its offset on the surface
+from the point the image centre row looks at, along the world x axis (the stage axis
+across the travel). Output: the x-axis speed (mm/min, the stage's unit in the paper):
+
+    v_x = v_ff − (Kp·e + Ki·Σe)
+
+``Kp`` in (mm/min)/mm and ``Ki`` in (mm/min)/(mm·update), one update per LED frame;
+the paper's Kp = 100, Ki = 0.01. ``v_ff`` is the feed-forward of the seam's direction:
+a seam running at dx/dy in the workpiece moves across the camera at (dx/dy)·v_y, which
+the x axis must match; with it the PI part only removes the residual offset (the
+paper's pure PI lags by v_lateral/Kp, ~7 mm on the S-curve). Anti-windup: the integral
+only accumulates while the output is not saturated and is clamped to ``integral_limit``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    kp: float = 100.0  # (mm/min) per mm of error
+    ki: float = 0.01  # (mm/min) per mm·update
+    speed_limit_mm_min: float = 3000.0  # |v_x| at most this
+    integral_limit_mm: float = 50.0  # |Σe| at most this
+    feed_forward: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kp < 0 or self.ki < 0 or self.speed_limit_mm_min <= 0:
+            raise ValueError("gains must be ≥ 0 and the speed limit positive")
+
+
+@dataclass
+class PIController:
+    """Discrete PI with feed-forward, speed limit and anti-windup (see the module)."""
+
+    params: TrackingParams = field(default_factory=TrackingParams)
+    integral: float = 0.0
+    last_error: float = float("nan")
+
+    def update(self, error_mm: float, feed_forward_mm_min: float = 0.0) -> float:
+        """New x speed (mm/min) for the error ``error_mm``; NaN error (no seam) holds
+        the feed-forward only and leaves the integral alone."""
+        p = self.params
+        ff = feed_forward_mm_min if p.feed_forward and np.isfinite(feed_forward_mm_min) else 0.0
+        if not np.isfinite(error_mm):
+            return float(np.clip(ff, -p.speed_limit_mm_min, p.speed_limit_mm_min))
+        self.last_error = float(error_mm)
+        out = ff - (p.kp * error_mm + p.ki * (self.integral + error_mm))
+        if abs(out) < p.speed_limit_mm_min:  # anti-windup: integrate only when unsaturated
+            self.integral = float(np.clip(self.integral + error_mm, -p.integral_limit_mm,
+                                          p.integral_limit_mm))
+        return float(np.clip(out, -p.speed_limit_mm_min, p.speed_limit_mm_min))
+
+    def reset(self) -> None:
+        self.integral = 0.0
+        self.last_error = float("nan")
+
+
+@dataclass(frozen=True)
+class SeamOffset:
+    """``error_mm``: the seam's x offset (world frame) from the point the image centre
+    looks at, NaN without a seam at the centre column; ``slope``: the seam's direction
+    dx/dy in the world frame there (NaN if unknown)."""
+
+    error_mm: float
+    slope: float
+
+
+def seam_offset(groove, calibration, surface_point_cam: np.ndarray,
+                surface_normal_cam: np.ndarray, look_ahead_px: float = 120.0) -> SeamOffset:
+    """Measure the tracking error from a groove detection (``core.groove``) on the local
+    surface plane through ``surface_point_cam`` with ``surface_normal_cam`` (camera
+    frame, mm): the latest fused seam point, or the working plane before the first."""
+    cam = calibration.camera
+    if not groove.valid or len(groove.pixels) < 2:
+        return SeamOffset(float("nan"), float("nan"))
+    u, v = groove.pixels[:, 0], groove.pixels[:, 1]
+    if not u[0] <= cam.cx <= u[-1]:
+        return SeamOffset(float("nan"), float("nan"))
+    ahead = min(cam.cx + look_ahead_px, u[-1])
+    behind = max(cam.cx - look_ahead_px, u[0])
+    uv = np.array([[cam.cx, np.interp(cam.cx, u, v)], [cam.cx, cam.cy],
+                   [ahead, np.interp(ahead, u, v)], [behind, np.interp(behind, u, v)]])
+    rays = cam.rays(uv, normalize=False)
+    n = np.asarray(surface_normal_cam, dtype=np.float64)
+    denom = rays @ n
+    if np.any(np.abs(denom) < 1e-9):
+        return SeamOffset(float("nan"), float("nan"))
+    P = rays * ((np.asarray(surface_point_cam) @ n) / denom)[:, None]
+    R, t = calibration.T_world_camera[:3, :3], calibration.T_world_camera[:3, 3]
+    W = P @ R.T + t
+    error = float(W[0, 0] - W[1, 0])
+    d = W[2] - W[3]
+    slope = float(d[0] / d[1]) if abs(d[1]) > 1e-9 else float("nan")
+    return SeamOffset(error, slope)
