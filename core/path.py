@@ -1,5 +1,6 @@
 """The taught path: raw fused points in the workpiece frame, and the processed path
-(outliers rejected, smoothed without rounding corners, resampled at a fixed spacing with
+(outliers rejected, smoothed by local lines that switch to one-sided fits at corners so
+that corners stay sharp, resampled at a fixed spacing with
 tangent, normal and gap width), read and written as ``seamteach-path/1``.
 
 The stage travels along y, so the seam is a function of the workpiece y over the taught
@@ -16,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from core import _pathfit
 from core.atomic import atomic_write_text
 from core.errors import FormatError, check_format_version, read_json_file
 
@@ -54,7 +56,8 @@ class RawPoints:
 @dataclass(frozen=True)
 class PathParams:
     spacing_mm: float = 1.0  # resampling step along the path
-    window_mm: float = 0.6  # half width of the local fits (smaller keeps corners sharper)
+    window_mm: float = 0.8  # half width of the local line fits
+    prefer_centred: float = 2.0  # a one-sided fit must be this much better (corners)
     outlier_mm: float = 0.05  # never reject a point closer than this to the local fit
     outlier_sigma: float = 4.0  # … else reject beyond this many robust σ
 
@@ -82,30 +85,6 @@ class ProcessedPath:
             else 0.0
 
 
-def _local_linear(y: NDArray, values: NDArray, at: NDArray, half: float, w: NDArray
-                  ) -> tuple[NDArray, NDArray]:
-    """Weighted local linear fits of ``values`` (N×k) against ``y`` (sorted) at ``at``
-    with a triangular kernel of half width ``half``: (fitted M×k, support weight M)."""
-    lo = np.searchsorted(y, at - half)
-    hi = np.searchsorted(y, at + half, side="right")
-    out = np.full((len(at), values.shape[1]), np.nan)
-    support = np.zeros(len(at))
-    for i, (a, b) in enumerate(zip(lo, hi, strict=True)):
-        if b - a < 3:
-            continue
-        d = y[a:b] - at[i]
-        k = w[a:b] * np.maximum(1.0 - np.abs(d) / half, 0.0)
-        s0, s1, s2 = k.sum(), k @ d, k @ (d * d)
-        det = s0 * s2 - s1 * s1
-        if s0 <= 0 or det <= 1e-12 * s0 * s0:
-            continue
-        vk = values[a:b] * k[:, None]
-        t0, t1 = vk.sum(axis=0), d @ vk
-        out[i] = (s2 * t0 - s1 * t1) / det  # intercept of the line at d = 0
-        support[i] = s0
-    return out, support
-
-
 def process(raw: RawPoints, params: PathParams | None = None) -> ProcessedPath:
     """The processed path from raw points (see the module). Empty when fewer than 3
     points."""
@@ -116,25 +95,27 @@ def process(raw: RawPoints, params: PathParams | None = None) -> ProcessedPath:
         return ProcessedPath(z, z, z, np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
                              np.zeros(n_raw, bool))
     order = np.argsort(raw.p[:, 1], kind="stable")
-    y = raw.p[order, 1]
-    xz = raw.p[order][:, [0, 2]]
+    y = np.ascontiguousarray(raw.p[order, 1])
+    xz = np.ascontiguousarray(raw.p[order][:, [0, 2]])
     w = np.ones(n_raw)
-    # robust pass: residuals from a fit without each neighbourhood's outliers
+    # robust pass: residuals from edge-preserving fits without the outliers so far
     keep = np.ones(n_raw, bool)
     for _ in range(3):
-        fit, _ = _local_linear(y[keep], xz[keep], y, p.window_mm * 2, w[keep])
+        fit, _ = _pathfit.edge_preserving(y[keep], xz[keep], w[keep], y, p.window_mm,
+                                          p.prefer_centred)
         resid = np.linalg.norm(xz - fit, axis=1)
         ok = np.isfinite(resid)
         mad = float(np.median(resid[ok & keep])) if np.any(ok & keep) else 0.0
         limit = max(p.outlier_sigma * 1.4826 * mad, p.outlier_mm)
         new = ok & (resid <= limit)
-        if np.array_equal(new, keep):
+        if np.array_equal(new, keep) or np.count_nonzero(new) < 3:
             break
         keep = new
     yk, wk = y[keep], w[keep]
     fine = np.arange(yk[0], yk[-1] + 1e-9, min(0.1, p.spacing_mm / 4))
-    cols = np.column_stack([xz[keep], raw.n[order][keep], raw.width[order][keep]])
-    fit, support = _local_linear(yk, np.nan_to_num(cols), fine, p.window_mm, wk)
+    cols = np.column_stack([xz[keep], raw.n[order][keep]])
+    fit, support = _pathfit.edge_preserving(yk, np.ascontiguousarray(cols), wk, fine,
+                                            p.window_mm, p.prefer_centred)
     good = support > 0
     fine, fit = fine[good], fit[good]
     if len(fine) < 2:

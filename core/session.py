@@ -14,7 +14,7 @@ import threading
 import time
 import traceback
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,8 @@ class TeachConfig:
     lost_distance_mm: float = 6.0
     #: points of the tracking-error history kept for the display
     history: int = 300
+    #: the session fails when the source has delivered no image for this long (s)
+    source_timeout_s: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,10 @@ class SessionState:
     @property
     def finished(self) -> bool:
         return self.state in ("done", "error")
+
+
+class SourceStalled(RuntimeError):
+    """The frame source stopped delivering images."""
 
 
 @dataclass
@@ -146,7 +152,7 @@ class TeachingSession:
     # -- the worker ----------------------------------------------------------------
     def _publish(self, **changes: Any) -> None:
         with self._lock:
-            self._state = _replace(self._state, **changes)
+            self._state = replace(self._state, **changes)
 
     def _run(self) -> None:
         w = _Worker(self)
@@ -214,6 +220,7 @@ class _Worker:
 
     def loop(self) -> str:
         src = self.s.source
+        last_image = time.monotonic()
         while True:
             if self.s._stop.is_set():
                 return "stopped"
@@ -221,6 +228,12 @@ class _Worker:
             if frame is None:
                 return "end of the source"
             self.current = frame.index
+            now = time.monotonic()
+            if frame.image is not None:
+                last_image = now
+            elif now - last_image > self.cfg.source_timeout_s:
+                raise SourceStalled(f"the source delivered no image for "
+                                    f"{now - last_image:.1f} s (last: {frame.error})")
             if self.s.recorder is not None and frame.image is not None:
                 self.s.recorder.add_frame(frame.image, frame.light, frame.t, frame.stage)
             reason = self.step(frame)
@@ -269,11 +282,13 @@ class _Worker:
                                            else np.zeros((0, 2))))
         t0 = time.perf_counter()
         p_cam, n_cam = self._surface_in_camera(frame.stage)
-        off = seam_offset(g, self.cal, p_cam, n_cam)
         src = self.s.source
+        vy = getattr(src, "vy", 0.0)  # mm/s, the stage's travel speed
+        # the command acts from the next frame until the next LED frame: ~2 periods on
+        lead = -vy * 2.0 / src.fps
+        off = seam_offset(g, self.cal, p_cam, n_cam, lead_mm=lead)
         if src.closed_loop:
-            vy = getattr(src, "vy", 0.0) * 60.0  # mm/min
-            ff = off.slope * vy if np.isfinite(off.slope) else 0.0
+            ff = off.slope * vy * 60.0 if np.isfinite(off.slope) else 0.0  # mm/min
             src.command_velocity(self.pid.update(off.error_mm, ff) / 60.0, None)
         self._time("tracking", t0)
         if np.isfinite(off.error_mm):
@@ -345,7 +360,27 @@ class _Worker:
         self._time("path", t0)
 
 
-def _replace(state: SessionState, **changes: Any) -> SessionState:
-    from dataclasses import replace
+def result_document(session: TeachingSession, state: SessionState | None = None,
+                    meta: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The taught path of a finished session as a ``seamteach-path/1`` document, with
+    one ``detections`` entry per LED frame, the raw points, and statistics."""
+    from core.path import path_document
 
-    return replace(state, **changes)
+    st = state or session.snapshot()
+    path = st.path if st.path is not None else process(st.raw_points, session.config.path)
+    errors = np.array([e for _, e in st.tracking]) if st.tracking else np.zeros(0)
+    stats = {"points": len(path), "raw_points": len(st.raw_points),
+             "length_mm": round(path.length_mm, 3), "frames": st.frames,
+             "led_frames": st.led_frames, "laser_frames": st.laser_frames,
+             "dropped_frames": st.dropped,
+             "tracking_error_mean_abs_mm": round(float(np.mean(np.abs(errors))), 5)
+             if errors.size else None,
+             "fps": round(st.fps, 2),
+             "timings_ms": {k: round(v, 3) for k, v in st.timings_ms.items()},
+             "end": st.reason}
+    doc = {"source": st.source, "calibration": session.calibration.to_dict(),
+           "statistics": stats, "smoothing": {
+               "spacing_mm": session.config.path.spacing_mm,
+               "window_mm": session.config.path.window_mm}}
+    doc.update(meta or {})
+    return path_document(path, list(session.detections), st.raw_points, doc)

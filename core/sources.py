@@ -111,8 +111,9 @@ class RecordingSource:
 
 class SimulatedSource:
     """The digital twin in closed loop: the commanded velocities move the simulated
-    stage; the run starts with the seam's beginning centred under the camera and ends
-    after the workpiece's teaching range (plus ``overrun_mm``) or at a travel limit.
+    stage; the run starts ``lead_in_mm`` before the workpiece's teaching range with the
+    seam centred under the camera and ends ``overrun_mm`` after it (or at a travel
+    limit), so that the taught path covers the whole range.
 
     ``realtime``: frames are delivered at the frame rate when the machine keeps up;
     otherwise (or with ``realtime=False``) simulated time advances one frame period per
@@ -123,8 +124,8 @@ class SimulatedSource:
 
     def __init__(self, workpiece: Any, fps: float = 30.0, speed_mm_min: float = 2300.0,
                  seed: int = 0, realtime: bool = False, rig: Any = None,
-                 start_offset_mm: float = 0.0, overrun_mm: float = 0.0,
-                 config: Any = None) -> None:
+                 start_offset_mm: float = 0.0, lead_in_mm: float = 6.0,
+                 overrun_mm: float = 6.0, config: Any = None) -> None:
         from core.sim.openloop import start_stage
         from core.sim.rig import default_rig
         from core.sim.sensor import SimSensor
@@ -142,14 +143,15 @@ class SimulatedSource:
         self.stage = SimStage()
         self.sensor = SimSensor(workpiece, self.stage, rig=self.rig, fps=fps, seed=seed,
                                 config=config)
-        start = start_stage(self.sensor.renderer, workpiece.y_range[0])
+        # fused points need laser frames on both sides: start a little before the range
+        start = start_stage(self.sensor.renderer, workpiece.y_range[0] - lead_in_mm)
         start[0] += start_offset_mm  # an initial tracking error, if asked for
         self.stage.axes[0].position, self.stage.axes[1].position = map(float, start)
         self.vy = -self.speed / 60.0  # the camera moves along +y over the workpiece
         self.stage.axes[1].velocity = self.vy
         self.stage.command_velocity(0.0, self.vy)
         self._end_sy = float(start[1]) - (workpiece.y_range[1] - workpiece.y_range[0]
-                                          + overrun_mm)
+                                          + lead_in_mm + overrun_mm)
         self._t0 = time.monotonic()
         self._closed = False
 

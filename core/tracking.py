@@ -72,29 +72,41 @@ class SeamOffset:
 
 
 def seam_offset(groove, calibration, surface_point_cam: np.ndarray,
-                surface_normal_cam: np.ndarray, look_ahead_px: float = 120.0) -> SeamOffset:
+                surface_normal_cam: np.ndarray, lead_mm: float = 0.0,
+                slope_window_mm: float = 1.5) -> SeamOffset:
     """Measure the tracking error from a groove detection (``core.groove``) on the local
     surface plane through ``surface_point_cam`` with ``surface_normal_cam`` (camera
-    frame, mm): the latest fused seam point, or the working plane before the first."""
+    frame, mm): the latest fused seam point, or the working plane before the first.
+
+    The slope is taken ``lead_mm`` further along world y than the image centre: the part
+    of the seam that will be under the camera when the command takes effect (the camera
+    sees the seam ahead, so the feed-forward need not lag)."""
     cam = calibration.camera
+    nan = SeamOffset(float("nan"), float("nan"))
     if not groove.valid or len(groove.pixels) < 2:
-        return SeamOffset(float("nan"), float("nan"))
+        return nan
     u, v = groove.pixels[:, 0], groove.pixels[:, 1]
     if not u[0] <= cam.cx <= u[-1]:
-        return SeamOffset(float("nan"), float("nan"))
-    ahead = min(cam.cx + look_ahead_px, u[-1])
-    behind = max(cam.cx - look_ahead_px, u[0])
-    uv = np.array([[cam.cx, np.interp(cam.cx, u, v)], [cam.cx, cam.cy],
-                   [ahead, np.interp(ahead, u, v)], [behind, np.interp(behind, u, v)]])
-    rays = cam.rays(uv, normalize=False)
+        return nan
+    us = np.unique(np.r_[cam.cx, np.arange(u[0], u[-1] + 1e-9, 24.0)])
+    uv = np.column_stack([us, np.interp(us, u, v)])
+    rays = cam.rays(np.vstack([uv, [[cam.cx, cam.cy]]]), normalize=False)
     n = np.asarray(surface_normal_cam, dtype=np.float64)
     denom = rays @ n
     if np.any(np.abs(denom) < 1e-9):
-        return SeamOffset(float("nan"), float("nan"))
+        return nan
     P = rays * ((np.asarray(surface_point_cam) @ n) / denom)[:, None]
     R, t = calibration.T_world_camera[:3, :3], calibration.T_world_camera[:3, 3]
     W = P @ R.T + t
-    error = float(W[0, 0] - W[1, 0])
-    d = W[2] - W[3]
-    slope = float(d[0] / d[1]) if abs(d[1]) > 1e-9 else float("nan")
+    seam, centre = W[:-1], W[-1]
+    c = int(np.flatnonzero(us == cam.cx)[0])
+    error = float(seam[c, 0] - centre[0])
+    target = seam[c, 1] + lead_mm
+    near = np.abs(seam[:, 1] - target) <= slope_window_mm
+    if np.count_nonzero(near) < 3:  # the look-ahead leaves the image: the nearest stretch
+        near = np.argsort(np.abs(seam[:, 1] - target))[:5]
+    y, x = seam[near, 1], seam[near, 0]
+    if np.ptp(y) < 1e-6:
+        return SeamOffset(error, float("nan"))
+    slope = float(np.polyfit(y, x, 1)[0])
     return SeamOffset(error, slope)

@@ -39,3 +39,16 @@ def open_loop_frames(name: str) -> tuple:
     from core.sim.openloop import open_loop_run
 
     return tuple(open_loop_run(make_workpiece(name)))
+
+
+@cache
+def closed_loop_run(name: str, seed: int = 0):
+    """A closed-loop teaching run over a built-in workpiece (cached per session):
+    (workpiece, final SessionState, the session)."""
+    from core.session import TeachingSession
+    from core.sources import SimulatedSource
+
+    wp = make_workpiece(name, seed=seed)
+    session = TeachingSession(SimulatedSource(wp, seed=seed))
+    state = session.run()
+    return wp, state, session

@@ -1,0 +1,136 @@
+"""``seamteach teach`` (closed loop on the twin) and ``seamteach replay`` (a recording)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from core.errors import FormatError
+
+console = Console(stderr=True, soft_wrap=True)
+
+
+def _watch(session, total: int, what: str):
+    """Start ``session`` and show its progress until it ends; the final state."""
+    bar = Progress(TextColumn(what), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                   TextColumn("{task.fields[info]}"), console=console)
+    with bar:
+        task = bar.add_task(what, total=total, info="")
+        session.start()
+        try:
+            while session.alive:
+                st = session.snapshot()
+                bar.update(task, completed=min(st.frames, total),
+                           info=f"{len(st.raw_points)} points")
+                time.sleep(0.1)
+        except KeyboardInterrupt:
+            console.print("stopping…")
+            session.stop(5.0)
+        session.join()
+        st = session.snapshot()
+        bar.update(task, completed=min(st.frames, total))
+    return st
+
+
+def _summary(st, out: Path) -> None:
+    path = st.path
+    table = Table(title=f"{st.source}: {st.state} ({st.reason})")
+    table.add_column("")
+    table.add_column("", justify="right")
+    errors = np.array([e for _, e in st.tracking]) if st.tracking else np.zeros(0)
+    rows = [("frames (LED / laser / dropped)",
+             f"{st.frames} ({st.led_frames} / {st.laser_frames} / {st.dropped})"),
+            ("path points", str(len(path) if path is not None else 0)),
+            ("raw points", str(len(st.raw_points))),
+            ("path length", f"{path.length_mm:.1f} mm" if path is not None else "-"),
+            ("mean |tracking error|", f"{np.mean(np.abs(errors)):.3f} mm" if errors.size
+             else "-"),
+            ("frames / s", f"{st.fps:.1f}")]
+    rows += [(f"{k} (ms)", f"{v:.2f}") for k, v in st.timings_ms.items()]
+    for r in rows:
+        table.add_row(*r)
+    console.print(table)
+    if st.last_problem:
+        console.print(f"[yellow]last problem:[/] {st.last_problem}")
+    console.print(f"wrote {out}")
+
+
+def _write(session, st, out: Path) -> None:
+    from core.path import save_path
+    from core.session import result_document
+
+    save_path(result_document(session, st), out)
+
+
+def teach(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Path file to write.")],
+    workpiece: Annotated[str, typer.Option(help="flat, s_curve, corner, saddle or lifted.")]
+    = "saddle",
+    speed: Annotated[float, typer.Option(min=1.0, max=20000.0, help="Travel speed, mm/min.")]
+    = 2300.0,
+    fps: Annotated[float, typer.Option(min=1.0, max=1000.0, help="Frame rate, 1/s.")] = 30.0,
+    seed: Annotated[int, typer.Option(help="Seed of defects, texture and noise.")] = 0,
+    kp: Annotated[float, typer.Option(min=0.0, help="PI gain, (mm/min)/mm.")] = 100.0,
+    ki: Annotated[float, typer.Option(min=0.0, help="PI gain, (mm/min)/(mm·update).")] = 0.01,
+    record: Annotated[Path | None, typer.Option(help="Also record the run to this "
+                                                "folder.")] = None,
+    realtime: Annotated[bool, typer.Option(help="Pace frames at the frame rate.")] = False,
+) -> None:
+    """A closed-loop teaching run on the simulated sensor and stage (headless)."""
+    from core.recording import RecordingWriter
+    from core.session import TeachConfig, TeachingSession
+    from core.sim.openloop import frames_for_range
+    from core.sim.workpieces import make_workpiece
+    from core.sources import SimulatedSource
+    from core.tracking import TrackingParams
+
+    try:
+        wp = make_workpiece(workpiece, seed=seed)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    if record is not None and record.exists():
+        console.print(f"[red]error:[/] {record} already exists")
+        raise typer.Exit(2)
+    src = SimulatedSource(wp, fps=fps, speed_mm_min=speed, seed=seed, realtime=realtime)
+    recorder = RecordingWriter(record, src.calibration, fps, {
+        "speed_mm_min": speed, "source": "seamteach teach (simulator, closed loop)"}) \
+        if record is not None else None
+    config = TeachConfig(tracking=TrackingParams(kp=kp, ki=ki))
+    session = TeachingSession(src, config, recorder=recorder)
+    total = frames_for_range(wp, speed, fps) + int(12.0 / (speed / 60.0 / fps))
+    st = _watch(session, total, "teaching")
+    if st.state == "error":
+        console.print(f"[red]error:[/] {st.reason}")
+        raise typer.Exit(1)
+    _write(session, st, out)
+    _summary(st, out)
+
+
+def replay(
+    recording: Annotated[Path, typer.Argument(help="Recording folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Path file to write.")],
+) -> None:
+    """Teach from a recording, as fast as possible; writes the path with one detection
+    per LED frame."""
+    from core.session import TeachingSession
+    from core.sources import RecordingSource
+
+    try:
+        src = RecordingSource(recording)
+    except FormatError as exc:
+        console.print(f"[red]invalid recording:[/] {exc}")
+        raise typer.Exit(1) from None
+    session = TeachingSession(src)
+    st = _watch(session, len(src), "replay")
+    if st.state == "error":
+        console.print(f"[red]error:[/] {st.reason}")
+        raise typer.Exit(1)
+    _write(session, st, out)
+    _summary(st, out)

@@ -1,0 +1,84 @@
+"""Closed-loop teaching on the twin, the assembly-error experiment and the sample replay,
+against ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from core import transforms
+from core.scoring import polyline_distance
+from core.session import TeachingSession
+from core.sim.workpieces import WORKPIECES
+from core.sources import RecordingSource
+from tests.conftest import closed_loop_run
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a**2)))
+
+
+@pytest.mark.parametrize("name", WORKPIECES)
+def test_closed_loop_teaching_follows_the_whole_seam(name):
+    wp, st, session = closed_loop_run(name)
+    assert st.state == "done", st.reason
+    assert st.reason == "end of the source"
+    seam, normals = wp.seam_truth()
+    path = st.path
+    # the whole teaching range, both ends
+    ends = transforms.apply(wp.T_work_part, wp.part.seam_points(np.array(wp.y_range)))
+    assert np.linalg.norm(path.p - ends[0], axis=1).min() < 1.0
+    assert np.linalg.norm(path.p - ends[1], axis=1).min() < 1.0
+    # the seam stayed in the field of view: every LED frame found the groove, and the
+    # tracking error stayed far inside the half field (±7 mm across)
+    assert all(d.valid for d in session.detections)
+    errors = np.array([e for _, e in st.tracking])
+    assert np.abs(errors).max() < 1.0
+    dist = polyline_distance(path.p, seam)
+    assert _rms(dist) <= 0.03 and dist.max() <= 0.08, (_rms(dist), dist.max())
+    _, k = cKDTree(seam).query(path.p)
+    angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", path.n, normals[k]), -1, 1)))
+    assert _rms(angle) <= 0.5
+    # resampled at 1 mm with unit tangents along the travel
+    step = np.linalg.norm(np.diff(path.p, axis=0), axis=1)
+    assert np.allclose(step, 1.0, atol=0.03)  # (a chord across a 25° corner: 0.976)
+    assert np.allclose(np.linalg.norm(path.tangent, axis=1), 1.0)
+    assert np.all(path.tangent[:, 1] > 0.5)  # in travel order, never reversed
+    assert np.all(np.einsum("ij,ij->i", path.tangent[1:], path.tangent[:-1]) > 0.9)
+    # the gap width carried along: the workpiece's gap
+    assert np.nanmedian(path.width) == pytest.approx(wp.gap, abs=0.01)
+    assert st.dropped == 0 and st.finished
+
+
+def test_the_papers_assembly_error_experiment():
+    _, flat, _ = closed_loop_run("flat")
+    lifted_wp, lifted, _ = closed_loop_run("lifted")
+    # the far end of the plate (part y = 120) in the workpiece frame: 5 mm up
+    end = transforms.apply(lifted_wp.T_work_part, np.array([[0.0, 120.0, 0.0]]))[0]
+    z_f = np.interp(end[1], flat.path.p[:, 1], flat.path.p[:, 2])
+    z_l = np.interp(end[1], lifted.path.p[:, 1], lifted.path.p[:, 2])
+    assert z_l - z_f == pytest.approx(5.0, abs=0.05)
+
+    def direction(p: np.ndarray) -> np.ndarray:
+        c = p - p.mean(axis=0)
+        d = np.linalg.svd(c, full_matrices=False)[2][0]
+        return d if d[1] > 0 else -d
+
+    d_f, d_l = direction(flat.path.p), direction(lifted.path.p)
+    yaw = np.degrees(np.arctan2(d_l[0], d_l[1]) - np.arctan2(d_f[0], d_f[1]))
+    pitch = np.degrees(np.arcsin(d_l[2]) - np.arcsin(d_f[2]))
+    assert abs(yaw) == pytest.approx(2.0, abs=0.1)  # turned 2° about z
+    assert pitch == pytest.approx(np.degrees(np.arcsin(5.0 / 120.0)), abs=0.1)
+
+
+def test_replay_of_the_shared_sample_against_its_ground_truth(sample_dir):
+    src = RecordingSource(sample_dir)
+    gt = src.recording.ground_truth()
+    session = TeachingSession(src)
+    st = session.run()
+    assert st.state == "done" and st.dropped == 0
+    dist = polyline_distance(st.path.p, np.array(gt["seam"]))
+    assert _rms(dist) <= 0.03
+    led = [f.index for f in src.recording.frames if f.light == "led"]
+    assert [d.frame for d in session.detections] == led  # one detection per LED frame
