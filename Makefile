@@ -34,6 +34,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/sim.py
 	$(PY) bench/vision.py
 	$(PY) bench/accuracy.py
+	$(PY) bench/teach.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -83,7 +83,7 @@ class CameraSource:
         if g.stage is not None:
             stage = np.asarray(g.stage, dtype=np.float64)[:2]
         elif self.stage is not None:
-            stage = np.asarray(self.stage.position(), dtype=np.float64)[:2]
+            stage = np.asarray(self.stage.read_position(), dtype=np.float64)[:2]
         else:
             stage = np.zeros(2)
         w, h = self.calibration.image_size
@@ -103,7 +103,7 @@ class CameraSource:
             self.stage.command_velocity(vx_mm_s, self.vy if vy_mm_s is None else vy_mm_s)
 
     def at_limit(self) -> bool:
-        return self.stage.at_limit() if self.stage is not None else False
+        return self.stage.at_travel_limit() if self.stage is not None else False
 
     def close(self) -> None:
         if self._closed:

@@ -42,15 +42,20 @@ class Stage(Protocol):
     """A velocity-commanded translation stage (mm, mm/s, world frame axes). To add a
     driver for a real stage, implement these on top of its controller's API (e.g. a
     serial or fieldbus jog-velocity command and the encoder readout) and hand it to a
-    camera source; the session only calls these."""
+    camera source; the session only calls these. :class:`core.sim.stage.SimStage` is the
+    simulated implementation."""
 
     def command_velocity(self, vx: float, vy: float) -> None: ...
 
-    def position(self) -> NDArray[np.float64]: ...
+    def read_position(self) -> NDArray[np.float64]:
+        """The encoder readout [sx, sy] (mm)."""
+        ...
 
-    def at_limit(self) -> bool: ...
+    def at_travel_limit(self) -> bool: ...
 
-    def stop(self) -> None: ...
+    def stop(self) -> None:
+        """Command zero velocity on every axis."""
+        ...
 
 
 class FrameSource(Protocol):

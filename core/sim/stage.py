@@ -88,3 +88,14 @@ class SimStage:
         """Encoder readout [sx, sy] (mm), quantised to ``encoder_resolution``."""
         r = self.encoder_resolution
         return np.round(self.true_position / r) * r if r > 0 else self.true_position
+
+    # -- the Stage protocol of core.sources ----------------------------------------
+    def read_position(self) -> NDArray[np.float64]:
+        """Encoder readout [sx, sy] (mm)."""
+        return self.read_encoders()
+
+    def at_travel_limit(self) -> bool:
+        return any(self.at_limit)
+
+    def stop(self) -> None:
+        self.command_velocity(0.0, 0.0)

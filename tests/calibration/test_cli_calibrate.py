@@ -68,3 +68,37 @@ def test_steps_need_intrinsics_first(calset, tmp_path):
 def test_simulate_refuses_an_existing_folder(tmp_path):
     r = _run("simulate", "--out", tmp_path)
     assert r.exit_code == 2 and "already exists" in r.output
+
+
+def test_hand_eye_robot_from_rendered_views(calset, tmp_path):
+    import cv2
+
+    from core import transforms
+    from core.sim.board import BoardRenderer, BoardSpec
+    from core.sim.calibset import free_poses
+    from core.sim.rig import default_rig
+
+    rig = default_rig()
+    rng = np.random.default_rng(8)
+    T_flange_camera = transforms.make_transform(
+        Rotation.from_euler("xyz", [3.0, -2.0, 90.0], degrees=True), [30.0, 5.0, 80.0])
+    T_base_board = transforms.make_transform(Rotation.from_euler("z", 15, degrees=True),
+                                             [500.0, 0.0, 0.0])
+    renderer = BoardRenderer(rig.camera, BoardSpec())
+    views = []
+    for k, T_cb in enumerate(free_poses(rig, BoardSpec(), 10, rng, max_tilt_deg=30.0)):
+        T_bf = T_base_board @ transforms.invert(T_cb) @ transforms.invert(T_flange_camera)
+        cv2.imwrite(str(tmp_path / f"r{k}.png"), renderer.render(T_cb, rng))
+        views.append({"file": f"r{k}.png", "T_base_flange": T_bf.tolist()})
+    (tmp_path / "robot.json").write_text(json.dumps(
+        {"format": "seamteach-robot-set/1", "board": {"cols": 9, "rows": 6, "square_mm": 1.0},
+         "views": views, "method": "tsai"}))
+    cal = tmp_path / "calibration.json"
+    shutil.copy(calset / "calibration_truth.json", cal)
+    r = _run("hand-eye-robot", tmp_path / "robot.json", "-c", cal)
+    assert r.exit_code == 0, r.output
+    got = load_calibration(cal).T_world_camera
+    rot = Rotation.from_matrix(got[:3, :3].T @ T_flange_camera[:3, :3]).magnitude()
+    assert np.degrees(rot) < 0.05
+    assert np.linalg.norm(got[:3, 3] - T_flange_camera[:3, 3]) < 0.05
+    assert json.loads(cal.read_text())["hand_eye"] == "robot flange (tsai)"

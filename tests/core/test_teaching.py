@@ -42,7 +42,9 @@ def test_closed_loop_teaching_follows_the_whole_seam(name):
     assert _rms(angle) <= 0.5
     # resampled at 1 mm with unit tangents along the travel
     step = np.linalg.norm(np.diff(path.p, axis=0), axis=1)
-    assert np.allclose(step, 1.0, atol=0.03)  # (a chord across a 25° corner: 0.976)
+    # (1 mm of arc; the chord across a corner is shorter)
+    assert np.median(step) == pytest.approx(1.0, abs=1e-3)
+    assert step.max() <= 1.0 + 1e-6 and step.min() > 0.9
     assert np.allclose(np.linalg.norm(path.tangent, axis=1), 1.0)
     assert np.all(path.tangent[:, 1] > 0.5)  # in travel order, never reversed
     assert np.all(np.einsum("ij,ij->i", path.tangent[1:], path.tangent[:-1]) > 0.9)

@@ -1,0 +1,47 @@
+"""``seamteach teach`` and ``seamteach replay`` end to end."""
+
+from __future__ import annotations
+
+import numpy as np
+from typer.testing import CliRunner
+
+from backend.cli import app
+from core.path import load_path
+from core.recording import Recording
+from core.scoring import polyline_distance
+from core.sim.workpieces import make_workpiece
+
+runner = CliRunner()
+
+
+def test_teach_writes_a_path_and_a_recording(tmp_path):
+    out, rec = tmp_path / "path.json", tmp_path / "rec"
+    r = runner.invoke(app, ["teach", "--workpiece", "s_curve", "--out", str(out),
+                            "--record", str(rec)])
+    assert r.exit_code == 0, r.output
+    assert "path length" in r.output and "mean |tracking error|" in r.output
+    path = load_path(out)
+    seam, _ = make_workpiece("s_curve").seam_truth()
+    d = polyline_distance(path.p, seam)
+    assert np.sqrt(np.mean(d**2)) < 0.03
+    stats = path.document["statistics"]
+    assert stats["frames"] == len(Recording.open(rec)) and stats["dropped_frames"] == 0
+    assert len(path.detections) == stats["led_frames"]
+
+
+def test_replay_writes_one_detection_per_led_frame(sample_dir, tmp_path):
+    out = tmp_path / "replayed.json"
+    r = runner.invoke(app, ["replay", str(sample_dir), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "frames / s" in r.output and "groove (ms)" in r.output
+    path = load_path(out)
+    led = [f.index for f in Recording.open(sample_dir).frames if f.light == "led"]
+    assert [d.frame for d in path.detections] == led
+    assert all(len(d.seam_px) > 0 for d in path.detections if d.valid)
+
+
+def test_bad_arguments(tmp_path):
+    r = runner.invoke(app, ["teach", "--workpiece", "cube", "--out", str(tmp_path / "p")])
+    assert r.exit_code == 2 and "unknown workpiece" in r.output
+    r = runner.invoke(app, ["replay", str(tmp_path), "--out", str(tmp_path / "p.json")])
+    assert r.exit_code == 1 and "recording.json" in r.output

@@ -1,0 +1,267 @@
+"""The teaching session's behaviour: states, stop, faults, pairing, recording."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import threading
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import core.session as session_module
+from core.camera_source import CameraSource, Grabbed
+from core.recording import Recording, RecordingWriter
+from core.session import TeachConfig, TeachingSession
+from core.sim.workpieces import make_workpiece
+from core.sources import Frame, RecordingSource, SimulatedSource
+
+
+class ListSource:
+    """Frames from a list (a replay with a script): for pairing and fault tests."""
+
+    closed_loop = False
+    name = "list"
+
+    def __init__(self, frames, calibration, fps=30.0, delay=0.0):
+        self.frames = list(frames)
+        self.calibration = calibration
+        self.fps = fps
+        self.delay = delay
+        self.closed = False
+
+    def read(self):
+        if self.delay:
+            time.sleep(self.delay)
+        return self.frames.pop(0) if self.frames and not self.closed else None
+
+    def command_velocity(self, vx, vy):
+        pass
+
+    def at_limit(self):
+        return False
+
+    def close(self):
+        self.closed = True
+
+
+def _sample_frames(sample_dir: Path) -> tuple[list[Frame], object]:
+    src = RecordingSource(sample_dir)
+    frames = []
+    while (f := src.read()) is not None:
+        frames.append(f)
+    return frames, src.calibration
+
+
+def test_stop_joins_within_a_second_and_keeps_the_path(rig):
+    src = SimulatedSource(make_workpiece("flat"), realtime=True)
+    s = TeachingSession(src)
+    s.start()
+    deadline = time.monotonic() + 20
+    while len(s.snapshot().raw_points) == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    t0 = time.monotonic()
+    assert s.stop(timeout=1.0)
+    assert time.monotonic() - t0 < 1.0
+    st = s.snapshot()
+    assert st.state == "done" and st.reason == "stopped"
+    assert len(st.path) > 0 and not s.alive
+    assert [a.command for a in src.stage.axes] == [0.0, 0.0]  # the stage was told to stop
+
+
+def test_states_and_snapshots_never_block(sample_dir):
+    frames, cal = _sample_frames(sample_dir)
+    s = TeachingSession(ListSource(frames, cal, delay=0.02))
+    assert s.snapshot().state == "idle"
+    s.start()
+    seen = []
+    while s.alive:
+        t0 = time.perf_counter()
+        st = s.snapshot()
+        assert time.perf_counter() - t0 < 0.01  # a snapshot is a reference copy
+        seen.append((st.state, st.frames))
+        time.sleep(0.005)
+    final = s.snapshot()
+    assert {"running"} <= {state for state, _ in seen}
+    counts = [n for _, n in seen]
+    assert counts == sorted(counts)  # frames only ever increase
+    assert final.state == "done" and final.frames == len(frames)
+    with pytest.raises(RuntimeError, match="runs once"):
+        s.start()
+
+
+def test_a_frame_that_fails_to_decode_is_counted_and_skipped(sample_dir, tmp_path):
+    rec = tmp_path / "rec"
+    shutil.copytree(sample_dir, rec)
+    victim = Recording.open(rec).frames[5]
+    data = (rec / victim.file).read_bytes()
+    (rec / victim.file).write_bytes(data[:64])  # a valid header, a truncated body
+    st = TeachingSession(RecordingSource(rec)).run()
+    assert st.state == "done" and st.dropped == 1
+    assert f"frame {victim.index}" in st.last_problem and "decode" in st.last_problem
+    assert len(st.path) > 0
+
+
+def test_an_exception_in_the_vision_code_ends_the_session_with_the_reason(sample_dir,
+                                                                          monkeypatch):
+    frames, cal = _sample_frames(sample_dir)
+
+    def broken(image, params=None):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(session_module, "detect_groove", broken)
+    src = ListSource(frames, cal)
+    s = TeachingSession(src)
+    st = s.run()
+    assert st.state == "error"
+    assert "ZeroDivisionError: boom (frame 0)" in st.reason
+    assert not s.alive and src.closed
+    assert threading.active_count() < 50 and not any(
+        t.name == "seamteach-teach" for t in threading.enumerate())
+
+
+def test_a_source_that_stops_delivering_is_an_error(sample_dir):
+    _, cal = _sample_frames(sample_dir)
+
+    class Silent:
+        def grab(self, timeout_s):
+            time.sleep(min(timeout_s, 0.05))
+            return None
+
+        def close(self):
+            self.closed = True
+
+    grabber = Silent()
+    src = CameraSource(grabber, cal, timeout_s=0.05)
+    st = TeachingSession(src, TeachConfig(source_timeout_s=0.5)).run()
+    assert st.state == "error" and "no image for" in st.reason
+    assert grabber.closed
+
+
+def test_out_of_order_frames_are_skipped_and_lights_come_from_the_frames(sample_dir):
+    frames, cal = _sample_frames(sample_dir)
+    # LED, LED, laser, laser… would break a parity rule; and frame 7 arrives late
+    reordered = frames[:6] + frames[8:10] + [frames[7]] + frames[10:]
+    st = TeachingSession(ListSource(reordered, cal)).run()
+    assert st.state == "done" and st.dropped == 1
+    assert "arrived after" in st.last_problem
+    leds = sum(f.light == "led" for f in reordered[:8] + reordered[9:])
+    assert st.led_frames == leds
+
+
+def test_every_frame_is_recorded_while_teaching(tmp_path):
+    src = SimulatedSource(make_workpiece("flat"), lead_in_mm=0.0, overrun_mm=-100.0)
+    rec = RecordingWriter(tmp_path / "rec", src.calibration, src.fps)
+    st = TeachingSession(src, recorder=rec).run()
+    r = Recording.open(tmp_path / "rec")
+    assert st.state == "done" and len(r) == st.frames > 10
+    assert [f.light for f in r.frames][:4] == ["led", "laser", "led", "laser"]
+    replayed = TeachingSession(RecordingSource(tmp_path / "rec")).run()
+    assert len(replayed.raw_points) == len(st.raw_points)
+
+
+def test_the_session_finishes_when_the_groove_ends():
+    wp = make_workpiece("s_curve")
+    src = SimulatedSource(wp, overrun_mm=60.0)  # past the seam's end
+    st = TeachingSession(src).run()
+    assert st.state == "done" and "groove was lost" in st.reason
+    end = wp.part.seam_span[1]
+    assert st.path.p[:, 1].max() < end + 1.0 and not src.at_limit()
+
+
+def test_camera_source_frame_handling_without_hardware(sample_dir):
+    frames, cal = _sample_frames(sample_dir)
+
+    class Scripted:
+        def __init__(self):
+            self.items = [Grabbed(f.image, 10.0 + f.t, 0x1 if f.light == "led" else 0x0,
+                                  f.stage) for f in frames]
+            self.items.insert(3, None)  # a timeout
+            self.items.insert(6, Grabbed(frames[0].image, 0.0, None))  # no line status
+            self.closed = False
+
+        def grab(self, timeout_s):
+            return self.items.pop(0) if self.items else None
+
+        def close(self):
+            self.closed = True
+
+    grabber = Scripted()
+    src = CameraSource(grabber, cal)
+    got = [src.read() for _ in range(len(frames) + 2)]
+    assert got[3].image is None and "no image within" in got[3].error
+    assert got[6].image is None and "line status" in got[6].error
+    good = [f for f in got if f.image is not None]
+    assert [f.light for f in good] == [f.light for f in frames]
+    assert good[0].t == pytest.approx(0.0) and good[-1].t == pytest.approx(frames[-1].t)
+    assert np.allclose(good[4].stage, frames[4].stage)
+    src.close()
+    assert grabber.closed and src.read() is None
+
+
+def test_a_2000_frame_replay_runs_in_constant_memory(sample_dir, tmp_path):
+    """2000 frames built from the sample's 16 by hard links (the stage positions repeat:
+    the path overlaps itself, which is fine for a memory test)."""
+    rec = Recording.open(sample_dir)
+    out = tmp_path / "long"
+    (out / "frames").mkdir(parents=True)
+    shutil.copy(sample_dir / "calibration.json", out)
+    shutil.copy(sample_dir / "recording.json", out)
+    lines = []
+    period = rec.frames[-1].t + 1.0 / rec.fps
+    for k in range(2000):
+        info = rec.frames[k % len(rec)]
+        name = f"frames/{k:06d}.png"
+        os.link(sample_dir / info.file, out / name)
+        lines.append(f'{{"index": {k}, "t": {info.t + (k // len(rec)) * period:.6f}, '
+                     f'"light": "{info.light}", "stage": {info.stage.tolist()}, '
+                     f'"file": "{name}"}}')
+    (out / "frames.jsonl").write_text("\n".join(lines) + "\n")
+    src = RecordingSource(out)
+    s = TeachingSession(src)
+    tracemalloc.start()
+    s.start()
+    marks = {}
+    while s.alive:
+        n = s.snapshot().frames
+        for m in (500, 1900):
+            if n >= m and m not in marks:
+                marks[m] = tracemalloc.get_traced_memory()[0]
+        time.sleep(0.01)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    st = s.snapshot()
+    assert st.state == "done" and st.frames == 2000
+    # the path data grow (raw points, one detection per LED frame: ~10 kB a frame), the
+    # images do not accumulate (each is 1.9 MB: 2000 would be 3.8 GB)
+    assert marks[1900] - marks[500] < 1400 * 20_000
+    assert peak < 300e6
+    print(f"2000-frame replay: {st.fps:.1f} frames/s")
+
+
+def test_a_camera_source_steers_a_stage_through_the_stage_protocol(sample_dir):
+    from core.sim.stage import SimStage
+
+    frames, cal = _sample_frames(sample_dir)
+
+    class OneFrame:
+        def grab(self, timeout_s):
+            return Grabbed(frames[0].image, 1.0, 0x1)
+
+        def close(self):
+            pass
+
+    stage = SimStage(position=(1.0, 2.0))
+    src = CameraSource(OneFrame(), cal, stage=stage, speed_mm_min=600.0)
+    assert src.closed_loop
+    f = src.read()
+    assert f.light == "led" and np.allclose(f.stage, [1.0, 2.0])  # from the encoders
+    src.command_velocity(3.0)
+    assert [a.command for a in stage.axes] == [3.0, -10.0]  # y at the teaching speed
+    stage.advance(0.1)
+    assert not src.at_limit()
+    src.close()
+    assert [a.command for a in stage.axes] == [0.0, 0.0]
