@@ -136,7 +136,7 @@ class TeachingSession:
         return not self._thread.is_alive()
 
     def run(self) -> SessionState:
-        """Run to the end in the calling thread's company (start + join)."""
+        """Start, wait for the end, and return the final state."""
         self.start()
         self.join()
         return self.snapshot()

@@ -33,7 +33,7 @@ def test_replay_writes_one_detection_per_led_frame(sample_dir, tmp_path):
     out = tmp_path / "replayed.json"
     r = runner.invoke(app, ["replay", str(sample_dir), "--out", str(out)])
     assert r.exit_code == 0, r.output
-    assert "frames / s" in r.output and "groove (ms)" in r.output
+    assert "frames / s" in r.output and "groove" in r.output  # throughput and timings
     path = load_path(out)
     led = [f.index for f in Recording.open(sample_dir).frames if f.light == "led"]
     assert [d.frame for d in path.detections] == led

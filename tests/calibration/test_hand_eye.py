@@ -53,8 +53,8 @@ def test_translations_do_not_determine_the_translation():
         T = np.eye(4)
         T[:3, 3] = R.T @ np.r_[s, 0.0] + [1.0, 2.0, 30.0]
         poses.append(T)
-    R_est, rms, _ = stage_rotation(stages, poses)
-    assert np.allclose(R_est, R, atol=1e-9) and rms < 1e-9
+    R_est, residual, _ = stage_rotation(stages, poses)
+    assert np.allclose(R_est, R, atol=1e-9) and residual < 1e-9
     shifted = [T.copy() for T in poses]
     for T in shifted:
         T[:3, 3] += R.T @ [5.0, 0.0, 0.0]  # camera moved: board offset changes equally

@@ -65,7 +65,7 @@ def test_plane_fit_rejects_outliers():
     pts = rng.uniform(-5, 5, (500, 3))
     pts -= np.outer(pts @ n - 12.0, n) - rng.normal(0, 0.001, (500, 1)) * n
     pts[:20] += 0.2 * n  # specks off the plane
-    plane, rms, keep = fit_plane(pts)
+    plane, residual, keep = fit_plane(pts)
     assert not keep[:20].any() and keep[20:].mean() > 0.98
     assert np.degrees(np.arccos(plane.normal @ n)) < 0.01
-    assert plane.d == pytest.approx(12.0, abs=2e-4) and rms < 0.0015
+    assert plane.d == pytest.approx(12.0, abs=2e-4) and residual < 0.0015

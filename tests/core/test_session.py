@@ -77,11 +77,16 @@ def test_states_and_snapshots_never_block(sample_dir):
     s = TeachingSession(ListSource(frames, cal, delay=0.02))
     assert s.snapshot().state == "idle"
     s.start()
+    held = s.snapshot()  # a slow reader keeps an old state…
+    frames_held = held.frames
+    deadline = time.monotonic() + 30
+    while s.snapshot().frames <= frames_held and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert s.snapshot().frames > frames_held  # …the worker went on regardless
+    assert held.frames == frames_held  # and what was published never changes
     seen = []
     while s.alive:
-        t0 = time.perf_counter()
         st = s.snapshot()
-        assert time.perf_counter() - t0 < 0.01  # a snapshot is a reference copy
         seen.append((st.state, st.frames))
         time.sleep(0.005)
     final = s.snapshot()

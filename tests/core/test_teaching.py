@@ -15,7 +15,7 @@ from core.sources import RecordingSource
 from tests.conftest import closed_loop_run
 
 
-def _rms(a: np.ndarray) -> float:
+def _root_mean_square(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(a**2)))
 
 
@@ -36,10 +36,11 @@ def test_closed_loop_teaching_follows_the_whole_seam(name):
     errors = np.array([e for _, e in st.tracking])
     assert np.abs(errors).max() < 1.0
     dist = polyline_distance(path.p, seam)
-    assert _rms(dist) <= 0.03 and dist.max() <= 0.08, (_rms(dist), dist.max())
+    spread = _root_mean_square(dist)
+    assert spread <= 0.03 and dist.max() <= 0.08, (spread, dist.max())
     _, k = cKDTree(seam).query(path.p)
     angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", path.n, normals[k]), -1, 1)))
-    assert _rms(angle) <= 0.5
+    assert _root_mean_square(angle) <= 0.5
     # resampled at 1 mm with unit tangents along the travel
     step = np.linalg.norm(np.diff(path.p, axis=0), axis=1)
     # (1 mm of arc; the chord across a corner is shorter)
@@ -81,6 +82,6 @@ def test_replay_of_the_shared_sample_against_its_ground_truth(sample_dir):
     st = session.run()
     assert st.state == "done" and st.dropped == 0
     dist = polyline_distance(st.path.p, np.array(gt["seam"]))
-    assert _rms(dist) <= 0.03
+    assert _root_mean_square(dist) <= 0.03
     led = [f.index for f in src.recording.frames if f.light == "led"]
     assert [d.frame for d in session.detections] == led  # one detection per LED frame
