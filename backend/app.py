@@ -1,15 +1,26 @@
-"""The FastAPI application: lifespan owns the simulated sensor and the console."""
+"""The FastAPI application: the lifespan owns the database, the teaching engine, the idle
+live view and the viser console; routes are thin (see api_*.py)."""
 
 from __future__ import annotations
 
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from typing import Annotated, Any
+from importlib.metadata import version
+from typing import Any
 
 import cv2
-from fastapi import Depends, FastAPI, HTTPException, Request, Response
+from fastapi import FastAPI, HTTPException, Request, Response
+from fastapi.responses import JSONResponse
 
+from backend import api_paths, api_teach
+from backend.db import make_engine, migrate, session_factory
+from backend.deps import Auth, ServiceDep, SettingsDep
+from backend.schemas import RecordingInfo
+from backend.service import TeachingService, resolve_inside
 from backend.settings import Settings
+from core.calibfile import calibration_from_dict, load_calibration, save_calibration
+from core.errors import FormatError
+from core.recording import Recording
 from core.sim.live import LiveSimulation
 from core.sim.workpieces import make_workpiece
 
@@ -19,70 +30,156 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        engine = make_engine(settings.database)
+        migrate(engine)
+        app.state.sessions = session_factory(engine)
         live = LiveSimulation(make_workpiece(settings.workpiece, seed=settings.seed),
                               fps=settings.fps, seed=settings.seed)
-        live.start()
+        if settings.preview:
+            live.start()
+        app.state.live = live
+        service = TeachingService(settings.data_dir, live if settings.preview else None)
+        app.state.service = service
         console = None
         if settings.viser_enabled:
             from frontend.console import Console
 
             console = Console(live, host=settings.host, port=settings.viser_port)
-        app.state.live = live
         try:
             yield
         finally:
             if console is not None:
                 console.stop()
+            service.shutdown()
             live.stop()
+            engine.dispose()
 
-    app = FastAPI(title="seamteach", lifespan=lifespan)
+    app = FastAPI(title="seamteach", version=_version(), lifespan=lifespan,
+                  description="Vision-aided 3D path teaching for narrow butt joints: "
+                              "teaching control, taught paths, robot program export, "
+                              "calibration.")
     app.state.settings = settings
-    _routes(app)
+
+    @app.middleware("http")
+    async def limit_body(request: Request, call_next: Any) -> Response:
+        limit = settings.max_upload_bytes
+        length = request.headers.get("content-length")
+        if length is not None and (not length.isdigit() or int(length) > limit):
+            return JSONResponse({"detail": f"request body over {limit} bytes"}, status_code=413)
+        return await call_next(request)
+
+    app.include_router(api_teach.router)
+    app.include_router(api_paths.router)
+    app.include_router(api_paths.formats_router)
+    _system_routes(app)
     return app
 
 
-def get_live(request: Request) -> LiveSimulation:
-    return request.app.state.live
+def _version() -> str:
+    try:
+        return version("seamteach")
+    except Exception:
+        return "0+unknown"
 
 
-Live = Annotated[LiveSimulation, Depends(get_live)]
+def _system_routes(app: FastAPI) -> None:
+    @app.get("/api/health", tags=["system"])
+    def health(request: Request, service: ServiceDep) -> dict[str, Any]:
+        """The server is up; ``session_error`` reports a session that ended in error."""
+        st = service.snapshot()
+        live = request.app.state.live
+        preview = live.latest.get()
+        return {"status": "ok", "sensor": "simulated",
+                "session_error": st.reason if st is not None and st.state == "error" else None,
+                "error": preview.error}
 
-
-def _routes(app: FastAPI) -> None:
-    from importlib.metadata import version
-
-    @app.get("/api/health")
-    def health(live: Live) -> dict[str, Any]:
-        state = live.latest.get()
-        return {"status": "ok" if live.running and state.error is None else "degraded",
-                "sensor": "simulated", "error": state.error}
-
-    @app.get("/api/version")
+    @app.get("/api/version", tags=["system"])
     def get_version() -> dict[str, str]:
-        return {"version": version("seamteach")}
+        return {"version": _version()}
 
-    @app.get("/api/live")
-    def live_status(live: Live) -> dict[str, Any]:
+    @app.get("/api/live", tags=["live"])
+    def live_status(request: Request, service: ServiceDep) -> dict[str, Any]:
+        """The newest frame: of the running session, else of the idle preview."""
+        st = service.snapshot()
+        live = request.app.state.live
         state = live.latest.get()
         newest = max((f for f in (state.led, state.laser) if f is not None),
                      key=lambda f: f.index, default=None)
         return {"workpiece": live.workpiece.name, "frames": state.frames,
                 "passes": state.passes, "error": state.error,
+                "session": None if st is None else {"state": st.state, "frames": st.frames},
                 "frame": None if newest is None else {
                     "index": newest.index, "t": newest.t, "light": newest.light,
                     "stage": newest.stage.tolist()}}
 
-    @app.get("/api/live/{light}.png", response_class=Response,
+    @app.get("/api/live/{light}.png", response_class=Response, tags=["live"],
              responses={200: {"content": {"image/png": {}}}})
-    def live_image(light: str, live: Live) -> Response:
+    def live_image(light: str, request: Request, service: ServiceDep) -> Response:
         if light not in ("led", "laser"):
             raise HTTPException(404, f"unknown light {light!r}; use 'led' or 'laser'")
-        state = live.latest.get()
-        frame = state.led if light == "led" else state.laser
-        if frame is None:
+        st = service.snapshot()
+        image, index = None, -1
+        if st is not None and st.state in ("running", "finishing"):
+            image = st.led_image if light == "led" else st.laser_image
+        if image is None:
+            frame = getattr(request.app.state.live.latest.get(), light)
+            if frame is not None:
+                image, index = frame.image, frame.index
+        if image is None:
             raise HTTPException(503, "no frame captured yet")
-        ok, png = cv2.imencode(".png", frame.image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        ok, png = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
         if not ok:
             raise HTTPException(500, "PNG encoding failed")
         return Response(png.tobytes(), media_type="image/png",
-                        headers={"X-Frame-Index": str(frame.index)})
+                        headers={"X-Frame-Index": str(index)})
+
+    @app.get("/api/calibration", tags=["calibration"])
+    def get_calibration(settings: SettingsDep) -> dict[str, Any]:
+        """The calibration in use (the file in the data folder, else the simulator's)."""
+        path = settings.calibration_file
+        if path.is_file():
+            try:
+                return load_calibration(path).to_dict()
+            except FormatError as exc:
+                raise HTTPException(409, f"the stored calibration is invalid: {exc}") from None
+        from core.sim.rig import default_rig
+
+        return default_rig().calibration().to_dict()
+
+    @app.put("/api/calibration", tags=["calibration"], dependencies=[Auth])
+    def put_calibration(document: dict[str, Any], settings: SettingsDep) -> dict[str, Any]:
+        """Replace the calibration (validated against the format; the previous file is
+        kept as calibration.previous.json)."""
+        try:
+            cal = calibration_from_dict(document, "calibration")
+        except FormatError as exc:
+            raise HTTPException(422, str(exc)) from None
+        path = settings.calibration_file
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_file():
+            previous = path.with_name(path.stem + ".previous" + path.suffix)
+            previous.write_bytes(path.read_bytes())
+        save_calibration(cal, path)
+        return cal.to_dict()
+
+    @app.get("/api/recordings", response_model=list[RecordingInfo], tags=["recordings"])
+    def recordings(settings: SettingsDep) -> list[RecordingInfo]:
+        """Recording folders under ``recordings/`` in the data folder (replay one with
+        ``POST /api/teach/start``, source kind "recording")."""
+        root = settings.recordings_dir
+        out = []
+        if root.is_dir():
+            for folder in sorted(p for p in root.iterdir() if (p / "recording.json").is_file()):
+                try:
+                    rec = Recording.open(resolve_inside(settings.data_dir,
+                                                        str(folder.relative_to(
+                                                            settings.data_dir))),
+                                         check_images=False)
+                except (FormatError, ValueError):
+                    continue
+                out.append(RecordingInfo(path=str(folder.relative_to(settings.data_dir)),
+                                         frames=len(rec), fps=rec.fps,
+                                         image_size=list(rec.image_size)))
+        return out
+

@@ -19,3 +19,20 @@ class Settings(BaseSettings):
     workpiece: str = "saddle"  # simulated sensor: the built-in workpiece under the camera
     seed: int = 0
     fps: float = Field(30.0, gt=0, le=1000)
+    database_url: str | None = None  # default: SQLite in the data folder
+    calibration_path: Path | None = None  # default: calibration.json in the data folder
+    api_token: str | None = None  # when set, mutating requests need "Bearer <token>"
+    max_upload_bytes: int = Field(20_000_000, gt=0)
+    preview: bool = True  # render the idle twin for the live view between sessions
+
+    @property
+    def database(self) -> str:
+        return self.database_url or f"sqlite:///{(self.data_dir / 'seamteach.db').resolve()}"
+
+    @property
+    def calibration_file(self) -> Path:
+        return self.calibration_path or self.data_dir / "calibration.json"
+
+    @property
+    def recordings_dir(self) -> Path:
+        return self.data_dir / "recordings"

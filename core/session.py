@@ -114,6 +114,8 @@ class TeachingSession:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        #: called by the worker thread once the session has ended (done or error)
+        self.on_end: Any = None
 
     # -- control -------------------------------------------------------------------
     def start(self) -> None:
@@ -176,6 +178,8 @@ class TeachingSession:
                 self.source.close()
                 if self.recorder is not None and getattr(self.recorder, "count", 1) > 0:
                     self.recorder.__exit__(None, None, None)
+                if self.on_end is not None:
+                    self.on_end()
 
 
 class _Worker:

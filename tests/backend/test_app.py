@@ -28,9 +28,9 @@ def _wait(client: TestClient, frames: int, timeout: float = 30.0) -> dict:
     raise AssertionError(f"fewer than {frames} frames in {timeout} s: {status}")
 
 
-def test_live_simulated_sensor_over_rest_and_console() -> None:
+def test_live_simulated_sensor_over_rest_and_console(tmp_path) -> None:
     port = _free_port()
-    settings = Settings(workpiece="flat", viser_port=port, host="127.0.0.1")
+    settings = Settings(workpiece="flat", viser_port=port, host="127.0.0.1", data_dir=tmp_path)
     with TestClient(create_app(settings)) as client:
         assert client.get("/api/health").json()["status"] == "ok"
         assert client.get("/api/version").json()["version"]

@@ -1,0 +1,136 @@
+"""Saved taught paths: CRUD, robot program export, comparison."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Query, Response
+
+from backend import repository
+from backend.deps import Auth, DbDep, ServiceDep
+from backend.schemas import (
+    CompareRequest,
+    Comparison,
+    PatchPath,
+    PathDetail,
+    PathPage,
+    PathSummary,
+    SavePath,
+)
+from backend.service import NotFound
+from core.compare import compare_paths
+from core.errors import FormatError
+from core.export import FORMATS, ExportError, ExportOptions, export_path
+from core.path import path_from_document
+
+router = APIRouter(prefix="/api/paths", tags=["paths"])
+
+
+def _summary(row) -> PathSummary:
+    return PathSummary(id=row.id, name=row.name, notes=row.notes, created=row.created,
+                       source=row.source, points=row.points, length_mm=round(row.length_mm, 3),
+                       statistics=row.statistics or {})
+
+
+def _row(db, path_id: int):
+    row = repository.get(db, path_id)
+    if row is None:
+        raise HTTPException(404, f"no path with id {path_id}")
+    return row
+
+
+@router.post("", response_model=PathSummary, status_code=201, dependencies=[Auth])
+def save_path(body: SavePath, db: DbDep, service: ServiceDep) -> PathSummary:
+    """Save the current session's path, or a posted seamteach-path/1 document."""
+    doc = body.document
+    if doc is None:
+        try:
+            doc = service.current_document()
+        except NotFound:
+            raise HTTPException(409, "no teaching session to save: post a document") from None
+        if not doc.get("points"):
+            raise HTTPException(409, "the current session has no points yet")
+    try:
+        row = repository.save(db, body.name, body.notes, doc)
+    except FormatError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return _summary(row)
+
+
+@router.get("", response_model=PathPage)
+def list_paths(db: DbDep, offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+               limit: Annotated[int, Query(ge=1, le=200)] = 50) -> PathPage:
+    """Saved paths, newest first."""
+    rows, total = repository.page(db, offset, limit)
+    return PathPage(items=[_summary(r) for r in rows], total=total, offset=offset, limit=limit)
+
+
+@router.get("/{path_id}", response_model=PathDetail)
+def get_path(path_id: int, db: DbDep) -> PathDetail:
+    row = _row(db, path_id)
+    exports = [{"format": e.format, "filename": e.filename, "created": e.created.isoformat(),
+                "options": e.options} for e in row.exports]
+    return PathDetail(**_summary(row).model_dump(), document=row.document, exports=exports)
+
+
+@router.patch("/{path_id}", response_model=PathSummary, dependencies=[Auth])
+def patch_path(path_id: int, body: PatchPath, db: DbDep) -> PathSummary:
+    row = _row(db, path_id)
+    if body.name is not None:
+        row.name = body.name
+    if body.notes is not None:
+        row.notes = body.notes
+    db.commit()
+    return _summary(row)
+
+
+@router.delete("/{path_id}", status_code=204, dependencies=[Auth])
+def delete_path(path_id: int, db: DbDep) -> Response:
+    repository.delete(db, _row(db, path_id))
+    return Response(status_code=204)
+
+
+@router.get("/{path_id}/export", response_class=Response,
+            responses={200: {"content": {"application/octet-stream": {}}}})
+def export(path_id: int, db: DbDep,
+           format: Annotated[str, Query(description="one of the export formats",
+                                        examples=list(FORMATS))] = "json",
+           name: Annotated[str | None, Query(max_length=100)] = None,
+           speed_mm_s: Annotated[float, Query(gt=0, le=10000)] = 10.0) -> Response:
+    """The path as a robot program / file download (``format``: see ``GET
+    /api/export-formats``)."""
+    row = _row(db, path_id)
+    if format not in FORMATS:
+        raise HTTPException(422, f"format: unknown export format {format!r}; one of "
+                            f"{', '.join(FORMATS)}")
+    try:
+        result = export_path(row.document, format, ExportOptions(name=name or row.name,
+                                                                 speed_mm_s=speed_mm_s))
+    except (ExportError, FormatError) as exc:
+        raise HTTPException(422, str(exc)) from None
+    repository.record_export(db, row, format, result.filename,
+                             {"name": name, "speed_mm_s": speed_mm_s})
+    return Response(result.content, media_type=result.media_type, headers={
+        "Content-Disposition": f'attachment; filename="{result.filename}"'})
+
+
+@router.post("/compare", response_model=Comparison)
+def compare(body: CompareRequest, db: DbDep) -> Comparison:
+    """Deviation of one saved path from another, per point and summarized."""
+    ref = path_from_document(_row(db, body.reference).document)
+    other = path_from_document(_row(db, body.other).document)
+    if len(ref.p) < 2 or len(other.p) < 1:
+        raise HTTPException(422, "reference: needs at least 2 points; other: at least 1")
+    c = compare_paths(ref.p, other.p)
+    return Comparison(deviation_mm=c.deviation_mm.round(5).tolist(), max_mm=c.max_mm,
+                      rms_mm=c.rms_mm, mean_offset_mm=c.mean_offset_mm.tolist(),
+                      rotation_deg=c.rotation_deg, rotation_axis=c.rotation_axis.tolist())
+
+
+formats_router = APIRouter(prefix="/api", tags=["paths"])
+
+
+@formats_router.get("/export-formats")
+def formats() -> list[dict[str, Any]]:
+    """The export formats."""
+    return [{"key": f.key, "title": f.title} for f in FORMATS.values()]

@@ -1,0 +1,112 @@
+"""Teaching control: start, stop, status, the path so far, server-sent events."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, HTTPException, Request
+from fastapi.responses import StreamingResponse
+
+from backend.deps import Auth, ServiceDep
+from backend.schemas import StartTeaching, Status
+from backend.service import Busy, NotFound, OutsideDataFolder, StartRequest
+from core.errors import FormatError
+
+router = APIRouter(prefix="/api", tags=["teaching"])
+
+
+def status_of(service) -> Status:
+    st = service.snapshot()
+    if st is None:
+        return Status(state="idle", session=service.generation)
+    err = st.tracking_error_mm
+    return Status(state=st.state, reason=st.reason, source=st.source,
+                   session=service.generation, frames=st.frames, led_frames=st.led_frames,
+                   laser_frames=st.laser_frames, dropped=st.dropped,
+                   last_problem=st.last_problem, fps=round(st.fps, 3),
+                   timings_ms={k: round(v, 4) for k, v in st.timings_ms.items()},
+                   tracking_error_mm=float(err) if np.isfinite(err) else None,
+                   raw_points=sum(len(c) for c in st.raw),
+                   path_points=len(st.path) if st.path is not None else 0,
+                   path_length_mm=round(st.path.length_mm, 3) if st.path is not None else 0.0)
+
+
+@router.get("/status", response_model=Status)
+def status(service: ServiceDep) -> Status:
+    """Engine state, source, frame rate, per-stage timings and the last error."""
+    return status_of(service)
+
+
+@router.post("/teach/start", response_model=Status, status_code=202, dependencies=[Auth],
+             responses={409: {"description": "a session is already running"}})
+def start(body: StartTeaching, service: ServiceDep) -> Status:
+    """Start a teaching session on the simulated sensor or a recording."""
+    src = body.source
+    req = StartRequest(kind=src.kind, workpiece=getattr(src, "workpiece", "saddle"),
+                       seed=getattr(src, "seed", 0), recording=getattr(src, "path", ""),
+                       realtime=getattr(src, "realtime", True), speed_mm_min=body.speed_mm_min,
+                       fps=body.fps, kp=body.kp, ki=body.ki, spacing_mm=body.spacing_mm)
+    try:
+        service.start(req)
+    except Busy as exc:
+        raise HTTPException(409, str(exc)) from None
+    except OutsideDataFolder as exc:
+        raise HTTPException(400, f"source.path: {exc}") from None
+    except NotFound as exc:
+        raise HTTPException(404, f"source.path: {exc}") from None
+    except FormatError as exc:
+        raise HTTPException(422, f"source.path: {exc}") from None
+    return status_of(service)
+
+
+@router.post("/teach/stop", response_model=Status, dependencies=[Auth])
+def stop(service: ServiceDep) -> Status:
+    """Stop the running session (the path so far is kept)."""
+    try:
+        service.stop()
+    except NotFound as exc:
+        raise HTTPException(404, str(exc)) from None
+    return status_of(service)
+
+
+@router.get("/teach/current")
+def current(service: ServiceDep) -> dict[str, Any]:
+    """The current session's path so far, as a seamteach-path/1 document."""
+    try:
+        return service.current_document()
+    except NotFound as exc:
+        raise HTTPException(404, str(exc)) from None
+
+
+@router.get("/teach/events", response_class=StreamingResponse,
+            responses={200: {"content": {"text/event-stream": {}}}})
+async def events(request: Request, service: ServiceDep, interval_s: float = 0.2
+                 ) -> StreamingResponse:
+    """Server-sent events: ``state`` on every change of state or frame count (at most
+    every ``interval_s``), ``points`` with the new fused points (workpiece frame, mm)."""
+    interval = min(max(interval_s, 0.05), 5.0)
+
+    async def stream():
+        last_status: dict[str, Any] | None = None
+        sent_chunks, generation = 0, -1
+        yield "retry: 2000\n\n"
+        while not await request.is_disconnected():
+            st = service.snapshot()
+            if service.generation != generation:
+                generation, sent_chunks = service.generation, 0
+            s = status_of(service).model_dump()
+            if s != last_status:
+                last_status = s
+                yield f"event: state\ndata: {json.dumps(s)}\n\n"
+            if st is not None and len(st.raw) > sent_chunks:
+                new = st.raw[sent_chunks:]
+                sent_chunks = len(st.raw)
+                pts = np.vstack([c.p for c in new]).round(4).tolist()
+                yield f"event: points\ndata: {json.dumps({'session': generation, 'p': pts})}\n\n"
+            await asyncio.sleep(interval)
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache"})

@@ -1,0 +1,45 @@
+"""FastAPI dependencies: the service objects held by the app, and authentication."""
+
+from __future__ import annotations
+
+import secrets
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request
+from sqlalchemy.orm import Session, sessionmaker
+
+from backend.service import TeachingService
+from backend.settings import Settings
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_service(request: Request) -> TeachingService:
+    return request.app.state.service
+
+
+def get_db(request: Request):
+    factory: sessionmaker = request.app.state.sessions
+    with factory() as session:
+        yield session
+
+
+def require_token(request: Request, settings: Annotated[Settings, Depends(get_settings)]
+                  ) -> None:
+    """Mutating requests need ``Authorization: Bearer <token>`` when a token is set."""
+    token = settings.api_token
+    if not token:
+        return
+    header = request.headers.get("authorization", "")
+    scheme, _, given = header.partition(" ")
+    if scheme.lower() != "bearer" or not secrets.compare_digest(given.strip(), token):
+        raise HTTPException(401, "missing or wrong bearer token (Authorization header)",
+                            headers={"WWW-Authenticate": "Bearer"})
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+ServiceDep = Annotated[TeachingService, Depends(get_service)]
+DbDep = Annotated[Session, Depends(get_db)]
+Auth = Depends(require_token)

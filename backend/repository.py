@@ -1,0 +1,52 @@
+"""Taught paths in the database: save, list, get, delete, record an export."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.db import ExportRow, TaughtPathRow
+from core.path import path_from_document
+
+
+def save(db: Session, name: str, notes: str, document: dict[str, Any]) -> TaughtPathRow:
+    """Validate ``document`` (FormatError names the field) and store it in one
+    transaction: a crash mid-write leaves no partial row."""
+    path = path_from_document(document, "document")
+    stats = document.get("statistics") if isinstance(document.get("statistics"), dict) else {}
+
+    length = float(np.linalg.norm(np.diff(path.p, axis=0), axis=1).sum()) if len(path.p) > 1 \
+        else 0.0
+    row = TaughtPathRow(name=name, notes=notes, source=str(document.get("source", ""))[:300],
+                        calibration=document.get("calibration")
+                        if isinstance(document.get("calibration"), dict) else None,
+                        document=document, statistics=stats, points=len(path.p),
+                        length_mm=length)
+    with db.begin():
+        db.add(row)
+    return row
+
+
+def page(db: Session, offset: int, limit: int) -> tuple[list[TaughtPathRow], int]:
+    total = db.scalar(select(func.count()).select_from(TaughtPathRow)) or 0
+    rows = db.scalars(select(TaughtPathRow).order_by(TaughtPathRow.id.desc())
+                      .offset(offset).limit(limit)).all()
+    return list(rows), int(total)
+
+
+def get(db: Session, path_id: int) -> TaughtPathRow | None:
+    return db.get(TaughtPathRow, path_id)
+
+
+def delete(db: Session, row: TaughtPathRow) -> None:
+    db.delete(row)
+    db.commit()
+
+
+def record_export(db: Session, row: TaughtPathRow, fmt: str, filename: str,
+                  options: dict[str, Any]) -> None:
+    db.add(ExportRow(path_id=row.id, format=fmt, filename=filename, options=options))
+    db.commit()
