@@ -35,6 +35,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/vision.py
 	$(PY) bench/accuracy.py
 	$(PY) bench/teach.py
+	$(PY) bench/api_load.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

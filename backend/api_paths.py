@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, HTTPException, Path, Query, Response
 
 from backend import repository
 from backend.deps import Auth, DbDep, ServiceDep
@@ -24,6 +24,7 @@ from core.export import FORMATS, ExportError, ExportOptions, export_path
 from core.path import path_from_document
 
 router = APIRouter(prefix="/api/paths", tags=["paths"])
+PathId = Annotated[int, Path(ge=1, le=2**62, description="id of a saved path")]
 
 
 def _summary(row) -> PathSummary:
@@ -32,7 +33,7 @@ def _summary(row) -> PathSummary:
                        statistics=row.statistics or {})
 
 
-def _row(db, path_id: int):
+def _row(db, path_id: PathId):
     row = repository.get(db, path_id)
     if row is None:
         raise HTTPException(404, f"no path with id {path_id}")
@@ -40,7 +41,7 @@ def _row(db, path_id: int):
 
 
 @router.post("", response_model=PathSummary, status_code=201, dependencies=[Auth])
-def save_path(body: SavePath, db: DbDep, service: ServiceDep) -> PathSummary:
+async def save_path(body: SavePath, db: DbDep, service: ServiceDep) -> PathSummary:
     """Save the current session's path, or a posted seamteach-path/1 document."""
     doc = body.document
     if doc is None:
@@ -58,7 +59,7 @@ def save_path(body: SavePath, db: DbDep, service: ServiceDep) -> PathSummary:
 
 
 @router.get("", response_model=PathPage)
-def list_paths(db: DbDep, offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+async def list_paths(db: DbDep, offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
                limit: Annotated[int, Query(ge=1, le=200)] = 50) -> PathPage:
     """Saved paths, newest first."""
     rows, total = repository.page(db, offset, limit)
@@ -66,7 +67,7 @@ def list_paths(db: DbDep, offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 
 
 @router.get("/{path_id}", response_model=PathDetail)
-def get_path(path_id: int, db: DbDep) -> PathDetail:
+async def get_path(path_id: PathId, db: DbDep) -> PathDetail:
     row = _row(db, path_id)
     exports = [{"format": e.format, "filename": e.filename, "created": e.created.isoformat(),
                 "options": e.options} for e in row.exports]
@@ -74,7 +75,7 @@ def get_path(path_id: int, db: DbDep) -> PathDetail:
 
 
 @router.patch("/{path_id}", response_model=PathSummary, dependencies=[Auth])
-def patch_path(path_id: int, body: PatchPath, db: DbDep) -> PathSummary:
+async def patch_path(path_id: PathId, body: PatchPath, db: DbDep) -> PathSummary:
     row = _row(db, path_id)
     if body.name is not None:
         row.name = body.name
@@ -85,14 +86,14 @@ def patch_path(path_id: int, body: PatchPath, db: DbDep) -> PathSummary:
 
 
 @router.delete("/{path_id}", status_code=204, dependencies=[Auth])
-def delete_path(path_id: int, db: DbDep) -> Response:
+async def delete_path(path_id: PathId, db: DbDep) -> Response:
     repository.delete(db, _row(db, path_id))
     return Response(status_code=204)
 
 
 @router.get("/{path_id}/export", response_class=Response,
             responses={200: {"content": {"application/octet-stream": {}}}})
-def export(path_id: int, db: DbDep,
+def export(path_id: PathId, db: DbDep,
            format: Annotated[str, Query(description="one of the export formats",
                                         examples=list(FORMATS))] = "json",
            name: Annotated[str | None, Query(max_length=100)] = None,
@@ -115,7 +116,7 @@ def export(path_id: int, db: DbDep,
 
 
 @router.post("/compare", response_model=Comparison)
-def compare(body: CompareRequest, db: DbDep) -> Comparison:
+async def compare(body: CompareRequest, db: DbDep) -> Comparison:
     """Deviation of one saved path from another, per point and summarized."""
     ref = path_from_document(_row(db, body.reference).document)
     other = path_from_document(_row(db, body.other).document)
@@ -131,6 +132,6 @@ formats_router = APIRouter(prefix="/api", tags=["paths"])
 
 
 @formats_router.get("/export-formats")
-def formats() -> list[dict[str, Any]]:
+async def formats() -> list[dict[str, Any]]:
     """The export formats."""
     return [{"key": f.key, "title": f.title} for f in FORMATS.values()]

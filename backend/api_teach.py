@@ -35,7 +35,7 @@ def status_of(service) -> Status:
 
 
 @router.get("/status", response_model=Status)
-def status(service: ServiceDep) -> Status:
+async def status(service: ServiceDep) -> Status:
     """Engine state, source, frame rate, per-stage timings and the last error."""
     return status_of(service)
 
@@ -73,7 +73,7 @@ def stop(service: ServiceDep) -> Status:
 
 
 @router.get("/teach/current")
-def current(service: ServiceDep) -> dict[str, Any]:
+async def current(service: ServiceDep) -> dict[str, Any]:
     """The current session's path so far, as a seamteach-path/1 document."""
     try:
         return service.current_document()

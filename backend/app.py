@@ -85,7 +85,7 @@ def _version() -> str:
 
 def _system_routes(app: FastAPI) -> None:
     @app.get("/api/health", tags=["system"])
-    def health(request: Request, service: ServiceDep) -> dict[str, Any]:
+    async def health(request: Request, service: ServiceDep) -> dict[str, Any]:
         """The server is up; ``session_error`` reports a session that ended in error."""
         st = service.snapshot()
         live = request.app.state.live
@@ -95,11 +95,11 @@ def _system_routes(app: FastAPI) -> None:
                 "error": preview.error}
 
     @app.get("/api/version", tags=["system"])
-    def get_version() -> dict[str, str]:
+    async def get_version() -> dict[str, str]:
         return {"version": _version()}
 
     @app.get("/api/live", tags=["live"])
-    def live_status(request: Request, service: ServiceDep) -> dict[str, Any]:
+    async def live_status(request: Request, service: ServiceDep) -> dict[str, Any]:
         """The newest frame: of the running session, else of the idle preview."""
         st = service.snapshot()
         live = request.app.state.live
@@ -135,7 +135,7 @@ def _system_routes(app: FastAPI) -> None:
                         headers={"X-Frame-Index": str(index)})
 
     @app.get("/api/calibration", tags=["calibration"])
-    def get_calibration(settings: SettingsDep) -> dict[str, Any]:
+    async def get_calibration(settings: SettingsDep) -> dict[str, Any]:
         """The calibration in use (the file in the data folder, else the simulator's)."""
         path = settings.calibration_file
         if path.is_file():
@@ -164,7 +164,7 @@ def _system_routes(app: FastAPI) -> None:
         return cal.to_dict()
 
     @app.get("/api/recordings", response_model=list[RecordingInfo], tags=["recordings"])
-    def recordings(settings: SettingsDep) -> list[RecordingInfo]:
+    async def recordings(settings: SettingsDep) -> list[RecordingInfo]:
         """Recording folders under ``recordings/`` in the data folder (replay one with
         ``POST /api/teach/start``, source kind "recording")."""
         root = settings.recordings_dir

@@ -12,21 +12,21 @@ from backend.service import TeachingService
 from backend.settings import Settings
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_service(request: Request) -> TeachingService:
+async def get_service(request: Request) -> TeachingService:
     return request.app.state.service
 
 
-def get_db(request: Request):
+async def get_db(request: Request):
     factory: sessionmaker = request.app.state.sessions
     with factory() as session:
         yield session
 
 
-def require_token(request: Request, settings: Annotated[Settings, Depends(get_settings)]
+async def require_token(request: Request, settings: Annotated[Settings, Depends(get_settings)]
                   ) -> None:
     """Mutating requests need ``Authorization: Bearer <token>`` when a token is set."""
     token = settings.api_token

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from backend.db import ExportRow, TaughtPathRow
 from core.path import path_from_document
@@ -32,8 +32,9 @@ def save(db: Session, name: str, notes: str, document: dict[str, Any]) -> Taught
 
 def page(db: Session, offset: int, limit: int) -> tuple[list[TaughtPathRow], int]:
     total = db.scalar(select(func.count()).select_from(TaughtPathRow)) or 0
-    rows = db.scalars(select(TaughtPathRow).order_by(TaughtPathRow.id.desc())
-                      .offset(offset).limit(limit)).all()
+    rows = db.scalars(select(TaughtPathRow).options(defer(TaughtPathRow.document),
+                                                    defer(TaughtPathRow.calibration))
+                      .order_by(TaughtPathRow.id.desc()).offset(offset).limit(limit)).all()
     return list(rows), int(total)
 
 

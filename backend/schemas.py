@@ -92,8 +92,8 @@ class PathPage(BaseModel):
 
 
 class CompareRequest(BaseModel):
-    reference: int = Field(..., ge=1, description="id of the reference path")
-    other: int = Field(..., ge=1, description="id of the path compared with it")
+    reference: int = Field(..., ge=1, le=2**62, description="id of the reference path")
+    other: int = Field(..., ge=1, le=2**62, description="id of the path compared with it")
 
 
 class Comparison(BaseModel):

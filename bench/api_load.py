@@ -1,0 +1,117 @@
+"""REST API under load while a teaching session runs: status and path-list requests per
+second and their latency percentiles from N concurrent clients, printed with the
+worker's frame rate — and, as the baseline measured in the same run, the worker's frame
+rate without clients.
+
+    python bench/api_load.py [--clients 20] [--workpiece flat]
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import socket
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import uvicorn
+
+from backend.app import create_app
+from backend.settings import Settings
+
+
+def _serve(data: Path) -> tuple[uvicorn.Server, threading.Thread, str]:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    settings = Settings(data_dir=data, viser_enabled=False, preview=False)
+    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port,
+                                           log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    while not server.started:
+        time.sleep(0.02)
+    return server, thread, f"http://127.0.0.1:{port}"
+
+
+def _session(url: str, workpiece: str) -> dict:
+    """A closed-loop session paced at 30 fps (as on the real rig); its final status."""
+    with httpx.Client(base_url=url, timeout=30) as c:
+        c.post("/api/teach/start", json={"source": {"kind": "simulated", "workpiece": workpiece,
+                                                    "realtime": True}})
+        while True:
+            s = c.get("/api/status").json()
+            if s["state"] in ("done", "error"):
+                return s
+            time.sleep(0.1)
+
+
+def _client(url: str, rate_hz: float, stop, out) -> None:
+    """One client process: a status and a list request ``rate_hz`` times a second (back
+    to back when 0) until ``stop``."""
+    latencies: dict[str, list[float]] = {"/api/status": [], "/api/paths": []}
+    period = 1.0 / rate_hz if rate_hz > 0 else 0.0
+    with httpx.Client(base_url=url, timeout=30) as c:
+        next_t = time.perf_counter()
+        while not stop.is_set():
+            for path, lat in latencies.items():
+                t = time.perf_counter()
+                c.get(path).raise_for_status()
+                lat.append(time.perf_counter() - t)
+            next_t += period
+            stop.wait(max(next_t - time.perf_counter(), 0.0))
+    out.put(latencies)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--clients", type=int, default=20)
+    ap.add_argument("--workpiece", default="flat")
+    ap.add_argument("--rate", type=float, default=5.0,
+                    help="polls per second and client (a status and a list request each); "
+                         "0: back to back")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        server, thread, url = _serve(Path(tmp))
+        with httpx.Client(base_url=url) as c:
+            for k in range(30):
+                c.post("/api/paths", json={"name": f"p{k}", "document": {
+                    "format": "seamteach-path/1",
+                    "points": [{"p": [0, y, 0], "n": [0, 0, 1]} for y in range(300)]}})
+        alone = _session(url, args.workpiece)
+        ctx = multiprocessing.get_context("spawn")
+        stop, out = ctx.Event(), ctx.Queue()
+        procs = [ctx.Process(target=_client, args=(url, args.rate, stop, out))
+                 for _ in range(args.clients)]
+        for p in procs:
+            p.start()
+        time.sleep(2.0)  # all clients up
+        t0 = time.perf_counter()
+        loaded = _session(url, args.workpiece)
+        seconds = time.perf_counter() - t0
+        stop.set()
+        results = [out.get(timeout=60) for _ in procs]
+        for p in procs:
+            p.join(10)
+        server.should_exit = True
+        thread.join(10)
+    latencies = {k: [x for r in results for x in r[k]] for k in results[0]}
+    seconds += 2.0  # the clients ran during the warm-up too
+    print(f"{args.clients} client processes polling {args.rate:g}/s each during a closed-loop "
+          f"session on '{args.workpiece}' (paced at 30 fps, the worker renders the twin), "
+          f"{seconds:.1f} s")
+    print(f"{'':<28} {'req/s':>8} {'p50 ms':>8} {'p99 ms':>8}")
+    for path, lat in latencies.items():
+        a = np.array(lat) * 1e3
+        print(f"GET {path:<24} {len(a) / seconds:>8.0f} {np.median(a):>8.1f} "
+              f"{np.percentile(a, 99):>8.1f}")
+    print(f"worker frames/s: {loaded['fps']:.1f} with clients, {alone['fps']:.1f} without "
+          f"(baseline, same run); ratio {loaded['fps'] / alone['fps']:.2f}")
+
+
+if __name__ == "__main__":
+    main()

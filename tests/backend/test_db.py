@@ -1,0 +1,69 @@
+"""Persistence: migrations, SQLite settings, and a crash in the middle of a write."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+from sqlalchemy import inspect, text
+
+from backend import repository
+from backend.db import make_engine, migrate, session_factory
+
+
+def _doc(n: int = 5) -> dict:
+    return {"format": "seamteach-path/1", "points": [{"p": [0, y, 0], "n": [0, 0, 1]}
+                                                     for y in range(n)]}
+
+
+def test_migrations_create_the_schema_and_sqlite_is_in_wal_mode(tmp_path):
+    engine = make_engine(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    migrate(engine)
+    migrate(engine)  # idempotent
+    names = set(inspect(engine).get_table_names())
+    assert {"taught_paths", "exports", "alembic_version"} <= names
+    with engine.connect() as c:
+        assert c.execute(text("PRAGMA journal_mode")).scalar() == "wal"
+        assert c.execute(text("PRAGMA foreign_keys")).scalar() == 1
+        assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0001"
+
+
+def test_deleting_a_path_deletes_its_export_history(tmp_path):
+    engine = make_engine(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    migrate(engine)
+    with session_factory(engine)() as db:
+        row = repository.save(db, "a", "", _doc())
+        repository.record_export(db, row, "csv", "a.csv", {})
+        repository.delete(db, row)
+    with engine.connect() as c:
+        assert c.execute(text("SELECT count(*) FROM exports")).scalar() == 0
+
+
+def test_a_crash_in_the_middle_of_a_write_leaves_no_trace(tmp_path):
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    engine = make_engine(url)
+    migrate(engine)
+    with session_factory(engine)() as db:
+        repository.save(db, "kept", "", _doc())
+    engine.dispose()
+    # a writer that dies (SIGKILL) after flushing a large row, before the commit
+    script = textwrap.dedent(f"""
+        import os, signal
+        from backend.db import TaughtPathRow, make_engine, session_factory
+        engine = make_engine({url!r})
+        db = session_factory(engine)()
+        db.begin()
+        doc = {{"format": "seamteach-path/1", "points": [{{"p": [0, y, 0], "n": [0, 0, 1]}}
+                                                       for y in range(200000)]}}
+        db.add(TaughtPathRow(name="lost", document=doc, statistics={{}}))
+        db.flush()
+        os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=120)
+    assert r.returncode == -9, r.stderr.decode()
+    engine = make_engine(url)
+    with engine.connect() as c:
+        assert c.execute(text("PRAGMA integrity_check")).scalar() == "ok"
+        names = [n for (n,) in c.execute(text("SELECT name FROM taught_paths"))]
+    assert names == ["kept"]
