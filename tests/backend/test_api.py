@@ -50,8 +50,10 @@ def test_teach_save_list_export_compare_delete(client):
         p["p"][2] += 0.2
     second = client.post("/api/paths", json={"name": "shifted", "document": doc}).json()
     page = client.get("/api/paths", params={"limit": 1}).json()
-    assert page["total"] == 2 and [i["id"] for i in page["items"]] == [second["id"]]
-    assert client.get("/api/paths", params={"offset": 1}).json()["items"][0]["id"] == first["id"]
+    newest = [entry["id"] for entry in page["items"]]
+    older = client.get("/api/paths", params={"offset": 1}).json()["items"]
+    assert page["total"] == 2 and newest == [second["id"]]
+    assert older[0]["id"] == first["id"]
     for fmt in FORMATS:
         r = client.get(f"/api/paths/{first['id']}/export", params={"format": fmt,
                                                                   "name": "../evil name"})

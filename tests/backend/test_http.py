@@ -54,8 +54,8 @@ def test_full_cycle_over_http_and_restart(tmp_path):
         assert c.delete(f"/api/paths/{again['id']}").status_code == 204
     # the same SQLite file after a restart
     with LiveServer(make_settings(tmp_path)) as srv, httpx.Client(base_url=srv.url) as c:
-        page = c.get("/api/paths").json()
-        assert [p["name"] for p in page["items"]] == ["corner, part 1"]
+        names = [entry["name"] for entry in c.get("/api/paths").json()["items"]]
+        assert names == ["corner, part 1"]
         assert c.get(f"/api/paths/{saved['id']}").json()["points"] == saved["points"]
 
 
