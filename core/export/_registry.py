@@ -6,8 +6,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from core.export import abb, gcode, kuka, native, urscript
 from core.export import csv as csv_format
-from core.export import native
 from core.export._base import ExportError, ExportOptions, ExportResult
 from core.path import PathFile, path_from_document
 
@@ -22,6 +22,11 @@ class Format:
 FORMATS: dict[str, Format] = {f.key: f for f in (
     Format("json", "seamteach-path/1 (native JSON)", native.write),
     Format("csv", "CSV: position, normal, tangent, gap width", csv_format.write),
+    Format("abb", "ABB RAPID module (.mod)", abb.write),
+    Format("kuka", "KUKA KRL .src + .dat (zip)", kuka.write),
+    Format("urscript", "Universal Robots URScript", urscript.write),
+    Format("gcode", "G-code, 3-axis gantry", gcode.write_3axis),
+    Format("gcode5", "G-code, 5-axis gantry (A/B)", gcode.write_5axis),
 )}
 
 
