@@ -97,7 +97,11 @@ def export(path_id: PathId, db: DbDep,
            format: Annotated[str, Query(description="one of the export formats",
                                         examples=list(FORMATS))] = "json",
            name: Annotated[str | None, Query(max_length=100)] = None,
-           speed_mm_s: Annotated[float, Query(gt=0, le=10000)] = 10.0) -> Response:
+           speed_mm_s: Annotated[float, Query(gt=0, le=10000)] = 10.0,
+           work_deg: Annotated[float, Query(ge=-60, le=60)] = 0.0,
+           travel_deg: Annotated[float, Query(ge=-60, le=60, description="push > 0")] = 10.0,
+           approach_mm: Annotated[float, Query(ge=0, le=1000)] = 20.0,
+           chord_tolerance_mm: Annotated[float, Query(ge=0, le=10)] = 0.05) -> Response:
     """The path as a robot program / file download (``format``: see ``GET
     /api/export-formats``)."""
     row = _row(db, path_id)
@@ -105,12 +109,16 @@ def export(path_id: PathId, db: DbDep,
         raise HTTPException(422, f"format: unknown export format {format!r}; one of "
                             f"{', '.join(FORMATS)}")
     try:
-        result = export_path(row.document, format, ExportOptions(name=name or row.name,
-                                                                 speed_mm_s=speed_mm_s))
+        result = export_path(row.document, format, ExportOptions(
+            name=name or row.name, speed_mm_s=speed_mm_s, work_deg=work_deg,
+            travel_deg=travel_deg, approach_mm=approach_mm,
+            chord_tolerance_mm=chord_tolerance_mm))
     except (ExportError, FormatError) as exc:
         raise HTTPException(422, str(exc)) from None
-    repository.record_export(db, row, format, result.filename,
-                             {"name": name, "speed_mm_s": speed_mm_s})
+    repository.record_export(db, row, format, result.filename, {
+        "name": name, "speed_mm_s": speed_mm_s, "work_deg": work_deg, "travel_deg": travel_deg,
+        "approach_mm": approach_mm, "chord_tolerance_mm": chord_tolerance_mm,
+        "notes": list(result.notes)})
     return Response(result.content, media_type=result.media_type, headers={
         "Content-Disposition": f'attachment; filename="{result.filename}"'})
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from datetime import datetime
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +32,7 @@ class ExportOptions:
                                           [0, 0, 0, 1]]))
     approach_mm: float = 20.0
     chord_tolerance_mm: float = 0.05
+    timestamp: datetime | None = None  # written into headers that carry a date (now)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.speed_mm_s) and self.speed_mm_s > 0):

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
-from core.export import abb, gcode, kuka, native, urscript
+from core.export import abb, fanuc, gcode, kuka, native, urscript, yaskawa
 from core.export import csv as csv_format
 from core.export._base import ExportError, ExportOptions, ExportResult
 from core.path import PathFile, path_from_document
@@ -23,7 +23,10 @@ FORMATS: dict[str, Format] = {f.key: f for f in (
     Format("json", "seamteach-path/1 (native JSON)", native.write),
     Format("csv", "CSV: position, normal, tangent, gap width", csv_format.write),
     Format("abb", "ABB RAPID module (.mod)", abb.write),
+    Format("abb_arc", "ABB RAPID module with ArcLStart/ArcL/ArcLEnd", abb.write_arc),
     Format("kuka", "KUKA KRL .src + .dat (zip)", kuka.write),
+    Format("fanuc", "FANUC TP source (.ls)", fanuc.write),
+    Format("yaskawa", "Yaskawa INFORM job (.JBI)", yaskawa.write),
     Format("urscript", "Universal Robots URScript", urscript.write),
     Format("gcode", "G-code, 3-axis gantry", gcode.write_3axis),
     Format("gcode5", "G-code, 5-axis gantry (A/B)", gcode.write_5axis),
@@ -38,4 +41,10 @@ def export_path(document: dict[str, Any], fmt: str, options: ExportOptions | Non
     path = path_from_document(document)
     if len(path.p) == 0:
         raise ExportError("the path has no points")
-    return FORMATS[fmt].write(path, options or ExportOptions())
+    o = options or ExportOptions()
+    result = FORMATS[fmt].write(path, o)
+    stem = result.filename.split(".", 1)[0]
+    if stem.lower() != o.name.lower():
+        result = replace(result, notes=(*result.notes, f"program name {o.name!r} written as "
+                                        f"{stem!r} (the controller's naming rules)"))
+    return result

@@ -33,6 +33,16 @@ def _frame(T: np.ndarray) -> str:
 
 
 def write(path: PathFile, options: ExportOptions) -> ExportResult:
+    return _write(path, options, arc=False)
+
+
+def write_arc(path: PathFile, options: ExportOptions) -> ExportResult:
+    """The Arc variant: ``ArcLStart`` / ``ArcL`` / ``ArcLEnd`` with seamdata and welddata
+    (declared with neutral values to be tuned on the controller)."""
+    return _write(path, options, arc=True)
+
+
+def _write(path: PathFile, options: ExportOptions, arc: bool) -> ExportResult:
     o = options
     torch = TorchOptions(work_deg=o.work_deg, travel_deg=o.travel_deg,
                          chord_tolerance_mm=o.chord_tolerance_mm)
@@ -46,6 +56,11 @@ def write(path: PathFile, options: ExportOptions) -> ExportResult:
              f"  PERS tooldata tTorch := [TRUE,{_frame(Tt)},[1,[0,0,100],[1,0,0,0],0,0,0]];",
              f"  PERS wobjdata wSeam := [FALSE,TRUE,\"\",{_frame(Tw)},[[0,0,0],[1,0,0,0]]];",
              f"  CONST speeddata vWeld := [{o.speed_mm_s:.3f},500,5000,1000];"]
+    if arc:
+        lines += ["  PERS seamdata sm1 := [0,0,[0,0,0,0,0,0,0,0,0],0,0,0,0,0,[0,0,0,0,0,0,0,0,0],"
+                  "0,0,[0,0,0,0,0,0,0,0,0],0,0,[0,0,0,0,0,0,0,0,0]];",
+                  f"  PERS welddata wd1 := [{o.speed_mm_s:.3f},0,[0,0,0,0,0,0,0,0,0],"
+                  "[0,0,0,0,0,0,0,0,0]];"]
     ext = "[9E9,9E9,9E9,9E9,9E9,9E9]"
     for k in range(len(poses)):
         q = _q(poses.R[k])
@@ -56,7 +71,11 @@ def write(path: PathFile, options: ExportOptions) -> ExportResult:
         lines.append(f"    MoveL RelTool(p0,0,0,-{approach:.3f}), v100, z5, tTorch\\WObj:=wSeam;")
     for k in range(len(poses)):
         zone = "fine" if k in (0, len(poses) - 1) else "z1"
-        lines.append(f"    MoveL p{k}, vWeld, {zone}, tTorch\\WObj:=wSeam;")
+        if not arc:
+            lines.append(f"    MoveL p{k}, vWeld, {zone}, tTorch\\WObj:=wSeam;")
+            continue
+        inst = "ArcLStart" if k == 0 else "ArcLEnd" if k == len(poses) - 1 else "ArcL"
+        lines.append(f"    {inst} p{k}, vWeld, sm1, wd1, {zone}, tTorch\\WObj:=wSeam;")
     last = len(poses) - 1
     if approach > 0:
         lines.append(f"    MoveL RelTool(p{last},0,0,-{approach:.3f}), v100, z5, "

@@ -78,7 +78,8 @@ def read_abb(text: str) -> tuple[np.ndarray, Rotation]:
     assert np.all(v[:, 3] >= 0)  # q1 ≥ 0
     assert np.allclose(np.linalg.norm(v[:, 3:], axis=1), 1.0, atol=1e-7)
     R = Rotation.from_quat(v[:, 3:], scalar_first=True)
-    order = [int(k) for k in re.findall(r"MoveL p(\d+), vWeld", text)]
+    order = [int(k) for k in re.findall(r"(?:MoveL|ArcL|ArcLStart|ArcLEnd) p(\d+), vWeld",
+                                        text)]
     assert order == list(range(len(v)))
     return v[:, :3] @ uframe[:3, :3].T + uframe[:3, 3], \
         Rotation.from_matrix(uframe[:3, :3]) * R
@@ -138,12 +139,13 @@ def _angle_deg(R1: Rotation, R2: Rotation) -> np.ndarray:
 
 
 @pytest.mark.parametrize("case", sorted(PATHS))
-@pytest.mark.parametrize("fmt", ["abb", "urscript", "kuka"])
+@pytest.mark.parametrize("fmt", ["abb", "abb_arc", "urscript", "kuka"])
 def test_robot_formats_round_trip(fmt, case):
     doc, o = PATHS[case](), OPTIONS[case]
     result = export_path(doc, fmt, o)
     p0, R0 = _expected(doc, o)
     reader = {"abb": lambda r: read_abb(r.content.decode()),
+              "abb_arc": lambda r: read_abb(r.content.decode()),
               "urscript": lambda r: read_urscript(r.content.decode()),
               "kuka": lambda r: read_kuka(r.content)}[fmt]
     p, R = reader(result)
@@ -213,8 +215,184 @@ def test_nan_and_non_unit_and_unknown_format():
         ExportOptions(speed_mm_s=0.0)
 
 
-def test_names_are_sanitized_per_controller():
+def test_names_are_sanitized_per_controller_and_say_so():
     for fmt in FORMATS:
         r = export_path(_flat(), fmt, ExportOptions(name="../9 weld seam!"))
         stem = r.filename.rsplit(".", 1)[0].split(".")[0]
         assert re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", stem), (fmt, r.filename)
+        assert any("written as" in n for n in r.notes)
+    long = export_path(_flat(), "fanuc", ExportOptions(name="x" * 50)).filename
+    assert len(long.split(".")[0]) == 36
+
+
+def test_a_vertical_path_falls_back_to_a_valid_frame():
+    z = np.linspace(0, 10, 11)  # the path runs along its own normal (a vertical wall edge)
+    doc = _document(np.column_stack([np.zeros_like(z), np.zeros_like(z), z]),
+                    np.tile([0.0, 0.0, 1.0], (len(z), 1)))
+    path = path_from_document(doc)
+    poses = torch_poses(path.p, path.n, TorchOptions(chord_tolerance_mm=0.0))
+    M = poses.R.as_matrix()
+    assert np.all(np.isfinite(M))
+    assert np.allclose(np.einsum("nij,nik->njk", M, M), np.eye(3), atol=1e-9)
+
+
+def test_rotary_axes_are_unwrapped_along_the_path():
+    # the surface turns over about the travel axis: A passes ±180°
+    y = np.linspace(0, 20, 41)
+    ang = np.radians(np.linspace(150, 210, len(y)))
+    n = np.column_stack([np.zeros_like(y), -np.sin(ang), np.cos(ang)])
+    doc = _document(np.column_stack([np.zeros_like(y), y, np.zeros_like(y)]), n)
+    text = export_path(doc, "gcode5", ExportOptions(travel_deg=0.0, chord_tolerance_mm=0.0)
+                       ).content.decode()
+    a = np.array([float(re.search(rf" A({NUM})", line).group(1))
+                  for line in text.splitlines() if line.startswith("G1 ")])
+    assert np.abs(np.diff(a)).max() < 5 and np.ptp(a) > 50  # through ±180 without a jump
+
+
+def _read_fanuc_program(text: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    assert text.startswith("/PROG") and "/ATTR" in text and "/MN" in text
+    assert text.rstrip().endswith("/END")
+    name = text.split()[1]
+    assert len(name) <= 36 and name == name.upper()
+    blocks = re.findall(rf"X =\s*({NUM})\s*mm,\s*Y =\s*({NUM})\s*mm,\s*Z =\s*({NUM})\s*mm,\s*"
+                        rf"W =\s*({NUM}) deg,\s*P =\s*({NUM}) deg,\s*R =\s*({NUM}) deg", text)
+    moves = re.findall(r"L P\[(\d+)\] (\d+)mm/sec (FINE|CNT\d+)", text)
+    return np.array(blocks, float).reshape(-1, 6), np.array(moves), re.findall(
+        r"CALL (\w+)", text)
+
+
+def _fanuc_uframe(text: str) -> np.ndarray:
+    v = np.array(re.search(rf"UFRAME\[1\] = X ({NUM}) Y ({NUM}) Z ({NUM}) W ({NUM}) "
+                           rf"P ({NUM}) R ({NUM})", text).groups(), float)
+    return transforms.make_transform(Rotation.from_euler("xyz", v[3:], degrees=True), v[:3])
+
+
+def read_fanuc(result) -> tuple[np.ndarray, Rotation]:
+    if result.filename.endswith(".zip"):
+        z = zipfile.ZipFile(io.BytesIO(result.content))
+        main = z.read(result.filename.replace(".zip", ".ls")).decode()
+        texts = [z.read(f"{c}.ls").decode() for c in _read_fanuc_program(main)[2]]
+    else:
+        texts = [result.content.decode()]
+    ps, Rs = [], []
+    for k, text in enumerate(texts):
+        v, moves, _ = _read_fanuc_program(text)
+        assert [int(m[0]) for m in moves] == list(range(1, len(v) + 1))
+        assert moves[0][2] == "FINE" and moves[-1][2] == "FINE"
+        uf = _fanuc_uframe(text)
+        skip = 1 if k > 0 else 0  # parts share their boundary point
+        ps.append(v[skip:, :3] @ uf[:3, :3].T + uf[:3, 3])
+        Rs.append(Rotation.from_matrix(uf[:3, :3]) * Rotation.from_euler(
+            "xyz", v[skip:, 3:], degrees=True))
+    return np.vstack(ps), Rotation.concatenate(Rs)
+
+
+def read_yaskawa(result, uframe: np.ndarray) -> tuple[np.ndarray, Rotation]:
+    def one(text: str) -> tuple[np.ndarray, list[str]]:
+        assert text.startswith("/JOB\n//NAME ") and "//INST" in text
+        assert text.rstrip().endswith("END")
+        rows = re.findall(rf"C(\d{{5}})=({NUM}),({NUM}),({NUM}),({NUM}),({NUM}),({NUM})", text)
+        n = int(re.search(r"///NPOS (\d+),", text).group(1))
+        assert n == len(rows)
+        moves = re.findall(r"MOVL C(\d{5}) V=([\d.]+) PL=(\d)", text)
+        assert [int(m[0]) for m in moves] == [int(r[0]) for r in rows]
+        return np.array([r[1:] for r in rows], float).reshape(-1, 6), re.findall(
+            r"CALL JOB:(\w+)", text)
+
+    if result.filename.endswith(".zip"):
+        z = zipfile.ZipFile(io.BytesIO(result.content))
+        _, calls = one(z.read(result.filename.replace(".zip", ".JBI")).decode())
+        parts = [one(z.read(f"{c}.JBI").decode())[0] for c in calls]
+        v = np.vstack([parts[0]] + [p[1:] for p in parts[1:]])
+    else:
+        v = one(result.content.decode())[0]
+    R_u = Rotation.from_matrix(uframe[:3, :3])
+    return v[:, :3] @ uframe[:3, :3].T + uframe[:3, 3], R_u * Rotation.from_euler(
+        "xyz", v[:, 3:], degrees=True)
+
+
+@pytest.mark.parametrize("case", sorted(PATHS))
+@pytest.mark.parametrize("fmt", ["fanuc", "yaskawa"])
+def test_fanuc_and_yaskawa_round_trip(fmt, case):
+    doc, o = PATHS[case](), OPTIONS[case]
+    result = export_path(doc, fmt, o)
+    p0, R0 = _expected(doc, o)
+    p, R = read_fanuc(result) if fmt == "fanuc" else read_yaskawa(result, o.T_base_workpiece)
+    assert np.abs(p - p0).max() < 0.01
+    assert _angle_deg(R, R0).max() < 0.01
+
+
+@pytest.mark.parametrize("fmt", ["fanuc", "yaskawa"])
+def test_long_paths_are_split_into_called_parts(fmt):
+    y = np.linspace(0, 2500, 2501)
+    doc = _document(np.column_stack([3 * np.sin(y / 40), y, np.zeros_like(y)]),
+                    np.tile([0.0, 0.0, 1.0], (len(y), 1)))
+    o = ExportOptions(name="long", chord_tolerance_mm=0.0)
+    result = export_path(doc, fmt, o)
+    assert result.filename.endswith(".zip") and any("split" in n for n in result.notes)
+    p0, R0 = _expected(doc, o)
+    p, R = read_fanuc(result) if fmt == "fanuc" else read_yaskawa(result, np.eye(4))
+    assert len(p) == len(p0) == 2501
+    assert np.abs(p - p0).max() < 0.01 and _angle_deg(R, R0).max() < 0.01
+
+
+def test_euler_angles_keep_one_branch():
+    text = export_path(_flat(), "fanuc", ExportOptions(travel_deg=0.0,
+                                                      chord_tolerance_mm=0.0)).content.decode()
+    v, _, _ = _read_fanuc_program(text)
+    assert np.all(v[:, 3] == 180.0)  # W of the torch straight down: never −180 between
+    assert np.abs(np.diff(v[:, 3:], axis=0)).max() < 1e-6
+
+
+def test_csv_and_json_round_trip():
+    doc = _tilted()
+    path = path_from_document(doc)
+    rows = export_path(doc, "csv").content.decode().splitlines()
+    assert rows[0].split(",")[:6] == ["x", "y", "z", "nx", "ny", "nz"]
+    v = np.array([[float(x) for x in r.split(",")[:6]] for r in rows[1:]])
+    assert np.abs(v[:, :3] - path.p).max() < 1e-5 and np.abs(v[:, 3:] - path.n).max() < 1e-5
+    back = path_from_document(__import__("json").loads(export_path(doc, "json").content))
+    assert np.array_equal(back.p, path.p)
+
+
+def test_abb_arc_variant_uses_arc_instructions():
+    text = export_path(_corner(), "abb_arc").content.decode()
+    inst = re.findall(r"^\s+(ArcLStart|ArcL|ArcLEnd|MoveL) p", text, re.M)
+    assert inst[0] == "ArcLStart" and inst[-1] == "ArcLEnd" and set(inst[1:-1]) <= {"ArcL"}
+
+
+GOLDEN = __import__("pathlib").Path(__file__).parents[1] / "data" / "export"
+
+
+def _golden_outputs() -> dict[str, str]:
+    import datetime as dt
+
+    o = ExportOptions(name="golden corner", T_base_workpiece=T_BASE_WORK, speed_mm_s=8.0,
+                      timestamp=dt.datetime(2026, 12, 14, 12, 0, tzinfo=dt.UTC))
+    out = {}
+    for fmt in FORMATS:
+        if fmt == "json":
+            continue  # the document itself
+        r = export_path(_corner(), fmt, o)
+        if r.filename.endswith(".zip"):
+            z = zipfile.ZipFile(io.BytesIO(r.content))
+            for name in sorted(z.namelist()):
+                out[f"{fmt}-{name}"] = z.read(name).decode()
+        else:
+            out[f"{fmt}-{r.filename}"] = r.content.decode()
+    return out
+
+
+def test_outputs_match_the_reviewed_golden_files():
+    """A change in any format's output shows up here (and in review): regenerate with
+    SEAMTEACH_GOLDEN=write after checking the new output by eye."""
+    import os
+
+    outputs = _golden_outputs()
+    if os.environ.get("SEAMTEACH_GOLDEN") == "write":
+        for name, text in outputs.items():
+            (GOLDEN / name).write_text(text)
+    kept = sorted(p.name for p in GOLDEN.iterdir())
+    assert kept == sorted(outputs)
+    for name, text in outputs.items():
+        assert (GOLDEN / name).read_text() == text, name
