@@ -54,17 +54,23 @@ def _client(url: str, rate_hz: float, stop, out) -> None:
     """One client process: a status and a list request ``rate_hz`` times a second (back
     to back when 0) until ``stop``."""
     latencies: dict[str, list[float]] = {"/api/status": [], "/api/paths": []}
+    failures: list[str] = []
     period = 1.0 / rate_hz if rate_hz > 0 else 0.0
-    with httpx.Client(base_url=url, timeout=30) as c:
+    with httpx.Client(base_url=url, timeout=10) as c:
         next_t = time.perf_counter()
         while not stop.is_set():
             for path, lat in latencies.items():
                 t = time.perf_counter()
-                c.get(path).raise_for_status()
+                try:
+                    c.get(path).raise_for_status()
+                except httpx.HTTPError as exc:
+                    failures.append(f"{path}: {type(exc).__name__} after "
+                                    f"{time.perf_counter() - t:.1f} s")
+                    continue
                 lat.append(time.perf_counter() - t)
-            next_t += period
+            next_t = max(next_t + period, time.perf_counter() - period)
             stop.wait(max(next_t - time.perf_counter(), 0.0))
-    out.put(latencies)
+    out.put((latencies, failures))
 
 
 def main() -> None:
@@ -99,7 +105,8 @@ def main() -> None:
             p.join(10)
         server.should_exit = True
         thread.join(10)
-    latencies = {k: [x for r in results for x in r[k]] for k in results[0]}
+    latencies = {k: [x for r, _ in results for x in r[k]] for k in results[0][0]}
+    failures = [f for _, fs in results for f in fs]
     seconds += 2.0  # the clients ran during the warm-up too
     print(f"{args.clients} client processes polling {args.rate:g}/s each during a closed-loop "
           f"session on '{args.workpiece}' (paced at 30 fps, the worker renders the twin), "
@@ -109,6 +116,7 @@ def main() -> None:
         a = np.array(lat) * 1e3
         print(f"GET {path:<24} {len(a) / seconds:>8.0f} {np.median(a):>8.1f} "
               f"{np.percentile(a, 99):>8.1f}")
+    print(f"failed requests: {len(failures)}" + (f" (first: {failures[0]})" if failures else ""))
     print(f"worker frames/s: {loaded['fps']:.1f} with clients, {alone['fps']:.1f} without "
           f"(baseline, same run); ratio {loaded['fps'] / alone['fps']:.2f}")
 
