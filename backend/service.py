@@ -10,7 +10,7 @@ from typing import Any
 
 from core.path import PathParams, process
 from core.session import SessionState, TeachConfig, TeachingSession, result_document
-from core.sources import FrameSource, RecordingSource, SimulatedSource
+from core.sources import FrameSource, RecordingSource
 from core.tracking import TrackingParams
 
 
@@ -60,11 +60,14 @@ class TeachingService:
 
     def _source(self, req: StartRequest) -> FrameSource:
         if req.kind == "simulated":
+            from core.sim.remote import RemoteSimulatedSource
             from core.sim.workpieces import make_workpiece
 
-            return SimulatedSource(make_workpiece(req.workpiece, seed=req.seed), fps=req.fps,
-                                   speed_mm_min=req.speed_mm_min, seed=req.seed,
-                                   realtime=req.realtime)
+            # rendered in its own process, as a camera delivers frames: the rendering
+            # does not compete with the server for this interpreter
+            return RemoteSimulatedSource(make_workpiece(req.workpiece, seed=req.seed),
+                                         fps=req.fps, speed_mm_min=req.speed_mm_min,
+                                         seed=req.seed, realtime=req.realtime)
         if req.kind == "recording":
             folder = resolve_inside(self.data_dir, req.recording)
             if not (folder / "recording.json").is_file():
@@ -75,7 +78,9 @@ class TeachingService:
     def start(self, req: StartRequest) -> SessionState:
         with self._lock:
             if self.session is not None and self.session.alive:
-                raise Busy("a teaching session is already running; stop it first")
+                if not self.session.snapshot().finished:
+                    raise Busy("a teaching session is already running; stop it first")
+                self.session.join(5.0)  # it has ended and is releasing its thread
             source = self._source(req)
             config = TeachConfig(tracking=TrackingParams(kp=req.kp, ki=req.ki),
                                  path=PathParams(spacing_mm=req.spacing_mm))

@@ -40,12 +40,15 @@ def _serve(data: Path) -> tuple[uvicorn.Server, threading.Thread, str]:
 
 def _session(url: str, workpiece: str) -> dict:
     """A closed-loop session paced at 30 fps (as on the real rig); its final status."""
-    with httpx.Client(base_url=url, timeout=30) as c:
-        c.post("/api/teach/start", json={"source": {"kind": "simulated", "workpiece": workpiece,
-                                                    "realtime": True}})
+    with httpx.Client(base_url=url, timeout=120) as c:
+        r = c.post("/api/teach/start", json={"source": {"kind": "simulated",
+                                                        "workpiece": workpiece,
+                                                        "realtime": True}})
+        r.raise_for_status()
+        session = r.json()["session"]
         while True:
             s = c.get("/api/status").json()
-            if s["state"] in ("done", "error"):
+            if s["session"] == session and s["state"] in ("done", "error"):
                 return s
             time.sleep(0.1)
 

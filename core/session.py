@@ -158,18 +158,19 @@ class TeachingSession:
 
     def _run(self) -> None:
         w = _Worker(self)
+        final: dict[str, Any] = {}
         try:
             if self.recorder is not None:
                 self.recorder.__enter__()
             reason = w.loop()
             self._publish(state="finishing", reason=reason)
             w.finish()
-            self._publish(state="done", path=w.path, reason=reason, **w.counters())
+            final = {"state": "done", "path": w.path, "reason": reason}
         except Exception as exc:  # reported, never lost: the thread ends here
             where = f" (frame {w.current})" if w.current is not None else ""
             tb = traceback.extract_tb(exc.__traceback__)[-1]
-            self._publish(state="error", reason=f"{type(exc).__name__}: {exc}{where} at "
-                          f"{tb.filename.rsplit('/', 1)[-1]}:{tb.lineno}", **w.counters())
+            final = {"state": "error", "reason": f"{type(exc).__name__}: {exc}{where} at "
+                     f"{tb.filename.rsplit('/', 1)[-1]}:{tb.lineno}"}
         finally:
             try:
                 if self.source.closed_loop:
@@ -178,6 +179,9 @@ class TeachingSession:
                 self.source.close()
                 if self.recorder is not None and getattr(self.recorder, "count", 1) > 0:
                     self.recorder.__exit__(None, None, None)
+                # the end is published once everything is released: whoever sees
+                # done/error can start the next session
+                self._publish(**final, **w.counters())
                 if self.on_end is not None:
                     self.on_end()
 

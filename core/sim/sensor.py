@@ -64,6 +64,13 @@ class SimSensor:
 
     def grab(self) -> SimFrame:
         """Capture the next frame, then advance the stage by one frame period."""
+        frame = self.capture()
+        self.stage.advance(1.0 / self.fps)
+        return frame
+
+    def capture(self) -> SimFrame:
+        """Render the next frame at the stage's current position (the stage does not
+        move: :meth:`grab` = capture + one frame period of motion)."""
         k = self.index
         light = self.light_of(k)
         cfg = self.renderer.cfg
@@ -73,6 +80,5 @@ class SimSensor:
         image, truth = self.renderer.render(light, stage_true, self.stage.velocity, rng)
         frame = SimFrame(k, self.stage.time, light, exposure, self.stage.read_encoders(),
                          stage_true, image, truth)
-        self.stage.advance(1.0 / self.fps)
         self.index += 1
         return frame

@@ -1,0 +1,132 @@
+"""The simulated sensor in its own process, as a real camera delivers frames: the
+rendering (20–30 ms a frame) no longer shares the teaching worker's interpreter with the
+server, and the next frame is rendered while the worker processes the current one.
+
+Closed-loop semantics are those of :class:`core.sources.SimulatedSource` exactly: frame
+k+1 is rendered where the stage is after frame k's period, and each period moves the
+stage with the latest velocity command received before the frame is read.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from typing import Any
+
+import numpy as np
+
+from core.sources import Frame
+
+
+def _serve(conn: Any, workpiece: Any, kwargs: dict[str, Any]) -> None:
+    try:
+        from core.sources import SimulatedSource
+
+        src = SimulatedSource(workpiece, **kwargs)
+        conn.send(("ready", src.calibration, src.vy, src.name))
+        sensor, stage = src.sensor, src.stage
+        dt = 1.0 / src.fps
+
+        def next_frame():
+            return None if stage.true_position[1] < src._end_sy else sensor.capture()
+
+        pending = next_frame()
+        while True:
+            msg = conn.recv()
+            if msg[0] == "cmd":
+                src.command_velocity(msg[1], msg[2])
+            elif msg[0] == "read":
+                if pending is None:
+                    conn.send(("end",))
+                    continue
+                f = pending
+                conn.send(("frame", f.index, f.t, f.light, f.stage, f.image, f.truth,
+                           any(stage.at_limit)))
+                stage.advance(dt)  # this frame's period, with the latest command
+                pending = next_frame()  # rendered while the worker processes this one
+            else:
+                return
+    except Exception as exc:  # reported to the reader, who raises it
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    finally:
+        conn.close()
+
+
+class RemoteSimulatedSource:
+    """:class:`core.sources.SimulatedSource` rendered in a child process (same arguments).
+    ``realtime`` pacing happens here, in the reader's process."""
+
+    closed_loop = True
+
+    def __init__(self, workpiece: Any, realtime: bool = False, start_timeout_s: float = 120.0,
+                 **kwargs: Any) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, workpiece, kwargs), daemon=True,
+                                 name="seamteach-sim-sensor")
+        self._proc.start()
+        child.close()
+        if not self._conn.poll(start_timeout_s):
+            self._proc.terminate()
+            raise RuntimeError("the simulated sensor process did not start")
+        msg = self._recv()
+        if msg[0] != "ready":
+            raise RuntimeError(f"the simulated sensor failed: {msg[1]}")
+        _, self.calibration, self.vy, self.name = msg
+        self.fps = float(kwargs.get("fps", 30.0))
+        self.realtime = realtime
+        self._at_limit = False
+        self._t0 = time.monotonic()
+        self._closed = False
+
+    def read(self) -> Frame | None:
+        if self._closed:
+            return None
+        try:
+            self._conn.send(("read",))
+        except (BrokenPipeError, OSError):
+            raise RuntimeError("the simulated sensor process ended unexpectedly "
+                               f"(exit code {self._proc.exitcode})") from None
+        msg = self._recv()
+        if msg[0] == "end":
+            return None
+        if msg[0] == "error":
+            raise RuntimeError(f"simulated sensor: {msg[1]}")
+        _, index, t, light, stage, image, truth, at_limit = msg
+        self._at_limit = at_limit
+        if self.realtime:
+            delay = self._t0 + t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        return Frame(index, t, light, np.asarray(stage, float), image, "", truth)
+
+    def _recv(self) -> tuple:
+        try:
+            return self._conn.recv()
+        except EOFError:
+            raise RuntimeError("the simulated sensor process ended unexpectedly "
+                               f"(exit code {self._proc.exitcode})") from None
+
+    def command_velocity(self, vx_mm_s: float, vy_mm_s: float | None = None) -> None:
+        if not self._closed:
+            try:
+                self._conn.send(("cmd", float(vx_mm_s),
+                                 None if vy_mm_s is None else float(vy_mm_s)))
+            except (BrokenPipeError, OSError):
+                pass  # reported by the next read
+
+    def at_limit(self) -> bool:
+        return self._at_limit
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._conn.send(("close",))
+        except (BrokenPipeError, OSError):
+            pass
+        self._proc.join(5.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._conn.close()
