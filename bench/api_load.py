@@ -53,24 +53,26 @@ def _session(url: str, workpiece: str) -> dict:
             time.sleep(0.1)
 
 
-def _client(url: str, rate_hz: float, stop, out) -> None:
+def _client(url: str, rate_hz: float, ready, stop, out) -> None:
     """One client process: a status and a list request ``rate_hz`` times a second (back
-    to back when 0) until ``stop``."""
-    latencies: dict[str, list[float]] = {"/api/status": [], "/api/paths": []}
+    to back when 0) until ``stop``; every request as (wall time it started, latency)."""
+    latencies: dict[str, list[tuple[float, float]]] = {"/api/status": [], "/api/paths": []}
     failures: list[str] = []
     period = 1.0 / rate_hz if rate_hz > 0 else 0.0
     with httpx.Client(base_url=url, timeout=10) as c:
+        c.get("/api/status")
+        ready.put(1)
         next_t = time.perf_counter()
         while not stop.is_set():
             for path, lat in latencies.items():
-                t = time.perf_counter()
+                t, wall = time.perf_counter(), time.time()
                 try:
                     c.get(path).raise_for_status()
                 except httpx.HTTPError as exc:
                     failures.append(f"{path}: {type(exc).__name__} after "
                                     f"{time.perf_counter() - t:.1f} s")
                     continue
-                lat.append(time.perf_counter() - t)
+                lat.append((wall, time.perf_counter() - t))
             next_t = max(next_t + period, time.perf_counter() - period)
             stop.wait(max(next_t - time.perf_counter(), 0.0))
     out.put((latencies, failures))
@@ -93,27 +95,29 @@ def main() -> None:
                     "points": [{"p": [0, y, 0], "n": [0, 0, 1]} for y in range(300)]}})
         alone = _session(url, args.workpiece)
         ctx = multiprocessing.get_context("spawn")
-        stop, out = ctx.Event(), ctx.Queue()
-        procs = [ctx.Process(target=_client, args=(url, args.rate, stop, out))
+        ready, stop, out = ctx.Queue(), ctx.Event(), ctx.Queue()
+        procs = [ctx.Process(target=_client, args=(url, args.rate, ready, stop, out))
                  for _ in range(args.clients)]
         for p in procs:
             p.start()
-        time.sleep(2.0)  # all clients up
-        t0 = time.perf_counter()
+        for _ in procs:  # every client is polling before the session starts
+            ready.get(timeout=300)
+        t0 = time.time()
         loaded = _session(url, args.workpiece)
-        seconds = time.perf_counter() - t0
+        t1 = time.time()
         stop.set()
         results = [out.get(timeout=60) for _ in procs]
         for p in procs:
             p.join(10)
         server.should_exit = True
         thread.join(10)
-    latencies = {k: [x for r, _ in results for x in r[k]] for k in results[0][0]}
+    seconds = t1 - t0
+    latencies = {k: [lat for r, _ in results for wall, lat in r[k] if t0 <= wall <= t1]
+                 for k in results[0][0]}
     failures = [f for _, fs in results for f in fs]
-    seconds += 2.0  # the clients ran during the warm-up too
     print(f"{args.clients} client processes polling {args.rate:g}/s each during a closed-loop "
-          f"session on '{args.workpiece}' (paced at 30 fps, the worker renders the twin), "
-          f"{seconds:.1f} s")
+          f"session on '{args.workpiece}' (paced at 30 fps; the twin renders in its own "
+          f"process), {seconds:.1f} s; requests counted inside the session")
     print(f"{'':<28} {'req/s':>8} {'p50 ms':>8} {'p99 ms':>8}")
     for path, lat in latencies.items():
         a = np.array(lat) * 1e3
