@@ -12,7 +12,7 @@ from fastapi.responses import StreamingResponse
 
 from backend.deps import Auth, ServiceDep
 from backend.schemas import StartTeaching, Status
-from backend.service import Busy, NotFound, OutsideDataFolder, StartRequest
+from backend.service import Busy, NotFound, OutsideDataFolder, StartRequest, Unavailable
 from core.errors import FormatError
 
 router = APIRouter(prefix="/api", tags=["teaching"])
@@ -41,13 +41,15 @@ async def status(service: ServiceDep) -> Status:
 
 
 @router.post("/teach/start", response_model=Status, status_code=202, dependencies=[Auth],
-             responses={409: {"description": "a session is already running"}})
+             responses={409: {"description": "a session is already running"},
+                        503: {"description": "the source cannot be opened here"}})
 def start(body: StartTeaching, service: ServiceDep) -> Status:
     """Start a teaching session on the simulated sensor or a recording."""
     src = body.source
     req = StartRequest(kind=src.kind, workpiece=getattr(src, "workpiece", "saddle"),
                        seed=getattr(src, "seed", 0), recording=getattr(src, "path", ""),
                        realtime=getattr(src, "realtime", True), speed_mm_min=body.speed_mm_min,
+                       cti_file=getattr(src, "cti_file", ""), device=getattr(src, "device", 0),
                        fps=body.fps, kp=body.kp, ki=body.ki, spacing_mm=body.spacing_mm)
     try:
         service.start(req)
@@ -59,6 +61,8 @@ def start(body: StartTeaching, service: ServiceDep) -> Status:
         raise HTTPException(404, f"source.path: {exc}") from None
     except FormatError as exc:
         raise HTTPException(422, f"source.path: {exc}") from None
+    except Unavailable as exc:
+        raise HTTPException(503, f"source: {exc}") from None
     return status_of(service)
 
 

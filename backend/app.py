@@ -39,7 +39,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if settings.preview:
             live.start()
         app.state.live = live
-        service = TeachingService(settings.data_dir, live if settings.preview else None)
+        service = TeachingService(settings.data_dir, live if settings.preview else None,
+                                  settings.calibration_file)
         app.state.service = service
         console = None
         if settings.viser_enabled:
@@ -61,19 +62,58 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "calibration.")
     app.state.settings = settings
 
-    @app.middleware("http")
-    async def limit_body(request: Request, call_next: Any) -> Response:
-        limit = settings.max_upload_bytes
-        length = request.headers.get("content-length")
-        if length is not None and (not length.isdigit() or int(length) > limit):
-            return JSONResponse({"detail": f"request body over {limit} bytes"}, status_code=413)
-        return await call_next(request)
-
+    app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)
     app.include_router(api_teach.router)
     app.include_router(api_paths.router)
     app.include_router(api_paths.formats_router)
     _system_routes(app)
     return app
+
+
+class BodyLimit:
+    """413 for request bodies over ``limit`` bytes: by Content-Length up front, and by
+    counting the bytes of bodies sent without one (chunked)."""
+
+    def __init__(self, app: Any, limit: int) -> None:
+        self.app, self.limit = app, limit
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        length = dict(scope.get("headers") or []).get(b"content-length")
+        if length is not None and (not length.isdigit() or int(length) > self.limit):
+            await self._refuse(scope, receive, send)
+            return
+        if length is not None:
+            await self.app(scope, receive, send)
+            return
+        # no Content-Length (chunked): read the body here, up to the limit, then replay it
+        body, more = b"", True
+        while more:
+            message = await receive()
+            if message["type"] != "http.request":
+                break
+            body += message.get("body", b"")
+            more = message.get("more_body", False)
+            if len(body) > self.limit:
+                await self._refuse(scope, receive, send)
+                return
+        sent = False
+
+        async def replay() -> dict:
+            nonlocal sent
+            if not sent:
+                sent = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)
+
+    async def _refuse(self, scope: dict, receive: Any, send: Any) -> None:
+        response = JSONResponse({"detail": f"request body over {self.limit} bytes"},
+                                status_code=413)
+        await response(scope, receive, send)
 
 
 def _version() -> str:

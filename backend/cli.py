@@ -110,8 +110,12 @@ def check(recording: Annotated[Path, typer.Argument(help="Recording folder.")]) 
 def serve(
     host: Annotated[str | None, typer.Option(help="Address to bind (default 127.0.0.1).")]
     = None,
-    api_port: Annotated[int | None, typer.Option(help="REST API port (default 8000).")] = None,
+    api_port: Annotated[int | None, typer.Option("--port", "--api-port",
+                                                 help="REST API port (default 8000).")] = None,
     viser_port: Annotated[int | None, typer.Option(help="Console port (default 8080).")]
+    = None,
+    data: Annotated[Path | None, typer.Option("--data", help="Data folder (taught paths, "
+                                              "calibration, recordings; default ./data).")]
     = None,
     workpiece: Annotated[str | None, typer.Option(help="Simulated workpiece.")] = None,
 ) -> None:
@@ -123,7 +127,8 @@ def serve(
     from core.sim.workpieces import canonical_name
 
     overrides = {k: v for k, v in {"host": host, "api_port": api_port,
-                                   "viser_port": viser_port, "workpiece": workpiece}.items()
+                                   "viser_port": viser_port, "workpiece": workpiece,
+                                   "data_dir": data}.items()
                  if v is not None}
     settings = Settings(**overrides)
     try:

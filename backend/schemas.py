@@ -22,11 +22,18 @@ class RecordingSourceSpec(BaseModel):
                       examples=["recordings/saddle-01"])
 
 
+class CameraSourceSpec(BaseModel):
+    kind: Literal["camera"]
+    cti_file: str = Field(..., min_length=1, max_length=500,
+                          description="the GenTL producer (.cti) of the camera")
+    device: int = Field(0, ge=0, le=64)
+
+
 class StartTeaching(BaseModel):
     model_config = ConfigDict(json_schema_extra={"examples": [
         {"source": {"kind": "simulated", "workpiece": "s_curve"}, "speed_mm_min": 2300}]})
 
-    source: Annotated[SimulatedSourceSpec | RecordingSourceSpec,
+    source: Annotated[SimulatedSourceSpec | RecordingSourceSpec | CameraSourceSpec,
                       Field(discriminator="kind")] = Field(default_factory=SimulatedSourceSpec)
     speed_mm_min: float = Field(2300.0, ge=100.0, le=20000.0)
     fps: float = Field(30.0, ge=1.0, le=200.0)

@@ -22,6 +22,10 @@ class NotFound(LookupError):
     """The thing asked for does not exist."""
 
 
+class Unavailable(RuntimeError):
+    """The source cannot be opened here (no camera, no driver)."""
+
+
 class OutsideDataFolder(ValueError):
     """A path in a request points outside the data folder."""
 
@@ -38,8 +42,10 @@ def resolve_inside(root: Path, relative: str) -> Path:
 
 @dataclass(frozen=True)
 class StartRequest:
-    kind: str  # "simulated" | "recording"
+    kind: str  # "simulated" | "recording" | "camera"
     workpiece: str = "saddle"
+    cti_file: str = ""
+    device: int = 0
     seed: int = 0
     recording: str = ""
     speed_mm_min: float = 2300.0
@@ -51,8 +57,10 @@ class StartRequest:
 
 
 class TeachingService:
-    def __init__(self, data_dir: Path, preview: Any = None) -> None:
+    def __init__(self, data_dir: Path, preview: Any = None,
+                 calibration_file: Path | None = None) -> None:
         self.data_dir = data_dir
+        self.calibration_file = calibration_file or data_dir / "calibration.json"
         self.preview = preview  # the idle live view, paused while a session runs
         self._lock = threading.Lock()
         self.session: TeachingSession | None = None
@@ -73,6 +81,20 @@ class TeachingService:
             if not (folder / "recording.json").is_file():
                 raise NotFound(f"no recording at {req.recording!r}")
             return RecordingSource(folder)
+        if req.kind == "camera":
+            from core.calibfile import load_calibration
+            from core.camera_source import CameraSource, HarvestersGrabber
+
+            cal_path = self.calibration_file
+            if not cal_path.is_file():
+                raise Unavailable("a camera needs the sensor's calibration.json in the data "
+                                  "folder (PUT /api/calibration)")
+            try:
+                grabber = HarvestersGrabber(req.cti_file, req.device)
+            except Exception as exc:  # no harvesters, no producer, no camera
+                raise Unavailable(f"camera: {exc}") from None
+            return CameraSource(grabber, load_calibration(cal_path), fps=req.fps,
+                                speed_mm_min=req.speed_mm_min)
         raise ValueError(f"unknown source kind {req.kind!r}")
 
     def start(self, req: StartRequest) -> SessionState:

@@ -216,3 +216,42 @@ def test_server_sent_events_report_states_and_points(client):
     points = data[events.index("points")]
     assert state["state"] == "done"
     assert len(points["p"]) == state["raw_points"]
+
+
+def test_chunked_uploads_over_the_limit_are_refused(tmp_path):
+    with TestClient(create_app(make_settings(tmp_path, max_upload_bytes=1000))) as c:
+        def chunks():
+            for _ in range(10):
+                yield b" " * 500
+        r = c.post("/api/paths", content=chunks(), headers={"content-type": "application/json"})
+        assert r.status_code == 413
+
+
+def test_a_session_that_fails_at_run_time_leaves_the_server_healthy(client, tmp_path,
+                                                                   sample_dir, monkeypatch):
+    import core.session
+
+    shutil.copytree(sample_dir, tmp_path / "recordings" / "sample")
+
+    def broken(image, params=None):
+        raise MemoryError("the vision code fell over")
+
+    monkeypatch.setattr(core.session, "detect_groove", broken)
+    s = _teach(client, source={"kind": "recording", "path": "recordings/sample"})
+    assert s["state"] == "error" and "MemoryError: the vision code fell over" in s["reason"]
+    health = client.get("/api/health").json()
+    assert health["status"] == "ok" and "MemoryError" in health["session_error"]
+    monkeypatch.undo()
+    again = _teach(client, source={"kind": "recording", "path": "recordings/sample"})
+    assert again["state"] == "done"
+
+
+def test_a_camera_source_without_a_camera_is_unavailable(client):
+    r = client.post("/api/teach/start", json={"source": {"kind": "camera",
+                                                         "cti_file": "/nonexistent.cti"}})
+    assert r.status_code == 503 and "calibration" in r.json()["detail"]
+    client.put("/api/calibration", json=client.get("/api/calibration").json())
+    r = client.post("/api/teach/start", json={"source": {"kind": "camera",
+                                                         "cti_file": "/nonexistent.cti"}})
+    assert r.status_code == 503 and r.json()["detail"].startswith("source: camera:")
+    assert client.get("/api/status").json()["state"] == "idle"

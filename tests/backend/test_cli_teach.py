@@ -45,3 +45,10 @@ def test_bad_arguments(tmp_path):
     assert r.exit_code == 2 and "unknown workpiece" in r.output
     r = runner.invoke(app, ["replay", str(tmp_path), "--out", str(tmp_path / "p.json")])
     assert r.exit_code == 1 and "recording.json" in r.output
+
+
+def test_serve_takes_host_port_viser_port_and_data():
+    r = runner.invoke(app, ["serve", "--help"])
+    assert r.exit_code == 0
+    for flag in ("--host", "--port", "--viser-port", "--data"):
+        assert flag in r.output
