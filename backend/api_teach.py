@@ -41,8 +41,8 @@ async def status(service: ServiceDep) -> Status:
 
 
 @router.post("/teach/start", response_model=Status, status_code=202, dependencies=[Auth],
-             responses={409: {"description": "a session is already running"},
-                        503: {"description": "the source cannot be opened here"}})
+             responses={409: {"description": "a session is already running, or the "
+                                              "source cannot be opened here"}})
 def start(body: StartTeaching, service: ServiceDep) -> Status:
     """Start a teaching session on the simulated sensor or a recording."""
     src = body.source
@@ -62,7 +62,7 @@ def start(body: StartTeaching, service: ServiceDep) -> Status:
     except FormatError as exc:
         raise HTTPException(422, f"source.path: {exc}") from None
     except Unavailable as exc:
-        raise HTTPException(503, f"source: {exc}") from None
+        raise HTTPException(409, f"source: {exc}") from None
     return status_of(service)
 
 

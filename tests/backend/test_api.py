@@ -249,9 +249,9 @@ def test_a_session_that_fails_at_run_time_leaves_the_server_healthy(client, tmp_
 def test_a_camera_source_without_a_camera_is_unavailable(client):
     r = client.post("/api/teach/start", json={"source": {"kind": "camera",
                                                          "cti_file": "/nonexistent.cti"}})
-    assert r.status_code == 503 and "calibration" in r.json()["detail"]
+    assert r.status_code == 409 and "calibration" in r.json()["detail"]
     client.put("/api/calibration", json=client.get("/api/calibration").json())
     r = client.post("/api/teach/start", json={"source": {"kind": "camera",
                                                          "cti_file": "/nonexistent.cti"}})
-    assert r.status_code == 503 and r.json()["detail"].startswith("source: camera:")
+    assert r.status_code == 409 and r.json()["detail"].startswith("source: camera:")
     assert client.get("/api/status").json()["state"] == "idle"
