@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from core.export._base import ExportOptions, ExportResult, safe_name
-from core.export.poses import TorchOptions, torch_poses
+from core.export.poses import poses_for
 from core.path import PathFile
 
 
@@ -44,9 +44,7 @@ def write_arc(path: PathFile, options: ExportOptions) -> ExportResult:
 
 def _write(path: PathFile, options: ExportOptions, arc: bool) -> ExportResult:
     o = options
-    torch = TorchOptions(work_deg=o.work_deg, travel_deg=o.travel_deg,
-                         chord_tolerance_mm=o.chord_tolerance_mm)
-    poses = torch_poses(path.p, path.n, torch)
+    poses = poses_for(path.p, path.n, o)
     name = safe_name(o.name, 32)
     Tw = np.asarray(o.T_base_workpiece, dtype=float)
     Tt = np.asarray(o.T_flange_tcp, dtype=float)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from core.export._base import ExportOptions, ExportResult, safe_name
-from core.export.poses import TorchOptions, torch_poses
+from core.export.poses import poses_for
 from core.path import PathFile
 
 
@@ -20,8 +20,7 @@ def tool_angles(v: np.ndarray) -> np.ndarray:
 
 
 def _write(path: PathFile, o: ExportOptions, five_axis: bool) -> ExportResult:
-    poses = torch_poses(path.p, path.n, TorchOptions(
-        work_deg=o.work_deg, travel_deg=o.travel_deg, chord_tolerance_mm=o.chord_tolerance_mm))
+    poses = poses_for(path.p, path.n, o)
     T = o.T_base_workpiece
     p = poses.p @ T[:3, :3].T + T[:3, 3]
     v = poses.R.as_matrix()[:, :, 2] @ T[:3, :3].T  # tool z in the machine frame

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from core.export._base import ExportOptions, ExportResult, safe_name
-from core.export.poses import TorchOptions, torch_poses
+from core.export.poses import poses_for
 from core.path import PathFile
 
 
@@ -30,8 +30,7 @@ def _frame(T: np.ndarray) -> str:
 
 def write(path: PathFile, options: ExportOptions) -> ExportResult:
     o = options
-    poses = torch_poses(path.p, path.n, TorchOptions(
-        work_deg=o.work_deg, travel_deg=o.travel_deg, chord_tolerance_mm=o.chord_tolerance_mm))
+    poses = poses_for(path.p, path.n, o)
     name = safe_name(o.name, 24)
     abc = np.degrees(np.unwrap(np.radians(_abc(poses.R)), axis=0))
     vel = max(o.speed_mm_s / 1000.0, 1e-5)

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from core.export._base import ExportError
+from core.export._base import ExportError, ExportOptions
 
 
 @dataclass(frozen=True)
@@ -125,3 +125,11 @@ def torch_poses(points: NDArray, normals: NDArray, options: TorchOptions | None 
         if q[i] @ q[i - 1] < 0:
             q[i] = -q[i]
     return Poses(p, R, q, keep)
+
+
+def poses_for(points: NDArray, normals: NDArray, options: ExportOptions) -> Poses:
+    """Torch poses in the workpiece frame with an export's angles and decimation (each
+    format writes the user frame ``T_base_workpiece`` its own way)."""
+    return torch_poses(points, normals, TorchOptions(
+        work_deg=options.work_deg, travel_deg=options.travel_deg,
+        chord_tolerance_mm=options.chord_tolerance_mm))

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from core.export._base import ExportOptions, ExportResult, safe_name
-from core.export.poses import TorchOptions, torch_poses
+from core.export.poses import poses_for
 from core.path import PathFile
 
 
@@ -20,8 +20,7 @@ def _p(t_mm: np.ndarray, R: Rotation) -> str:
 
 def write(path: PathFile, options: ExportOptions) -> ExportResult:
     o = options
-    poses = torch_poses(path.p, path.n, TorchOptions(
-        work_deg=o.work_deg, travel_deg=o.travel_deg, chord_tolerance_mm=o.chord_tolerance_mm))
+    poses = poses_for(path.p, path.n, o)
     name = safe_name(o.name, 60)
     Tw, Tt = o.T_base_workpiece, o.T_flange_tcp
     v = o.speed_mm_s / 1000.0

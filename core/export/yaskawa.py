@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from core.export._base import ExportOptions, ExportResult, safe_name
 from core.export._chunks import chunks, zip_files
 from core.export.fanuc import wpr
-from core.export.poses import TorchOptions, torch_poses
+from core.export.poses import poses_for
 from core.path import PathFile
 
 MAX_POINTS = 999
@@ -22,8 +22,7 @@ MAX_POINTS = 999
 
 def write(path: PathFile, options: ExportOptions) -> ExportResult:
     o = options
-    poses = torch_poses(path.p, path.n, TorchOptions(
-        work_deg=o.work_deg, travel_deg=o.travel_deg, chord_tolerance_mm=o.chord_tolerance_mm))
+    poses = poses_for(path.p, path.n, o)
     name = safe_name(o.name, 32, upper=True)
     when = o.timestamp or dt.datetime.now(dt.UTC)
     angles = wpr(poses.R)

@@ -9,6 +9,20 @@ from backend.app import create_app
 from backend.settings import Settings
 
 
+def wait_state(client, states, timeout: float = 120.0) -> dict:
+    """Poll ``GET /api/status`` (TestClient or httpx.Client) until its state is one of
+    ``states``; the status."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        s = client.get("/api/status").json()
+        if s["state"] in states:
+            return s
+        time.sleep(0.05)
+    raise AssertionError(f"no state in {states} within {timeout} s: {s}")
+
+
 def make_settings(tmp_path, **overrides) -> Settings:
     base = {"data_dir": tmp_path, "viser_enabled": False, "preview": False}
     base.update(overrides)

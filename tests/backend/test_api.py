@@ -13,17 +13,7 @@ from fastapi.testclient import TestClient
 from backend.app import create_app
 from core.export import FORMATS
 from core.path import path_from_document
-from tests.backend.conftest import make_settings
-
-
-def _wait_state(client, states, timeout=120.0) -> dict:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        s = client.get("/api/status").json()
-        if s["state"] in states:
-            return s
-        time.sleep(0.05)
-    raise AssertionError(f"no state in {states} within {timeout} s: {s}")
+from tests.backend.conftest import make_settings, wait_state
 
 
 def _teach(client, **body) -> dict:
@@ -31,7 +21,7 @@ def _teach(client, **body) -> dict:
     req.update(body)
     r = client.post("/api/teach/start", json=req)
     assert r.status_code == 202, r.text
-    return _wait_state(client, ("done", "error"))
+    return wait_state(client, ("done", "error"))
 
 
 def test_teach_save_list_export_compare_delete(client):

@@ -15,17 +15,7 @@ from hypothesis.errors import Unsatisfiable
 from schemathesis import GenerationMode
 
 from core.export import FORMATS
-from tests.backend.conftest import LiveServer, make_settings
-
-
-def _wait(c: httpx.Client, states, timeout=120.0) -> dict:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        s = c.get("/api/status").json()
-        if s["state"] in states:
-            return s
-        time.sleep(0.05)
-    raise AssertionError(f"no state in {states}: {s}")
+from tests.backend.conftest import LiveServer, make_settings, wait_state
 
 
 def test_full_cycle_over_http_and_restart(tmp_path):
@@ -85,7 +75,7 @@ def test_twenty_clients_while_teaching(tmp_path):
         for t in threads:
             t.start()
         with httpx.Client(base_url=srv.url) as c:
-            final = _wait(c, ("done", "error"))
+            final = wait_state(c, ("done", "error"))
         stop.set()
         for t in threads:
             t.join(10)

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from core import transforms
 from core.export import FORMATS, ExportError, ExportOptions, export_path
-from core.export.poses import TorchOptions, torch_poses
+from core.export.poses import TorchOptions, poses_for, torch_poses
 from core.path import path_from_document
 
 NUM = r"[-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
@@ -56,8 +56,7 @@ OPTIONS = {"down": ExportOptions(name="down", travel_deg=0.0),
 
 def _expected(doc: dict, o: ExportOptions) -> tuple[np.ndarray, Rotation]:
     path = path_from_document(doc)
-    poses = torch_poses(path.p, path.n, TorchOptions(
-        work_deg=o.work_deg, travel_deg=o.travel_deg, chord_tolerance_mm=o.chord_tolerance_mm))
+    poses = poses_for(path.p, path.n, o)
     T = o.T_base_workpiece
     return poses.p @ T[:3, :3].T + T[:3, 3], Rotation.from_matrix(T[:3, :3]) * poses.R
 
