@@ -81,6 +81,26 @@ class Workpiece:
         return (transforms.apply(self.T_work_part, p_part),
                 transforms.rotate(self.T_work_part, n_part))
 
+    def surface_mesh(self, half_width: float = 12.0, step: float = 1.0
+                     ) -> tuple[NDArray[np.float32], NDArray[np.uint32]]:
+        """The true surface along the seam as a triangle mesh (workpiece frame, mm):
+        vertices V×3 on a grid of ``step`` mm over the seam's span and ``half_width`` mm
+        either side of the seam, faces F×3 (counter-clockwise seen from outside)."""
+        y0, y1 = self.part.seam_span
+        ys = np.linspace(y0, y1, max(2, int(np.ceil((y1 - y0) / step)) + 1))
+        offs = np.linspace(-half_width, half_width,
+                           max(2, int(np.ceil(2 * half_width / step)) + 1))
+        Y, O = np.meshgrid(ys, offs, indexing="ij")
+        X = self.part.seam_x(Y) + O
+        p_part = np.stack([X, Y, self.part.height(X, Y)], axis=-1).reshape(-1, 3)
+        verts = transforms.apply(self.T_work_part, p_part).astype(np.float32)
+        ny, no = len(ys), len(offs)
+        i = (np.arange(ny - 1)[:, None] * no + np.arange(no - 1)[None, :]).ravel()
+        # i → i+1 steps along x, i → i+no along y: both triangles turn about +z
+        faces = np.concatenate([np.stack([i, i + 1, i + no], axis=1),
+                                np.stack([i + 1, i + no + 1, i + no], axis=1)])
+        return verts, faces.astype(np.uint32)
+
     def tack_fill(self, y: NDArray[np.float64]) -> NDArray[np.float64]:
         """Fraction (0..1) of the gap filled by tack welds at part-frame y."""
         fill = np.zeros_like(y)
