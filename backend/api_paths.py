@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response
 
-from backend import repository
+from backend import operations, repository
 from backend.deps import Auth, DbDep, ServiceDep
 from backend.schemas import (
     CompareRequest,
@@ -18,10 +20,7 @@ from backend.schemas import (
     SavePath,
 )
 from backend.service import NotFound
-from core.compare import compare_paths
-from core.errors import FormatError
-from core.export import FORMATS, ExportError, ExportOptions, export_path
-from core.path import path_from_document
+from core.export import FORMATS
 
 router = APIRouter(prefix="/api/paths", tags=["paths"])
 PathId = Annotated[int, Path(ge=1, le=2**62, description="id of a saved path")]
@@ -34,28 +33,28 @@ def _summary(row) -> PathSummary:
 
 
 def _row(db, path_id: PathId):
-    row = repository.get(db, path_id)
-    if row is None:
-        raise HTTPException(404, f"no path with id {path_id}")
-    return row
+    with _http_errors():
+        return operations.row(db, path_id)
+
+
+@contextmanager
+def _http_errors() -> Iterator[None]:
+    """The operations' exceptions as HTTP errors."""
+    try:
+        yield
+    except NotFound as exc:
+        raise HTTPException(404, str(exc)) from None
+    except operations.Conflict as exc:
+        raise HTTPException(409, str(exc)) from None
+    except operations.Invalid as exc:
+        raise HTTPException(422, str(exc)) from None
 
 
 @router.post("", response_model=PathSummary, status_code=201, dependencies=[Auth])
 async def save_path(body: SavePath, db: DbDep, service: ServiceDep) -> PathSummary:
     """Save the current session's path, or a posted seamteach-path/1 document."""
-    doc = body.document
-    if doc is None:
-        try:
-            doc = service.current_document()
-        except NotFound:
-            raise HTTPException(409, "no teaching session to save: post a document") from None
-        if not doc.get("points"):
-            raise HTTPException(409, "the current session has no points yet")
-    try:
-        row = repository.save(db, body.name, body.notes, doc)
-    except FormatError as exc:
-        raise HTTPException(422, str(exc)) from None
-    return _summary(row)
+    with _http_errors():
+        return _summary(operations.save(db, service, body.name, body.notes, body.document))
 
 
 @router.get("", response_model=PathPage)
@@ -104,21 +103,11 @@ def export(path_id: PathId, db: DbDep,
            chord_tolerance_mm: Annotated[float, Query(ge=0, le=10)] = 0.05) -> Response:
     """The path as a robot program / file download (``format``: see ``GET
     /api/export-formats``)."""
-    row = _row(db, path_id)
-    if format not in FORMATS:
-        raise HTTPException(422, f"format: unknown export format {format!r}; one of "
-                            f"{', '.join(FORMATS)}")
-    try:
-        result = export_path(row.document, format, ExportOptions(
-            name=name or row.name, speed_mm_s=speed_mm_s, work_deg=work_deg,
+    with _http_errors():
+        result = operations.export(db, path_id, operations.ExportRequest(
+            format=format, name=name, speed_mm_s=speed_mm_s, work_deg=work_deg,
             travel_deg=travel_deg, approach_mm=approach_mm,
             chord_tolerance_mm=chord_tolerance_mm))
-    except (ExportError, FormatError) as exc:
-        raise HTTPException(422, str(exc)) from None
-    repository.record_export(db, row, format, result.filename, {
-        "name": name, "speed_mm_s": speed_mm_s, "work_deg": work_deg, "travel_deg": travel_deg,
-        "approach_mm": approach_mm, "chord_tolerance_mm": chord_tolerance_mm,
-        "notes": list(result.notes)})
     return Response(result.content, media_type=result.media_type, headers={
         "Content-Disposition": f'attachment; filename="{result.filename}"'})
 
@@ -126,11 +115,8 @@ def export(path_id: PathId, db: DbDep,
 @router.post("/compare", response_model=Comparison)
 async def compare(body: CompareRequest, db: DbDep) -> Comparison:
     """Deviation of one saved path from another, per point and summarized."""
-    ref = path_from_document(_row(db, body.reference).document)
-    other = path_from_document(_row(db, body.other).document)
-    if len(ref.p) < 2 or len(other.p) < 1:
-        raise HTTPException(422, "reference: needs at least 2 points; other: at least 1")
-    c = compare_paths(ref.p, other.p)
+    with _http_errors():
+        c = operations.compare(db, body.reference, body.other)
     return Comparison(deviation_mm=c.deviation_mm.round(5).tolist(), max_mm=c.max_mm,
                       rms_mm=c.rms_mm, mean_offset_mm=c.mean_offset_mm.tolist(),
                       rotation_deg=c.rotation_deg, rotation_axis=c.rotation_axis.tolist())

@@ -12,15 +12,14 @@ import cv2
 from fastapi import FastAPI, HTTPException, Request, Response
 from fastapi.responses import JSONResponse
 
-from backend import api_paths, api_teach
+from backend import api_paths, api_teach, operations
 from backend.db import make_engine, migrate, session_factory
 from backend.deps import Auth, ServiceDep, SettingsDep
 from backend.schemas import RecordingInfo
-from backend.service import TeachingService, resolve_inside
+from backend.service import TeachingService
 from backend.settings import Settings
-from core.calibfile import calibration_from_dict, load_calibration, save_calibration
+from core.calibfile import calibration_from_dict, save_calibration
 from core.errors import FormatError
-from core.recording import Recording
 from core.sim.live import LiveSimulation
 from core.sim.workpieces import make_workpiece
 
@@ -44,9 +43,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.service = service
         console = None
         if settings.viser_enabled:
+            from backend.console_bridge import ConsoleBridge
             from frontend.console import Console
 
-            console = Console(live, host=settings.host, port=settings.viser_port)
+            console = Console(ConsoleBridge(settings, service, app.state.sessions, live),
+                              host=settings.host, port=settings.viser_port)
+            app.state.console = console
         try:
             yield
         finally:
@@ -177,15 +179,10 @@ def _system_routes(app: FastAPI) -> None:
     @app.get("/api/calibration", tags=["calibration"])
     async def get_calibration(settings: SettingsDep) -> dict[str, Any]:
         """The calibration in use (the file in the data folder, else the simulator's)."""
-        path = settings.calibration_file
-        if path.is_file():
-            try:
-                return load_calibration(path).to_dict()
-            except FormatError as exc:
-                raise HTTPException(409, f"the stored calibration is invalid: {exc}") from None
-        from core.sim.rig import default_rig
-
-        return default_rig().calibration().to_dict()
+        try:
+            return operations.calibration(settings.calibration_file).to_dict()
+        except operations.Conflict as exc:
+            raise HTTPException(409, str(exc)) from None
 
     @app.put("/api/calibration", tags=["calibration"], dependencies=[Auth])
     def put_calibration(document: dict[str, Any], settings: SettingsDep) -> dict[str, Any]:
@@ -207,19 +204,8 @@ def _system_routes(app: FastAPI) -> None:
     async def recordings(settings: SettingsDep) -> list[RecordingInfo]:
         """Recording folders under ``recordings/`` in the data folder (replay one with
         ``POST /api/teach/start``, source kind "recording")."""
-        root = settings.recordings_dir
-        out = []
-        if root.is_dir():
-            for folder in sorted(p for p in root.iterdir() if (p / "recording.json").is_file()):
-                try:
-                    rec = Recording.open(resolve_inside(settings.data_dir,
-                                                        str(folder.relative_to(
-                                                            settings.data_dir))),
-                                         check_images=False)
-                except (FormatError, ValueError):
-                    continue
-                out.append(RecordingInfo(path=str(folder.relative_to(settings.data_dir)),
-                                         frames=len(rec), fps=rec.fps,
-                                         image_size=list(rec.image_size)))
-        return out
+        return [RecordingInfo(path=path, frames=len(rec), fps=rec.fps,
+                              image_size=list(rec.image_size))
+                for path, rec in operations.recordings(settings.data_dir,
+                                                       settings.recordings_dir)]
 

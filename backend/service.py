@@ -65,6 +65,8 @@ class TeachingService:
         self._lock = threading.Lock()
         self.session: TeachingSession | None = None
         self.generation = 0  # counts sessions (clients notice a new one)
+        #: the simulated workpiece of the newest session (None for recordings, cameras)
+        self.workpiece: Any = None
 
     def _source(self, req: StartRequest) -> FrameSource:
         if req.kind == "simulated":
@@ -73,9 +75,12 @@ class TeachingService:
 
             # rendered in its own process, as a camera delivers frames: the rendering
             # does not compete with the server for this interpreter
-            return RemoteSimulatedSource(make_workpiece(req.workpiece, seed=req.seed),
-                                         fps=req.fps, speed_mm_min=req.speed_mm_min,
-                                         seed=req.seed, realtime=req.realtime)
+            workpiece = make_workpiece(req.workpiece, seed=req.seed)
+            source = RemoteSimulatedSource(workpiece, fps=req.fps,
+                                           speed_mm_min=req.speed_mm_min, seed=req.seed,
+                                           realtime=req.realtime)
+            source.workpiece = workpiece
+            return source
         if req.kind == "recording":
             folder = resolve_inside(self.data_dir, req.recording)
             if not (folder / "recording.json").is_file():
@@ -109,6 +114,7 @@ class TeachingService:
             if self.preview is not None:
                 self.preview.stop()
             session = TeachingSession(source, config)
+            self.workpiece = getattr(source, "workpiece", None)
             session.on_end = self._resume_preview
             self.session = session
             self.generation += 1

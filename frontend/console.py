@@ -1,59 +1,154 @@
-"""The operator console in viser: live LED and laser images of the sensor and the
-workpiece's seam in 3D. Shows what the core computes; computes no geometry itself."""
+"""The operator console: a viser server in the backend's process showing the engine's
+state (scene + panel) and acting on it through :class:`frontend.actions.ConsoleActions`.
+
+A refresh thread reads the newest state ``refresh_hz`` times a second and sends what
+changed — images (downscaled JPEG), the new path chunks, the laser cloud, the status.
+It never waits for the worker (states are immutable snapshots) and does nothing while
+no browser is connected, so a console nobody watches costs the worker nothing.
+"""
 
 from __future__ import annotations
 
+import logging
 import threading
+import time
 
-import cv2
 import numpy as np
 import viser
 
-from core.sim.live import LiveSimulation
+from core.session import SessionState
+from frontend.actions import ConsoleActions
+from frontend.images import laser_view, led_view, preview_rgb
+from frontend.panel import Panel, status_markdown
+from frontend.scene import SceneView
+
+log = logging.getLogger("seamteach.console")
 
 
 class Console:
-    """A viser server showing ``live``; a refresh thread pushes the newest frames."""
-
-    def __init__(self, live: LiveSimulation, host: str = "127.0.0.1", port: int = 8080,
-                 refresh_hz: float = 5.0) -> None:
-        self.live = live
-        self.server = viser.ViserServer(host=host, port=port, label="seamteach", verbose=False)
-        blank = np.zeros((300, 400), np.uint8)
-        self.status = self.server.gui.add_markdown("**Simulated sensor** — starting…")
-        self.led = self.server.gui.add_image(blank, label="LED frame", format="jpeg")
-        self.laser = self.server.gui.add_image(blank, label="Laser frame", format="jpeg")
-        seam, _ = live.workpiece.seam_truth(spacing=0.5)
-        segments = np.stack([seam[:-1], seam[1:]], axis=1) * 1e-3  # viser scene in metres
-        self.server.scene.add_line_segments("/workpiece/seam", segments.astype(np.float32),
-                                            colors=(255, 160, 0), thickness=2.0,
-                                            thickness_units="screen")
+    def __init__(self, actions: ConsoleActions, host: str = "127.0.0.1", port: int = 8080,
+                 refresh_hz: float = 12.0, image_width: int = 640,
+                 chunk_mm: float = 20.0, start: bool = True) -> None:
+        self.actions = actions
+        self.image_width = image_width
+        self.server = viser.ViserServer(host=host, port=port, label="seamteach",
+                                        verbose=False)
+        self.lock = threading.RLock()
+        self.scene = SceneView(self.server, chunk_mm=chunk_mm)
+        self.panel = Panel(self.server, actions, self.scene, self.lock)
+        self.server.on_client_connect(self._on_connect)
+        self.generation = -1
+        self.refreshes = 0
+        self._shown: dict[str, object] = {}  # what was last sent, by identity
+        self._notified_end = -1
         self._period = 1.0 / refresh_hz
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._refresh, name="seamteach-console",
+        self._thread = threading.Thread(target=self._loop, name="seamteach-console",
                                         daemon=True)
-        self._thread.start()
+        with self.lock:
+            self.scene.set_calibration(actions.calibration())
+        if start:
+            self._thread.start()
 
-    def _refresh(self) -> None:
-        last = -1
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        client.camera.position = (0.09, -0.11, 0.09)
+        client.camera.look_at = (0.0, 0.0, 0.0)
+        client.camera.up_direction = (0.0, 0.0, 1.0)
+
+    def _loop(self) -> None:
         while not self._stop.wait(self._period):
-            state = self.live.latest.get()
-            if state.error:
-                self.status.content = f"**Sensor error:** {state.error}"
+            if not self.server.get_clients():
                 continue
-            newest = max((f.index for f in (state.led, state.laser) if f is not None),
-                         default=-1)
-            if newest == last:
-                continue
-            last = newest
-            for frame, handle in ((state.led, self.led), (state.laser, self.laser)):
-                if frame is not None:
-                    handle.image = cv2.resize(frame.image, (400, 300),
-                                              interpolation=cv2.INTER_AREA)
-            self.status.content = (f"**Simulated sensor** · {self.live.workpiece.name} · "
-                                   f"frame {newest} · pass {state.passes + 1}")
+            try:
+                self.refresh()
+            except Exception:  # the console keeps running; the reason is logged
+                log.exception("console refresh failed")
+
+    # -- one refresh ------------------------------------------------------------------
+    def refresh(self) -> None:
+        """Read the engine's newest state and send what changed (one step of the
+        refresh thread; tests call it directly)."""
+        generation, st = self.actions.session()
+        with self.lock:
+            if generation != self.generation:
+                self.generation = generation
+                self.scene.reset()
+                self._shown.clear()
+                self.scene.set_calibration(self.actions.calibration())
+            self.scene.set_workpiece(self.actions.workpiece())
+            live = st is not None and not st.finished
+            if st is not None:
+                self._session(st)
+            if not live:
+                self._preview(moving_scene=st is None)
+            self.panel.sync(st)
+            self._status(st, generation, live)
+            if st is not None and st.state == "error" and self._notified_end != generation:
+                self._notified_end = generation
+                self.panel.notify(None, "Teaching failed", st.reason, error=True)
+        self.refreshes += 1
+
+    def _changed(self, key: str, value: object) -> bool:
+        if value is None or self._shown.get(key) is value:
+            return False
+        self._shown[key] = value
+        return True
+
+    def _session(self, st: SessionState) -> None:
+        self.scene.update_path(st.raw)
+        if st.state == "done" and st.path is not None:
+            self.scene.show_final(st.path)
+        if self._changed("laser_work", st.laser_work):
+            self.scene.update_laser(st.laser_work)
+        if self._changed("stage", st.stage) and st.frames:
+            self.scene.move_stage(st.stage)
+        if self._changed("led", st.led_image):
+            self.panel.led.image = led_view(st.led_image, st.groove, self.image_width)
+        if self._changed("laser", st.laser_image):
+            self.panel.laser.image = laser_view(st.laser_image, st.stripes, self.image_width)
+        if self._changed("tracking", st.tracking):
+            self.panel.show_tracking(st.tracking)
+
+    def _preview(self, moving_scene: bool) -> None:
+        state = self.actions.preview()
+        if state is None:
+            return
+        for light, handle in (("led", self.panel.led), ("laser", self.panel.laser)):
+            frame = getattr(state, light)
+            if frame is not None and self._changed(f"preview_{light}", frame):
+                handle.image = preview_rgb(frame.image, self.image_width)[0]
+                if moving_scene:
+                    self.scene.move_stage(frame.stage)
+
+    def _status(self, st: SessionState | None, generation: int, live: bool) -> None:
+        chunks = self.scene.live.ordered()
+        gap = float("nan")
+        if chunks:
+            w = chunks[-1].width[np.isfinite(chunks[-1].width)]
+            gap = float(np.median(w)) if w.size else gap
+        note = "" if live else "  \n*images: the idle sensor (simulated preview)*" \
+            if self.actions.preview() is not None else ""
+        if st is not None and st.path is not None:  # finished: the processed path
+            points, length = len(st.path), st.path.length_mm
+        else:
+            points, length = self.scene.live.points, self.scene.live.length_mm
+        self.panel.status.content = status_markdown(st, generation, points, length, gap, note)
+
+    def wait_clients(self, count: int, timeout: float = 10.0) -> bool:
+        """Block until ``count`` browsers are connected (benchmarks, tests)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if len(self.server.get_clients()) >= count:
+                return True
+            time.sleep(0.05)
+        return False
 
     def stop(self) -> None:
         self._stop.set()
-        self._thread.join(2.0)
+        if self._thread.is_alive():
+            self._thread.join(2.0)
         self.server.stop()

@@ -90,8 +90,8 @@ class Workpiece:
         ys = np.linspace(y0, y1, max(2, int(np.ceil((y1 - y0) / step)) + 1))
         offs = np.linspace(-half_width, half_width,
                            max(2, int(np.ceil(2 * half_width / step)) + 1))
-        Y, O = np.meshgrid(ys, offs, indexing="ij")
-        X = self.part.seam_x(Y) + O
+        Y, off = np.meshgrid(ys, offs, indexing="ij")
+        X = self.part.seam_x(Y) + off
         p_part = np.stack([X, Y, self.part.height(X, Y)], axis=-1).reshape(-1, 3)
         verts = transforms.apply(self.T_work_part, p_part).astype(np.float32)
         ny, no = len(ys), len(offs)

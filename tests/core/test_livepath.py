@@ -3,6 +3,8 @@ voxel cloud; the workpiece's surface mesh against its height function."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -30,7 +32,7 @@ def test_live_chunks_match_the_whole_path_and_the_truth(name: str) -> None:
     P = np.vstack([c.p for c in chunks])
     assert np.all(np.diff(P[:, 1]) > 0)  # one curve in y order, no overlap
     # each chunk starts where the one before it ended
-    for a, b in zip(chunks, chunks[1:]):
+    for a, b in itertools.pairwise(chunks):
         np.testing.assert_array_equal(b.lead, a.p[-1])
     whole = process(state.raw_points)
     truth, _ = wp.seam_truth(0.05)

@@ -1,0 +1,110 @@
+"""The console's view of the server (:class:`frontend.actions.ConsoleActions`): the same
+teaching service and database as the REST API, so a path saved in the browser is in
+``GET /api/paths`` and a session started over REST shows live in the browser."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy.orm import sessionmaker
+
+from backend import operations, repository
+from backend.service import StartRequest, TeachingService
+from backend.settings import Settings
+from core.calibfile import Calibration
+from core.compare import Comparison
+from core.export import FORMATS
+from core.path import ProcessedPath
+from core.session import SessionState
+from core.sim.live import LiveSimulation, LiveState
+from core.sim.workpieces import WORKPIECES, Workpiece
+from frontend.actions import Download, SavedPath, StartOptions
+
+_EXPORT_KEYS = ("name", "speed_mm_s", "work_deg", "travel_deg", "approach_mm",
+                "chord_tolerance_mm")
+
+
+class ConsoleBridge:
+    def __init__(self, settings: Settings, service: TeachingService, sessions: sessionmaker,
+                 live: LiveSimulation | None) -> None:
+        self.settings, self.service, self.sessions, self.live = settings, service, sessions, live
+
+    # -- the engine ---------------------------------------------------------------
+    def session(self) -> tuple[int, SessionState | None]:
+        return self.service.generation, self.service.snapshot()
+
+    def preview(self) -> LiveState | None:
+        return self.live.latest.get() if self.live is not None and self.settings.preview \
+            else None
+
+    def workpiece(self) -> Workpiece | None:
+        if self.service.session is not None:  # the scene keeps the session's part
+            return self.service.workpiece
+        if self.live is not None and self.settings.preview:
+            return self.live.workpiece
+        return None
+
+    def calibration(self) -> Calibration:
+        session = self.service.session
+        if session is not None:
+            return session.calibration
+        return operations.calibration(self.settings.calibration_file)
+
+    def start(self, options: StartOptions) -> None:
+        if not 100.0 <= options.speed_mm_min <= 20000.0:
+            raise operations.Invalid("speed: 100–20000 mm/min")
+        self.service.start(StartRequest(kind=options.kind, workpiece=options.workpiece,
+                                        recording=options.recording,
+                                        cti_file=options.cti_file, device=options.device,
+                                        speed_mm_min=options.speed_mm_min,
+                                        fps=self.settings.fps, seed=self.settings.seed))
+
+    def stop(self) -> None:
+        self.service.stop()
+
+    # -- choices ------------------------------------------------------------------
+    def workpieces(self) -> list[str]:
+        return list(WORKPIECES)
+
+    def recordings(self) -> list[str]:
+        return [path for path, _ in operations.recordings(self.settings.data_dir,
+                                                          self.settings.recordings_dir)]
+
+    def formats(self) -> dict[str, str]:
+        return {f.key: f.title for f in FORMATS.values()}
+
+    # -- saved paths --------------------------------------------------------------
+    def save(self, name: str) -> SavedPath:
+        with self.sessions() as db:
+            return _saved(operations.save(db, self.service, name))
+
+    def paths(self) -> list[SavedPath]:
+        with self.sessions() as db:
+            rows, _ = repository.page(db, 0, 200)
+            return [_saved(r) for r in rows]
+
+    def path(self, path_id: int) -> ProcessedPath:
+        with self.sessions() as db:
+            return operations.processed(db, path_id)
+
+    def delete(self, path_id: int) -> None:
+        with self.sessions() as db:
+            repository.delete(db, operations.row(db, path_id))
+
+    def export(self, path_id: int, fmt: str, options: dict[str, Any]) -> Download:
+        unknown = set(options) - set(_EXPORT_KEYS)
+        if unknown:
+            raise operations.Invalid(f"unknown export options: {', '.join(sorted(unknown))}")
+        with self.sessions() as db:
+            result = operations.export(db, path_id,
+                                       operations.ExportRequest(format=fmt, **options))
+        return Download(result.filename, result.content, tuple(result.notes))
+
+    def compare(self, reference: int, other: int) -> Comparison:
+        with self.sessions() as db:
+            return operations.compare(db, reference, other)
+
+
+def _saved(row: Any) -> SavedPath:
+    return SavedPath(id=row.id, name=row.name, points=row.points,
+                     length_mm=float(row.length_mm))

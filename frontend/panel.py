@@ -1,0 +1,278 @@
+"""The control panel (viser GUI): live images, status, tracking error plot, and the
+controls of the whole job — teach, save, show, delete, export, compare. Buttons follow
+the engine's state; a failed action shows a notification with the reason (the page never
+freezes: every callback catches)."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import viser
+
+from core.session import SessionState
+from frontend.actions import ConsoleActions, SavedPath, StartOptions
+from frontend.scene import SceneView
+
+NONE = "(none)"
+SOURCES = ("simulated", "recording", "camera")
+_UPLOT_SCALES: dict[str, Any] = {"x": {"time": False, "auto": True}, "y": {"auto": True}}
+
+
+def _blank(width: int = 640, height: int = 480) -> np.ndarray:
+    return np.full((height, width, 3), 24, np.uint8)
+
+
+def status_markdown(st: SessionState | None, generation: int, path_points: int,
+                    path_length_mm: float, gap_mm: float, idle_note: str = "") -> str:
+    """The status block of the panel (markdown)."""
+    if st is None:
+        return f"**idle** · no session yet{idle_note}"
+    t = st.timings_ms
+    stages = " · ".join(f"{k} {t[k]:.1f} ms" for k in ("groove", "laser", "fusion",
+                                                        "tracking", "frame") if k in t)
+    lines = [f"**{st.state}** · session {generation} · {st.source}",
+             f"{st.fps:.1f} frames/s · frames {st.frames} (LED {st.led_frames}, "
+             f"laser {st.laser_frames}, dropped {st.dropped})",
+             stages or "no timings yet",
+             f"points taught {path_points} · path {path_length_mm:.1f} mm · gap "
+             + (f"{gap_mm:.3f} mm" if np.isfinite(gap_mm) else "—"),
+             "tracking error " + (f"{st.tracking_error_mm:+.3f} mm"
+                                  if np.isfinite(st.tracking_error_mm) else "—")]
+    if st.reason:
+        lines.append(f"end: {st.reason}")
+    if st.last_problem:
+        lines.append(f"last problem: {st.last_problem}")
+    return "  \n".join(lines) + idle_note
+
+
+class Panel:
+    def __init__(self, server: viser.ViserServer, actions: ConsoleActions, scene: SceneView,
+                 lock: threading.RLock) -> None:
+        self.server, self.actions, self.scene, self.lock = server, actions, scene, lock
+        self._paths: dict[str, SavedPath] = {}
+        gui = server.gui
+        with gui.add_folder("Sensor"):
+            self.led = gui.add_image(_blank(), label="LED: groove (green measured, magenta "
+                                     "bridged)", format="jpeg", jpeg_quality=80)
+            self.laser = gui.add_image(_blank(), label="Laser: stripe centres",
+                                       format="jpeg", jpeg_quality=80)
+        with gui.add_folder("Status"):
+            self.status = gui.add_markdown("starting…")
+            self.tracking = gui.add_uplot(
+                (np.zeros(1), np.zeros(1)),
+                ({"label": "t (s)"}, {"label": "tracking error (mm)", "stroke": "#e0503c",
+                                      "width": 2}),
+                title="Tracking error", scales=_UPLOT_SCALES, aspect=2.2)
+        with gui.add_folder("Teach"):
+            self.source = gui.add_dropdown("Source", SOURCES, initial_value="simulated")
+            pieces = actions.workpieces()
+            current = actions.workpiece()
+            self.workpiece = gui.add_dropdown(
+                "Workpiece", pieces, initial_value=current.name
+                if current is not None and current.name in pieces else pieces[0])
+            self.recording = gui.add_dropdown("Recording", self._recording_options(),
+                                              visible=False)
+            self.cti = gui.add_text("GenTL producer (.cti)", "", visible=False)
+            self.device = gui.add_number("Camera index", 0, min=0, max=64, step=1,
+                                         visible=False)
+            self.speed = gui.add_number("Speed (mm/min)", 2300.0, min=100.0, max=20000.0,
+                                        step=10.0)
+            self.start = gui.add_button("Start teaching", color="green", icon="player-play")
+            self.stop = gui.add_button("Stop", color="red", icon="player-stop", disabled=True)
+        with gui.add_folder("Paths"):
+            self.name = gui.add_text("Path name", "seam")
+            self.save = gui.add_button("Save path", icon="device-floppy", disabled=True)
+            self.saved = gui.add_dropdown("Saved paths", (NONE,))
+            self.show = gui.add_button("Show", icon="eye")
+            self.hide = gui.add_button("Hide", icon="eye-off")
+            self.delete = gui.add_button("Delete", color="red", icon="trash")
+        with gui.add_folder("Export"):
+            formats = actions.formats()
+            self._format_keys = {f"{title} ({key})": key for key, title in formats.items()}
+            labels = tuple(self._format_keys)
+            self.format = gui.add_dropdown("Format", labels, initial_value=labels[0])
+            self.tcp_speed = gui.add_number("Speed (mm/s)", 10.0, min=0.1, max=10000.0,
+                                            step=0.1)
+            self.travel = gui.add_number("Travel angle (°, push > 0)", 10.0, min=-60.0,
+                                         max=60.0, step=0.5)
+            self.work = gui.add_number("Work angle (°)", 0.0, min=-60.0, max=60.0, step=0.5)
+            self.approach = gui.add_number("Approach (mm)", 20.0, min=0.0, max=1000.0,
+                                           step=1.0)
+            self.tolerance = gui.add_number("Chord tolerance (mm)", 0.05, min=0.0, max=10.0,
+                                            step=0.01)
+            self.download = gui.add_button("Download program", icon="download")
+        with gui.add_folder("Compare"):
+            self.reference = gui.add_dropdown("Reference", (NONE,))
+            self.other = gui.add_dropdown("Other", (NONE,))
+            self.compare = gui.add_button("Compare", icon="chart-line")
+            self.compare_text = gui.add_markdown("")
+            self.compare_plot = gui.add_uplot(
+                (np.zeros(1), np.zeros(1)),
+                ({"label": "point"}, {"label": "deviation (mm)", "stroke": "#3c78e0",
+                                      "width": 2}),
+                title="Deviation from the reference", scales=_UPLOT_SCALES, aspect=2.2,
+                visible=False)
+
+        self.source.on_update(self._guard(self.on_source))
+        self.start.on_click(self._guard(self.on_start))
+        self.stop.on_click(self._guard(self.on_stop))
+        self.save.on_click(self._guard(self.on_save))
+        self.show.on_click(self._guard(self.on_show))
+        self.hide.on_click(self._guard(self.on_hide))
+        self.delete.on_click(self._guard(self.on_delete))
+        self.download.on_click(self._guard(self.on_download))
+        self.compare.on_click(self._guard(self.on_compare))
+        self.refresh_paths()
+
+    # -- plumbing -------------------------------------------------------------------
+    def _guard(self, fn: Callable[[viser.GuiEvent], None]) -> Callable[[viser.GuiEvent], None]:
+        return lambda event: self.run(fn, event)
+
+    def run(self, fn: Callable[[viser.GuiEvent], None], event: viser.GuiEvent) -> bool:
+        """Run a control's callback; a failure becomes a notification to the client that
+        clicked (with the reason). True when it succeeded."""
+        try:
+            fn(event)
+            return True
+        except Exception as exc:  # shown to the operator, never a frozen page
+            self.notify(event.client, "Failed", f"{exc}", error=True)
+            return False
+
+    def notify(self, client: viser.ClientHandle | None, title: str, body: str,
+               error: bool = False) -> None:
+        """A notification for ``client`` (all clients when None)."""
+        clients = [client] if client is not None else list(self.server.get_clients().values())
+        for c in clients:
+            c.add_notification(title, body, color="red" if error else "green",
+                               auto_close_seconds=None if error else 6.0)
+
+    def _recording_options(self) -> tuple[str, ...]:
+        return tuple(self.actions.recordings()) or (NONE,)
+
+    def _selected(self, dropdown: viser.GuiDropdownHandle) -> SavedPath:
+        chosen = self._paths.get(dropdown.value)
+        if chosen is None:
+            raise ValueError("no saved path selected: save one first")
+        return chosen
+
+    def refresh_paths(self) -> None:
+        """Re-read the saved paths into the three dropdowns (keeping the choices)."""
+        paths = self.actions.paths()
+        self._paths = {p.label: p for p in paths}
+        options = tuple(self._paths) or (NONE,)
+        for dd in (self.saved, self.reference, self.other):
+            previous = dd.value
+            dd.options = options
+            if previous in self._paths:
+                dd.value = previous
+            else:  # newest for the list and "other", the one before for the reference
+                dd.value = options[min(1, len(options) - 1)] if dd is self.reference \
+                    else options[0]
+        have = bool(paths)
+        for button in (self.show, self.hide, self.delete, self.download):
+            button.disabled = not have
+        self.compare.disabled = len(paths) < 2
+
+    # -- callbacks ------------------------------------------------------------------
+    def on_source(self, _: viser.GuiEvent) -> None:
+        kind = self.source.value
+        self.workpiece.visible = kind == "simulated"
+        self.recording.visible = kind == "recording"
+        self.cti.visible = self.device.visible = kind == "camera"
+        if kind == "recording":
+            self.recording.options = self._recording_options()
+
+    def on_start(self, event: viser.GuiEvent) -> None:
+        kind = self.source.value
+        if kind == "recording" and self.recording.value == NONE:
+            raise ValueError("no recording in the data folder's recordings/")
+        self.start.disabled = True
+        try:
+            self.actions.start(StartOptions(
+                kind=kind, workpiece=self.workpiece.value,
+                recording=self.recording.value if kind == "recording" else "",
+                cti_file=self.cti.value, device=int(self.device.value),
+                speed_mm_min=float(self.speed.value)))
+        except Exception:
+            self.start.disabled = False
+            raise
+        self.notify(event.client, "Teaching started", f"source: {kind}")
+
+    def on_stop(self, _: viser.GuiEvent) -> None:
+        self.stop.disabled = True
+        self.actions.stop()
+
+    def on_save(self, event: viser.GuiEvent) -> None:
+        name = self.name.value.strip()
+        if not name:
+            raise ValueError("path name: give the path a name")
+        saved = self.actions.save(name)
+        self.refresh_paths()
+        self.saved.value = saved.label
+        self.notify(event.client, "Path saved", saved.label)
+
+    def on_show(self, _: viser.GuiEvent) -> None:
+        chosen = self._selected(self.saved)
+        path = self.actions.path(chosen.id)
+        with self.lock:
+            self.scene.show_saved(chosen.id, path)
+
+    def on_hide(self, _: viser.GuiEvent) -> None:
+        chosen = self._selected(self.saved)
+        with self.lock:
+            self.scene.hide_saved(chosen.id)
+
+    def on_delete(self, event: viser.GuiEvent) -> None:
+        chosen = self._selected(self.saved)
+        self.actions.delete(chosen.id)
+        with self.lock:
+            self.scene.hide_saved(chosen.id)
+        self.refresh_paths()
+        self.notify(event.client, "Path deleted", chosen.label)
+
+    def on_download(self, event: viser.GuiEvent) -> None:
+        chosen = self._selected(self.saved)
+        fmt = self._format_keys[self.format.value]
+        result = self.actions.export(chosen.id, fmt, {
+            "speed_mm_s": float(self.tcp_speed.value), "travel_deg": float(self.travel.value),
+            "work_deg": float(self.work.value), "approach_mm": float(self.approach.value),
+            "chord_tolerance_mm": float(self.tolerance.value)})
+        event.client.send_file_download(result.filename, result.content,
+                                        save_immediately=True)
+        body = result.filename + ("".join(f"\n{n}" for n in result.notes))
+        self.notify(event.client, "Program exported", body)
+
+    def on_compare(self, _: viser.GuiEvent) -> None:
+        ref, other = self._selected(self.reference), self._selected(self.other)
+        if ref.id == other.id:
+            raise ValueError("compare: choose two different paths")
+        c = self.actions.compare(ref.id, other.id)
+        off = c.mean_offset_mm
+        self.compare_text.content = (
+            f"**{other.name}** against **{ref.name}**  \n"
+            f"max {c.max_mm:.4f} mm · RMS {c.rms_mm:.4f} mm  \n"
+            f"mean offset [{off[0]:+.4f}, {off[1]:+.4f}, {off[2]:+.4f}] mm  \n"
+            f"rotation {c.rotation_deg:.3f}°")
+        self.compare_plot.data = (np.arange(len(c.deviation_mm), dtype=float),
+                                  np.asarray(c.deviation_mm, float))
+        self.compare_plot.visible = True
+
+    # -- state ------------------------------------------------------------------------
+    def sync(self, st: SessionState | None) -> None:
+        """Enable the controls the state allows."""
+        running = st is not None and not st.finished
+        self.start.disabled = running
+        self.stop.disabled = not running
+        for widget in (self.source, self.workpiece, self.recording, self.cti, self.device,
+                       self.speed):
+            widget.disabled = running
+        self.save.disabled = st is None or not st.raw
+
+    def show_tracking(self, history: tuple[tuple[float, float], ...]) -> None:
+        if len(history) < 2:
+            return
+        h = np.asarray(history, float)
+        self.tracking.data = (h[:, 0] - h[-1, 0], h[:, 1])

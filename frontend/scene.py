@@ -1,0 +1,252 @@
+"""The 3D scene: the world frame (fixed to the torch) with the stage axes, the torch and
+the sensor's frustum at its calibrated pose; the workpiece frame moving with the stage,
+holding the true surface and seam (simulated parts), the laser points, the accumulated
+surface cloud, the taught path in chunks with its normals, and saved paths.
+
+The scene is in metres (viser's unit); every array handed in is in millimetres, in the
+frame its name says. The path and the cloud arrive in chunks (:mod:`core.livepath`,
+:mod:`core.cloud`): only the chunks that changed are sent to the browsers.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import cv2
+import numpy as np
+import viser
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from core.calibfile import Calibration
+from core.cloud import VoxelCloud
+from core.livepath import LivePath, PathChunk, split_path
+from core.path import PathParams, ProcessedPath, RawPoints
+from core.sim.workpieces import Workpiece
+
+M = 1e-3  # scene metres per millimetre
+#: gap widths mapped onto the colour scale (mm)
+WIDTH_RANGE_MM = (0.0, 0.15)
+NO_WIDTH = (150, 150, 150)
+SAVED_COLOURS = ((40, 120, 255), (255, 140, 0), (170, 60, 220), (0, 170, 150),
+                 (220, 40, 80))
+
+
+def width_colours(width_mm: NDArray[np.float64]) -> NDArray[np.uint8]:
+    """N gap widths (mm) → N×3 RGB on the viridis scale over :data:`WIDTH_RANGE_MM`,
+    grey where the width was not measured."""
+    w = np.asarray(width_mm, float)
+    lo, hi = WIDTH_RANGE_MM
+    level = np.clip((np.nan_to_num(w, nan=lo) - lo) / (hi - lo), 0.0, 1.0)
+    bgr = cv2.applyColorMap((level * 255).astype(np.uint8).reshape(-1, 1),
+                            cv2.COLORMAP_VIRIDIS).reshape(-1, 3)
+    rgb = bgr[:, ::-1].copy()
+    rgb[~np.isfinite(w)] = NO_WIDTH
+    return rgb
+
+
+def _wxyz(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    return np.array([w, x, y, z])
+
+
+def _segments(vertices_mm: NDArray[np.float64]) -> NDArray[np.float32]:
+    v = np.asarray(vertices_mm, float) * M
+    return np.stack([v[:-1], v[1:]], axis=1).astype(np.float32)
+
+
+class SceneView:
+    """Owns the scene's handles; every method may be called from any one thread at a
+    time (the console serializes them)."""
+
+    def __init__(self, server: viser.ViserServer, chunk_mm: float = 20.0,
+                 path_params: PathParams | None = None, normal_every_mm: float = 5.0,
+                 normal_length_mm: float = 2.5) -> None:
+        self.server = server
+        self.chunk_mm = chunk_mm
+        self.path_params = path_params or PathParams()
+        self.normal_every_mm = normal_every_mm
+        self.normal_length_mm = normal_length_mm
+        s = server.scene
+        s.set_up_direction("+z")
+        self.world = s.add_frame("/world", axes_length=0.012, axes_radius=0.0006)
+        axis = 80.0
+        self.stage_axes = s.add_line_segments(
+            "/world/stage_axes",
+            np.array([[[-axis, 0, 0], [axis, 0, 0]], [[0, -axis, 0], [0, axis, 0]]],
+                     np.float32) * M,
+            colors=np.array([[[200, 60, 60]] * 2, [[60, 170, 60]] * 2], np.uint8),
+            thickness=1.5, thickness_units="screen")
+        s.add_label("/world/stage_axes/x", "stage x", position=(axis * M, 0, 0))
+        s.add_label("/world/stage_axes/y", "stage y", position=(0, axis * M, 0))
+        # the torch: the world frame is fixed to it, its tool point at the origin
+        s.add_line_segments("/world/torch", np.array([[[0, 0, 4 * M], [0, 0, 60 * M]]],
+                                                     np.float32),
+                            colors=(120, 120, 130), thickness=0.006)
+        s.add_line_segments("/world/torch/wire", np.array([[[0, 0, 0], [0, 0, 4 * M]]],
+                                                          np.float32),
+                            colors=(200, 120, 50), thickness=0.0012)
+        self.sensor: viser.CameraFrustumHandle | None = None
+        self._calibration_key: bytes | None = None
+        self.workpiece_frame = s.add_frame("/workpiece", axes_length=0.008,
+                                           axes_radius=0.0004)
+        self._workpiece_key: tuple | None = None
+        self._surface: list = []
+        self.laser = s.add_point_cloud("/workpiece/laser", np.zeros((1, 3), np.float32),
+                                       colors=(255, 40, 30), point_size=0.0004,
+                                       precision="float32", visible=False)
+        self.path_lines: dict[int, viser.LineSegmentsHandle] = {}
+        self.path_normals: dict[int, viser.ArrowsHandle] = {}
+        self.cloud_handles: dict[int, viser.PointCloudHandle] = {}
+        self.saved: dict[int, viser.LineSegmentsHandle] = {}
+        #: chunk key → how often its line was sent (created or updated)
+        self.sent: Counter[int] = Counter()
+        self.live = LivePath(self.path_params, chunk_mm)
+        self.cloud = VoxelCloud(voxel_mm=0.5, chunk_mm=chunk_mm)
+        self.final = False
+
+    # -- fixed parts ----------------------------------------------------------------
+    def set_calibration(self, cal: Calibration) -> None:
+        """The sensor's frustum at ``T_world_camera`` (mm)."""
+        key = cal.T_world_camera.tobytes() + np.asarray(cal.camera.K).tobytes()
+        if key == self._calibration_key:
+            return
+        self._calibration_key = key
+        w, h = cal.image_size
+        fy = float(cal.camera.K[1, 1])
+        T = cal.T_world_camera
+        fov = 2.0 * np.arctan(0.5 * h / fy)
+        if self.sensor is None:
+            self.sensor = self.server.scene.add_camera_frustum(
+                "/world/sensor", fov=fov, aspect=w / h, scale=0.012, thickness=1.5,
+                thickness_units="screen", color=(30, 110, 230), wxyz=_wxyz(T[:3, :3]),
+                position=T[:3, 3] * M)
+        else:
+            self.sensor.fov, self.sensor.aspect = fov, w / h
+            self.sensor.wxyz, self.sensor.position = _wxyz(T[:3, :3]), T[:3, 3] * M
+
+    def set_workpiece(self, wp: Workpiece | None) -> None:
+        """The true surface (light mesh) and seam (faint line) of a simulated part; none
+        for a real one."""
+        key = None if wp is None else (wp.name, wp.seed, wp.T_work_part.tobytes())
+        if key == self._workpiece_key:
+            return
+        self._workpiece_key = key
+        for handle in self._surface:
+            handle.remove()
+        self._surface = []
+        if wp is None:
+            return
+        verts, faces = wp.surface_mesh(half_width=12.0, step=1.0)
+        seam, _ = wp.seam_truth(spacing=0.5)
+        self._surface = [
+            self.server.scene.add_mesh_simple("/workpiece/surface", verts * M, faces,
+                                              color=(205, 205, 215), opacity=0.45,
+                                              side="double", flat_shading=False),
+            self.server.scene.add_line_segments("/workpiece/seam_truth", _segments(seam),
+                                                colors=(255, 170, 60), thickness=1.0,
+                                                thickness_units="screen")]
+
+    def move_stage(self, stage_mm: NDArray[np.float64]) -> None:
+        """Place the workpiece frame at the stage position [sx, sy] (mm, world)."""
+        s = np.zeros(3)
+        st = np.asarray(stage_mm, float).reshape(-1)[:3]
+        s[: st.size] = st
+        self.workpiece_frame.position = s * M
+
+    # -- the live session -------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the live path and clouds (a new session begins)."""
+        for handles in (self.path_lines, self.path_normals, self.cloud_handles):
+            for h in handles.values():
+                h.remove()
+            handles.clear()
+        self.sent.clear()
+        self.live = LivePath(self.path_params, self.chunk_mm)
+        self.cloud = VoxelCloud(voxel_mm=0.5, chunk_mm=self.chunk_mm)
+        self.laser.visible = False
+        self.final = False
+
+    def update_path(self, raw: tuple[RawPoints, ...]) -> list[PathChunk]:
+        """Take the session's raw chunks so far; send the path chunks that changed."""
+        if self.final:
+            return []
+        changed = self.live.update(raw)
+        for chunk in changed:
+            self._draw(chunk)
+        return changed
+
+    def show_final(self, path: ProcessedPath) -> None:
+        """Replace the live chunks with the finished path (sent once)."""
+        if self.final:
+            return
+        chunks = split_path(path, self.chunk_mm)
+        keys = {c.key for c in chunks}
+        for key in [k for k in self.path_lines if k not in keys]:
+            self.path_lines.pop(key).remove()
+            normals = self.path_normals.pop(key, None)
+            if normals is not None:
+                normals.remove()
+        for chunk in chunks:
+            self._draw(chunk)
+        self.final = True
+
+    def _draw(self, chunk: PathChunk) -> None:
+        v = chunk.vertices
+        if len(v) < 2:
+            return
+        seg = _segments(v)
+        width = chunk.width if chunk.lead is None else np.r_[chunk.width[:1], chunk.width]
+        colours = np.repeat(width_colours(width[1:])[:, None, :], 2, axis=1)
+        step = max(1, round(self.normal_every_mm / max(self.path_params.spacing_mm, 1e-6)))
+        p = chunk.p[::step]
+        arrows = np.stack([p, p + chunk.n[::step] * self.normal_length_mm], axis=1) * M
+        line = self.path_lines.get(chunk.key)
+        with self.server.atomic():
+            if line is None:
+                self.path_lines[chunk.key] = self.server.scene.add_line_segments(
+                    f"/workpiece/path/{chunk.key}", seg, colors=colours, thickness=3.0,
+                    thickness_units="screen")
+                self.path_normals[chunk.key] = self.server.scene.add_arrows(
+                    f"/workpiece/normals/{chunk.key}", arrows.astype(np.float32),
+                    colors=(230, 230, 60), shaft_radius=0.00012, head_radius=0.0003,
+                    head_length=0.0006)
+            else:
+                line.points, line.colors = seg, colours
+                self.path_normals[chunk.key].points = arrows.astype(np.float32)
+        self.sent[chunk.key] += 1
+
+    def update_laser(self, points_work: NDArray[np.float64]) -> None:
+        """The latest laser frame's points (N×3, workpiece frame, mm) and the
+        accumulated, decimated surface cloud."""
+        pts = np.asarray(points_work, float).reshape(-1, 3)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if not len(pts):
+            return
+        self.laser.points = (pts * M).astype(np.float32)
+        self.laser.visible = True
+        for key in self.cloud.add(pts):
+            data = (self.cloud.chunk(key) * M).astype(np.float32)
+            handle = self.cloud_handles.get(key)
+            if handle is None:
+                self.cloud_handles[key] = self.server.scene.add_point_cloud(
+                    f"/workpiece/cloud/{key}", data, colors=(150, 190, 230),
+                    point_size=0.00025, precision="float32")
+            else:
+                handle.points = data
+
+    # -- saved paths -----------------------------------------------------------------
+    def show_saved(self, path_id: int, path: ProcessedPath) -> None:
+        """A saved path (workpiece frame) as a line beside the live one."""
+        self.hide_saved(path_id)
+        if len(path.p) < 2:
+            return
+        colour = SAVED_COLOURS[path_id % len(SAVED_COLOURS)]
+        self.saved[path_id] = self.server.scene.add_line_segments(
+            f"/workpiece/saved/{path_id}", _segments(path.p), colors=colour, thickness=2.0,
+            thickness_units="screen")
+
+    def hide_saved(self, path_id: int) -> None:
+        handle = self.saved.pop(path_id, None)
+        if handle is not None:
+            handle.remove()
