@@ -49,6 +49,9 @@ def row(db: Session, path_id: int) -> TaughtPathRow:
 def save(db: Session, service: TeachingService, name: str, notes: str = "",
          document: dict[str, Any] | None = None) -> TaughtPathRow:
     """Save ``document``, or the current session's path when None."""
+    name = name.strip()
+    if not 1 <= len(name) <= 200:
+        raise Invalid("name: 1 to 200 characters")
     if document is None:
         try:
             document = service.current_document()

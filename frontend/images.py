@@ -53,7 +53,7 @@ def led_view(image: NDArray, groove: GrooveDetection | None, width: int = 640
         sel = np.flatnonzero(seg_bridged == flag)
         if sel.size:
             lines = np.stack([pts[sel], pts[sel + 1]], axis=1)
-            cv2.polylines(rgb, list(lines), False, colour, 1, cv2.LINE_AA)
+            cv2.polylines(rgb, list(lines), False, colour, 2, cv2.LINE_8)
     return rgb
 
 

@@ -250,7 +250,7 @@ class Panel:
         if ref.id == other.id:
             raise ValueError("compare: choose two different paths")
         c = self.actions.compare(ref.id, other.id)
-        off = c.mean_offset_mm
+        off = np.round(c.mean_offset_mm, 4) + 0.0  # (no "-0.0000")
         self.compare_text.content = (
             f"**{other.name}** against **{ref.name}**  \n"
             f"max {c.max_mm:.4f} mm · RMS {c.rms_mm:.4f} mm  \n"

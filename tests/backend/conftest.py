@@ -23,6 +23,15 @@ def wait_state(client, states, timeout: float = 120.0) -> dict:
     raise AssertionError(f"no state in {states} within {timeout} s: {s}")
 
 
+def free_port() -> int:
+    """A TCP port on the loopback that is free now."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def make_settings(tmp_path, **overrides) -> Settings:
     base = {"data_dir": tmp_path, "viser_enabled": False, "preview": False}
     base.update(overrides)
@@ -39,19 +48,17 @@ class LiveServer:
     """The app under a real uvicorn server on a free loopback port, in a thread."""
 
     def __init__(self, settings: Settings) -> None:
-        import socket
         import threading
 
         import uvicorn
 
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            self.port = s.getsockname()[1]
+        self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         config = uvicorn.Config(create_app(settings), host="127.0.0.1", port=self.port,
                                 log_level="warning", lifespan="on")
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.app = config.app
 
     def __enter__(self) -> LiveServer:
         import time

@@ -1,0 +1,141 @@
+"""The console inside the real app (viser on a free port, no browser): the panel's
+controls act on the same engine and database as the REST API, and a session started
+over REST shows in the scene."""
+
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.app import create_app
+from frontend.panel import NONE
+from tests.backend.conftest import free_port, make_settings, wait_state
+from tests.frontend.conftest import FakeEvent
+
+
+@pytest.fixture
+def app_client(tmp_path):
+    settings = make_settings(tmp_path, viser_enabled=True, viser_port=free_port())
+    with TestClient(create_app(settings)) as c:
+        yield c, c.app.state.console
+
+
+def _refresh_until(console, test, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        console.refresh()
+        if test():
+            return
+        time.sleep(0.05)
+    raise AssertionError("the console did not show it in time")
+
+
+def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) -> None:
+    client, console = app_client
+    panel, scene = console.panel, console.scene
+    console.refresh()
+    assert "no session yet" in panel.status.content
+    assert not panel.start.disabled and panel.stop.disabled and panel.save.disabled
+    assert panel.saved.options == (NONE,) and panel.download.disabled
+
+    # a session started over REST shows live in the console
+    r = client.post("/api/teach/start", json={"source": {"kind": "simulated",
+                                                          "workpiece": "flat"}})
+    assert r.status_code == 202, r.text
+    _refresh_until(console, lambda: len(scene.path_lines) > 0)
+    st = client.get("/api/status").json()
+    if st["state"] == "running":
+        assert panel.start.disabled and not panel.stop.disabled
+    assert scene._workpiece_key[0] == "flat"
+    assert panel.led.image.shape[1] == 640 and panel.laser.image.shape[1] == 640
+    wait_state(client, ("done",))
+    _refresh_until(console, lambda: scene.final)
+    assert "**done**" in panel.status.content and not panel.start.disabled
+    assert panel.stop.disabled and not panel.save.disabled
+    current = client.get("/api/teach/current").json()
+    drawn = sum(len(h.points) for h in scene.path_lines.values())
+    assert abs(drawn - len(current["points"])) <= len(scene.path_lines)
+
+    # saved in the browser → in GET /api/paths
+    event = FakeEvent()
+    panel.name.value = "flat before"
+    assert panel.run(panel.on_save, event)
+    listed = client.get("/api/paths").json()["items"]
+    assert [p["name"] for p in listed] == ["flat before"]
+    assert listed[0]["points"] == len(current["points"])
+    assert panel.saved.value.startswith(f"#{listed[0]['id']} flat before")
+    assert not panel.download.disabled and panel.compare.disabled  # one path only
+
+    # export: the same program the REST API gives for the same options
+    panel.format.value = next(k for k, v in panel._format_keys.items() if v == "csv")
+    assert panel.run(panel.on_download, event)
+    (filename, content), = event.client.files
+    rest = client.get(f"/api/paths/{listed[0]['id']}/export",
+                      params={"format": "csv", "speed_mm_s": 10, "travel_deg": 10,
+                              "work_deg": 0, "approach_mm": 20, "chord_tolerance_mm": 0.05})
+    assert rest.status_code == 200 and content == rest.content
+    assert filename in rest.headers["content-disposition"]
+
+    # compare against a copy moved by a known offset (posted over REST)
+    doc = copy.deepcopy(client.get(f"/api/paths/{listed[0]['id']}").json()["document"])
+    for p in doc["points"]:
+        p["p"][0] += 0.5
+    r = client.post("/api/paths", json={"name": "flat after", "document": doc})
+    assert r.status_code == 201
+    console.panel.refresh_paths()
+    assert not panel.compare.disabled
+    panel.reference.value = next(k for k in panel._paths if "flat before" in k)
+    panel.other.value = next(k for k in panel._paths if "flat after" in k)
+    assert panel.run(panel.on_compare, event)
+    assert "max 0.5000 mm" in panel.compare_text.content
+    assert "mean offset [+0.5000, +0.0000, +0.0000] mm" in panel.compare_text.content
+    np.testing.assert_allclose(panel.compare_plot.data[1], 0.5, atol=1e-4)
+
+    # show / hide / delete
+    panel.saved.value = next(k for k in panel._paths if "flat after" in k)
+    assert panel.run(panel.on_show, event)
+    after_id = r.json()["id"]
+    assert after_id in scene.saved
+    assert panel.run(panel.on_delete, event)
+    assert after_id not in scene.saved
+    assert client.get(f"/api/paths/{after_id}").status_code == 404
+    assert len(panel._paths) == 1 and panel.compare.disabled
+    assert not event.client.errors
+
+
+def test_panel_errors_become_notifications(app_client) -> None:
+    client, console = app_client
+    panel = console.panel
+    event = FakeEvent()
+    assert not panel.run(panel.on_save, event)  # no session
+    assert "no teaching session" in event.client.errors[-1]
+    assert not panel.run(panel.on_download, event)  # nothing saved
+    assert "no saved path selected" in event.client.errors[-1]
+    panel.name.value = "   "
+    assert not panel.run(panel.on_save, event)
+    panel.source.value = "recording"
+    panel.on_source(event)
+    assert panel.recording.visible and not panel.workpiece.visible
+    assert not panel.run(panel.on_start, event)
+    assert "no recording" in event.client.errors[-1]
+    assert not panel.start.disabled  # a failed start leaves the button usable
+    panel.source.value = "camera"
+    panel.on_source(event)
+    assert not panel.run(panel.on_start, event)  # no camera on this machine
+    assert "camera" in event.client.errors[-1]
+    panel.source.value = "simulated"
+    panel.on_source(event)
+    panel.speed.value = 2300.0
+    assert panel.run(panel.on_start, event)
+    assert not panel.run(panel.on_start, event)  # already running
+    assert "already running" in event.client.errors[-1]
+    assert panel.run(panel.on_stop, event)
+    st = wait_state(client, ("done", "error"))
+    assert st["state"] == "done"
+    console.refresh()
+    assert not panel.start.disabled
+    assert client.get("/api/health").json()["status"] == "ok"

@@ -1,0 +1,52 @@
+"""The panel's images: downscaled, RGB, with the detections drawn where they were
+detected (measured green, bridged magenta, stripes in their plane's colour)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from core.groove import GrooveDetection
+from core.laser import Stripe, StripeSet
+from frontend.images import BRIDGED, MEASURED, STRIPES, laser_view, led_view, preview_rgb
+
+
+def test_preview_is_rgb_640_wide_from_8_and_16_bit() -> None:
+    img8 = np.full((1200, 1600), 200, np.uint8)
+    rgb, s = preview_rgb(img8)
+    assert rgb.shape == (480, 640, 3) and rgb.dtype == np.uint8 and s == 0.4
+    assert np.all(rgb == 200)
+    rgb16, _ = preview_rgb((img8.astype(np.uint16) << 8))
+    np.testing.assert_array_equal(rgb16, rgb)
+    small, s = preview_rgb(np.zeros((100, 200), np.uint8))
+    assert small.shape == (100, 200, 3) and s == 1.0  # never upscaled
+
+
+def test_groove_drawn_green_where_measured_magenta_where_bridged() -> None:
+    img = np.full((1200, 1600), 230, np.uint8)
+    u = np.arange(0, 1600, 4.0)
+    v = np.full_like(u, 600.0)
+    bridged = (u > 700) & (u < 900)
+    g = GrooveDetection(True, np.column_stack([u, v]), bridged, np.ones_like(u))
+    out = led_view(img, g)
+    row = out[int(round((600 + 0.5) * 0.4 - 0.5))]
+    cols_measured = [40, 100, 500]
+    cols_bridged = [int(800 * 0.4)]
+    for c in cols_measured:
+        assert tuple(row[c]) == MEASURED
+    for c in cols_bridged:
+        assert tuple(row[c]) == BRIDGED
+    assert tuple(out[50, 50]) == (230, 230, 230)  # off the groove: the image
+    failed = led_view(img, GrooveDetection.failed("no groove"))
+    assert np.all(failed == 230)
+
+
+def test_stripe_centres_in_their_plane_colour() -> None:
+    img = np.zeros((1200, 1600), np.uint8)
+    u = np.arange(0, 1600, 2.0)
+    s0 = Stripe(0, np.column_stack([u, 0.5 * u]), np.ones_like(u))
+    s1 = Stripe(1, np.column_stack([u, 1100 - 0.5 * u]), np.ones_like(u))
+    out = laser_view(img, StripeSet((s0, s1)))
+    r = lambda x: int(round((x + 0.5) * 0.4 - 0.5))  # noqa: E731
+    assert tuple(out[r(200), r(400)]) == STRIPES[0]
+    assert tuple(out[r(900), r(400)]) == STRIPES[1]
+    assert np.count_nonzero(out.any(axis=2)) > 500
