@@ -36,6 +36,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/accuracy.py
 	$(PY) bench/teach.py
 	$(PY) bench/api_load.py
+	$(PY) bench/console.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -10,47 +10,15 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
-import socket
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 import httpx
 import numpy as np
-import uvicorn
+from _server import serve, session
 
-from backend.app import create_app
 from backend.settings import Settings
-
-
-def _serve(data: Path) -> tuple[uvicorn.Server, threading.Thread, str]:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    settings = Settings(data_dir=data, viser_enabled=False, preview=False)
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port,
-                                           log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.02)
-    return server, thread, f"http://127.0.0.1:{port}"
-
-
-def _session(url: str, workpiece: str) -> dict:
-    """A closed-loop session paced at 30 fps (as on the real rig); its final status."""
-    with httpx.Client(base_url=url, timeout=120) as c:
-        r = c.post("/api/teach/start", json={"source": {"kind": "simulated",
-                                                        "workpiece": workpiece,
-                                                        "realtime": True}})
-        r.raise_for_status()
-        session = r.json()["session"]
-        while True:
-            s = c.get("/api/status").json()
-            if s["session"] == session and s["state"] in ("done", "error"):
-                return s
-            time.sleep(0.1)
 
 
 def _client(url: str, rate_hz: float, ready, stop, out) -> None:
@@ -87,13 +55,14 @@ def main() -> None:
                          "0: back to back")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        server, thread, url = _serve(Path(tmp))
+        server, thread, url = serve(Settings(data_dir=Path(tmp), viser_enabled=False,
+                                                     preview=False))
         with httpx.Client(base_url=url) as c:
             for k in range(30):
                 c.post("/api/paths", json={"name": f"p{k}", "document": {
                     "format": "seamteach-path/1",
                     "points": [{"p": [0, y, 0], "n": [0, 0, 1]} for y in range(300)]}})
-        alone = _session(url, args.workpiece)
+        alone = session(url, args.workpiece)
         ctx = multiprocessing.get_context("spawn")
         ready, stop, out = ctx.Queue(), ctx.Event(), ctx.Queue()
         procs = [ctx.Process(target=_client, args=(url, args.rate, ready, stop, out))
@@ -103,7 +72,7 @@ def main() -> None:
         for _ in procs:  # every client is polling before the session starts
             ready.get(timeout=300)
         t0 = time.time()
-        loaded = _session(url, args.workpiece)
+        loaded = session(url, args.workpiece)
         t1 = time.time()
         stop.set()
         results = [out.get(timeout=60) for _ in procs]

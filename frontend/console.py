@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 
 import numpy as np
 import viser
@@ -36,9 +37,15 @@ class Console:
         self.lock = threading.RLock()
         self.scene = SceneView(self.server, chunk_mm=chunk_mm)
         self.panel = Panel(self.server, actions, self.scene, self.lock)
-        self.server.on_client_connect(self._on_connect)
+        # every browser starts looking at the torch from the front, z up
+        self.server.initial_camera.position = (0.09, -0.11, 0.09)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
+        self.server.initial_camera.up = (0.0, 0.0, 1.0)
+        self.server.initial_camera.near = 0.001  # (the scene is a few cm across)
         self.generation = -1
         self.refreshes = 0
+        #: wall time of the latest refreshes (s), for benchmarks
+        self.refresh_s: deque[float] = deque(maxlen=2000)
         self._shown: dict[str, object] = {}  # what was last sent, by identity
         self._notified_end = -1
         self._period = 1.0 / refresh_hz
@@ -54,11 +61,6 @@ class Console:
     def port(self) -> int:
         return self.server.get_port()
 
-    def _on_connect(self, client: viser.ClientHandle) -> None:
-        client.camera.position = (0.09, -0.11, 0.09)
-        client.camera.look_at = (0.0, 0.0, 0.0)
-        client.camera.up_direction = (0.0, 0.0, 1.0)
-
     def _loop(self) -> None:
         while not self._stop.wait(self._period):
             if not self.server.get_clients():
@@ -72,6 +74,7 @@ class Console:
     def refresh(self) -> None:
         """Read the engine's newest state and send what changed (one step of the
         refresh thread; tests call it directly)."""
+        t0 = time.perf_counter()
         generation, st = self.actions.session()
         with self.lock:
             if generation != self.generation:
@@ -91,6 +94,7 @@ class Console:
                 self._notified_end = generation
                 self.panel.notify(None, "Teaching failed", st.reason, error=True)
         self.refreshes += 1
+        self.refresh_s.append(time.perf_counter() - t0)
 
     def _changed(self, key: str, value: object) -> bool:
         if value is None or self._shown.get(key) is value:

@@ -15,7 +15,7 @@ def test_preview_is_rgb_640_wide_from_8_and_16_bit() -> None:
     rgb, s = preview_rgb(img8)
     assert rgb.shape == (480, 640, 3) and rgb.dtype == np.uint8 and s == 0.4
     assert np.all(rgb == 200)
-    rgb16, _ = preview_rgb((img8.astype(np.uint16) << 8))
+    rgb16, _ = preview_rgb(img8.astype(np.uint16) << 8)
     np.testing.assert_array_equal(rgb16, rgb)
     small, s = preview_rgb(np.zeros((100, 200), np.uint8))
     assert small.shape == (100, 200, 3) and s == 1.0  # never upscaled

@@ -1,0 +1,167 @@
+"""The console's cost to the teaching worker: worker frames/s of a closed-loop session
+(paced at 30 fps, as on the rig) with 0, 1 and 3 browsers connected, against the same
+session with no browser (the baseline, measured before and after in the same run).
+
+Two kinds of client: real Chromium pages (headless, software WebGL — on this 2-core
+machine the browsers' rendering competes with the server for the CPU, which a real
+operator's browser on another machine or GPU does not), and bare websocket clients that
+receive every message the console sends but render nothing (the server's own cost).
+
+    python bench/console.py [--workpiece flat] [--clients 1,3] [--kinds chromium,socket]
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from _server import free_port, serve, session
+
+from backend.settings import Settings
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader"]
+
+
+def _socket_clients(url: str, count: int, ready, stop, out) -> None:
+    """``count`` websocket clients in threads, each reading every message until
+    ``stop``; reports the bytes received."""
+    import threading
+
+    import msgspec.msgpack
+    import viser
+    from viser import _messages
+    from websockets.sync.client import connect
+
+    received = [0] * count
+    # viser counts a client as connected once it has reported its camera, as a browser does
+    camera = msgspec.msgpack.encode(_messages.ViewerCameraMessage(
+        wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.09, -0.11, 0.09), fov=1.3, near=0.001,
+        far=100.0, image_height=800, image_width=1280, look_at=(0.0, 0.0, 0.0),
+        up_direction=(0.0, 0.0, 1.0)).as_serializable_dict())
+
+    def run(k: int) -> None:
+        with connect(url, subprotocols=[f"viser-v{viser.__version__}"],
+                     max_size=None) as ws:
+            ws.send(camera)
+            ready.put(k)
+            while not stop.is_set():
+                try:
+                    msg = ws.recv(timeout=0.2)
+                except TimeoutError:
+                    continue
+                received[k] += len(msg)
+
+    threads = [threading.Thread(target=run, args=(k,), daemon=True) for k in range(count)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    out.put(sum(received))
+
+
+def _measure(url: str, console, workpiece: str) -> dict:
+    console.refresh_s.clear()
+    before = console.refreshes
+    t0 = time.monotonic()
+    st = session(url, workpiece)
+    seconds = time.monotonic() - t0
+    ms = np.array(console.refresh_s) * 1e3
+    return {"fps": st["fps"], "frames": st["frames"], "dropped": st["dropped"],
+            "vision_ms": st["timings_ms"].get("frame", float("nan")),
+            "refresh_hz": (console.refreshes - before) / seconds,
+            "refresh_ms": float(np.median(ms)) if ms.size else float("nan"),
+            "refresh_p95": float(np.percentile(ms, 95)) if ms.size else float("nan")}
+
+
+def _wait_clients(console, count: int) -> None:
+    deadline = time.monotonic() + 60
+    while len(console.server.get_clients()) != count:
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"expected {count} clients, have "
+                               f"{len(console.server.get_clients())}")
+        time.sleep(0.05)
+    time.sleep(2.0)  # the initial scene and panel have been sent
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workpiece", default="flat")
+    ap.add_argument("--clients", default="1,3")
+    ap.add_argument("--kinds", default="chromium,socket")
+    args = ap.parse_args()
+    counts = [int(c) for c in args.clients.split(",")]
+    kinds = args.kinds.split(",")
+    rows: list[tuple[str, int, dict]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        viser_port = free_port()
+        server, thread, url = serve(Settings(data_dir=Path(tmp), viser_port=viser_port,
+                                             preview=False))
+        console = server.app.state.console
+        viser_url = f"http://127.0.0.1:{viser_port}"
+        session(url, args.workpiece)  # warm-up: compiled kernels, the twin's textures
+        rows.append(("none (baseline)", 0, _measure(url, console, args.workpiece)))
+        if "chromium" in kinds:
+            from playwright.sync_api import sync_playwright
+
+            with sync_playwright() as p:
+                browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
+                                            args=CHROMIUM_ARGS)
+                for n in counts:
+                    pages = []
+                    for _ in range(n):
+                        page = browser.new_page(viewport={"width": 1280, "height": 800})
+                        page.goto(viser_url)
+                        page.get_by_role("button", name="Start teaching",
+                                         exact=True).wait_for(timeout=60_000)
+                        pages.append(page)
+                    _wait_clients(console, n)
+                    rows.append(("chromium pages", n, _measure(url, console, args.workpiece)))
+                    for page in pages:
+                        page.close()
+                    _wait_clients(console, 0)
+                browser.close()
+        if "socket" in kinds:
+            ctx = multiprocessing.get_context("spawn")
+            ws_url = f"ws://127.0.0.1:{viser_port}"
+            for n in counts:
+                ready, stop, out = ctx.Queue(), ctx.Event(), ctx.Queue()
+                proc = ctx.Process(target=_socket_clients, args=(ws_url, n, ready, stop, out))
+                proc.start()
+                for _ in range(n):
+                    ready.get(timeout=60)
+                _wait_clients(console, n)
+                t0 = time.monotonic()
+                result = _measure(url, console, args.workpiece)
+                seconds = time.monotonic() - t0
+                stop.set()
+                result["kB_s"] = out.get(timeout=30) / n / seconds / 1e3
+                proc.join(10)
+                rows.append(("websocket (no rendering)", n, result))
+                _wait_clients(console, 0)
+        rows.append(("none (baseline again)", 0, _measure(url, console, args.workpiece)))
+        server.should_exit = True
+        thread.join(10)
+    base = np.mean([r["fps"] for name, _, r in rows if name.startswith("none")])
+    print(f"closed-loop sessions on '{args.workpiece}' paced at 30 fps; the console refreshes "
+          f"at up to 12 Hz while a client is connected; worker frames/s from the session's "
+          f"status; baseline = mean of the two runs without clients ({base:.1f})")
+    print(f"{'clients':<26} {'n':>2} {'worker fps':>10} {'× base':>7} {'dropped':>7} "
+          f"{'vision ms':>9} {'refresh/s':>9} {'refresh ms p50/p95':>19} "
+          f"{'kB/s per client':>15}")
+    for name, n, r in rows:
+        kb = f"{r['kB_s']:.0f}" if "kB_s" in r else ""
+        refresh = f"{r['refresh_ms']:.1f} / {r['refresh_p95']:.1f}" if n else ""
+        print(f"{name:<26} {n:>2} {r['fps']:>10.1f} {r['fps'] / base:>7.2f} "
+              f"{r['dropped']:>7} {r['vision_ms']:>9.2f} {r['refresh_hz'] if n else 0:>9.1f} "
+              f"{refresh:>19} {kb:>15}")
+    print("vision ms: the worker's processing per frame (moving average at the end); the "
+          "simulated sensor renders in its own process and needs most of a core")
+
+
+if __name__ == "__main__":
+    main()
