@@ -44,6 +44,8 @@ class Console:
         self.server.initial_camera.near = 0.001  # (the scene is a few cm across)
         self.generation = -1
         self.refreshes = 0
+        #: re-read the saved paths every this many refreshes (~2 s)
+        self.paths_every = max(1, round(2.0 * refresh_hz))
         #: wall time of the latest refreshes (s), for benchmarks
         self.refresh_s: deque[float] = deque(maxlen=2000)
         self._shown: dict[str, object] = {}  # what was last sent, by identity
@@ -90,9 +92,16 @@ class Console:
                 self._preview(moving_scene=st is None)
             self.panel.sync(st)
             self._status(st, generation, live)
-            if st is not None and st.state == "error" and self._notified_end != generation:
+            if st is not None and st.finished and self._notified_end != generation:
                 self._notified_end = generation
-                self.panel.notify(None, "Teaching failed", st.reason, error=True)
+                if st.state == "error":
+                    self.panel.notify(None, "Teaching failed", st.reason, error=True)
+                else:
+                    self.panel.notify(None, "Teaching done", f"{st.reason}; "
+                                      f"{len(st.path) if st.path is not None else 0} "
+                                      "path points")
+            if self.refreshes % self.paths_every == 0:  # paths saved elsewhere (REST)
+                self.panel.refresh_paths()
         self.refreshes += 1
         self.refresh_s.append(time.perf_counter() - t0)
 

@@ -161,6 +161,10 @@ class Panel:
     def refresh_paths(self) -> None:
         """Re-read the saved paths into the three dropdowns (keeping the choices)."""
         paths = self.actions.paths()
+        with self.lock:
+            self._show_paths(paths)
+
+    def _show_paths(self, paths: list[SavedPath]) -> None:
         self._paths = {p.label: p for p in paths}
         options = tuple(self._paths) or (NONE,)
         for dd in (self.saved, self.reference, self.other):

@@ -86,7 +86,9 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
         p["p"][0] += 0.5
     r = client.post("/api/paths", json={"name": "flat after", "document": doc})
     assert r.status_code == 201
-    console.panel.refresh_paths()
+    console.paths_every = 1
+    console.refresh()  # a path saved over REST appears in the console's lists
+    assert any("flat after" in k for k in panel.saved.options)
     assert not panel.compare.disabled
     panel.reference.value = next(k for k in panel._paths if "flat before" in k)
     panel.other.value = next(k for k in panel._paths if "flat after" in k)

@@ -140,3 +140,30 @@ def test_width_colours() -> None:
     assert tuple(rgb[4]) == NO_WIDTH
     assert tuple(rgb[2]) == tuple(rgb[3])  # clipped at the top of the range
     assert len({tuple(c) for c in rgb[:3]}) == 3
+
+
+def test_a_two_metre_path_sends_only_its_newest_chunks(server) -> None:
+    """The cost of an update does not grow with the path: a 2 m path (the flat run's raw
+    chunks repeated end to end) sends as few points per update at the end as at the
+    start."""
+    from dataclasses import replace
+
+    _, state, _ = closed_loop_run("flat")
+    span = float(max(r.p[:, 1].max() for r in state.raw if len(r))
+                 - min(r.p[:, 1].min() for r in state.raw if len(r)))
+    raw = []
+    copies = int(np.ceil(2000.0 / span))
+    for k in range(copies):
+        for r in state.raw:
+            raw.append(replace(r, p=r.p + [0.0, k * span, 0.0]))
+    scene = SceneView(server, chunk_mm=20.0)
+    sent_points = []
+    for i in range(1, len(raw) + 1):
+        changed = scene.update_path(raw[:i])
+        sent_points.append(sum(len(c.vertices) for c in changed))
+    assert scene.live.length_mm > 1900
+    assert len(scene.path_lines) >= 95
+    n = len(sent_points)
+    early, late = max(sent_points[: n // 10]), max(sent_points[-n // 10:])
+    assert late <= early + 5 and late < 100  # a few chunks' worth, never the whole path
+    assert scene.live.points > 20 * late
