@@ -55,7 +55,7 @@ class Console:
         self._thread = threading.Thread(target=self._loop, name="seamteach-console",
                                         daemon=True)
         with self.lock:
-            self.scene.set_calibration(actions.calibration())
+            self._show_calibration()
         if start:
             self._thread.start()
 
@@ -83,7 +83,7 @@ class Console:
                 self.generation = generation
                 self.scene.reset()
                 self._shown.clear()
-                self.scene.set_calibration(self.actions.calibration())
+                self._show_calibration()
             self.scene.set_workpiece(self.actions.workpiece())
             live = st is not None and not st.finished
             if st is not None:
@@ -100,10 +100,19 @@ class Console:
                     self.panel.notify(None, "Teaching done", f"{st.reason}; "
                                       f"{len(st.path) if st.path is not None else 0} "
                                       "path points")
-            if self.refreshes % self.paths_every == 0:  # paths saved elsewhere (REST)
+            if self.refreshes % self.paths_every == 0:  # changed elsewhere (REST)
                 self.panel.refresh_paths()
+                self._show_calibration()
         self.refreshes += 1
         self.refresh_s.append(time.perf_counter() - t0)
+
+    def _show_calibration(self) -> None:
+        try:
+            cal = self.actions.calibration()
+        except Exception as exc:  # e.g. an invalid calibration.json: keep the last one
+            log.warning("calibration not shown: %s", exc)
+            return
+        self.scene.set_calibration(cal)
 
     def _changed(self, key: str, value: object) -> bool:
         if value is None or self._shown.get(key) is value:

@@ -141,3 +141,10 @@ def test_panel_errors_become_notifications(app_client) -> None:
     console.refresh()
     assert not panel.start.disabled
     assert client.get("/api/health").json()["status"] == "ok"
+    # a broken calibration.json in the data folder: the console keeps the last frustum
+    frustum = console.scene.sensor.position.copy()
+    client.app.state.settings.calibration_file.write_text("{not json")
+    console.paths_every = 1
+    console.refresh()
+    np.testing.assert_array_equal(console.scene.sensor.position, frustum)
+    assert "**done**" in panel.status.content
