@@ -54,6 +54,8 @@ class SessionState:
     ``raw``: the fused points so far as chunks (one per fused LED frame, workpiece frame),
     so a viewer can send only the new ones; ``path``: the processed path once done;
     ``laser_work``: the latest laser frame's points (workpiece frame, N×3 mm);
+    ``laser_recent``: (frame index, points) of the last few laser frames, newest last, so
+    a viewer that reads less often than frames arrive still sees every frame;
     ``tracking``: (t s, error mm) pairs, newest last; ``timings_ms``: moving averages per
     stage; ``fps``: frames processed per second of wall time.
     """
@@ -73,6 +75,7 @@ class SessionState:
     groove: GrooveDetection | None = None
     stripes: StripeSet | None = None
     laser_work: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    laser_recent: tuple[tuple[int, NDArray[np.float64]], ...] = ()
     tracking_error_mm: float = float("nan")
     tracking: tuple[tuple[float, float], ...] = ()
     raw: tuple[RawPoints, ...] = ()
@@ -205,6 +208,7 @@ class _Worker:
         self.problem = ""
         self.timings: dict[str, float] = {}
         self.history: deque[tuple[float, float]] = deque(maxlen=self.cfg.history)
+        self.laser_recent: deque[tuple[int, NDArray]] = deque(maxlen=8)
         self.found_once = False
         self.lost_since: float | None = None  # stage y where the groove was lost
         # the local surface (workpiece frame) for the tracking error; before the first
@@ -325,7 +329,9 @@ class _Worker:
         while self.lasers and self.lasers[0][0] < frame.t - 4 * self.window:
             self.lasers.popleft()
         work, _ = to_workpiece(pts.points_cam, pts.points_cam, self.cal, frame.stage)
-        self.s._publish(laser_image=frame.image, stripes=stripes, laser_work=work)
+        self.laser_recent.append((frame.index, work))
+        self.s._publish(laser_image=frame.image, stripes=stripes, laser_work=work,
+                        laser_recent=tuple(self.laser_recent))
 
     def _surface_in_camera(self, stage: NDArray) -> tuple[NDArray, NDArray]:
         """The local surface plane (point, normal) in the camera frame at ``stage``."""

@@ -50,6 +50,7 @@ class Console:
         self.refresh_s: deque[float] = deque(maxlen=2000)
         self._shown: dict[str, object] = {}  # what was last sent, by identity
         self._notified_end = -1
+        self._laser_index = -1  # newest laser frame added to the surface cloud
         self._period = 1.0 / refresh_hz
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="seamteach-console",
@@ -83,6 +84,7 @@ class Console:
                 self.generation = generation
                 self.scene.reset()
                 self._shown.clear()
+                self._laser_index = -1
                 self._show_calibration()
             self.scene.set_workpiece(self.actions.workpiece())
             live = st is not None and not st.finished
@@ -124,8 +126,12 @@ class Console:
         self.scene.update_path(st.raw)
         if st.state == "done" and st.path is not None:
             self.scene.show_final(st.path)
+        for index, points in st.laser_recent:  # every laser frame since the last refresh
+            if index > self._laser_index:
+                self.scene.accumulate(points)
+                self._laser_index = index
         if self._changed("laser_work", st.laser_work):
-            self.scene.update_laser(st.laser_work)
+            self.scene.show_laser(st.laser_work)
         if self._changed("stage", st.stage) and st.frames:
             self.scene.move_stage(st.stage)
         if self._changed("led", st.led_image):

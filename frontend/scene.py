@@ -50,6 +50,11 @@ def _wxyz(R: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array([w, x, y, z])
 
 
+def _finite(points: NDArray) -> NDArray[np.float64]:
+    p = np.asarray(points, float).reshape(-1, 3)
+    return p[np.isfinite(p).all(axis=1)]
+
+
 def _segments(vertices_mm: NDArray[np.float64]) -> NDArray[np.float32]:
     v = np.asarray(vertices_mm, float) * M
     return np.stack([v[:-1], v[1:]], axis=1).astype(np.float32)
@@ -104,6 +109,8 @@ class SceneView:
         self.live = LivePath(self.path_params, chunk_mm)
         self.cloud = VoxelCloud(voxel_mm=0.5, chunk_mm=chunk_mm)
         self.final = False
+        #: laser frames added to the surface cloud
+        self.accumulated = 0
 
     # -- fixed parts ----------------------------------------------------------------
     def set_calibration(self, cal: Calibration) -> None:
@@ -166,6 +173,7 @@ class SceneView:
         self.cloud = VoxelCloud(voxel_mm=0.5, chunk_mm=self.chunk_mm)
         self.laser.visible = False
         self.final = False
+        self.accumulated = 0
 
     def update_path(self, raw: tuple[RawPoints, ...]) -> list[PathChunk]:
         """Take the session's raw chunks so far; send the path chunks that changed."""
@@ -216,16 +224,19 @@ class SceneView:
                 self.path_normals[chunk.key].points = arrows.astype(np.float32)
         self.sent[chunk.key] += 1
 
-    def update_laser(self, points_work: NDArray[np.float64]) -> None:
-        """The latest laser frame's points (N×3, workpiece frame, mm) and the
-        accumulated, decimated surface cloud."""
-        pts = np.asarray(points_work, float).reshape(-1, 3)
-        pts = pts[np.isfinite(pts).all(axis=1)]
+    def show_laser(self, points_work: NDArray[np.float64]) -> None:
+        """The latest laser frame's points (N×3, workpiece frame, mm)."""
+        pts = _finite(points_work)
         if not len(pts):
             return
         self.laser.points = (pts * M).astype(np.float32)
         self.laser.visible = True
-        for key in self.cloud.add(pts):
+
+    def accumulate(self, points_work: NDArray[np.float64]) -> None:
+        """Add one laser frame's points (N×3, workpiece frame, mm) to the decimated
+        surface cloud; only the cloud chunks that grew are sent."""
+        self.accumulated += 1
+        for key in self.cloud.add(_finite(points_work)):
             data = (self.cloud.chunk(key) * M).astype(np.float32)
             handle = self.cloud_handles.get(key)
             if handle is None:

@@ -52,8 +52,9 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
         assert panel.start.disabled and not panel.stop.disabled
     assert scene._workpiece_key[0] == "flat"
     assert panel.led.image.shape[1] == 640 and panel.laser.image.shape[1] == 640
-    wait_state(client, ("done",))
-    _refresh_until(console, lambda: scene.final)
+    _refresh_until(console, lambda: scene.final)  # refreshing all along, as the thread does
+    # every laser frame went into the surface cloud, none twice
+    assert scene.accumulated == client.get("/api/status").json()["laser_frames"]
     assert "**done**" in panel.status.content and not panel.start.disabled
     assert panel.stop.disabled and not panel.save.disabled
     current = client.get("/api/teach/current").json()

@@ -105,20 +105,26 @@ def test_final_path_replaces_the_live_chunks(server) -> None:
 def test_laser_points_and_accumulated_cloud(server) -> None:
     _, state, _ = closed_loop_run("flat")
     scene = SceneView(server)
-    scene.update_laser(state.laser_work)
+    # the session keeps its last laser frames for viewers that read less often
+    indices = [i for i, _ in state.laser_recent]
+    assert len(indices) == 8 and indices == sorted(set(indices))
+    assert state.laser_recent[-1][1] is state.laser_work
+    scene.show_laser(state.laser_work)
+    scene.accumulate(state.laser_work)
     np.testing.assert_allclose(np.asarray(scene.laser.points, float) * 1e3,
                                state.laser_work, atol=1e-3)
     assert scene.laser.visible and scene.cloud_handles
     total = len(scene.cloud)
     assert 0 < total <= len(state.laser_work)
     handles = dict(scene.cloud_handles)
-    scene.update_laser(state.laser_work + [0.0, 0.25, 0.0])  # a quarter voxel on
+    scene.accumulate(state.laser_work + [0.0, 0.25, 0.0])  # a quarter voxel on
     assert len(scene.cloud) >= total
     for key, h in scene.cloud_handles.items():
         if key in handles:
             assert h is handles[key]
-    scene.update_laser(np.full((3, 3), np.nan))  # no valid point: nothing changes
-    assert scene.laser.visible
+    scene.accumulate(np.full((3, 3), np.nan))  # no valid point: nothing changes
+    scene.show_laser(np.full((3, 3), np.nan))
+    assert scene.laser.visible and len(scene.cloud) >= total
 
 
 def test_saved_paths_shown_and_hidden(server) -> None:
