@@ -114,7 +114,7 @@ def recordings(data_dir: Path, recordings_dir: Path) -> list[tuple[str, Recordin
 
 def calibration(calibration_file: Path) -> Calibration:
     """The calibration in use: the file in the data folder, else the simulator's
-    (:class:`Invalid` when the stored file does not load)."""
+    (:class:`Conflict` when the stored file does not load)."""
     if calibration_file.is_file():
         try:
             return load_calibration(calibration_file)

@@ -64,14 +64,15 @@ class SavePath(BaseModel):
     model_config = ConfigDict(json_schema_extra={"examples": [
         {"name": "saddle before assembly", "notes": "first teach"}]})
 
-    name: str = Field(..., min_length=1, max_length=200)
+    name: str = Field(..., min_length=1, max_length=200, pattern=r"\S",
+                      description="at least one character that is not a space")
     notes: str = Field("", max_length=10000)
     document: dict[str, Any] | None = Field(
         None, description="a seamteach-path/1 document; omitted: the current session's path")
 
 
 class PatchPath(BaseModel):
-    name: str | None = Field(None, min_length=1, max_length=200)
+    name: str | None = Field(None, min_length=1, max_length=200, pattern=r"\S")
     notes: str | None = Field(None, max_length=10000)
 
 

@@ -75,12 +75,9 @@ class TeachingService:
 
             # rendered in its own process, as a camera delivers frames: the rendering
             # does not compete with the server for this interpreter
-            workpiece = make_workpiece(req.workpiece, seed=req.seed)
-            source = RemoteSimulatedSource(workpiece, fps=req.fps,
-                                           speed_mm_min=req.speed_mm_min, seed=req.seed,
-                                           realtime=req.realtime)
-            source.workpiece = workpiece
-            return source
+            return RemoteSimulatedSource(make_workpiece(req.workpiece, seed=req.seed),
+                                         fps=req.fps, speed_mm_min=req.speed_mm_min,
+                                         seed=req.seed, realtime=req.realtime)
         if req.kind == "recording":
             folder = resolve_inside(self.data_dir, req.recording)
             if not (folder / "recording.json").is_file():

@@ -60,6 +60,7 @@ class RemoteSimulatedSource:
 
     def __init__(self, workpiece: Any, realtime: bool = False, start_timeout_s: float = 120.0,
                  **kwargs: Any) -> None:
+        self.workpiece = workpiece  # (the ground truth, for displays)
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(child, workpiece, kwargs), daemon=True,

@@ -245,3 +245,13 @@ def test_a_camera_source_without_a_camera_is_unavailable(client):
                                                          "cti_file": "/nonexistent.cti"}})
     assert r.status_code == 409 and r.json()["detail"].startswith("source: camera:")
     assert client.get("/api/status").json()["state"] == "idle"
+
+
+def test_a_blank_name_is_refused(client) -> None:
+    doc = {"format": "seamteach-path/1",
+           "points": [{"p": [0, y, 0], "n": [0, 0, 1]} for y in range(5)]}
+    r = client.post("/api/paths", json={"name": "   ", "document": doc})
+    assert r.status_code == 422 and "name" in r.text
+    r = client.post("/api/paths", json={"name": "  kept  ", "document": doc})
+    assert r.status_code == 201 and r.json()["name"] == "kept"
+    assert client.patch(f"/api/paths/{r.json()['id']}", json={"name": " "}).status_code == 422
