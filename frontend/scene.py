@@ -204,8 +204,9 @@ class SceneView:
         if len(v) < 2:
             return
         seg = _segments(v)
-        width = chunk.width if chunk.lead is None else np.r_[chunk.width[:1], chunk.width]
-        colours = np.repeat(width_colours(width[1:])[:, None, :], 2, axis=1)
+        # each segment takes the gap width of the point it ends at
+        colours = np.repeat(width_colours(chunk.width[len(chunk.p) - len(seg):])[:, None, :],
+                            2, axis=1)
         step = max(1, round(self.normal_every_mm / max(self.path_params.spacing_mm, 1e-6)))
         p = chunk.p[::step]
         arrows = np.stack([p, p + chunk.n[::step] * self.normal_length_mm], axis=1) * M
