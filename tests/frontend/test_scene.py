@@ -75,6 +75,10 @@ def test_path_grows_in_chunks_updated_in_place(server) -> None:
     for key in keys:
         np.testing.assert_allclose(_mm(scene.path_lines[key]),
                                    scene.live.chunks[key].vertices, atol=1e-4)
+    for key in keys[1:3]:  # each segment coloured by the gap width where it ends
+        chunk = scene.live.chunks[key]
+        np.testing.assert_array_equal(scene.path_lines[key].colors[:, 1],
+                                      width_colours(chunk.width))
     drawn = np.vstack([_mm(scene.path_lines[k]) for k in keys])
     truth, _ = wp.seam_truth(0.05)
     assert compare_paths(truth, drawn).max_mm < 0.03
