@@ -1,8 +1,12 @@
 """Accuracy of the vision core, improved vs the paper's algorithms, on simulated runs.
 
-For every built-in workpiece × several seeds (default noise, scratches, tack welds, exact
-calibration): 2D groove error (px, distance to the true seam_px), 3D position error (mm,
-distance to the true seam), normal error (°) and gap width error (mm). Paper mode: the
+For every built-in workpiece (the basic ones and the hard ones) × several seeds (default
+noise, scratches, tack welds, exact calibration): 2D groove error of the *measured*
+points (px, distance to the true seam_px; bridged points are flagged, not measurements),
+of all points, the frames with a measured point over 1.5 px off, the error of the seam's
+end where it lies inside the image (px), 3D position error (mm, distance to the true
+seam), normal error (°), gap width error (mm) and, where the plates have a high-low step,
+the step height error (mm). Paper mode: the
 published groove detector, and the Gaussian-weighted plane fit on the next laser frame
 without motion compensation. Writes every figure to ``bench/results/accuracy.json``
 (atomically) and prints the table; ``bench/readme_accuracy.py`` writes the README's
@@ -22,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from core import transforms
 from core.atomic import atomic_write_text
 from core.fusion import FusionParams, fuse, laser_near, to_workpiece
 from core.groove import GrooveParams, detect_groove
@@ -32,8 +37,29 @@ from core.sim.rig import default_rig
 from core.sim.workpieces import WORKPIECES, make_workpiece
 
 
+NAN = float("nan")
+
+
 def _rms(a: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(a**2))) if a.size else float("nan")
+    return float(np.sqrt(np.mean(a**2))) if a.size else NAN
+
+
+def _max(a: np.ndarray) -> float:
+    return float(a.max()) if a.size else NAN
+
+
+def _end_errors(g_px: np.ndarray, truth: np.ndarray, width: int) -> list[float]:
+    """|u| distance between the detected and the true seam end, at each end of the true
+    seam that lies inside the image (more than 8 px from its left/right border)."""
+    out = []
+    if len(truth) < 2 or len(g_px) == 0:
+        return out
+    t_lo, t_hi = float(truth[:, 0].min()), float(truth[:, 0].max())
+    if t_lo > 8:
+        out.append(abs(float(g_px[0, 0]) - t_lo))
+    if t_hi < width - 9:
+        out.append(abs(float(g_px[-1, 0]) - t_hi))
+    return out
 
 
 def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
@@ -41,14 +67,17 @@ def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
     wp = make_workpiece(name, seed=seed)
     seam, normals = wp.seam_truth()
     tree = cKDTree(seam)
+    T_part_work = transforms.invert(wp.T_work_part)
     frames = list(open_loop_run(wp, seed=seed))
+    width = frames[0].image.shape[1]
     laser = {f.index: triangulate(extract_stripes(f.image, cal), cal)
              for f in frames if f.light == "laser"}
     out = {}
     for mode in ("improved", "paper"):
         gp = GrooveParams() if mode == "improved" else GrooveParams.paper()
         fp = FusionParams() if mode == "improved" else FusionParams.paper()
-        e2, e3, ang, wid, invalid = [], [], [], [], 0
+        e2, e2all, e3, ang, wid, steps, ends, invalid, bad_frames = [], [], [], [], [], [], \
+            [], 0, 0
         for f in frames:
             if f.light != "led" or len(f.truth.seam_px) < 100 or f.index + 1 not in laser:
                 continue
@@ -56,7 +85,11 @@ def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
             if not g.valid:
                 invalid += 1
                 continue
-            e2.append(polyline_distance(g.pixels, f.truth.seam_px))
+            d2 = polyline_distance(g.pixels, f.truth.seam_px)
+            e2all.append(d2)
+            e2.append(d2[~g.interpolated])
+            bad_frames += int(np.any(d2[~g.interpolated] > 1.5))
+            ends += _end_errors(g.pixels, f.truth.seam_px, width)
             if mode == "improved":
                 pts = laser_near([(laser[k], frames[k].stage) for k in
                                   (f.index - 3, f.index - 1, f.index + 1, f.index + 3)
@@ -70,13 +103,20 @@ def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
             e3.append(polyline_distance(P, seam))
             _, k = tree.query(P)
             ang.append(np.degrees(np.arccos(np.clip(np.sum(N * normals[k], axis=1), -1, 1))))
-            wid.append(sp.width_mm[np.isfinite(sp.width_mm)] - wp.gap)
-        e2a, e3a, anga, wida = (np.concatenate(x) if x else np.zeros(0)
-                                for x in (e2, e3, ang, wid))
-        out[mode] = {"2d_rms": _rms(e2a), "2d_max": float(e2a.max()), "invalid": invalid,
-                     "3d_rms": _rms(e3a), "3d_max": float(e3a.max()),
-                     "n_rms": _rms(anga), "n_max": float(anga.max()),
-                     "w_p95": float(np.percentile(np.abs(wida), 95))}
+            y_part = transforms.apply(T_part_work, P)[:, 1]
+            ok = np.isfinite(sp.width_mm)
+            wid.append(sp.width_mm[ok] - wp.gap_at(y_part[ok]))
+            if wp.step:
+                steps.append(sp.step_mm - wp.step)
+        e2a, e2all_a, e3a, anga, wida, stepa = (np.concatenate(x) if x else np.zeros(0)
+                                                for x in (e2, e2all, e3, ang, wid, steps))
+        out[mode] = {"2d_rms": _rms(e2a), "2d_max": _max(e2a), "2d_all_rms": _rms(e2all_a),
+                     "frames_over_1_5px": bad_frames, "invalid": invalid,
+                     "end_max": _max(np.array(ends)), "ends": len(ends),
+                     "3d_rms": _rms(e3a), "3d_max": _max(e3a),
+                     "n_rms": _rms(anga), "n_max": _max(anga),
+                     "w_p95": float(np.percentile(np.abs(wida), 95)) if wida.size else NAN,
+                     "step_rms": _rms(stepa) if wp.step else NAN}
     return out
 
 
@@ -104,14 +144,15 @@ def main() -> None:
     atomic_write_text(args.out, json.dumps({"format": "seamteach-bench-accuracy/1",
                                             "seeds": sorted({s for _, s in jobs}),
                                             "rows": rows}, indent=1) + "\n")
-    head = (f"{'workpiece':<9} {'seed':>4} {'mode':<9} {'2D rms px':>9} {'2D max':>7} "
-            f"{'3D rms mm':>10} {'3D max':>7} {'n rms °':>8} {'n max °':>8} "
-            f"{'width p95 mm':>13}")
+    head = (f"{'workpiece':<10} {'seed':>4} {'mode':<9} {'2D rms px':>9} {'2D max':>7} "
+            f"{'>1.5':>4} {'end px':>6} {'3D rms mm':>10} {'3D max':>7} {'n rms °':>8} "
+            f"{'n max °':>8} {'width p95':>9} {'step rms':>8}")
     print(head)
     for r in rows:
-        print(f"{r['workpiece']:<9} {r['seed']:>4} {r['mode']:<9} {r['2d_rms']:>9.3f} "
-              f"{r['2d_max']:>7.2f} {r['3d_rms']:>10.4f} {r['3d_max']:>7.4f} "
-              f"{r['n_rms']:>8.3f} {r['n_max']:>8.3f} {r['w_p95']:>13.4f}")
+        print(f"{r['workpiece']:<10} {r['seed']:>4} {r['mode']:<9} {r['2d_rms']:>9.3f} "
+              f"{r['2d_max']:>7.2f} {r['frames_over_1_5px']:>4} {r['end_max']:>6.2f} "
+              f"{r['3d_rms']:>10.4f} {r['3d_max']:>7.4f} {r['n_rms']:>8.3f} "
+              f"{r['n_max']:>8.3f} {r['w_p95']:>9.4f} {r['step_rms']:>8.4f}")
     print(f"wrote {args.out}")
 
 

@@ -214,3 +214,53 @@ def normal_field(C: NDArray, N: NDArray, X: NDArray, weight: NDArray, radius: fl
             a0, a1, a2 = -a0, -a1, -a2
         out[j, 0], out[j, 1], out[j, 2] = a0, a1, a2
     return out
+
+
+@_jit
+def stepped_fits(PA: NDArray, QA: NDArray, loA: NDArray, hiA: NDArray, PB: NDArray,
+                 QB: NDArray, loB: NDArray, hiB: NDArray, unit: NDArray, reach: float,
+                 sigma: float) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """Two parallel planes per ray, one per plate of a high-low step: the points of side
+    A (``PA``/``QA``, ray j considering ``loA[j]:hiA[j]``) and of side B, Gaussian-
+    weighted as in :func:`plane_fits`, share one normal — the smallest eigenvector of
+    the pooled within-side covariance (each side about its own centroid, weighted by its
+    weight sum) — and each side keeps its own offset. Returns the normals (M×3, toward
+    the camera), the two centroids (M×3 each, in Q's frame) and the pooled λ₀ (M, mm²);
+    NaN where a side has no weight."""
+    m = unit.shape[0]
+    N = np.full((m, 3), np.nan)
+    CA = np.full((m, 3), np.nan)
+    CB = np.full((m, 3), np.nan)
+    var0 = np.full(m, np.nan)
+    ma = np.empty(10)
+    mb = np.empty(10)
+    reach2 = reach * reach
+    inv2s2 = 0.5 / (sigma * sigma)
+    for j in range(m):
+        r0, r1, r2 = unit[j, 0], unit[j, 1], unit[j, 2]
+        ka = _fit(PA, QA, loA[j], hiA[j], r0, r1, r2, reach2, inv2s2, 0.0, 0.0, 0.0, 0.0,
+                  0.0, ma)
+        kb = _fit(PB, QB, loB[j], hiB[j], r0, r1, r2, reach2, inv2s2, 0.0, 0.0, 0.0, 0.0,
+                  0.0, mb)
+        if ka < 3 or kb < 3 or ma[0] <= 0.0 or mb[0] <= 0.0:
+            continue
+        fa = ma[0] / (ma[0] + mb[0])
+        fb = 1.0 - fa
+        s00 = fa * ma[4] + fb * mb[4]
+        s01 = fa * ma[5] + fb * mb[5]
+        s02 = fa * ma[6] + fb * mb[6]
+        s11 = fa * ma[7] + fb * mb[7]
+        s12 = fa * ma[8] + fb * mb[8]
+        s22 = fa * ma[9] + fb * mb[9]
+        n0, n1, n2 = -r0, -r1, -r2
+        for _ in range(3):
+            v0, v1, v2 = _adj_mul(s00, s01, s02, s11, s12, s22, n0, n1, n2)
+            n0, n1, n2 = _unit(v0, v1, v2)
+        if n0 * r0 + n1 * r1 + n2 * r2 > 0.0:
+            n0, n1, n2 = -n0, -n1, -n2
+        N[j, 0], N[j, 1], N[j, 2] = n0, n1, n2
+        CA[j, 0], CA[j, 1], CA[j, 2] = ma[1], ma[2], ma[3]
+        CB[j, 0], CB[j, 1], CB[j, 2] = mb[1], mb[2], mb[3]
+        var0[j] = (n0 * (s00 * n0 + s01 * n1 + s02 * n2) + n1 * (s01 * n0 + s11 * n1
+                   + s12 * n2) + n2 * (s02 * n0 + s12 * n1 + s22 * n2))
+    return N, CA, CB, var0

@@ -21,7 +21,7 @@ out of the material, toward the camera.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,12 +44,15 @@ class FusionParams:
     robust_iterations: int = 1  # refits without the points off the plane
     min_outlier_mm: float = 0.02  # never call a point within this of the plane an outlier
     groove_clearance_px: float = 6.0  # laser points this close to the groove are dropped
+    # a high-low step: each plate's surface is fitted on its own side of the gap; where
+    # the two planes are this far apart at the ray, the seam point is placed between them
+    step_threshold_mm: float | None = 0.02  # (None: one plane across the gap, the paper)
 
     @classmethod
     def paper(cls) -> FusionParams:
         """The paper's Gaussian-weighted plane fit."""
         return cls(sigma_mm=0.8, support_mm=2.5, min_weight=0.0, robust_iterations=0,
-                   groove_clearance_px=0.0, normal_field_mm=None)
+                   groove_clearance_px=0.0, normal_field_mm=None, step_threshold_mm=None)
 
 
 @dataclass(frozen=True)
@@ -59,9 +62,17 @@ class SeamPoints:
     ``points_cam`` N×3, ``normals_cam`` N×3 unit (toward the camera), ``pixels`` N×2 the
     groove pixels they belong to, ``weight`` N (sum of Gaussian weights), ``residual_mm``
     N (weighted RMS distance of the laser points from the fitted surface), ``width_mm`` N
-    (gap width; NaN where the groove width was not measured), ``centre`` the index of
-    the point nearest the image centre column (−1 if none). ``valid`` False with a
-    ``reason`` when no groove pixel had laser support.
+    (gap width; NaN where the groove width was not measured), ``step_mm`` N (high-low
+    misalignment: the distance between the two plates' planes at the seam point, ≥ 0;
+    NaN where one side had no support), ``confidence`` N (the groove's confidence at the
+    pixel, 0..1), ``centre`` the index of the point nearest the image centre column (−1
+    if none). ``valid`` False with a ``reason`` when no groove pixel had laser support.
+
+    Seam point rule across a high-low step (the two planes more than
+    ``FusionParams.step_threshold_mm`` apart at the ray): the ray meets the mid-plane of
+    the two plates' planes — the gap centre at the mean height of the two edges, which
+    is where the dark gap's centre line lies in the image — and the normal is the mean
+    of the two plates' normals.
     """
 
     valid: bool
@@ -73,6 +84,8 @@ class SeamPoints:
     width_mm: NDArray[np.float64]
     centre: int = -1
     reason: str = ""
+    step_mm: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    confidence: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def __len__(self) -> int:
         return len(self.points_cam)
@@ -80,7 +93,8 @@ class SeamPoints:
     @staticmethod
     def failed(reason: str) -> SeamPoints:
         z2, z3, z1 = np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0)
-        return SeamPoints(False, z3, z3.copy(), z2, z1, z1.copy(), z1.copy(), -1, reason)
+        return SeamPoints(False, z3, z3.copy(), z2, z1, z1.copy(), z1.copy(), -1, reason,
+                          z1.copy(), z1.copy())
 
 
 def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser: ArrayLike,
@@ -143,19 +157,19 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         x, y = P[:, 0] / z, P[:, 1] / z
     slope = np.diff(gy) / np.diff(gx) if len(gx) > 1 else np.zeros(1)
     slope = np.interp(x, 0.5 * (gx[1:] + gx[:-1]), slope) if len(gx) > 1 else 0.0
-    across = np.abs(y - np.interp(x, gx, gy, left=np.nan, right=np.nan)) / np.sqrt(
-        1.0 + slope**2)
+    signed = (y - np.interp(x, gx, gy, left=np.nan, right=np.nan)) / np.sqrt(1.0 + slope**2)
+    across = np.abs(signed)
     width = groove.median_width_px
     clearance = (p.groove_clearance_px + (0.5 * width if width == width else 0.0)) / cam.fy \
         if p.groove_clearance_px > 0 else -1.0
     reach = min(p.support_mm, 3.0 * p.sigma_mm)  # no weight beyond 3σ
     keep = (across > clearance) & (across * z <= 1.2 * reach) & (z > 0)
-    P, x = P[keep], x[keep]
+    P, x, signed = P[keep], x[keep], signed[keep]
     if len(P) < p.min_points:
         return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
     # the picked pixels with enough points near them along the groove
     order = np.argsort(x)
-    P, x = P[order], x[order]
+    P, x, signed = P[order], x[order], signed[order]
     origin = P.mean(axis=0)  # moments are taken about a point near the data (conditioning)
     reach_x = 1.2 * reach / origin[2]
     # each picked pixel's candidates: the points within reach along the groove
@@ -175,20 +189,90 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     with np.errstate(invalid="ignore"):
         good = ((count >= p.min_points) & (var1 >= p.min_spread_mm**2)
                 & (wsum >= p.min_weight) & (np.abs(denom) > 1e-6))
+    step = np.full(len(pick), np.nan)
+    if p.step_threshold_mm is not None:
+        c, n, good, step, var = _two_plates(P, x, signed, origin, gx[supported], reach_x,
+                                            unit, reach, p, c, n, good, var, rays)
     if not np.any(count >= p.min_points):
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     if not np.any(good):
         return SeamPoints.failed("the laser points near the groove do not span a surface "
                                  "(a single stripe)")
+    denom = np.einsum("ij,ij->i", n, rays)
     X = rays[good] * (np.einsum("ij,ij->i", n[good], c[good]) / denom[good])[:, None]
-    pick, normals, wsum = pick[good], n[good], wsum[good]
+    pick, normals, wsum, step = pick[good], n[good], wsum[good], step[good]
     rms = np.sqrt(np.maximum(var[good], 0.0))
     if p.normal_field_mm:
         normals = _planefit.normal_field(c[good], normals, X, wsum, p.normal_field_mm,
                                          0.05, 6)
     widths = _gap_widths(groove.width_px[pick], ends0[good], ends1[good], X, normals)
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
-    return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre)
+    conf = groove.confidence[pick] if len(groove.confidence) == n_px else np.where(
+        groove.interpolated[pick], 0.0, 1.0)
+    return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre, "", step, conf)
+
+
+def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: NDArray,
+                reach_x: float, unit: NDArray, reach: float, p: FusionParams, c: NDArray,
+                n: NDArray, good: NDArray, var: NDArray, rays: NDArray
+                ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
+    """Each plate's plane fitted on its own side of the gap, and the step between them at
+    each ray (signed along their mean normal). When the frame's median step exceeds the
+    threshold, the plates are misaligned: where both sides have support the mid-plane
+    replaces the joint fit (point between the two planes, normal their mean); where
+    only one side has, that plate's plane moved by half the frame's step toward the
+    other. ``P``/``x``/``signed`` sorted by x. Returns (centroids, normals, good, step mm
+    (≥ 0; NaN without support on both sides), residual variance)."""
+    half = max(p.min_points // 2, 6)
+    fits, sides = [], []
+    for side in (signed < 0, signed > 0):
+        Ps, xs = P[side], x[side]
+        lo = np.searchsorted(xs, gx - reach_x, side="left")
+        hi = np.searchsorted(xs, gx + reach_x, side="right")
+        sides.append((Ps, Ps - origin, lo, hi))
+        cs, ns, vs, v1s, ws, ks = _planefit.plane_fits(
+            Ps, Ps - origin, lo, hi, unit, reach, p.sigma_mm, p.robust_iterations,
+            p.min_outlier_mm)
+        with np.errstate(invalid="ignore"):  # one side spans half the support
+            ok = (ks >= half) & (v1s >= (0.5 * p.min_spread_mm) ** 2) & (
+                ws >= 0.5 * p.min_weight)
+        fits.append((cs + origin, ns, vs, ok))
+    (ca, na, va, oka), (cb, nb, vb, okb) = fits
+    both = oka & okb
+    # where both sides have support: parallel plates, one normal from both sides' points
+    n2, c2a, c2b, v2 = _planefit.stepped_fits(*sides[0], *sides[1], unit, reach, p.sigma_mm)
+    pooled = both & np.isfinite(n2[:, 0])
+    na, nb = na.copy(), nb.copy()
+    na[pooled], nb[pooled] = n2[pooled], n2[pooled]
+    ca, cb = ca.copy(), cb.copy()
+    ca[pooled], cb[pooled] = c2a[pooled] + origin, c2b[pooled] + origin
+    va, vb = va.copy(), vb.copy()
+    va[pooled], vb[pooled] = v2[pooled], v2[pooled]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xa = rays * (np.einsum("ij,ij->i", na, ca) / np.einsum("ij,ij->i", na, rays))[:, None]
+        xb = rays * (np.einsum("ij,ij->i", nb, cb) / np.einsum("ij,ij->i", nb, rays))[:, None]
+        nm = na + nb
+        nm /= np.linalg.norm(nm, axis=1, keepdims=True)
+        signed_step = np.where(both, np.einsum("ij,ij->i", nm, xb - xa), np.nan)
+    step = np.abs(signed_step)
+    if np.count_nonzero(both) < 2:
+        return c, n, good, step, var
+    frame_step = float(np.median(signed_step[both]))
+    if abs(frame_step) <= (p.step_threshold_mm or 0.0):
+        return c, n, good, step, var
+    c, n, var = c.copy(), n.copy(), var.copy()
+    only_a, only_b = oka & ~okb, okb & ~oka
+    c[both] = 0.5 * (xa[both] + xb[both])
+    n[both] = nm[both]
+    var[both] = 0.5 * (va[both] + vb[both])
+    c[only_a] = xa[only_a] + 0.5 * frame_step * na[only_a]
+    n[only_a] = na[only_a]
+    var[only_a] = va[only_a]
+    c[only_b] = xb[only_b] - 0.5 * frame_step * nb[only_b]
+    n[only_b] = nb[only_b]
+    var[only_b] = vb[only_b]
+    step[~both & (oka | okb)] = abs(frame_step)
+    return c, n, oka | okb, step, var
 
 
 def _gap_ends(groove: GrooveDetection, pick: NDArray) -> tuple[NDArray, NDArray]:

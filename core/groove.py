@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.columns import darkest_rows
+from core import _groove_profile as _gp
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,12 @@ class GrooveParams:
     mode: Literal["improved", "paper"] = "improved"
     column_step: int = 4  # px between sampled columns (improved)
     # improved: a candidate's darkest pixel must be below this fraction of the local base
-    max_depth_ratio: float = 0.55
+    max_depth_ratio: float = 0.6
+    candidates: int = 4  # dark spots kept per column
+    candidate_separation: int = 6  # rows between two candidates of a column
+    max_width_factor: float = 2.0  # wider dark spots (× the groove's width) form no tracks
+    seeds: int = 5  # chains grown from the strongest tracklets, the strongest kept
+    min_confidence: float = 0.5  # a column below it is bridged, not measured
     base_gap: int = 12  # rows between the candidate and the bright bands beside it
     base_rows: int = 12  # rows of each bright band
     window: int = 8  # half window (rows) of the sub-pixel centroid and width
@@ -70,7 +75,11 @@ class GrooveDetection:
     ``interpolated``: N bools, True where the point was bridged (no measurement there);
     ``width_px``: N gap widths across the groove in px (NaN where interpolated or not
     measured); ``depth``: N darkest-pixel / local-base ratios (NaN where not measured;
-    empty in paper mode); ``valid`` False with a ``reason`` when no groove was found.
+    empty in paper mode); ``confidence``: N values 0..1 (0 where bridged; in paper mode
+    1 measured, 0 interpolated); ``ends``: whether the seam was found to end inside the
+    image at the first / last point (a plate edge, the joint's end), which is then a
+    measured end point, never an extrapolation; ``valid`` False with a ``reason`` when
+    no groove was found.
     """
 
     valid: bool
@@ -79,6 +88,8 @@ class GrooveDetection:
     width_px: NDArray[np.float64]
     reason: str = ""
     depth: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    confidence: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    ends: tuple[bool, bool] = (False, False)
 
     @property
     def median_width_px(self) -> float:
@@ -117,60 +128,49 @@ def detect_groove(image: np.ndarray, params: GrooveParams | None = None) -> Groo
 
 
 # -- the improved detector -------------------------------------------------------------
-def _darkest_rows(image: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Row of the darkest pixel in each of the given columns.
+@dataclass(frozen=True)
+class _Candidates:
+    """Per sampled column (n) × slot (k): the profile figures of :mod:`core._groove_profile`."""
 
-    Searched on every other row first (the gap is over two pixels wide, so a sampled row
-    always lies inside it), then refined among the three full-resolution rows around it:
-    half the memory traffic of a full search.
-    """
-    h = image.shape[0]
-    r2 = darkest_rows(image, cols, 2)
-    cand = np.clip(r2[:, None] + np.array([-1, 0, 1])[None, :], 0, h - 1)
-    return cand[np.arange(cols.size), np.argmin(image[cand, cols[:, None]], axis=1)]
-
-
-def _column_candidates(image: np.ndarray, cols: np.ndarray, p: GrooveParams
-                       ) -> tuple[np.ndarray, ...]:
-    """Per sampled column: sub-pixel centre of the darkest spot, its depth (darkest /
-    local base), the darkness integral across it (px) and the local base level."""
-    h = image.shape[0]
-    rows = _darkest_rows(image, cols)
-    idx = cols[:, None]
-    w = p.window
-    # bright bands on both sides (clipped into the image): their median is the base
-    off = np.concatenate([np.arange(-p.base_gap - p.base_rows, -p.base_gap),
-                          np.arange(p.base_gap + 1, p.base_gap + p.base_rows + 1)])
-    band = image[np.clip(rows[:, None] + off[None, :], 0, h - 1), idx].astype(np.float32)
-    base = np.maximum(np.partition(band, off.size // 2, axis=1)[:, off.size // 2], 1.0)
-    win_rows = rows[:, None] + np.arange(-w, w + 1)[None, :]
-    vals = image[np.clip(win_rows, 0, h - 1), idx].astype(np.float32)
-    dark = np.clip(1.0 - vals / base[:, None], 0.0, 1.0)
-    dark[(win_rows < 0) | (win_rows >= h)] = 0.0
-    depth_ratio = vals[:, w] / base
-    weights = np.clip(dark - 0.1, 0.0, None)
-    wsum = weights.sum(axis=1)
-    offset = (weights @ np.arange(-w, w + 1, dtype=np.float32)) / np.maximum(wsum, 1e-6)
-    centre = rows + np.where(wsum > 0, offset, 0.0)
-    # darkness integral = gap width × its darkness, whatever the blur; unclipped, so
-    # that noise on the bright flanks averages out instead of adding up
-    lost = 1.0 - vals / base[:, None]
-    lost[(win_rows < 0) | (win_rows >= h)] = 0.0
-    integral = lost.sum(axis=1)
-    return (centre.astype(np.float64), depth_ratio.astype(np.float64),
-            integral.astype(np.float64), base)
+    centre: np.ndarray
+    depth: np.ndarray
+    fwhm: np.ndarray
+    integral: np.ndarray
+    asym: np.ndarray
+    base: np.ndarray
+    base_asym: np.ndarray
+    saturated: np.ndarray
 
 
-def _segments(u: np.ndarray, v: np.ndarray, p: GrooveParams) -> list[np.ndarray]:
-    """Split candidate indices into runs that continue each other smoothly."""
-    if u.size == 0:
-        return []
-    du = np.diff(u)
-    dv = np.abs(np.diff(v))
-    # neighbours only: across a gap of missing columns, _chain decides
-    ok = (dv <= p.link_tolerance_px + p.max_slope * du) & (du <= 2 * p.column_step)
-    breaks = np.flatnonzero(~ok) + 1
-    return [s for s in np.split(np.arange(u.size), breaks) if s.size]
+def _candidates(image: np.ndarray, cols: np.ndarray, p: GrooveParams) -> _Candidates:
+    full = float(np.iinfo(image.dtype).max)
+    rows = _gp.dark_candidates(image, cols, 2, p.candidates, p.candidate_separation,
+                               p.base_gap + p.base_rows // 2, p.min_base_fraction * full)
+    prof = _gp.profiles(image, cols, rows, p.base_gap, p.base_rows, p.window, 0.98 * full)
+    return _Candidates(*(prof[..., i] for i in range(len(_gp.FIELDS))))
+
+
+@dataclass
+class _Track:
+    j: np.ndarray  # column indices, increasing
+    q: np.ndarray  # slot per column
+    strength: float
+    depth: float
+
+
+def _tracks(tid: np.ndarray, depth: np.ndarray) -> list[_Track]:
+    """The tracklets of :func:`core._groove_profile.link_tracks` with ≥ 2 points."""
+    jj, qq = np.nonzero(tid >= 0)
+    ids = tid[jj, qq]
+    order = np.lexsort((jj, ids))
+    jj, qq, ids = jj[order], qq[order], ids[order]
+    cuts = np.flatnonzero(np.diff(ids)) + 1
+    out = []
+    for js, qs in zip(np.split(jj, cuts), np.split(qq, cuts), strict=True):
+        if js.size >= 2:
+            d = depth[js, qs]
+            out.append(_Track(js, qs, float(np.sum(1.0 - d)), float(np.median(d))))
+    return out
 
 
 def _end_line(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[float, float]:
@@ -183,44 +183,152 @@ def _end_line(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[flo
     return float(slope), float(slope * end_u + icpt)
 
 
-def _chain(u: np.ndarray, v: np.ndarray, depth: np.ndarray, p: GrooveParams) -> np.ndarray:
-    """Indices of the candidates that form the groove: the strongest smooth segment,
-    extended left and right by segments that continue it.
+def _chain_from(seed: int, tracks: list[_Track], u: np.ndarray, v: np.ndarray,
+                p: GrooveParams) -> tuple[np.ndarray, np.ndarray, float]:
+    """(columns, slots) of the chain grown from tracklet ``seed``: at each end, the
+    tracklet beyond it that continues the chain's end line best (tolerance growing with
+    the gap, for curves), about as dark as the seed, and long enough across a long gap
+    not to be a speck. Where a scratch crosses, both the groove and the scratch continue
+    beyond the crossing: the straight continuation wins. Also returns the sum of the
+    joins' misfits (residual / tolerance)."""
+    t0 = tracks[seed]
+    js, qs = list(t0.j), list(t0.q)
+    step = float(u[1] - u[0]) if u.size > 1 else 1.0
+    used = {seed}
+    misfit = 0.0
+    for direction in (1, -1):
+        while True:
+            cj = np.array(js)
+            cv = v[cj, np.array(qs)]
+            slope, v_end = _end_line(u[cj], cv, left=direction < 0)
+            end_j = cj[0] if direction < 0 else cj[-1]
+            options = []
+            for i, t in enumerate(tracks):
+                if i in used or t.depth > t0.depth + 0.2:
+                    continue
+                beyond = t.j < end_j if direction < 0 else t.j > end_j
+                if np.count_nonzero(beyond) < 2:
+                    continue
+                bj, bq = t.j[beyond], t.q[beyond]
+                near = -1 if direction < 0 else 0
+                gap = abs(u[bj[near]] - u[end_j])
+                pred = v_end + slope * (u[bj[near]] - u[end_j])
+                tol = p.link_tolerance_px + 0.04 * gap + 0.5 * np.sqrt(gap)
+                resid = abs(v[bj[near], bq[near]] - pred)
+                substantial = gap <= 3 * step or bj.size >= min(3 + gap / (10 * step), 8)
+                if resid <= tol and substantial:
+                    options.append((resid / tol, gap, i, bj, bq))
+            if not options:
+                break
+            gap_best = min(o[1] for o in options)
+            fit, _, i, bj, bq = min(options, key=lambda o: o[0] + 0.5 * (o[1] - gap_best)
+                                    / (8 * step))
+            used.add(i)
+            misfit += fit
+            if direction > 0:
+                js += list(bj)
+                qs += list(bq)
+            else:
+                js = list(bj) + js
+                qs = list(bq) + qs
+    return np.array(js, np.intp), np.array(qs, np.intp), misfit
 
-    A segment joins when it is about as dark as the groove (scratches are shallower),
-    lies where the chain's end line predicts it (tolerance growing with the gap, for
-    curves) and, across a long gap, is long enough not to be a speck.
-    """
-    segs = _segments(u, v, p)
-    if not segs:
-        return np.zeros(0, np.intp)
-    # strength: length weighted by darkness (scratches are short and shallower)
-    strength = [float(np.sum(1.0 - depth[s])) for s in segs]
-    a = int(np.argmax(strength))
-    groove_depth = float(np.median(depth[segs[a]]))
-    chain = [segs[a]]
-    for direction in (-1, 1):
-        j = a + direction
-        while 0 <= j < len(segs):
-            s = segs[j]
-            j += direction
-            if float(np.median(depth[s])) > groove_depth + 0.2:
-                continue
-            cur = np.concatenate(chain)
-            slope, v_end = _end_line(u[cur], v[cur], left=direction < 0)
-            end_u = u[cur[0]] if direction < 0 else u[cur[-1]]
-            near = s[-1] if direction < 0 else s[0]
-            gap = abs(u[near] - end_u)
-            pred = v_end + slope * (u[near] - end_u)
-            tol = p.link_tolerance_px + 0.04 * gap + 0.5 * np.sqrt(gap)
-            substantial = s.size >= 2 and (gap <= 3 * p.column_step
-                                           or s.size >= min(3 + gap / (10 * p.column_step), 8))
-            if abs(v[near] - pred) <= tol and substantial:
-                if direction < 0:
-                    chain.insert(0, s)
-                else:
-                    chain.append(s)
-    return np.concatenate(chain)
+
+def _chain(tracks: list[_Track], u: np.ndarray, v: np.ndarray, depth: np.ndarray,
+           p: GrooveParams) -> tuple[np.ndarray, np.ndarray]:
+    """The groove: of the chains grown from the strongest tracklets, the strongest, each
+    join's misfit costing the strength of 8 columns (a groove arm continued by a
+    scratch's arm is as strong as the groove, but bends where they meet)."""
+    if not tracks:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    seeds = np.argsort([-t.strength for t in tracks])[: p.seeds]
+    best, best_s = None, -1.0
+    for a in seeds:
+        js, qs, misfit = _chain_from(int(a), tracks, u, v, p)
+        strength = float(np.sum(1.0 - depth[js, qs])) - 8.0 * misfit
+        if strength > best_s:
+            best, best_s = (js, qs), strength
+    assert best is not None
+    return best
+
+
+def _local_median(x: np.ndarray, half: int = 5) -> np.ndarray:
+    """Median of x over ±half neighbours (NaN ignored; the ends use what they have)."""
+    pad = np.pad(x, half, constant_values=np.nan)
+    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
+    with np.errstate(all="ignore"):
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.nanmedian(win, axis=1)
+
+
+def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
+                ) -> np.ndarray:
+    """Per chain point, 0..1: the profile against its neighbours along the chain — width
+    (half-darkness and integral) against the local median, symmetry, contrast against
+    the groove's and the balance of the light on its two sides. A crossing scratch, a
+    tack's rim or a glare edge lowers it; a narrowing gap (narrow, shallower, symmetric)
+    and light saturated on both sides (symmetric) do not."""
+    fwhm, integ = c.fwhm[js, qs], c.integral[js, qs]
+    depth = c.depth[js, qs]
+    # against the narrower of the local and the whole chain's width: a scratch running
+    # beside the gap over many columns widens the local median too; a narrowing gap
+    # only ever gets narrower
+    ratio_w = fwhm / np.maximum(np.minimum(_local_median(fwhm), np.median(fwhm)), 0.5)
+    ratio_i = integ / np.maximum(np.minimum(_local_median(integ), np.median(integ)), 0.2)
+    groove_depth = float(np.median(depth))
+
+    def ramp(x: np.ndarray, start: float, width: float) -> np.ndarray:
+        return np.clip(1.0 - (x - start) / width, 0.0, 1.0)
+
+    conf = (ramp(ratio_w, 1.3, 0.5) * ramp(ratio_i, 1.35, 0.6)
+            * ramp(c.asym[js, qs], 0.25, 0.5)
+            * ramp(depth - groove_depth, 0.2, 0.3)
+            * ramp(c.base_asym[js, qs], 0.15, 0.3))
+    return np.nan_to_num(conf, nan=0.0)
+
+
+def _seam_end(image: np.ndarray, u_end: float, slope: float, v_end: float, direction: int,
+              darkness: float, plate: float, p: GrooveParams) -> float | None:
+    """Where the groove ends beyond a chain end at ``u_end`` (px; the chain's end line
+    ``v_end`` + ``slope``·Δu): scanning single columns outward up to three column steps,
+    the u at which the darkness on the line falls to half the groove's ``darkness``
+    (linear between the columns). None if it never does (the chain stopped for another
+    reason), the image ends first, or a tack weld's bright bead follows on the line
+    (brighter than the ``plate``'s light beside the groove: the gap goes on under it)."""
+    h, w = image.shape
+    g, b = p.base_gap, p.base_rows
+
+    def column(uc: int) -> tuple[float, float] | None:
+        """(darkness on the line, value on the line / base) in column uc."""
+        if not 0 <= uc < w:
+            return None
+        r = int(round(v_end + slope * (uc - u_end)))
+        if not g + b <= r < h - g - b:
+            return None
+        col = image[:, uc].astype(np.float64)
+        base = max(float(np.median(np.r_[col[r - g - b:r - g], col[r + g + 1:r + g + b + 1]])),
+                   1.0)
+        return 1.0 - col[r - 1:r + 2].min() / base, col[r - 1:r + 2].mean() / plate
+
+    prev_u, prev_d = u_end, darkness
+    for k in range(1, 3 * p.column_step + 1):
+        uc = int(round(u_end)) + direction * k
+        got = column(uc)
+        if got is None:
+            return None
+        d = got[0]
+        if d < 0.5 * darkness:
+            t = (prev_d - 0.5 * darkness) / max(prev_d - d, 1e-9)
+            u_e = prev_u + direction * t * abs(uc - prev_u)
+            for k2 in range(2, 5 * p.column_step):
+                beyond = column(uc + direction * k2)
+                if beyond is not None and beyond[1] > 1.06:
+                    return None  # a bright bead on the line: a tack weld, not the end
+            return u_e
+        prev_u, prev_d = float(uc), d
+    return None
 
 
 def _turning(u: np.ndarray, v: np.ndarray, k: int) -> np.ndarray:
@@ -339,38 +447,104 @@ def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.
 
 
 def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
-    w = image.shape[1]
+    h, w = image.shape
     step = max(int(p.column_step), 1)
     u_all = np.arange(0, w, step, dtype=np.float64)
-    centre, depth, integral, base_level = _column_candidates(image, u_all.astype(np.intp), p)
-    # (a saturated base only makes the depth look shallower: no need to drop it)
-    dark = depth <= p.max_depth_ratio
-    dark &= base_level >= p.min_base_fraction * np.iinfo(image.dtype).max  # lit metal only
-    idx = np.flatnonzero(dark)
-    if idx.size < max(3, p.min_chain_fraction * u_all.size):
-        return GrooveDetection.failed(f"no dark groove: only {idx.size} of {u_all.size} "
+    c = _candidates(image, u_all.astype(np.int64), p)
+    full = float(np.iinfo(image.dtype).max)
+    ok = (c.depth <= p.max_depth_ratio) & (c.base >= p.min_base_fraction * full)
+    ok &= np.isfinite(c.centre)
+    n_dark = int(np.count_nonzero(ok.any(axis=1)))
+    if n_dark < max(3, p.min_chain_fraction * u_all.size):
+        return GrooveDetection.failed(f"no dark groove: only {n_dark} of {u_all.size} "
                                       "columns have a dark enough candidate")
-    chain = idx[_chain(u_all[idx], centre[idx], depth[idx], p)]
-    if chain.size < p.min_chain_fraction * u_all.size:
+    # wide dark spots (a scratch over the gap, a tack's rim across it) form no tracks
+    darkest = np.where(ok, c.depth, np.inf).argmin(axis=1)
+    has = ok.any(axis=1)
+    ref_w = float(np.median(c.fwhm[has, darkest[has]]))
+    track_ok = ok & (c.fwhm <= p.max_width_factor * ref_w + 2.0)
+    v = np.where(np.isfinite(c.centre), c.centre, 0.0)
+    tid = _gp.link_tracks(u_all, v, track_ok, p.link_tolerance_px, 1.0, p.max_slope, 2)
+    tracks = _tracks(tid, np.where(np.isfinite(c.depth), c.depth, 1.0))
+    js, qs = _chain(tracks, u_all, v, c.depth, p)
+    if js.size < p.min_chain_fraction * u_all.size:
         return GrooveDetection.failed(f"no continuous groove: the longest chain covers "
-                                      f"{chain.size} of {u_all.size} columns")
-    first, last = chain[0], chain[-1]
-    span = np.arange(first, last + 1)
-    measured = np.zeros(u_all.size, bool)
-    measured[chain] = True
-    c_u, c_v = u_all[chain], centre[chain]
+                                      f"{js.size} of {u_all.size} columns")
+    conf = _confidence(c, js, qs, p)
+    c_u, c_v = u_all[js], v[js, qs]
     c_v, kink = _refine_corners(c_u, c_v)
-    c_v, repaired = _repair_outliers(c_u, c_v, kink, rows=(
-        p.window + 1.0, image.shape[0] - 2.0 - p.window))
-    measured[chain[repaired]] = False  # a repaired point is no measurement: flag it
-    v = _bridge(u_all[span], c_u, c_v, measured[span])
-    # width across the groove: the column integral shortened by the local slope
-    slope = np.gradient(v, u_all[span]) if span.size > 1 else np.zeros(1)
-    width = integral[span] / np.sqrt(1.0 + slope**2)
-    width = np.where(measured[span], width, np.nan)
-    pixels = np.stack([u_all[span], v], axis=1)
-    return GrooveDetection(True, pixels, ~measured[span], width, "",
-                           np.where(measured[span], depth[span], np.nan))
+    measured = conf >= p.min_confidence
+    # a point beside a flagged one must be clearly good (a blob's blurred edge)
+    beside = np.zeros_like(measured)
+    beside[1:] |= ~measured[:-1]
+    beside[:-1] |= ~measured[1:]
+    measured &= ~beside | (conf >= 0.8)
+    if np.count_nonzero(measured) < 3:
+        return GrooveDetection.failed("no groove column passed the profile checks")
+    span = np.arange(js[0], js[-1] + 1)
+    u_span = u_all[span]
+    meas_full = np.zeros(u_all.size, bool)
+    meas_full[js[measured]] = True
+    # curve consistency: a measured point off the curve through its neighbours (bridged
+    # stretches filled in first) is no measurement either
+    v_span = _bridge(u_span, c_u[measured], c_v[measured], meas_full[span])
+    keep = ~meas_full[span]
+    keep[np.searchsorted(span, js[kink])] = True
+    v_span, repaired = _repair_outliers(u_span, v_span, keep, rows=(
+        p.window + 1.0, h - 2.0 - p.window))
+    meas_full[span[repaired]] = False
+    # the curve runs from the first to the last measured point: never extrapolated
+    inside = np.flatnonzero(meas_full[span])
+    trim = slice(int(inside[0]), int(inside[-1]) + 1)
+    span, u_span, v_span = span[trim], u_span[trim], v_span[trim]
+    m = meas_full[span]
+    v_span = _bridge(u_span, u_span[m], v_span[m], m)
+    conf_full = np.zeros(u_all.size)
+    conf_full[js] = conf
+    conf_span = np.where(m, conf_full[span], 0.0)
+    slope = np.gradient(v_span, u_span) if span.size > 1 else np.zeros(1)
+    # width across the groove: the darkness integral shortened by the local slope (a
+    # saturated base clips the profile: no width there)
+    width_col = np.full(u_all.size, np.nan)
+    width_col[js] = np.where(c.saturated[js, qs] > 0.2, np.nan, c.integral[js, qs])
+    width = np.where(m, width_col[span] / np.sqrt(1.0 + slope**2), np.nan)
+    depth_col = np.full(u_all.size, np.nan)
+    depth_col[js] = c.depth[js, qs]
+    depth = np.where(m, depth_col[span], np.nan)
+    # the seam's ends inside the image: found to the pixel, never extrapolated past
+    darkness = 1.0 - float(np.median(c.depth[js, qs]))
+    pix = np.stack([u_span, v_span], axis=1)
+    interp = ~m
+    ends = [False, False]
+    idx = np.flatnonzero(m)
+    for side, direction in ((0, -1), (1, 1)):
+        if idx.size < 3:
+            break
+        sel = idx[:6] if direction < 0 else idx[-6:]
+        end_i = int(sel[0] if direction < 0 else sel[-1])
+        if end_i != (0 if direction < 0 else span.size - 1):
+            continue  # the chain's end is bridged: no measured end
+        sl, v_first = _end_line(u_span[sel], v_span[sel], left=True)
+        v_at = v_first + sl * (u_span[end_i] - u_span[sel[0]])
+        plate = float(np.median(c.base[js[-6:], qs[-6:]] if direction > 0
+                                else c.base[js[:6], qs[:6]]))
+        u_e = _seam_end(image, float(u_span[end_i]), sl, float(v_at), direction, darkness,
+                        plate, p)
+        if u_e is None:
+            continue
+        ends[side] = True
+        row = np.array([[u_e, v_at + sl * (u_e - u_span[end_i])]])
+        cf = conf_span[end_i]
+        if side == 0:
+            pix, interp = np.r_[row, pix], np.r_[False, interp]
+            width, depth = np.r_[np.nan, width], np.r_[np.nan, depth]
+            conf_span = np.r_[cf, conf_span]
+        else:
+            pix, interp = np.r_[pix, row], np.r_[interp, False]
+            width, depth = np.r_[width, np.nan], np.r_[depth, np.nan]
+            conf_span = np.r_[conf_span, cf]
+    return GrooveDetection(True, pix, interp, width, "", depth, conf_span,
+                           (bool(ends[0]), bool(ends[1])))
 
 
 # -- the paper's detector --------------------------------------------------------------
@@ -433,4 +607,5 @@ def _detect_paper(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
     measured = np.isin(grid, u)
     return GrooveDetection(True, np.stack([grid, vv], axis=1), ~measured,
                            np.where(measured, np.interp(grid, u, length[u.astype(int)]
-                                                        .astype(np.float64)), np.nan), "")
+                                                        .astype(np.float64)), np.nan), "",
+                           confidence=measured.astype(np.float64))

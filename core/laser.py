@@ -39,6 +39,9 @@ class StripeParams:
     angle_range_deg: float = 25.0  # search around each plane's expected image direction
     hough_rho_px: float = 4.0
     fit_tolerance_px: float = 3.0  # final inlier distance to a stripe's fitted curve
+    # a high-low step between the plates breaks a stripe in two: a second piece is taken
+    # when it runs parallel to the first, offset by at most this, beyond its end
+    max_jump_px: float = 60.0
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,81 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     return free[inl], quad
 
 
+def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: _Quadratic,
+                 p: StripeParams, taken: np.ndarray, max_gap_px: float = 64.0
+                 ) -> tuple[np.ndarray, _Quadratic]:
+    """A fit that straddles the two pieces of a stripe broken by a high-low step keeps
+    the outer ends of both with a hole between: keep the longest run of inliers (no hole
+    over ``max_gap_px`` along u), refit it and take the free peaks on its curve."""
+    order = inl[np.argsort(u[inl])]
+    holes = np.flatnonzero(np.diff(u[order]) > max_gap_px)
+    if holes.size == 0:
+        return inl, quad
+    runs = np.split(order, holes + 1)
+    run = max(runs, key=lambda r: float(np.ptp(u[r])) if r.size else -1.0)
+    if run.size < 6:
+        return inl, quad
+    quad = _Quadratic.fit(u[run], v[run])
+    free = np.flatnonzero(~taken)
+    near = free[np.abs(quad(u[free]) - v[free]) <= p.fit_tolerance_px]
+    near = near[np.argsort(u[near])]
+    # only the peaks that continue the run without a hole
+    pos = np.searchsorted(u[near], [u[run[0]], u[run[-1]]])
+    lo, hi = int(pos[0]), int(pos[1])
+    gaps = np.diff(u[near]) > max_gap_px
+    while lo > 0 and not gaps[lo - 1]:
+        lo -= 1
+    while hi < near.size - 1 and not gaps[hi]:
+        hi += 1
+    keep = near[lo:hi + 1] if near.size else run
+    return (keep, _Quadratic.fit(u[keep], v[keep])) if keep.size >= 6 else (run, quad)
+
+
+def _second_piece(u: np.ndarray, v: np.ndarray, first: np.ndarray, quad: _Quadratic,
+                  p: StripeParams, taken: np.ndarray) -> np.ndarray:
+    """Indices of the free peaks that continue a stripe beyond a high-low step: a straight
+    piece parallel to the first piece's end (±3°), offset across it by 2 px to
+    ``max_jump_px``, that starts where the first piece ends (overlapping it by at most
+    ``max_jump_px`` along the stripe) and holds at least 8 peaks. Empty when none."""
+    none = np.zeros(0, np.intp)
+    free = np.flatnonzero(~taken)
+    if free.size < 8 or first.size < 8:
+        return none
+    uf, vf = u[free], v[free]
+    ends = u[first].min(), u[first].max()
+    best = none
+    for end in ends:
+        slope = float(quad.slope(np.array(end)))
+        d = np.array([1.0, slope]) / np.hypot(1.0, slope)  # along the stripe
+        nrm = np.array([-d[1], d[0]])
+        origin = np.array([end, float(quad(np.array(end)))])
+        rel = np.stack([uf - origin[0], vf - origin[1]], axis=1)
+        along, across = rel @ d, rel @ nrm
+        outward = along if end == ends[1] else -along
+        cand = (outward > -p.max_jump_px) & (np.abs(across) <= p.max_jump_px) & (
+            np.abs(across) >= 2.0)
+        if np.count_nonzero(cand) < 8:
+            continue
+        # the offset most peaks share (a histogram of 2 px bins), then a line fit
+        a_c = across[cand]
+        bins = np.round(a_c / 2.0)
+        vals, counts = np.unique(bins, return_counts=True)
+        k = int(np.argmax(counts + np.r_[counts[1:], 0] + np.r_[0, counts[:-1]]))
+        sel = np.flatnonzero(cand)[np.abs(a_c - 2.0 * vals[k]) <= 4.0]
+        for _ in range(2):
+            if sel.size < 8:
+                break
+            coef = np.polyfit(along[sel], across[sel], 1)
+            if abs(coef[0]) > np.tan(np.radians(3.0)):
+                sel = none
+                break
+            resid = np.abs(np.polyval(coef, along) - across)
+            sel = np.flatnonzero(cand & (resid <= p.fit_tolerance_px))
+        if sel.size >= 8 and sel.size > best.size:
+            best = free[sel]
+    return best
+
+
 def _check_image(image: np.ndarray) -> None:
     if not isinstance(image, np.ndarray) or image.ndim != 2:
         raise ValueError(f"image must be a 2-D array, got {getattr(image, 'shape', None)}")
@@ -230,7 +308,10 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
         if quad is None:
             reasons[int(i)] = "no stripe of this plane's direction in the image"
         else:
+            inl, quad = _longest_run(u, v, inl, quad, p, taken)
             curves[int(i)] = quad
+            taken[inl] = True
+            inl = np.concatenate([inl, _second_piece(u, v, inl, quad, p, taken)])
         taken[inl] = True
         order = inl[np.argsort(u[inl])]
         stripes.append(Stripe(int(i), np.stack([u[order], v[order]], axis=1), peak[order]))

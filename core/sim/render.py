@@ -19,7 +19,7 @@ from typing import Literal
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import erf
+from scipy.special import erfc
 
 from core import transforms
 from core.sim.rig import SimRig
@@ -171,6 +171,7 @@ class Renderer:
         self._speckle = np.clip(speckle, 0.2, 3.0).astype(np.float32)
         self._pad = pad
         self._band_mask = np.zeros((h, w), np.uint8)
+        self._glare: NDArray[np.float32] | None = None
 
     # -- geometry -------------------------------------------------------------------
     def T_part_camera(self, stage: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -183,21 +184,34 @@ class Renderer:
         T_world_work = transforms.translation(np.asarray(stage, dtype=np.float64))
         return transforms.invert(self.rig.T_world_camera) @ T_world_work
 
-    def intersect(self, origin: NDArray, dirs: NDArray) -> NDArray[np.float64]:
-        """Points (…×3, part frame) where rays ``origin + t·dirs`` meet the surface."""
+    def intersect(self, origin: NDArray, dirs: NDArray, offset: float = 0.0
+                  ) -> NDArray[np.float64]:
+        """Points (…×3, part frame) where rays ``origin + t·dirs`` meet the surface
+        (raised by ``offset`` mm: the high plate of a high-low step)."""
         part = self.wp.part
         o = np.asarray(origin, dtype=np.float64)
-        t = (part.height(o[0], o[1]) - o[2]) / dirs[..., 2]
+        t = (part.height(o[0], o[1]) + offset - o[2]) / dirs[..., 2]
         for _ in range(8):
             p = o + t[..., None] * dirs
             hx, hy = part.gradient(p[..., 0], p[..., 1])
-            f = p[..., 2] - part.height(p[..., 0], p[..., 1])
+            f = p[..., 2] - offset - part.height(p[..., 0], p[..., 1])
             t = t - f / (dirs[..., 2] - hx * dirs[..., 0] - hy * dirs[..., 1])
         return o + t[..., None] * dirs
 
-    def _coarse_surface(self, T_part_cam: NDArray) -> NDArray[np.float64]:
+    def _coarse_surface(self, T_part_cam: NDArray, offset: float = 0.0) -> NDArray[np.float64]:
         dirs = self._rays_cam @ T_part_cam[:3, :3].T
-        return self.intersect(T_part_cam[:3, 3], dirs)
+        return self.intersect(T_part_cam[:3, 3], dirs, offset)
+
+    def visible_point(self, origin: NDArray, dirs: NDArray) -> NDArray[np.float64]:
+        """Where rays first meet the material (…×3, part frame): the raised plate of a
+        high-low step where its point lies on its own side of the seam, else the low
+        one (a ray into the gap between them meets the low plate's plane)."""
+        p_low = self.intersect(origin, dirs)
+        if not self.wp.step:
+            return p_low
+        p_high = self.intersect(origin, dirs, self.wp.step)
+        high = self.wp.part.seam_distance(p_high[..., 0], p_high[..., 1]) > 0
+        return np.where(high[..., None], p_high, p_low)
 
     def _upsample(self, coarse: NDArray) -> NDArray[np.float32]:
         """Bilinear full-resolution field (H×W float32) from a padded coarse grid."""
@@ -237,13 +251,22 @@ class Renderer:
         s = np.arange(-half_length, half_length + step / 2, step)
         base = anchor + s[:, None] * line_dir
         part = self.wp.part
-        t = np.zeros_like(s)
-        for _ in range(10):
-            p = base + t[:, None] * m
-            hx, hy = part.gradient(p[:, 0], p[:, 1])
-            f = p[:, 2] - part.height(p[:, 0], p[:, 1])
-            t -= f / (m[2] - hx * m[0] - hy * m[1])
-        p_part = base + t[:, None] * m
+
+        def on_surface(offset: float) -> NDArray[np.float64]:
+            t = np.zeros_like(s)
+            for _ in range(10):
+                p = base + t[:, None] * m
+                hx, hy = part.gradient(p[:, 0], p[:, 1])
+                f = p[:, 2] - offset - part.height(p[:, 0], p[:, 1])
+                t -= f / (m[2] - hx * m[0] - hy * m[1])
+            return base + t[:, None] * m
+
+        p_part = on_surface(0.0)
+        if self.wp.step:  # each plate's stripe on its own side of the seam: a jump
+            p_high = on_surface(self.wp.step)
+            high = part.seam_distance(p_high[:, 0], p_high[:, 1]) > 0
+            low = part.seam_distance(p_part[:, 0], p_part[:, 1]) <= 0
+            p_part = np.where(high[:, None], p_high, p_part)[high | low]
         p_cam = transforms.apply(transforms.invert(T_pc), p_part)
         uv = self.rig.camera.project(p_cam)
         return _visible_polyline(uv, self.size)
@@ -299,15 +322,23 @@ class Renderer:
         rows, cols = np.nonzero(mask)
         return rows.astype(np.intp), cols.astype(np.intp)
 
-    def _groove_attenuation(self, x: NDArray, y: NDArray, sigma_mm: float) -> NDArray:
-        """Multiplicative light factor (0..1) of the gap at part points (x, y)."""
+    def _groove_attenuation(self, low: tuple[NDArray, NDArray], high: tuple[NDArray, NDArray],
+                            sigma_mm: float) -> NDArray:
+        """Multiplicative light factor (0..1) of the gap at pixels that see the part
+        points ``low`` (x, y) on the low plate's surface and ``high`` on the high one's
+        (the same points without a step): light comes from the material on either side
+        of the gap, each plate's edge blurred by ``sigma_mm``."""
         wp = self.wp
-        d = wp.part.seam_distance(x, y)
-        half = 0.5 * wp.gap
+        x, y = low
+        d_low = wp.part.seam_distance(x, y)
+        d_high = wp.part.seam_distance(*high) if wp.step else d_low
+        half = 0.5 * wp.gap_at(y)
         k = 1.0 / (np.sqrt(2.0) * sigma_mm)
-        profile = 0.5 * (erf((d + half) * k) - erf((d - half) * k))
+        lit = 0.5 * (erfc((d_low + half) * k) + erfc((half - d_high) * k))
+        profile = 1.0 - np.minimum(lit, 1.0)
         y0, y1 = wp.part.seam_span
-        present = np.clip(np.minimum(y - y0, y1 - y) / 0.1, 0.0, 1.0)
+        # the gap ends at the span end (half dark there, over a 20 µm soft edge)
+        present = np.clip(np.minimum(y - y0, y1 - y) / 0.02 + 0.5, 0.0, 1.0)
         present *= 1.0 - wp.tack_fill(y)
         return 1.0 - self.cfg.gap_darkness * profile * present
 
@@ -341,14 +372,36 @@ class Renderer:
         amap = self.albedo
         col_c, row_c = amap.texel_coords(surf[..., 0], surf[..., 1])
         map_x, map_y = self._upsample(col_c), self._upsample(row_c)
+        step_mm = self.wp.step
+        if step_mm:  # the high plate's surface, and which pixels see it
+            surf_hi = self._coarse_surface(T_pc, step_mm)
+            col_h, row_h = amap.texel_coords(surf_hi[..., 0], surf_hi[..., 1])
+            map_xh, map_yh = self._upsample(col_h), self._upsample(row_h)
 
-        def surface_xy(rows: NDArray[np.intp], cols: NDArray[np.intp]
-                       ) -> tuple[NDArray, NDArray]:
-            """Part-frame (x, y), mm, of the surface seen at pixels (rows, cols)."""
-            return (amap.x0 + amap.texel * map_x[rows, cols].astype(np.float64),
-                    amap.y0 + amap.texel * map_y[rows, cols].astype(np.float64))
+        def surface_at(rows: NDArray[np.intp], cols: NDArray[np.intp]
+                       ) -> tuple[tuple[NDArray, NDArray], tuple[NDArray, NDArray],
+                                  NDArray, NDArray]:
+            """At pixels (rows, cols): part-frame (x, y) mm where the ray meets the low
+            and the high plate's surfaces, then the visible point's (x, y) and its
+            height z (mm)."""
+            low = (amap.x0 + amap.texel * map_x[rows, cols].astype(np.float64),
+                   amap.y0 + amap.texel * map_y[rows, cols].astype(np.float64))
+            if not step_mm:
+                return low, low, np.stack(low), self.wp.part.height(*low)
+            high = (amap.x0 + amap.texel * map_xh[rows, cols].astype(np.float64),
+                    amap.y0 + amap.texel * map_yh[rows, cols].astype(np.float64))
+            on_high = self.wp.part.seam_distance(*high) > 0
+            xy = np.where(on_high, np.stack(high), np.stack(low))
+            z = self.wp.part.height(xy[0], xy[1]) + np.where(on_high, step_mm, 0.0)
+            return low, high, xy, z
 
         if light == "led":
+            if step_mm:  # pixels that see the high plate sample its texture
+                d_hi = self._upsample(self.wp.part.seam_distance(surf_hi[..., 0],
+                                                                 surf_hi[..., 1]))
+                on_high = d_hi > 0
+                map_x = np.where(on_high, map_xh, map_x)
+                map_y = np.where(on_high, map_yh, map_y)
             refl = cv2.remap(amap.image, map_x, map_y, cv2.INTER_LINEAR,
                              borderMode=cv2.BORDER_REFLECT_101)
             kernel = _motion_kernel(blur)
@@ -362,20 +415,24 @@ class Renderer:
             # an area light close to the part: falls off with tilt and distance, mildly
             illum_c = (cfg.led_level / ALBEDO_SCALE) * self._vignette * cos_view * (
                 ref_depth / z_cam)
-            image = cv2.multiply(refl, self._upsample(illum_c), dtype=cv2.CV_32F)
+            illum = self._upsample(illum_c)
+            if self.wp.glare:
+                illum = illum * self._glare_gain()
+            image = cv2.multiply(refl, illum, dtype=cv2.CV_32F)
         else:
             # laser frames: the ambient light is too dim for texture to show above the
             # noise, so only the sheets sample the albedo (in their bands)
             image = np.full((h, w), cfg.laser_ambient, np.float32)
-            self._add_stripes(image, surf, T_pc, surface_xy, truth, rng)
+            self._add_stripes(image, surf, T_pc, surface_at, truth, rng)
             stray = self._add_stray(image, rng) if cfg.noise else ()
             truth = FrameTruth(truth.seam_px, truth.stripes_px, stray)
         # the gap swallows the light, whichever source
-        halfwidth = int(np.ceil((0.5 * self.wp.gap + 4 * sigma_gap) / px_mm + 3))
+        halfwidth = int(np.ceil((0.5 * self.wp.gap + 4 * sigma_gap) / px_mm + 3
+                                + 2 * step_mm / px_mm * 0.35))
         rows, cols = self._band(truth.seam_px, halfwidth)
         if rows.size:
-            x, y = surface_xy(rows, cols)
-            image[rows, cols] *= self._groove_attenuation(x, y, sigma_gap).astype(np.float32)
+            low, high, _, _ = surface_at(rows, cols)
+            image[rows, cols] *= self._groove_attenuation(low, high, sigma_gap).astype(np.float32)
         if cfg.noise:
             off = rng.integers(0, self._pad, 2)
             bank = self._noise[int(rng.integers(0, len(self._noise)))]
@@ -389,9 +446,23 @@ class Renderer:
         # round and saturate to 8 bit (values below 0 are rare read-noise dips near black)
         return cv2.convertScaleAbs(image), truth
 
+    def _glare_gain(self) -> NDArray[np.float32]:
+        """Light multiplier (H×W) of the workpiece's glare bands (fixed in the image)."""
+        if self._glare is None:
+            w, h = self.size
+            uu, vv = np.meshgrid(np.arange(w, dtype=np.float32) - 0.5 * (w - 1),
+                                 np.arange(h, dtype=np.float32) - 0.5 * (h - 1))
+            gain = np.ones((h, w), np.float32)
+            for g in self.wp.glare:
+                a = np.radians(g.angle_deg)
+                dist = -np.sin(a) * uu + np.cos(a) * vv - g.offset_px
+                gain += (g.gain - 1.0) * np.exp(-0.5 * (dist / g.sigma_px) ** 2)
+            self._glare = gain
+        return self._glare
+
     def _add_stripes(self, image: NDArray[np.float32], surf: NDArray, T_pc: NDArray,
-                     surface_xy: Callable[[NDArray, NDArray], tuple[NDArray, NDArray]],
-                     truth: FrameTruth, rng: np.random.Generator) -> None:
+                     surface_at: Callable[[NDArray, NDArray], tuple], truth: FrameTruth,
+                     rng: np.random.Generator) -> None:
         """Add the Gaussian light sheets of every laser plane to ``image`` (in place)."""
         cfg = self.cfg
         off = rng.integers(0, self._pad, 2)
@@ -413,8 +484,8 @@ class Renderer:
             rows, cols = self._band(truth.stripes_px[i], int(np.ceil(3.8 * sigma_px + 2)))
             if not rows.size:
                 continue
-            x, y = surface_xy(rows, cols)
-            dist = x * n_p[0] + y * n_p[1] + self.wp.part.height(x, y) * n_p[2] - d_p
+            _, _, (x, y), z = surface_at(rows, cols)
+            dist = x * n_p[0] + y * n_p[1] + z * n_p[2] - d_p
             node = self._nearest_node(rows, cols)
             sigma2 = self.rig.laser_sigma**2 + (cfg.psf_sigma_px**2 + 1 / 12) * grad_c[node] ** 2
             intensity = gain_c[node] * np.exp(-0.5 * dist * dist / sigma2)

@@ -105,7 +105,43 @@ def _draw_tack(refl: np.ndarray, amap: AlbedoMap, wp: Workpiece, tack: TackWeld)
     ripple = np.sin(2 * np.pi * ((y - tack.y) + 0.6 * (x - xc) ** 2) / 0.35)
     bead = 1.18 + 0.07 * ripple
     block = refl[r0:r1, c0:c1]
-    block[:] = (inside * bead + (1 - inside) * block * (1 - 0.3 * rim)).astype(np.float32)
+    block[:] = (inside * bead + (1 - inside) * block * (1 - wp.tack_rim * rim)).astype(np.float32)
+
+
+#: reflectance of the dark fixture beyond the plates' edges
+FIXTURE_REFLECTANCE = 0.05
+
+
+def _draw_specks(refl: np.ndarray, amap: AlbedoMap, density: float,
+                 rng: np.random.Generator) -> None:
+    """Dark pits of a speckled surface: ``density`` per mm², 10–40 µm radius, removing
+    30–80 % of the light at their centre (a Gaussian spot each)."""
+    rows, cols = refl.shape
+    area = rows * cols * amap.texel**2
+    n = int(rng.poisson(density * area))
+    r = rng.integers(0, rows, n)
+    c = rng.integers(0, cols, n)
+    depth = rng.uniform(0.3, 0.8, n).astype(np.float32)
+    radius = rng.uniform(0.010, 0.040, n) / amap.texel  # texels
+    # three size classes, each an impulse image blurred to its spot size
+    for lo, hi in ((0.0, 1.6), (1.6, 2.4), (2.4, np.inf)):
+        sel = (radius >= lo) & (radius < hi)
+        if not np.any(sel):
+            continue
+        sigma = float(np.median(radius[sel])) / 1.2
+        imp = np.zeros_like(refl)
+        np.add.at(imp, (r[sel], c[sel]), depth[sel] * np.float32(2 * np.pi * sigma**2))
+        spots = cv2.GaussianBlur(imp, (0, 0), sigma)
+        refl *= np.clip(1.0 - spots, 0.1, 1.0)
+
+
+def _draw_plate_edges(refl: np.ndarray, amap: AlbedoMap, wp: Workpiece) -> None:
+    """Beyond the seam's span the plates end: the dark fixture (soft 20 µm edge)."""
+    y = amap.y0 + amap.texel * np.arange(refl.shape[0])
+    lo, hi = wp.part.seam_span
+    inside = np.clip(np.minimum(y - lo, hi - y) / 0.02 + 0.5, 0.0, 1.0).astype(np.float32)
+    refl *= inside[:, None]
+    refl += ((1.0 - inside) * FIXTURE_REFLECTANCE)[:, None]
 
 
 def make_albedo(wp: Workpiece, texel: float = 0.0125, margin: float = 14.0) -> AlbedoMap:
@@ -129,7 +165,11 @@ def make_albedo(wp: Workpiece, texel: float = 0.0125, margin: float = 14.0) -> A
     amap = AlbedoMap(np.empty((0, 0), np.uint8), x0, y0, texel)
     for s in wp.scratches:
         _draw_scratch(refl, amap, s)
+    if wp.speckle > 0:
+        _draw_specks(refl, amap, wp.speckle, rng)
     for t in wp.tacks:
         _draw_tack(refl, amap, wp, t)
+    if wp.plate_edges:
+        _draw_plate_edges(refl, amap, wp)
     image = np.clip(refl * ALBEDO_SCALE + 0.5, 0, 255).astype(np.uint8)
     return AlbedoMap(image, x0, y0, texel)

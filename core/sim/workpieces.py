@@ -1,9 +1,17 @@
 """The built-in workpieces of the digital twin: geometry, pose, material and defects.
 
 A :class:`Workpiece` places a :class:`~core.sim.parts.Part` in the workpiece frame
-(``T_work_part``) and adds what the camera sees on it: the material, the gap width,
-scratches and tack welds. Defects are drawn from the seed, so a workpiece is fully
-determined by ``(name, seed, options)``.
+(``T_work_part``) and adds what the camera sees on it: the material, the gap width (constant
+or narrowing), scratches, tack welds, a high-low step between the plates, saturated glare
+bands and, optionally, plates that end inside the teaching range. Defects are drawn from
+the seed, so a workpiece is fully determined by ``(name, seed, options)``.
+
+The five *basic* workpieces are the paper's geometries; the *hard* ones (:data:`HARD`)
+are flat plates, each carrying one of the surface conditions that break groove
+detectors: long dark scratches crossing the seam on a rough, speckled plate
+(``scratched``), a 0.3 mm high-low step (``high_low``), a gap narrowing to 0.01 mm and
+back (``narrowing``), saturated glare bands crossing the seam (``glare``) and a seam that
+starts and ends inside the field of view (``ends``).
 """
 
 from __future__ import annotations
@@ -42,11 +50,39 @@ class TackWeld:
 
 
 @dataclass(frozen=True)
+class Narrowing:
+    """The gap narrows smoothly (cos²) to ``min_gap`` mm at part-frame ``y`` and widens
+    back over ``half_length`` mm on either side."""
+
+    y: float
+    half_length: float
+    min_gap: float
+
+
+@dataclass(frozen=True)
+class Glare:
+    """A specular glare band of the LED, fixed in the image (a flat polished plate
+    mirrors the light to the same pixels whatever the stage position): a straight band
+    at ``angle_deg`` to the image's u axis through the point ``offset_px`` from the image
+    centre along its normal, Gaussian profile σ ``sigma_px``, the light multiplied by
+    ``gain`` at its centre (> 1.1 saturates plain metal)."""
+
+    angle_deg: float
+    offset_px: float
+    sigma_px: float
+    gain: float
+
+
+@dataclass(frozen=True)
 class Workpiece:
     """One simulated workpiece.
 
-    ``y_range``: the part-frame y interval to teach (inside ``part.seam_span``);
-    ``T_work_part``: part frame into workpiece frame (4×4, mm); ``gap``: gap width (mm).
+    ``y_range``: the part-frame y interval to teach; ``T_work_part``: part frame into
+    workpiece frame (4×4, mm); ``gap``: gap width (mm), reduced where ``narrowing`` says;
+    ``step``: high-low misalignment (mm), the plate on the part's +x side of the seam is
+    raised by it (the seam point is the gap centre at the mean height of the two edges);
+    ``plate_edges``: the plates end where the seam does (``part.seam_span``), a dark
+    fixture beyond; ``tack_rim``: darkness of the heat tint around each tack weld.
     """
 
     name: str
@@ -59,14 +95,31 @@ class Workpiece:
     scratches: tuple[Scratch, ...] = ()
     tacks: tuple[TackWeld, ...] = ()
     seed: int = 0
+    step: float = 0.0
+    narrowing: tuple[Narrowing, ...] = ()
+    glare: tuple[Glare, ...] = ()
+    plate_edges: bool = False
+    speckle: float = 0.0  # dark specks per mm² on the surface
+    tack_rim: float = 0.3
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.step <= 1.0:
+            raise ValueError(f"high-low step {self.step} mm outside 0–1 mm")
         if self.material not in MATERIALS:
             raise ValueError(f"unknown material {self.material!r}; choose from {MATERIALS}")
         if not 0.01 <= self.gap <= 0.5:
             raise ValueError(f"gap width {self.gap} mm outside 0.01–0.5 mm")
         if not 0.1 <= self.roughness_um <= 25:
             raise ValueError(f"roughness {self.roughness_um} µm outside 0.1–25 µm")
+
+    def gap_at(self, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Gap width (mm) at part-frame y."""
+        y = np.asarray(y, dtype=np.float64)
+        g = np.full(y.shape, self.gap)
+        for nw in self.narrowing:
+            t = np.clip(np.abs(y - nw.y) / nw.half_length, 0.0, 1.0)
+            g = np.minimum(g, nw.min_gap + (self.gap - nw.min_gap) * np.sin(0.5 * np.pi * t) ** 2)
+        return g
 
     # -- ground truth ---------------------------------------------------------------
     def seam_truth(self, spacing: float = 0.02) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -78,6 +131,7 @@ class Workpiece:
         y = np.arange(y0, y1 + 0.5 * spacing, spacing)
         p_part = self.part.seam_points(y)
         n_part = self.part.normal(p_part[:, 0], p_part[:, 1])
+        p_part[:, 2] += 0.5 * self.step  # the mean height of the two edges
         return (transforms.apply(self.T_work_part, p_part),
                 transforms.rotate(self.T_work_part, n_part))
 
@@ -92,7 +146,8 @@ class Workpiece:
                            max(2, int(np.ceil(2 * half_width / step)) + 1))
         Y, off = np.meshgrid(ys, offs, indexing="ij")
         X = self.part.seam_x(Y) + off
-        p_part = np.stack([X, Y, self.part.height(X, Y)], axis=-1).reshape(-1, 3)
+        Z = self.part.height(X, Y) + np.where(off > 0, self.step, 0.0)
+        p_part = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
         verts = transforms.apply(self.T_work_part, p_part).astype(np.float32)
         ny, no = len(ys), len(offs)
         i = (np.arange(ny - 1)[:, None] * no + np.arange(no - 1)[None, :]).ravel()
@@ -114,6 +169,11 @@ class Workpiece:
         return {
             "workpiece": self.name, "material": self.material,
             "roughness_um": self.roughness_um, "groove_width": self.gap, "seed": self.seed,
+            "step_mm": self.step, "plate_edges": self.plate_edges, "speckle": self.speckle,
+            "narrowing": [{"y": nw.y, "half_length": nw.half_length, "min_gap": nw.min_gap}
+                          for nw in self.narrowing],
+            "glare": [{"angle_deg": g.angle_deg, "offset_px": g.offset_px,
+                       "sigma_px": g.sigma_px, "gain": g.gain} for g in self.glare],
             "T_work_part": self.T_work_part.tolist(),
             "y_range": list(self.y_range),
             "tacks": [{"y": t.y, "length": t.length, "width": t.width,
@@ -186,20 +246,83 @@ def _lifted_pose(length: float = 120.0, lift: float = 5.0, yaw_deg: float = 2.0)
     return transforms.make_transform(rot)
 
 
-_BUILDERS: dict[str, Callable[[], tuple[Part, tuple[float, float], np.ndarray, str]]] = {
-    "flat": lambda: (FlatPart(), (0.0, 120.0), np.eye(4), "stainless"),
-    "s_curve": lambda: (SCurvePart(), (0.0, 90.0), np.eye(4), "aluminium"),
-    "corner": lambda: (PolylinePart(), (0.0, 110.0), np.eye(4), "stainless"),
-    "saddle": lambda: (SaddlePart(), (0.0, 60.0), np.eye(4), "stainless"),
-    "lifted": lambda: (FlatPart(), (0.0, 120.0), _lifted_pose(), "stainless"),
+def _crossing_scratches(part: Part, y_range: tuple[float, float], rng: np.random.Generator
+                        ) -> tuple[Scratch, ...]:
+    """Long dark scratches across the seam, about one per 8 mm: 4–14 mm long, crossing at
+    15°–90° to it, 0.02–0.2 mm wide and as dark as the gap."""
+    y0, y1 = y_range
+    out: list[Scratch] = []
+    for yc in np.arange(y0 + rng.uniform(2.0, 8.0), y1, 8.0):
+        yc = float(yc + rng.uniform(-2.0, 2.0))
+        seam_angle = float(np.arctan(float(part.seam_slope(np.array(yc)))))
+        cross = np.radians(rng.uniform(15.0, 90.0)) * rng.choice([-1.0, 1.0])
+        angle = seam_angle + cross  # from the y axis, in (x, y)
+        length = rng.uniform(4.0, 14.0)
+        before = rng.uniform(0.25, 0.75) * length  # where along it the seam is crossed
+        xc = float(part.seam_x(np.array(yc)))
+        d = np.array([np.sin(angle), np.cos(angle)])
+        a = (xc - before * d[0], yc - before * d[1])
+        b = (xc + (length - before) * d[0], yc + (length - before) * d[1])
+        out.append(Scratch(a=(float(a[0]), float(a[1])), b=(float(b[0]), float(b[1])),
+                           width=float(rng.uniform(0.02, 0.2)),
+                           darkness=float(rng.uniform(0.85, 0.95))))
+    return tuple(out)
+
+
+def _glare_bands(rng: np.random.Generator) -> tuple[Glare, ...]:
+    """Two saturated glare bands crossing the seam (steep in the image)."""
+    return tuple(Glare(angle_deg=float(rng.uniform(50.0, 130.0)),
+                       offset_px=float(rng.uniform(-500.0, 500.0)),
+                       sigma_px=float(rng.uniform(30.0, 90.0)),
+                       gain=float(rng.uniform(1.4, 2.2))) for _ in range(2))
+
+
+@dataclass(frozen=True)
+class _Build:
+    """What a built-in workpiece is made of, before its seeded defects."""
+
+    part: Part
+    y_range: tuple[float, float]
+    pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    material: str = "stainless"
+    extras: dict = field(default_factory=dict)  # Workpiece fields: step, narrowing, …
+    long_scratches: bool = False
+    glare: bool = False
+
+
+_BUILDERS: dict[str, Callable[[], _Build]] = {
+    "flat": lambda: _Build(FlatPart(), (0.0, 120.0)),
+    "s_curve": lambda: _Build(SCurvePart(), (0.0, 90.0), material="aluminium"),
+    "corner": lambda: _Build(PolylinePart(), (0.0, 110.0)),
+    "saddle": lambda: _Build(SaddlePart(), (0.0, 60.0)),
+    "lifted": lambda: _Build(FlatPart(), (0.0, 120.0), _lifted_pose()),
+    "scratched": lambda: _Build(FlatPart(), (0.0, 100.0), material="aluminium",
+                                extras={"roughness_um": 6.3, "speckle": 30.0, "tack_rim": 0.65},
+                                long_scratches=True),
+    "high_low": lambda: _Build(FlatPart(), (0.0, 100.0), extras={"step": 0.3}),
+    "narrowing": lambda: _Build(FlatPart(), (0.0, 100.0), extras={"narrowing": (
+        Narrowing(30.0, 15.0, 0.01), Narrowing(75.0, 12.0, 0.01))}),
+    "glare": lambda: _Build(FlatPart(), (0.0, 100.0), glare=True),
+    "ends": lambda: _Build(FlatPart(seam_span=(8.0, 92.0)), (0.0, 100.0),
+                           extras={"plate_edges": True}),
 }
 WORKPIECES: tuple[str, ...] = tuple(_BUILDERS)
+#: the workpieces with hard surface conditions (flat plates)
+HARD: tuple[str, ...] = ("scratched", "high_low", "narrowing", "glare", "ends")
+#: the paper's geometries
+BASIC: tuple[str, ...] = tuple(k for k in WORKPIECES if k not in HARD)
 DESCRIPTIONS = {
     "flat": "flat plate, straight seam",
     "s_curve": "flat plate, S-curve seam (amplitude 3 mm, wavelength 60 mm)",
     "corner": "flat plate, polyline seam with two 25° corners",
     "saddle": "cylindrical surface (R 80 mm, 22° tilt, 5.8 mm sag), seam on a second cylinder",
     "lifted": "the flat plate with its far end raised 5 mm and turned 2° about z",
+    "scratched": "rough speckled aluminium (Ra 6.3 µm), long dark scratches crossing the "
+                 "seam at 15°–90°, dark-rimmed tack welds",
+    "high_low": "flat plates with a 0.3 mm high-low step at the seam",
+    "narrowing": "flat plate, the gap narrows to 0.01 mm twice and widens again",
+    "glare": "flat plate with saturated glare bands crossing the seam",
+    "ends": "flat plates that end inside the teaching range: the seam starts and ends in view",
 }
 
 
@@ -218,13 +341,24 @@ def make_workpiece(name: str, seed: int = 0, *, gap: float = 0.06, material: str
 
     The ``lifted`` workpiece shares the flat plate's part (and, for the same seed, its
     defects), so the two can be compared as in the paper's assembly-error experiment.
+    ``scratches=False`` leaves out every scratch (long crossing ones included).
     """
     key = canonical_name(name)
-    part, y_range, pose, default_material = _BUILDERS[key]()
-    material = material or default_material
-    rough = roughness_um if roughness_um is not None else (1.6 if material == "stainless" else 3.2)
+    b = _BUILDERS[key]()
+    extras = dict(b.extras)
+    material = material or b.material
+    rough = extras.pop("roughness_um", 1.6 if material == "stainless" else 3.2)
+    if roughness_um is not None:
+        rough = roughness_um
     rng_key = "flat" if key == "lifted" else key
     rng = np.random.default_rng([seed, sum(map(ord, rng_key))])
-    s, t = _random_defects(part, y_range, rng, scratches, tacks)
-    return Workpiece(name=key, part=part, y_range=y_range, T_work_part=pose, material=material,
-                     roughness_um=rough, gap=gap, scratches=s, tacks=t, seed=seed)
+    lo, hi = b.part.seam_span
+    tack_range = (max(b.y_range[0], lo + 3.0), min(b.y_range[1], hi - 3.0))
+    s, t = _random_defects(b.part, tack_range, rng, scratches, tacks)
+    if b.long_scratches and scratches:
+        s = s + _crossing_scratches(b.part, tack_range, rng)
+    if b.glare:
+        extras["glare"] = _glare_bands(rng)
+    return Workpiece(name=key, part=b.part, y_range=b.y_range, T_work_part=b.pose,
+                     material=material, roughness_um=rough, gap=gap, scratches=s, tacks=t,
+                     seed=seed, **extras)

@@ -1,0 +1,280 @@
+"""Compiled kernels of the improved groove detector: dark candidates per image column and
+the profile across each. Private to :mod:`core.groove`, which documents the method.
+
+Numba loops: the image is read once in memory order for the candidates, then only the
+few rows around each candidate (a few thousand pixels per frame).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+_jit = numba.njit(cache=True, nogil=True)
+
+#: per-candidate figures returned by :func:`profiles`, in this column order
+FIELDS = ("centre", "depth", "fwhm", "integral", "asym", "base", "base_asym", "saturated")
+
+
+@_jit
+def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, sep: int,
+                    probe: int, min_lit: float) -> np.ndarray:
+    """Per column ``cols[j]``: rows of up to ``k`` darkest spots at least ``sep`` rows
+    apart, among every ``row_step``-th row (−1 for an unused slot), of those on lit
+    metal: the brighter of the pixels ``probe`` rows above and below reaches
+    ``min_lit`` (a dark fixture beyond a plate's edge has no dark spots). n×k int64."""
+    n = cols.size
+    h = image.shape[0]
+    rows = np.full((n, k), -1, np.int64)
+    vals = np.full((n, k), np.iinfo(np.int64).max, np.int64)
+    worst = np.full(n, np.iinfo(np.int64).max, np.int64)
+    for r in range(0, image.shape[0], row_step):
+        line = image[r]
+        for j in range(n):
+            x = np.int64(line[cols[j]])
+            if x >= worst[j]:
+                continue
+            lit = 0.0
+            if r >= probe:
+                lit = max(lit, float(image[r - probe, cols[j]]))
+            if r + probe < h:
+                lit = max(lit, float(image[r + probe, cols[j]]))
+            if lit < min_lit:
+                continue
+            near = -1
+            for q in range(k):
+                if rows[j, q] >= 0 and r - rows[j, q] <= sep:
+                    near = q
+                    break
+            if near >= 0:
+                if x >= vals[j, near]:
+                    continue
+                vals[j, near] = x
+                rows[j, near] = r
+            else:
+                qw = 0
+                for q in range(1, k):
+                    if vals[j, q] > vals[j, qw]:
+                        qw = q
+                vals[j, qw] = x
+                rows[j, qw] = r
+            w = vals[j, 0]
+            for q in range(1, k):
+                if vals[j, q] > w:
+                    w = vals[j, q]
+            worst[j] = w
+    return rows
+
+
+@_jit
+def _median(a: np.ndarray) -> float:
+    s = np.sort(a)
+    m = s.size
+    if m == 0:
+        return np.nan
+    return 0.5 * (s[(m - 1) // 2] + s[m // 2])
+
+
+@_jit
+def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, base_gap: int,
+             base_rows: int, window: int, full_scale: float) -> np.ndarray:
+    """The profile across each candidate (column ``cols[j]``, coarse row ``rows[j, q]``):
+    n×k×8 float64 with, per :data:`FIELDS`,
+
+    - ``centre``: sub-pixel row of the dark spot: centroid of the darkness in a window
+      of the spot's own width centred on it (iterated, fractional edges), so that
+      texture beside the gap does not pull it;
+    - ``depth``: darkest pixel / local base; ``fwhm``: rows between the half-darkness
+      crossings; ``integral``: Σ darkness over ±``window`` rows (px: width × darkness);
+    - ``asym``: |half-darkness midpoint − centroid| (px; 0 for a symmetric profile);
+    - ``base``: mean of the bright bands' medians above and below (the local light),
+      ``base_asym`` their relative difference, ``saturated`` the fraction of band pixels
+      at full scale.
+
+    Darkness is 1 − value / base(r), the base interpolated linearly between the two
+    bands (so a brightness gradient across the gap — a glare edge — does not tilt it).
+    NaN where the slot is unused.
+    """
+    h = image.shape[0]
+    n, k = rows.shape
+    out = np.full((n, k, 8), np.nan)
+    w = window
+    d = np.zeros(2 * w + 1)
+    up = np.zeros(base_rows)
+    lo = np.zeros(base_rows)
+    for j in range(n):
+        c = cols[j]
+        for q in range(k):
+            r0 = rows[j, q]
+            if r0 < 0:
+                continue
+            # full-resolution minimum among the neighbouring rows
+            rmin = r0
+            vmin = image[r0, c]
+            for r in range(max(r0 - 1, 0), min(r0 + 2, h)):
+                if image[r, c] < vmin:
+                    vmin = image[r, c]
+                    rmin = r
+            nu = nl = 0
+            sat = 0
+            for t in range(base_rows):
+                ru = rmin - base_gap - base_rows + t
+                rl = rmin + base_gap + 1 + t
+                if ru >= 0:
+                    up[nu] = image[ru, c]
+                    sat += image[ru, c] >= full_scale
+                    nu += 1
+                if rl < h:
+                    lo[nl] = image[rl, c]
+                    sat += image[rl, c] >= full_scale
+                    nl += 1
+            if nu == 0 and nl == 0:
+                continue
+            bu = _median(up[:nu]) if nu else _median(lo[:nl])
+            bl = _median(lo[:nl]) if nl else bu
+            bu = max(bu, 1.0)
+            bl = max(bl, 1.0)
+            cu = -(base_gap + 0.5 * (base_rows + 1))  # band centres, rows from rmin
+            cl = -cu
+            integral = 0.0
+            peak = 0.0
+            for t in range(-w, w + 1):
+                r = rmin + t
+                if r < 0 or r >= h:
+                    d[t + w] = 0.0
+                    continue
+                base = bu + (bl - bu) * (t - cu) / (cl - cu)
+                dv = 1.0 - image[r, c] / base
+                integral += dv
+                d[t + w] = dv
+                if dv > peak:
+                    peak = dv
+            depth = 1.0 - d[w]
+            # half-darkness crossings either side of the minimum
+            half = 0.5 * peak
+            xl = -w
+            for t in range(0, w):
+                a, b = d[w - t], d[w - t - 1]
+                if b < half:
+                    xl = -t - (a - half) / (a - b) if a != b else -t
+                    break
+            xr = w
+            for t in range(0, w):
+                a, b = d[w + t], d[w + t + 1]
+                if b < half:
+                    xr = t + (a - half) / (a - b) if a != b else t
+                    break
+            mid = 0.5 * (xl + xr)
+            hw = max(0.5 * (xr - xl) + 1.0, 2.0)
+            cen = mid
+            for _ in range(3):
+                sw = 0.0
+                st = 0.0
+                for t in range(-w, w + 1):
+                    box = min(max(hw + 0.5 - abs(t - cen), 0.0), 1.0)
+                    wt = max(d[t + w], 0.0) * box
+                    sw += wt
+                    st += wt * t
+                if sw <= 0.0:
+                    break
+                cen = st / sw
+            o = out[j, q]
+            o[0] = rmin + cen
+            o[1] = depth
+            o[2] = xr - xl
+            o[3] = integral
+            o[4] = abs(mid - cen)
+            o[5] = 0.5 * (bu + bl)
+            o[6] = abs(bu - bl) / max(bu, bl)
+            o[7] = sat / max(nu + nl, 1)
+    return out
+
+
+@_jit
+def link_tracks(u: np.ndarray, v: np.ndarray, ok: np.ndarray, tol: float, tol_slope: float,
+                max_slope: float, max_skip: int) -> np.ndarray:
+    """Tracklets through the candidates ``v`` (n×k rows; ``ok`` usable) of columns at
+    ``u`` (n): left to right, each candidate joins the open track that predicts it best
+    (its last point plus the slope of its last points), within ``tol`` + ``tol_slope``
+    × columns skipped; one candidate per track and column, nearest pairs first; the rest
+    start new tracks. A track closes after ``max_skip`` columns without a candidate.
+    Returns the track id of every candidate (n×k, −1 unused)."""
+    n, k = v.shape
+    tid = np.full((n, k), -1, np.int64)
+    cap = n * k + 1
+    last_j = np.zeros(cap, np.int64)
+    last_v = np.zeros(cap)
+    slope = np.zeros(cap)
+    length = np.zeros(cap, np.int64)
+    prev_j = np.zeros(cap, np.int64)
+    prev_v = np.zeros(cap)
+    open_ids = np.zeros(cap, np.int64)
+    n_open = 0
+    n_tracks = 0
+    cost = np.zeros((cap, k))
+    for j in range(n):
+        # close stale tracks
+        m = 0
+        for a in range(n_open):
+            t = open_ids[a]
+            if j - last_j[t] <= max_skip + 1:
+                open_ids[m] = t
+                m += 1
+        n_open = m
+        for a in range(n_open):
+            t = open_ids[a]
+            du = u[j] - u[last_j[t]]
+            pred = last_v[t] + slope[t] * du
+            allow = tol + tol_slope * (j - last_j[t] - 1)
+            for q in range(k):
+                if not ok[j, q]:
+                    cost[a, q] = np.inf
+                    continue
+                e = abs(v[j, q] - pred)
+                cost[a, q] = e if e <= allow else np.inf
+        taken_q = np.zeros(k, np.bool_)
+        taken_a = np.zeros(n_open, np.bool_)
+        while True:
+            best = np.inf
+            ba = -1
+            bq = -1
+            for a in range(n_open):
+                if taken_a[a]:
+                    continue
+                for q in range(k):
+                    if not taken_q[q] and cost[a, q] < best:
+                        best = cost[a, q]
+                        ba = a
+                        bq = q
+            if ba < 0:
+                break
+            taken_a[ba] = True
+            taken_q[bq] = True
+            t = open_ids[ba]
+            tid[j, bq] = t
+            # slope from the previous point (smoothed), bounded
+            du = u[j] - u[last_j[t]]
+            s_new = (v[j, bq] - last_v[t]) / du
+            if length[t] >= 2:
+                s_new = (v[j, bq] - prev_v[t]) / (u[j] - u[prev_j[t]])
+            slope[t] = min(max(s_new, -max_slope), max_slope)
+            prev_j[t] = last_j[t]
+            prev_v[t] = last_v[t]
+            last_j[t] = j
+            last_v[t] = v[j, bq]
+            length[t] += 1
+        for q in range(k):
+            if ok[j, q] and not taken_q[q]:
+                t = n_tracks
+                n_tracks += 1
+                tid[j, q] = t
+                last_j[t] = j
+                last_v[t] = v[j, q]
+                slope[t] = 0.0
+                length[t] = 1
+                prev_j[t] = j
+                prev_v[t] = v[j, q]
+                open_ids[n_open] = t
+                n_open += 1
+    return tid
