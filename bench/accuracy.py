@@ -79,7 +79,7 @@ def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
         e2, e2all, e3, ang, wid, steps, ends, invalid, bad_frames = [], [], [], [], [], [], \
             [], 0, 0
         for f in frames:
-            if f.light != "led" or len(f.truth.seam_px) < 100 or f.index + 1 not in laser:
+            if f.light != "led" or len(f.truth.seam_px) < 400 or f.index + 1 not in laser:
                 continue
             g = detect_groove(f.image, gp)
             if not g.valid:

@@ -152,7 +152,8 @@ class LivePath:
         raw = RawPoints.concat([self._raw[i] for i in sel])
         keep = (raw.p[:, 1] >= y0 - self.margin_mm) & (raw.p[:, 1] < y1 + self.margin_mm)
         raw = RawPoints(raw.p[keep], raw.n[keep], raw.t[keep], raw.frame[keep],
-                        raw.width[keep], raw.weight[keep])
+                        raw.width[keep], raw.weight[keep], raw.confidence[keep],
+                        raw.step[keep])
         path = process(raw, self.params)
         if not len(path):
             return None

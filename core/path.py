@@ -29,7 +29,9 @@ PATH_FORMAT = "seamteach-path/1"
 class RawPoints:
     """Fused seam points in travel order (workpiece frame, mm): ``p`` N×3, ``n`` N×3 unit
     normals, ``t`` N exposure times (s) and ``frame`` N LED frame indices they came from,
-    ``width`` N gap widths (mm, NaN unmeasured), ``weight`` N (fusion support)."""
+    ``width`` N gap widths (mm, NaN unmeasured), ``weight`` N (fusion support),
+    ``confidence`` N (the groove's, 0..1; 0 where the point was bridged; default 1) and
+    ``step`` N (high-low step between the plates, mm; NaN unmeasured, the default)."""
 
     p: NDArray[np.float64]
     n: NDArray[np.float64]
@@ -37,6 +39,15 @@ class RawPoints:
     frame: NDArray[np.int64]
     width: NDArray[np.float64]
     weight: NDArray[np.float64]
+    confidence: NDArray[np.float64] | None = None
+    step: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        k = len(self.p)
+        if self.confidence is None:
+            object.__setattr__(self, "confidence", np.ones(k))
+        if self.step is None:
+            object.__setattr__(self, "step", np.full(k, np.nan))
 
     @staticmethod
     def empty() -> RawPoints:
@@ -51,7 +62,8 @@ class RawPoints:
         if not parts:
             return RawPoints.empty()
         return RawPoints(*(np.concatenate([getattr(q, k) for q in parts])
-                           for k in ("p", "n", "t", "frame", "width", "weight")))
+                           for k in ("p", "n", "t", "frame", "width", "weight",
+                                     "confidence", "step")))
 
 
 @dataclass(frozen=True)
@@ -67,7 +79,9 @@ class PathParams:
 class ProcessedPath:
     """Resampled path (workpiece frame): ``p`` M×3, ``tangent`` M×3 and ``n`` M×3 unit,
     ``width`` M (mm, NaN where unmeasured), ``t`` and ``frame`` of the nearest raw
-    point, ``inliers``: mask over the raw points that were used."""
+    point, ``inliers``: mask over the raw points that were used, ``confidence`` M (mean
+    groove confidence of the raw points within the window, 0..1) and ``step`` M (median
+    high-low step there, mm; NaN where unmeasured)."""
 
     p: NDArray[np.float64]
     tangent: NDArray[np.float64]
@@ -76,6 +90,8 @@ class ProcessedPath:
     t: NDArray[np.float64]
     frame: NDArray[np.int64]
     inliers: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
+    confidence: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    step: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def __len__(self) -> int:
         return len(self.p)
@@ -133,20 +149,27 @@ def process(raw: RawPoints, params: PathParams | None = None) -> ProcessedPath:
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
     N -= np.einsum("ij,ij->i", N, tangent)[:, None] * tangent  # normal ⟂ tangent
     N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-12)
-    # width: the local median of the measured widths (NaN where none)
-    wraw = raw.width[order][keep]
+    # width and step: the local medians of the measured values (NaN where none); the
+    # confidence: the local mean
+    wraw, sraw = raw.width[order][keep], raw.step[order][keep]
+    craw = raw.confidence[order][keep]
     width = np.full(len(P), np.nan)
+    step_mm = np.full(len(P), np.nan)
+    conf = np.zeros(len(P))
     for i, yy in enumerate(P[:, 1]):
         sel = np.abs(yk - yy) <= p.window_mm
-        vals = wraw[sel]
-        vals = vals[np.isfinite(vals)]
-        if vals.size:
-            width[i] = float(np.median(vals))
+        for src, dst in ((wraw, width), (sraw, step_mm)):
+            vals = src[sel]
+            vals = vals[np.isfinite(vals)]
+            if vals.size:
+                dst[i] = float(np.median(vals))
+        if np.any(sel):
+            conf[i] = float(np.mean(craw[sel]))
     nearest = np.clip(np.searchsorted(yk, P[:, 1]), 0, len(yk) - 1)
     inliers = np.zeros(n_raw, bool)
     inliers[order[keep]] = True
     return ProcessedPath(P, tangent, N, width, raw.t[order][keep][nearest],
-                         raw.frame[order][keep][nearest], inliers)
+                         raw.frame[order][keep][nearest], inliers, conf, step_mm)
 
 
 @dataclass(frozen=True)
@@ -160,25 +183,33 @@ class Detection:
 
 def path_document(path: ProcessedPath, detections: list[Detection], raw: RawPoints | None,
                   meta: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The ``seamteach-path/1`` document (formats.md), with tangent, gap width and the raw
-    points as extra keys."""
+    """The ``seamteach-path/1`` document (formats.md), with tangent, gap width, groove
+    confidence, high-low step and the raw points as extra keys."""
     def r(a: NDArray, nd: int = 5) -> list:
         return np.round(a, nd).tolist()
+
+    def opt(x: float, nd: int = 5) -> float | None:
+        return None if not np.isfinite(x) else round(float(x), nd)
+
+    conf = path.confidence if len(path.confidence) == len(path) else np.ones(len(path))
+    step = path.step if len(path.step) == len(path) else np.full(len(path), np.nan)
 
     doc: dict[str, Any] = dict(meta or {})
     doc.update({"format": PATH_FORMAT, "units": "mm", "frame": "workpiece"})
     doc["points"] = [
         {"p": r(path.p[i]), "n": r(path.n[i], 6), "t": round(float(path.t[i]), 6),
          "frame": int(path.frame[i]), "tangent": r(path.tangent[i], 6),
-         "width_mm": None if not np.isfinite(path.width[i]) else round(float(path.width[i]), 5)}
+         "width_mm": opt(path.width[i]), "confidence": round(float(conf[i]), 3),
+         "step_mm": opt(step[i])}
         for i in range(len(path))]
     doc["detections"] = [{"frame": d.frame, "valid": bool(d.valid),
                           "seam_px": r(d.seam_px, 2) if d.valid else []} for d in detections]
     if raw is not None:
         doc["raw_points"] = {"p": r(raw.p), "n": r(raw.n, 6), "t": r(raw.t, 6),
                              "frame": raw.frame.tolist(),
-                             "width_mm": [None if not np.isfinite(x) else round(float(x), 5)
-                                          for x in raw.width]}
+                             "width_mm": [opt(x) for x in raw.width],
+                             "confidence": r(raw.confidence, 3),
+                             "step_mm": [opt(x) for x in raw.step]}
     return doc
 
 

@@ -362,7 +362,7 @@ class _Worker:
             k = len(P)
             self.raw.append(RawPoints(P, N, np.full(k, item.frame.t),
                                       np.full(k, item.frame.index, np.int64), sp.width_mm,
-                                      sp.weight))
+                                      sp.weight, sp.confidence, sp.step_mm))
             c = sp.centre if sp.centre >= 0 else k // 2
             self.surface_work = (P[c], N[c])
             self.surface_known = True

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import viser
 
+from core.groove import GrooveDetection
 from core.session import SessionState
 from frontend.actions import ConsoleActions, SavedPath, StartOptions
 from frontend.scene import SceneView
@@ -23,6 +24,21 @@ _UPLOT_SCALES: dict[str, Any] = {"x": {"time": False, "auto": True}, "y": {"auto
 
 def _blank(width: int = 640, height: int = 480) -> np.ndarray:
     return np.full((height, width, 3), 24, np.uint8)
+
+
+def groove_line(groove: GrooveDetection | None) -> str:
+    """The last LED frame's groove in one line: how much of it was measured (the rest
+    bridged over scratches, tacks, glare), its mean confidence, and seam ends in view."""
+    if groove is None:
+        return "groove —"
+    if not groove.valid:
+        return f"groove not found: {groove.reason}"
+    measured = ~np.asarray(groove.interpolated, bool)
+    conf = np.asarray(groove.confidence, float)
+    mean = float(conf.mean()) if conf.size else float(measured.mean())
+    ends = [side for side, e in zip(("left", "right"), groove.ends, strict=True) if e]
+    return (f"groove {100.0 * measured.mean():.0f} % measured · confidence {mean:.2f}"
+            + (f" · seam ends in view ({', '.join(ends)})" if ends else ""))
 
 
 def status_markdown(st: SessionState | None, generation: int, path_points: int,
@@ -41,6 +57,7 @@ def status_markdown(st: SessionState | None, generation: int, path_points: int,
              + (f"{gap_mm:.3f} mm" if np.isfinite(gap_mm) else "—"),
              "tracking error " + (f"{st.tracking_error_mm:+.3f} mm"
                                   if np.isfinite(st.tracking_error_mm) else "—")]
+    lines.append(groove_line(st.groove))
     if st.reason:
         lines.append(f"end: {st.reason}")
     if st.last_problem:

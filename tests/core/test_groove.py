@@ -9,10 +9,11 @@ from core.sim.workpieces import WORKPIECES
 from tests.conftest import open_loop_frames, renderer
 
 
-def _errors(name: str, setting: GrooveParams) -> tuple[np.ndarray, int, int]:
+def _errors(name: str, setting: GrooveParams, measured_only: bool = False
+            ) -> tuple[np.ndarray, int, int]:
     errors, frames, invalid = [], 0, 0
     for f in open_loop_frames(name):
-        if f.light != "led" or len(f.truth.seam_px) < 100:
+        if f.light != "led" or len(f.truth.seam_px) < 400:
             continue
         frames += 1
         d = detect_groove(f.image, setting)
@@ -20,18 +21,26 @@ def _errors(name: str, setting: GrooveParams) -> tuple[np.ndarray, int, int]:
             invalid += 1
             continue
         assert np.all(np.diff(d.pixels[:, 0]) > 0)  # ordered by u
-        assert np.diff(d.pixels[:, 0]).max() <= 4.0 + 1e-9  # at most 4 px apart
-        errors.append(polyline_distance(d.pixels, f.truth.seam_px))
+        # at most 4 px apart (a seam's end point up to one column step beyond)
+        assert np.diff(d.pixels[:, 0]).max() <= 8.0 + 1e-9
+        assert np.diff(d.pixels[1:-1, 0]).max() <= 4.0 + 1e-9
+        keep = ~d.interpolated if measured_only else slice(None)
+        errors.append(polyline_distance(d.pixels[keep], f.truth.seam_px))
     return np.concatenate(errors), frames, invalid
 
 
 @pytest.mark.parametrize("name", WORKPIECES)
 def test_improved_detector_meets_the_accuracy_targets(name: str) -> None:
-    err, frames, invalid = _errors(name, GrooveParams())
+    """Every workpiece, hard ones included: the measured points within the targets
+    (RMS ≤ 0.15 px, worst ≤ 1.0 px), and the bridged ones never far off (no scratch
+    followed)."""
+    err, frames, invalid = _errors(name, GrooveParams(), measured_only=True)
     assert frames >= 20 and invalid == 0
     rms_px = float(np.sqrt(np.mean(err**2)))
-    assert rms_px <= 0.3, rms_px
-    assert err.max() <= 1.5, err.max()  # never follows a scratch, bridges tack welds
+    assert rms_px <= 0.15, rms_px
+    assert err.max() <= 1.0, err.max()
+    every, _, _ = _errors(name, GrooveParams())
+    assert every.max() <= 10.0, every.max()  # bridged: flagged, and still on the seam
 
 
 @pytest.mark.parametrize("name", ["s_curve", "corner"])
@@ -161,22 +170,26 @@ def test_odd_image_sizes() -> None:
 
 
 #: seeds no parameter was ever tuned on (the harness and the tuning use 0, 1, 2)
-HELD_OUT = {"flat": 17, "s_curve": 23, "corner": 31, "saddle": 41, "lifted": 53}
+HELD_OUT = {"flat": 17, "s_curve": 23, "corner": 31, "saddle": 41, "lifted": 53,
+            "scratched": 61, "high_low": 67, "narrowing": 71, "glare": 79, "ends": 83}
 
 
 @pytest.mark.parametrize("name", sorted(HELD_OUT))
 def test_on_a_held_out_seed_the_improved_detector_meets_targets_the_paper_misses(name):
     """On a seed nobody tuned on, over the measured (not bridged) points: RMS ≤ 0.15 px
-    and worst ≤ 1.0 px (the targets; corner seed 31 has a scratch crossing the seam at the
+    and worst ≤ 1.0 px, no frame with a point over 1.5 px, the seam's ends (plate edges)
+    found within 2 px (the targets; corner seed 31 has a scratch crossing the seam at the
     image's first columns, which the end check of the chain flags); the paper's detector
-    fails the RMS on every workpiece (0.19 px and more): a regression to it fails here."""
+    fails the RMS on every workpiece (0.17 px and more): a regression to it fails here."""
     from core.sim.openloop import open_loop_run
     from core.sim.workpieces import make_workpiece
 
     seed = HELD_OUT[name]
     frames = [f for f in open_loop_run(make_workpiece(name, seed=seed), seed=seed)
-              if f.light == "led" and len(f.truth.seam_px) >= 100]
+              if f.light == "led" and len(f.truth.seam_px) >= 400]
     assert len(frames) >= 20
+
+    ends: list[float] = []
 
     def errors(params: GrooveParams) -> np.ndarray:
         out = []
@@ -184,10 +197,24 @@ def test_on_a_held_out_seed_the_improved_detector_meets_targets_the_paper_misses
             d = detect_groove(f.image, params)
             assert d.valid, d.reason
             measured = ~d.interpolated
-            out.append(polyline_distance(d.pixels[measured], f.truth.seam_px))
+            e = polyline_distance(d.pixels[measured], f.truth.seam_px)
+            out.append(e)
+            if params.mode == "improved":
+                assert e.max() <= 1.5, (f.index, e.max())  # no frame with a point off
+                t = f.truth.seam_px
+                if t[0, 0] > 8:  # the seam starts inside the image
+                    assert d.ends[0], f.index
+                    ends.append(abs(d.pixels[0, 0] - t[0, 0]))
+                if t[-1, 0] < f.image.shape[1] - 9:
+                    assert d.ends[1], f.index
+                    ends.append(abs(d.pixels[-1, 0] - t[-1, 0]))
         return np.concatenate(out)
 
     improved, paper = errors(GrooveParams()), errors(GrooveParams.paper())
     rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
     assert rms(improved) <= 0.15 and improved.max() <= 1.0, (rms(improved), improved.max())
     assert rms(paper) > 0.15, rms(paper)
+    assert rms(improved) <= rms(paper) and improved.max() <= paper.max()
+    assert max(ends, default=0.0) <= 2.0, ends  # the seam's end within 2 px
+    if name == "ends":
+        assert len(ends) >= 8

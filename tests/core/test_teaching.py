@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 from core import transforms
 from core.scoring import polyline_distance
 from core.session import TeachingSession
-from core.sim.workpieces import WORKPIECES
+from core.sim.workpieces import BASIC as WORKPIECES  # the hard ones: test_hard_cases.py
 from core.sources import RecordingSource
 from tests.conftest import closed_loop_run
 

@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 from core import transforms
 from core.sim.openloop import start_stage
 from core.sim.render import Renderer
-from core.sim.workpieces import WORKPIECES
+from core.sim.workpieces import BASIC as WORKPIECES  # the hard ones: test_hard_twin.py
 from tests.conftest import renderer
 
 

@@ -26,7 +26,9 @@ def test_rig_matches_the_paper(rig) -> None:
 def test_both_stripes_cross_the_seam_on_every_workpiece() -> None:
     for name in WORKPIECES:
         r = renderer(name, False)
-        for y in np.linspace(*r.wp.y_range, 6):
+        # where the seam exists under the sensor (a plate that ends does not have it)
+        lo, hi = r.wp.part.seam_span
+        for y in np.linspace(max(r.wp.y_range[0], lo + 12), min(r.wp.y_range[1], hi - 12), 6):
             truth = r.truth("laser", start_stage(r, y))
             tree = cKDTree(truth.seam_px)
             for stripe in truth.stripes_px:
