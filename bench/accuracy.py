@@ -36,7 +36,6 @@ from core.sim.openloop import open_loop_run
 from core.sim.rig import default_rig
 from core.sim.workpieces import WORKPIECES, make_workpiece
 
-
 NAN = float("nan")
 
 

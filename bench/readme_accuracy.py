@@ -15,7 +15,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).with_name("results") / "accuracy.json"
 BEGIN, END = "<!-- accuracy:begin -->", "<!-- accuracy:end -->"
-FIGURES = {"2d_rms": "groove RMS (px)", "2d_max": "groove worst (px)",
+FIGURES = {"2d_rms": "groove RMS, measured points (px)",
+           "2d_max": "groove worst, measured points (px)",
+           "frames_over_1_5px": "frames with a measured point > 1.5 px",
            "3d_rms": "3D RMS (mm)", "3d_max": "3D worst (mm)",
            "n_rms": "normal RMS (°)", "n_max": "normal worst (°)",
            "w_p95": "gap width p95 error (mm)"}
@@ -26,7 +28,10 @@ def paragraph(doc: dict) -> str:
     seeds = ", ".join(str(s) for s in doc["seeds"])
     pieces = sorted({r["workpiece"] for r in rows})
     lines = [f"`bench/accuracy.py` over every built-in workpiece ({', '.join(pieces)}) × "
-             f"seeds {seeds} (default noise, scratches, tack welds, exact calibration; "
+             f"seeds {seeds} (default noise, scratches, tack welds, exact calibration; the "
+             "hard workpieces add long dark scratches crossing the seam on a rough speckled "
+             "plate, a 0.3 mm high-low step, a gap narrowing to 0.01 mm, saturated glare and "
+             "plate edges; bridged points are flagged, not measurements; "
              "figures from `bench/results/accuracy.json`, this paragraph by "
              "`bench/readme_accuracy.py`):", "",
              "| figure | improved: range (worst case) | paper: range (worst case) |",
@@ -35,7 +40,8 @@ def paragraph(doc: dict) -> str:
     def cell(mode: str, key: str) -> str:
         vals = [(r[key], r["workpiece"], r["seed"]) for r in rows if r["mode"] == mode]
         lo, hi = min(v[0] for v in vals), max(vals)
-        digits = 4 if key.startswith(("3d", "w_")) else 3 if key.endswith("rms") else 2
+        digits = 4 if key.startswith(("3d", "w_")) else 3 if key.endswith("rms") else \
+            0 if key.startswith("frames") else 2
         return f"{lo:.{digits}f}–{hi[0]:.{digits}f} ({hi[1]} seed {hi[2]})"
 
     for key, title in FIGURES.items():
@@ -48,7 +54,7 @@ def paragraph(doc: dict) -> str:
         paper = next(q for q in rows if q["mode"] == "paper" and q["workpiece"] ==
                      r["workpiece"] and q["seed"] == r["seed"])
         for key in FIGURES:
-            if r[key] <= paper[key]:
+            if r[key] <= paper[key] or (r[key] != r[key] and paper[key] != paper[key]):
                 wins += 1
             else:
                 losses += 1

@@ -1,6 +1,7 @@
 """Speed of the vision core on simulated 1600×1200 frames, one core.
 
-Medians over N frames of: groove detection (improved and paper mode), stripes +
+Medians over N frames of: groove detection on a fresh frame (one call per frame, the
+frame not in the cache, as in teaching), groove detection (improved and paper mode), stripes +
 triangulation, fusion; and, measured in the same run as the baseline, one read pass
 over the image (``image.min(axis=0)``), with each stage's ratio to it. Every stage makes
 ``--rounds`` passes over all its frames and a frame counts its fastest pass (this VM's
@@ -55,6 +56,17 @@ def main() -> None:
     led = [f for f in frames if f.light == "led"][: args.frames]
     laser = [f for f in frames if f.light == "laser"][: args.frames]
     read = _median_ms(lambda f: f.image.min(axis=0), led, args.rounds)
+    # a fresh frame, as in teaching: one call per frame, each frame new to the cache (a
+    # 2 MB write in between evicts the previous one from L2)
+    scratch = np.zeros(1 << 21, np.uint8)
+
+    def fresh(f):
+        scratch[:] += 1
+        t = time.perf_counter()
+        detect_groove(f.image)
+        return time.perf_counter() - t
+
+    groove_fresh = 1e3 * float(np.median([fresh(f) for f in led]))
     groove = _median_ms(lambda f: detect_groove(f.image), led, args.rounds)
     paper = _median_ms(lambda f: detect_groove(f.image, GrooveParams.paper()), led, args.rounds)
     stripes = _median_ms(lambda f: triangulate(extract_stripes(f.image, cal), cal), laser,
@@ -71,6 +83,7 @@ def main() -> None:
           "medians over frames")
     print(f"{'stage':<40} {'median ms':>10} {'× read pass':>12}")
     for name, ms in (("read pass: image.min(axis=0)", read),
+                     ("LED: groove detection, fresh frame", groove_fresh),
                      ("LED: groove detection (improved)", groove),
                      ("LED: groove detection (paper mode)", paper),
                      ("laser: stripes + triangulation", stripes),

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numpy.typing import NDArray
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -69,11 +68,18 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
 
 @_jit
 def _median(a: np.ndarray) -> float:
-    s = np.sort(a)
-    m = s.size
+    """Median of a short buffer, sorted in place (insertion sort: no allocation)."""
+    m = a.size
     if m == 0:
         return np.nan
-    return 0.5 * (s[(m - 1) // 2] + s[m // 2])
+    for i in range(1, m):
+        x = a[i]
+        k = i - 1
+        while k >= 0 and a[k] > x:
+            a[k + 1] = a[k]
+            k -= 1
+        a[k + 1] = x
+    return 0.5 * (a[(m - 1) // 2] + a[m // 2])
 
 
 @_jit

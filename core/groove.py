@@ -7,14 +7,22 @@ at 20 % of the image maximum; in each of 4 vertical strips, per column the centr
 longest run below the threshold; a Hough transform per strip (Δρ = 10 px, Δθ = 5°) whose
 maximum cell's points are kept; linear interpolation of the whole curve.
 
-``GrooveParams()`` (default, improved) — every ``column_step``-th column: the darkest
-pixel of the column as candidate, its depth judged against the *local* base level
-(bright rows beside it, so vignetting, shading and material do not matter), a sub-pixel
-centre from the darkness-weighted centroid and the gap width from the darkness integral
-(which blur does not change). Candidates are chained by continuity (segments that follow
-each other smoothly, so S-curves and corners are followed, not chorded); short, shallow
-or off-curve pieces (scratches) are dropped and gaps in the chain (tack welds) are bridged
-by linear interpolation and flagged.
+``GrooveParams()`` (default, improved) — every ``column_step``-th column: up to four dark
+spots on lit metal as candidates (:mod:`core._groove_profile`), each with its profile
+across the groove judged against the *local* base (the bright bands above and below,
+interpolated linearly, so shading and glare edges do not tilt it): depth, half-darkness
+width, darkness integral (the gap width, whatever the blur), symmetry, the base's
+balance, and a sub-pixel centre from the darkness centroid in a window of the gap's own
+width (texture beside it does not pull it). Narrow candidates are linked into tracklets
+(each joins the track that predicts it best); chains are grown from the strongest
+tracklets across gaps (tack welds, crossing scratches) by the chain end's line, and the
+strongest chain, each join's misfit costing strength, is the groove: where a scratch
+crosses, the straight continuation wins. Per point a confidence (width and integral
+against the neighbours, symmetry, contrast, light balance); a column below
+``min_confidence`` or off the curve through its neighbours is *bridged* (flagged, a
+quadratic through the measurements either side), never a biased measurement. The
+curve runs from the first to the last measured point, and where the seam ends inside
+the image (a plate edge) the end is found to the pixel and reported (``ends``).
 
 Pixel coordinates follow ``docs/formats.md``: ``[u, v]``, centre of the top-left
 pixel at ``[0, 0]``.
@@ -253,14 +261,11 @@ def _chain(tracks: list[_Track], u: np.ndarray, v: np.ndarray, depth: np.ndarray
 
 
 def _local_median(x: np.ndarray, half: int = 5) -> np.ndarray:
-    """Median of x over ±half neighbours (NaN ignored; the ends use what they have)."""
-    pad = np.pad(x, half, constant_values=np.nan)
-    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
-    with np.errstate(all="ignore"):
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return np.nanmedian(win, axis=1)
+    """Median of x over ±half neighbours (the ends repeat their last value)."""
+    if x.size == 0:
+        return x.copy()
+    win = np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1)
+    return np.median(win, axis=1)
 
 
 def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams

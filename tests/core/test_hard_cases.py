@@ -146,7 +146,7 @@ def test_the_3d_seam_on_hard_surfaces_meets_the_targets(name: str) -> None:
 def test_teaching_on_hard_surfaces_follows_the_seam(name: str) -> None:
     """Closed loop: the tracker never follows a scratch; across the step the path
     carries the step height; every point carries the groove's confidence."""
-    wp, st, session = closed_loop_run(name)
+    wp, st, _ = closed_loop_run(name)
     assert st.state == "done", st.reason
     errors = np.array([e for _, e in st.tracking])
     assert np.abs(errors).max() < 1.0

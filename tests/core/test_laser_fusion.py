@@ -9,7 +9,8 @@ from core.groove import detect_groove
 from core.laser import LaserPoints, extract_stripes, triangulate
 from core.scoring import polyline_distance
 from core.sim.rig import default_rig
-from core.sim.workpieces import BASIC as WORKPIECES, make_workpiece  # hard: test_hard_cases
+from core.sim.workpieces import BASIC as WORKPIECES  # hard: test_hard_cases
+from core.sim.workpieces import make_workpiece
 from tests.conftest import open_loop_frames
 
 CAL = default_rig().calibration()
