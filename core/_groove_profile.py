@@ -22,11 +22,13 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
     """Per column ``cols[j]``: rows of up to ``k`` darkest spots at least ``sep`` rows
     apart, among every ``row_step``-th row (−1 for an unused slot), of those on lit
     metal: the brighter of the pixels ``probe`` rows above and below reaches
-    ``min_lit`` (a dark fixture beyond a plate's edge has no dark spots). n×k int64."""
+    ``min_lit`` (a dark fixture beyond a plate's edge has no dark spots). n×k int64,
+    and n×k float64 of each spot's value over that brighter pixel (its rough depth)."""
     n = cols.size
     h = image.shape[0]
     rows = np.full((n, k), -1, np.int64)
     vals = np.full((n, k), np.iinfo(np.int64).max, np.int64)
+    ratio = np.full((n, k), np.inf)
     worst = np.full(n, np.iinfo(np.int64).max, np.int64)
     for r in range(0, image.shape[0], row_step):
         line = image[r]
@@ -51,6 +53,7 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
                     continue
                 vals[j, near] = x
                 rows[j, near] = r
+                ratio[j, near] = x / lit
             else:
                 qw = 0
                 for q in range(1, k):
@@ -58,12 +61,13 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
                         qw = q
                 vals[j, qw] = x
                 rows[j, qw] = r
+                ratio[j, qw] = x / lit
             w = vals[j, 0]
             for q in range(1, k):
                 if vals[j, q] > w:
                     w = vals[j, q]
             worst[j] = w
-    return rows
+    return rows, ratio
 
 
 @_jit
@@ -83,9 +87,11 @@ def _median(a: np.ndarray) -> float:
 
 
 @_jit
-def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, base_gap: int,
-             base_rows: int, window: int, full_scale: float) -> np.ndarray:
-    """The profile across each candidate (column ``cols[j]``, coarse row ``rows[j, q]``):
+def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.ndarray,
+             row_step: int, base_gap: int, base_rows: int, window: int, full_scale: float,
+             max_depth: float) -> np.ndarray:
+    """The profile across each candidate (column ``cols[j]``, coarse row ``rows[j, q]``
+    found among every ``row_step``-th row, refined to the darkest row between):
     n×k×8 float64 with, per :data:`FIELDS`,
 
     - ``centre``: sub-pixel row of the dark spot: centroid of the darkness in a window
@@ -100,7 +106,10 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, base_gap: in
 
     Darkness is 1 − value / base(r), the base interpolated linearly between the two
     bands (so a brightness gradient across the gap — a glare edge — does not tilt it).
-    NaN where the slot is unused.
+    NaN where the slot is unused, or where the spot is clearly not dark enough: its
+    rough depth ``ratio`` (from :func:`dark_candidates`) above ``max_depth`` + 0.25, or
+    its refined value over the brighter of the two pixels ``base_gap + base_rows // 2``
+    rows away above ``max_depth`` + 0.15 (most texture candidates: no profile needed).
     """
     h = image.shape[0]
     n, k = rows.shape
@@ -113,15 +122,23 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, base_gap: in
         c = cols[j]
         for q in range(k):
             r0 = rows[j, q]
-            if r0 < 0:
+            if r0 < 0 or ratio[j, q] > max_depth + 0.25:
                 continue
-            # full-resolution minimum among the neighbouring rows
+            # full-resolution minimum among the rows between the coarse samples
             rmin = r0
             vmin = image[r0, c]
-            for r in range(max(r0 - 1, 0), min(r0 + 2, h)):
+            for r in range(max(r0 - row_step + 1, 0), min(r0 + row_step, h)):
                 if image[r, c] < vmin:
                     vmin = image[r, c]
                     rmin = r
+            probe = base_gap + base_rows // 2
+            lit = 1.0
+            if rmin >= probe:
+                lit = max(lit, float(image[rmin - probe, c]))
+            if rmin + probe < h:
+                lit = max(lit, float(image[rmin + probe, c]))
+            if vmin > (max_depth + 0.15) * lit:
+                continue
             nu = nl = 0
             sat = 0
             for t in range(base_rows):
@@ -284,3 +301,48 @@ def link_tracks(u: np.ndarray, v: np.ndarray, ok: np.ndarray, tol: float, tol_sl
                 open_ids[n_open] = t
                 n_open += 1
     return tid
+
+
+@_jit
+def local_median(x: np.ndarray, half: int) -> np.ndarray:
+    """Median of x over ±half neighbours (the ends use what they have)."""
+    n = x.size
+    out = np.empty(n)
+    buf = np.empty(2 * half + 1)
+    for i in range(n):
+        lo, hi = max(i - half, 0), min(i + half + 1, n)
+        m = hi - lo
+        for k in range(m):
+            buf[k] = x[lo + k]
+        out[i] = _median(buf[:m])
+    return out
+
+
+@_jit
+def _ramp(x: float, start: float, width: float) -> float:
+    return min(max(1.0 - (x - start) / width, 0.0), 1.0)
+
+
+@_jit
+def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: np.ndarray,
+               base_asym: np.ndarray, half: int = 5) -> np.ndarray:
+    """Per chain point, 0..1 (see :func:`core.groove._confidence`): 1 up to 1.3× the
+    reference half-darkness width, 1.35× the reference integral, 0.25 px asymmetry, 0.2
+    shallower than the groove's median depth and 15 % light imbalance, falling linearly
+    to 0 at 1.8×, 1.95×, 0.75 px, 0.5 and 45 %. The references: the narrower of the local
+    (±``half`` points) and the whole chain's median."""
+    n = fwhm.size
+    out = np.zeros(n)
+    if n == 0:
+        return out
+    med_w = _median(fwhm.copy())
+    med_i = _median(integral.copy())
+    med_d = _median(depth.copy())
+    loc_w = local_median(fwhm, half)
+    loc_i = local_median(integral, half)
+    for i in range(n):
+        rw = fwhm[i] / max(min(loc_w[i], med_w), 0.5)
+        ri = integral[i] / max(min(loc_i[i], med_i), 0.2)
+        out[i] = (_ramp(rw, 1.3, 0.5) * _ramp(ri, 1.35, 0.6) * _ramp(asym[i], 0.25, 0.5)
+                  * _ramp(depth[i] - med_d, 0.2, 0.3) * _ramp(base_asym[i], 0.15, 0.3))
+    return out

@@ -47,6 +47,7 @@ class FusionParams:
     # a high-low step: each plate's surface is fitted on its own side of the gap; where
     # the two planes are this far apart at the ray, the seam point is placed between them
     step_threshold_mm: float | None = 0.02  # (None: one plane across the gap, the paper)
+    gross_outlier_mm: float = 1.0  # depth off a robust surface through all the points
 
     @classmethod
     def paper(cls) -> FusionParams:
@@ -170,6 +171,14 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     # the picked pixels with enough points near them along the groove
     order = np.argsort(x)
     P, x, signed = P[order], x[order], signed[order]
+    # gross outliers (a stray reflection triangulated mm off the surface): points far
+    # from a robust quadratic surface through all of them (depth over the normalized
+    # image coordinates; curved parts stay well inside the limit over one view)
+    if len(P) >= 15:
+        sane = _depth_inliers(P, p.gross_outlier_mm)
+        P, x, signed = P[sane], x[sane], signed[sane]
+        if len(P) < p.min_points:
+            return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
     origin = P.mean(axis=0)  # moments are taken about a point near the data (conditioning)
     reach_x = 1.2 * reach / origin[2]
     # each picked pixel's candidates: the points within reach along the groove
@@ -210,6 +219,24 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     conf = groove.confidence[pick] if len(groove.confidence) == n_px else np.where(
         groove.interpolated[pick], 0.0, 1.0)
     return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre, "", step, conf)
+
+
+def _depth_inliers(P: NDArray, limit_mm: float, rounds: int = 4) -> NDArray[np.bool_]:
+    """Mask of the points (N×3, camera frame) within ``limit_mm`` of a depth surface
+    z = quadratic(x/z, y/z) fitted robustly (each round refits to the points within
+    max(3 × the inliers' median deviation, ``limit_mm``) of the last fit)."""
+    u, v = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
+    A = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
+    # start from the median depth (a least-squares start would lean toward the outliers)
+    dev = np.abs(P[:, 2] - np.median(P[:, 2]))
+    keep = dev <= max(3.0 * float(np.median(dev)), limit_mm)
+    for _ in range(rounds):
+        if np.count_nonzero(keep) < 6:
+            break
+        coef, *_ = np.linalg.lstsq(A[keep], P[keep, 2], rcond=None)
+        dev = np.abs(A @ coef - P[:, 2])
+        keep = dev <= max(3.0 * float(np.median(dev[keep])), limit_mm)
+    return dev <= limit_mm
 
 
 def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: NDArray,

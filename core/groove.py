@@ -48,6 +48,7 @@ class GrooveParams:
 
     mode: Literal["improved", "paper"] = "improved"
     column_step: int = 4  # px between sampled columns (improved)
+    row_step: int = 4  # rows between the samples of the candidate search (then refined)
     # improved: a candidate's darkest pixel must be below this fraction of the local base
     max_depth_ratio: float = 0.6
     candidates: int = 4  # dark spots kept per column
@@ -152,9 +153,11 @@ class _Candidates:
 
 def _candidates(image: np.ndarray, cols: np.ndarray, p: GrooveParams) -> _Candidates:
     full = float(np.iinfo(image.dtype).max)
-    rows = _gp.dark_candidates(image, cols, 2, p.candidates, p.candidate_separation,
-                               p.base_gap + p.base_rows // 2, p.min_base_fraction * full)
-    prof = _gp.profiles(image, cols, rows, p.base_gap, p.base_rows, p.window, 0.98 * full)
+    rows, ratio = _gp.dark_candidates(image, cols, p.row_step, p.candidates,
+                               p.candidate_separation, p.base_gap + p.base_rows // 2,
+                               p.min_base_fraction * full)
+    prof = _gp.profiles(image, cols, rows, ratio, p.row_step, p.base_gap, p.base_rows,
+                        p.window, 0.98 * full, p.max_depth_ratio)
     return _Candidates(*(prof[..., i] for i in range(len(_gp.FIELDS))))
 
 
@@ -167,18 +170,30 @@ class _Track:
 
 
 def _tracks(tid: np.ndarray, depth: np.ndarray) -> list[_Track]:
-    """The tracklets of :func:`core._groove_profile.link_tracks` with ≥ 2 points."""
+    """The tracklets of :func:`core._groove_profile.link_tracks` with ≥ 2 points
+    (``depth``: their mean depth)."""
     jj, qq = np.nonzero(tid >= 0)
     ids = tid[jj, qq]
     order = np.lexsort((jj, ids))
     jj, qq, ids = jj[order], qq[order], ids[order]
-    cuts = np.flatnonzero(np.diff(ids)) + 1
+    starts = np.r_[0, np.flatnonzero(np.diff(ids)) + 1]
+    sizes = np.diff(np.r_[starts, ids.size])
+    dark = 1.0 - depth[jj, qq]
+    strength = np.add.reduceat(dark, starts) if ids.size else np.zeros(0)
     out = []
-    for js, qs in zip(np.split(jj, cuts), np.split(qq, cuts), strict=True):
-        if js.size >= 2:
-            d = depth[js, qs]
-            out.append(_Track(js, qs, float(np.sum(1.0 - d)), float(np.median(d))))
+    for a, k, st in zip(starts.tolist(), sizes.tolist(), strength.tolist(), strict=True):
+        if k >= 2:
+            out.append(_Track(jj[a:a + k], qq[a:a + k], st, 1.0 - st / k))
     return out
+
+
+def _line(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Least-squares line y = slope·x + intercept (closed form; ≥ 2 distinct x)."""
+    xm, ym = float(x.mean()), float(y.mean())
+    dx = x - xm
+    sxx = float(dx @ dx)
+    slope = float(dx @ (y - ym)) / sxx if sxx > 0 else 0.0
+    return slope, ym - slope * xm
 
 
 def _end_line(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[float, float]:
@@ -186,7 +201,7 @@ def _end_line(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[flo
     uu, vv = (u[:k], v[:k]) if left else (u[-k:], v[-k:])
     if uu.size < 2:
         return 0.0, float(vv[0] if left else vv[-1])
-    slope, icpt = np.polyfit(uu, vv, 1)
+    slope, icpt = _line(uu, vv)
     end_u = uu[0] if left else uu[-1]
     return float(slope), float(slope * end_u + icpt)
 
@@ -200,46 +215,57 @@ def _chain_from(seed: int, tracks: list[_Track], u: np.ndarray, v: np.ndarray,
     beyond the crossing: the straight continuation wins. Also returns the sum of the
     joins' misfits (residual / tolerance)."""
     t0 = tracks[seed]
-    js, qs = list(t0.j), list(t0.q)
+    pieces = [(t0.j, t0.q)]
     step = float(u[1] - u[0]) if u.size > 1 else 1.0
-    used = {seed}
+    first = np.array([t.j[0] for t in tracks])
+    last = np.array([t.j[-1] for t in tracks])
+    usable = np.array([t.depth <= t0.depth + 0.2 for t in tracks])
+    usable[seed] = False
     misfit = 0.0
     for direction in (1, -1):
         while True:
-            cj = np.array(js)
-            cv = v[cj, np.array(qs)]
-            slope, v_end = _end_line(u[cj], cv, left=direction < 0)
-            end_j = cj[0] if direction < 0 else cj[-1]
+            near = pieces[-2:] if direction > 0 else pieces[:2]  # ≥ 6 points, mostly
+            edge_j = np.concatenate([pc[0] for pc in near])
+            edge_q = np.concatenate([pc[1] for pc in near])
+            cj = edge_j[-6:] if direction > 0 else edge_j[:6]
+            cq = edge_q[-6:] if direction > 0 else edge_q[:6]
+            slope, v_end = _end_line(u[cj], v[cj, cq], left=direction < 0)
+            end_j = int(cj[-1] if direction > 0 else cj[0])
+            reach = (last > end_j) if direction > 0 else (first < end_j)
+            cand = np.flatnonzero(usable & reach)
+            best: tuple[float, float, int, np.ndarray, np.ndarray] | None = None
             options = []
-            for i, t in enumerate(tracks):
-                if i in used or t.depth > t0.depth + 0.2:
+            for i in cand.tolist():
+                t = tracks[i]
+                if (direction > 0 and first[i] > end_j) or (direction < 0 and last[i] < end_j):
+                    bj, bq = t.j, t.q  # wholly beyond the end: no copy to cut
+                else:
+                    beyond = t.j > end_j if direction > 0 else t.j < end_j
+                    bj, bq = t.j[beyond], t.q[beyond]
+                if bj.size < 2:
                     continue
-                beyond = t.j < end_j if direction < 0 else t.j > end_j
-                if np.count_nonzero(beyond) < 2:
-                    continue
-                bj, bq = t.j[beyond], t.q[beyond]
-                near = -1 if direction < 0 else 0
-                gap = abs(u[bj[near]] - u[end_j])
-                pred = v_end + slope * (u[bj[near]] - u[end_j])
+                k = 0 if direction > 0 else -1
+                du = u[bj[k]] - u[end_j]
+                gap = abs(du)
                 tol = p.link_tolerance_px + 0.04 * gap + 0.5 * np.sqrt(gap)
-                resid = abs(v[bj[near], bq[near]] - pred)
-                substantial = gap <= 3 * step or bj.size >= min(3 + gap / (10 * step), 8)
-                if resid <= tol and substantial:
+                resid = abs(v[bj[k], bq[k]] - (v_end + slope * du))
+                if resid <= tol and (gap <= 3 * step or bj.size >= min(3 + gap / (10 * step),
+                                                                       8)):
                     options.append((resid / tol, gap, i, bj, bq))
-            if not options:
+            if options:
+                gap_best = min(o[1] for o in options)
+                best = min(options, key=lambda o: o[0] + 0.5 * (o[1] - gap_best) / (8 * step))
+            if best is None:
                 break
-            gap_best = min(o[1] for o in options)
-            fit, _, i, bj, bq = min(options, key=lambda o: o[0] + 0.5 * (o[1] - gap_best)
-                                    / (8 * step))
-            used.add(i)
+            fit, _, i, bj, bq = best
+            usable[i] = False
             misfit += fit
             if direction > 0:
-                js += list(bj)
-                qs += list(bq)
+                pieces.append((bj, bq))
             else:
-                js = list(bj) + js
-                qs = list(bq) + qs
-    return np.array(js, np.intp), np.array(qs, np.intp), misfit
+                pieces.insert(0, (bj, bq))
+    return (np.concatenate([pc[0] for pc in pieces]).astype(np.intp),
+            np.concatenate([pc[1] for pc in pieces]).astype(np.intp), misfit)
 
 
 def _chain(tracks: list[_Track], u: np.ndarray, v: np.ndarray, depth: np.ndarray,
@@ -260,14 +286,6 @@ def _chain(tracks: list[_Track], u: np.ndarray, v: np.ndarray, depth: np.ndarray
     return best
 
 
-def _local_median(x: np.ndarray, half: int = 5) -> np.ndarray:
-    """Median of x over ±half neighbours (the ends repeat their last value)."""
-    if x.size == 0:
-        return x.copy()
-    win = np.lib.stride_tricks.sliding_window_view(np.pad(x, half, mode="edge"), 2 * half + 1)
-    return np.median(win, axis=1)
-
-
 def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
                 ) -> np.ndarray:
     """Per chain point, 0..1: the profile against its neighbours along the chain — width
@@ -275,22 +293,11 @@ def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
     the groove's and the balance of the light on its two sides. A crossing scratch, a
     tack's rim or a glare edge lowers it; a narrowing gap (narrow, shallower, symmetric)
     and light saturated on both sides (symmetric) do not."""
-    fwhm, integ = c.fwhm[js, qs], c.integral[js, qs]
-    depth = c.depth[js, qs]
-    # against the narrower of the local and the whole chain's width: a scratch running
-    # beside the gap over many columns widens the local median too; a narrowing gap
-    # only ever gets narrower
-    ratio_w = fwhm / np.maximum(np.minimum(_local_median(fwhm), np.median(fwhm)), 0.5)
-    ratio_i = integ / np.maximum(np.minimum(_local_median(integ), np.median(integ)), 0.2)
-    groove_depth = float(np.median(depth))
-
-    def ramp(x: np.ndarray, start: float, width: float) -> np.ndarray:
-        return np.clip(1.0 - (x - start) / width, 0.0, 1.0)
-
-    conf = (ramp(ratio_w, 1.3, 0.5) * ramp(ratio_i, 1.35, 0.6)
-            * ramp(c.asym[js, qs], 0.25, 0.5)
-            * ramp(depth - groove_depth, 0.2, 0.3)
-            * ramp(c.base_asym[js, qs], 0.15, 0.3))
+    # (compiled: against the narrower of the local and the whole chain's width — a
+    # scratch running beside the gap over many columns widens the local median too; a
+    # narrowing gap only ever gets narrower)
+    conf = _gp.confidence(c.fwhm[js, qs], c.integral[js, qs], c.depth[js, qs],
+                          c.asym[js, qs], c.base_asym[js, qs])
     return np.nan_to_num(conf, nan=0.0)
 
 
@@ -417,19 +424,23 @@ def _repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int =
     v[centre[off_curve]] = pred[off_curve]
     # the first and last ``half`` points have no neighbours on one side: a line through
     # the next points 2..k+1 samples inward (a scratch crossing at the image's edge)
-    for i in [*range(min(half, n)), *range(max(n - half, half), n)]:
-        inward = 1 if i < half else -1
-        idx = i + inward * np.arange(skip + 1, skip + 1 + 8)
-        if idx.min() < 0 or idx.max() >= n or keep[i] or not rows[0] <= v[i] <= rows[1]:
-            continue
-        du = u[idx] - u[i]
-        if np.any(np.abs(np.abs(np.diff(du)) - step) > 1e-6 * step):
-            continue  # not uniformly spaced
-        coef = np.polyfit(du, v[idx], 1)
-        fit_rms = float(np.sqrt(np.mean((np.polyval(coef, du) - v[idx]) ** 2)))
-        if fit_rms < 0.35 and abs(v[i] - coef[1]) > limit_px:
-            bad[i] = True
-            v[i] = coef[1]
+    ends = np.r_[np.arange(min(half, n)), np.arange(max(n - half, half), n)]
+    inward = np.where(ends < half, 1, -1)
+    idx = ends[:, None] + inward[:, None] * np.arange(skip + 1, skip + 1 + 8)[None, :]
+    ok = (idx.min(axis=1) >= 0) & (idx.max(axis=1) < n)
+    ends, idx = ends[ok], idx[ok]
+    ok = ~keep[ends] & (v[ends] >= rows[0]) & (v[ends] <= rows[1])
+    du = u[idx] - u[ends][:, None]
+    ok &= np.all(np.abs(np.abs(np.diff(du, axis=1)) - step) <= 1e-6 * step, axis=1)
+    vv = v[idx]
+    dm = du - du.mean(axis=1, keepdims=True)
+    slope = np.einsum("ij,ij->i", dm, vv - vv.mean(axis=1, keepdims=True)) / np.maximum(
+        np.einsum("ij,ij->i", dm, dm), 1e-12)
+    icpt = vv.mean(axis=1) - slope * du.mean(axis=1)
+    fit_rms = np.sqrt(np.mean((slope[:, None] * du + icpt[:, None] - vv) ** 2, axis=1))
+    hit = ok & (fit_rms < 0.35) & (np.abs(v[ends] - icpt) > limit_px)
+    bad[ends[hit]] = True
+    v[ends[hit]] = icpt[hit]
     return v, bad
 
 
@@ -529,6 +540,8 @@ def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
         end_i = int(sel[0] if direction < 0 else sel[-1])
         if end_i != (0 if direction < 0 else span.size - 1):
             continue  # the chain's end is bridged: no measured end
+        if (direction < 0 and span[0] == 0) or (direction > 0 and span[-1] == u_all.size - 1):
+            continue  # the chain runs to the image's border
         sl, v_first = _end_line(u_span[sel], v_span[sel], left=True)
         v_at = v_first + sl * (u_span[end_i] - u_span[sel[0]])
         plate = float(np.median(c.base[js[-6:], qs[-6:]] if direction > 0
