@@ -37,7 +37,7 @@ class FusionParams:
     sigma_mm: float = 0.6  # Gaussian weight of a laser point by its distance to the ray
     support_mm: float = 3.0  # points farther from the ray are ignored (and beyond 3σ)
     min_points: int = 12
-    min_weight: float = 10.0  # sum of weights a pixel needs: points close to its ray
+    min_weight: float = 15.0  # sum of weights a pixel needs: points close to its ray
     normal_field_mm: float | None = 3.0  # radius of the normal-field fit (None: off)
     pixel_step: int = 48  # evaluate a groove pixel every n px along u (0.6 mm)
     min_spread_mm: float = 0.25  # the points must span a surface, not a line
@@ -47,13 +47,18 @@ class FusionParams:
     # a high-low step: each plate's surface is fitted on its own side of the gap; where
     # the two planes are this far apart at the ray, the seam point is placed between them
     step_threshold_mm: float | None = 0.02  # (None: one plane across the gap, the paper)
+    max_centroid_offset_mm: float | None = 0.6  # support's centroid from the ray (None: off)
+    refit_with_field: bool = True  # the point from the smoothed normal (else its own)
+    step_two_sided_only: bool = True  # across a step, a point needs both plates' fits
+    step_side_weight: float = 5.0  # weight each plate's fit needs near the ray
     gross_outlier_mm: float = 1.0  # depth off a robust surface through all the points
 
     @classmethod
     def paper(cls) -> FusionParams:
         """The paper's Gaussian-weighted plane fit."""
         return cls(sigma_mm=0.8, support_mm=2.5, min_weight=0.0, robust_iterations=0,
-                   groove_clearance_px=0.0, normal_field_mm=None, step_threshold_mm=None)
+                   groove_clearance_px=0.0, normal_field_mm=None, step_threshold_mm=None,
+                   max_centroid_offset_mm=None, gross_outlier_mm=np.inf)
 
 
 @dataclass(frozen=True)
@@ -199,9 +204,17 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         good = ((count >= p.min_points) & (var1 >= p.min_spread_mm**2)
                 & (wsum >= p.min_weight) & (np.abs(denom) > 1e-6))
     step = np.full(len(pick), np.nan)
+    stepped = np.zeros(len(pick), bool)
     if p.step_threshold_mm is not None:
-        c, n, good, step, var = _two_plates(P, x, signed, origin, gx[supported], reach_x,
-                                            unit, reach, p, c, n, good, var, rays)
+        c, n, good, step, var, stepped = _two_plates(P, x, signed, origin, gx[supported],
+                                                     reach_x, unit, reach, p, c, n, good,
+                                                     var, rays)
+    if p.max_centroid_offset_mm is not None:
+        # support lopsided along the groove (the end of the laser's coverage): the
+        # height at the ray would rest on an extrapolated tilt, so no point there
+        off_ray = np.linalg.norm(c - np.einsum("ij,ij->i", c, unit)[:, None] * unit, axis=1)
+        with np.errstate(invalid="ignore"):
+            good &= off_ray <= p.max_centroid_offset_mm
     if not np.any(count >= p.min_points):
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     if not np.any(good):
@@ -214,6 +227,14 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     if p.normal_field_mm:
         normals = _planefit.normal_field(c[good], normals, X, wsum, p.normal_field_mm,
                                          0.05, 6)
+        # the ray meets the plane of the smoothed normal through each fit's centroid: a
+        # fit's own tilt (few or biased points, one-sided support across a step) would
+        # move the point by the tilt times the centroid's distance from the ray
+        sg = stepped[good] | p.refit_with_field
+        if np.any(sg):
+            r_s, c_s, n_s = rays[good][sg], c[good][sg], normals[sg]
+            X[sg] = r_s * (np.einsum("ij,ij->i", n_s, c_s)
+                           / np.einsum("ij,ij->i", n_s, r_s))[:, None]
     widths = _gap_widths(groove.width_px[pick], ends0[good], ends1[good], X, normals)
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
     conf = groove.confidence[pick] if len(groove.confidence) == n_px else np.where(
@@ -242,14 +263,15 @@ def _depth_inliers(P: NDArray, limit_mm: float, rounds: int = 4) -> NDArray[np.b
 def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: NDArray,
                 reach_x: float, unit: NDArray, reach: float, p: FusionParams, c: NDArray,
                 n: NDArray, good: NDArray, var: NDArray, rays: NDArray
-                ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
+                ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
     """Each plate's plane fitted on its own side of the gap, and the step between them at
     each ray (signed along their mean normal). When the frame's median step exceeds the
     threshold, the plates are misaligned: where both sides have support the mid-plane
     replaces the joint fit (point between the two planes, normal their mean); where
     only one side has, that plate's plane moved by half the frame's step toward the
-    other. ``P``/``x``/``signed`` sorted by x. Returns (centroids, normals, good, step mm
-    (≥ 0; NaN without support on both sides), residual variance)."""
+    other. ``P``/``x``/``signed`` sorted by x. Returns (points on the seam's plane,
+    normals, good, step mm (≥ 0; NaN without support on both sides), residual variance,
+    mask of the pixels placed by this rule)."""
     half = max(p.min_points // 2, 6)
     fits, sides = [], []
     for side in (signed < 0, signed > 0):
@@ -262,7 +284,7 @@ def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: ND
             p.min_outlier_mm)
         with np.errstate(invalid="ignore"):  # one side spans half the support
             ok = (ks >= half) & (v1s >= (0.5 * p.min_spread_mm) ** 2) & (
-                ws >= 0.5 * p.min_weight)
+                ws >= p.step_side_weight)
         fits.append((cs + origin, ns, vs, ok))
     (ca, na, va, oka), (cb, nb, vb, okb) = fits
     both = oka & okb
@@ -282,24 +304,33 @@ def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: ND
         nm /= np.linalg.norm(nm, axis=1, keepdims=True)
         signed_step = np.where(both, np.einsum("ij,ij->i", nm, xb - xa), np.nan)
     step = np.abs(signed_step)
+    none = np.zeros(len(c), bool)
     if np.count_nonzero(both) < 2:
-        return c, n, good, step, var
+        return c, n, good, step, var, none
     frame_step = float(np.median(signed_step[both]))
     if abs(frame_step) <= (p.step_threshold_mm or 0.0):
-        return c, n, good, step, var
+        return c, n, good, step, var, none
     c, n, var = c.copy(), n.copy(), var.copy()
     only_a, only_b = oka & ~okb, okb & ~oka
-    c[both] = 0.5 * (xa[both] + xb[both])
+    # points on the mid-plane (for parallel plates: the centroids' midpoint)
+    c[both] = 0.5 * (ca[both] + cb[both])
     n[both] = nm[both]
     var[both] = 0.5 * (va[both] + vb[both])
-    c[only_a] = xa[only_a] + 0.5 * frame_step * na[only_a]
+    c[only_a] = ca[only_a] + 0.5 * frame_step * na[only_a]
     n[only_a] = na[only_a]
     var[only_a] = va[only_a]
-    c[only_b] = xb[only_b] - 0.5 * frame_step * nb[only_b]
+    c[only_b] = cb[only_b] - 0.5 * frame_step * nb[only_b]
     n[only_b] = nb[only_b]
     var[only_b] = vb[only_b]
+    # a point is only as good as its support is centred: where the centroids lie more
+    # than σ from the ray (the end of the laser's coverage) the height would come from
+    # an extrapolated tilt, so there is no point there
+    placed = both if p.step_two_sided_only else oka | okb
+    r_hat = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    off_ray = np.linalg.norm(c - np.einsum("ij,ij->i", c, r_hat)[:, None] * r_hat, axis=1)
+    placed &= off_ray <= p.sigma_mm
     step[~both & (oka | okb)] = abs(frame_step)
-    return c, n, oka | okb, step, var
+    return c, n, placed, step, var, placed
 
 
 def _gap_ends(groove: GrooveDetection, pick: NDArray) -> tuple[NDArray, NDArray]:

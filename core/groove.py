@@ -55,7 +55,7 @@ class GrooveParams:
     candidate_separation: int = 6  # rows between two candidates of a column
     max_width_factor: float = 2.0  # wider dark spots (× the groove's width) form no tracks
     seeds: int = 5  # chains grown from the strongest tracklets, the strongest kept
-    min_confidence: float = 0.5  # a column below it is bridged, not measured
+    min_confidence: float = 0.6  # a column below it is bridged, not measured
     base_gap: int = 12  # rows between the candidate and the bright bands beside it
     base_rows: int = 12  # rows of each bright band
     window: int = 8  # half window (rows) of the sub-pixel centroid and width
@@ -304,7 +304,8 @@ def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
 def _seam_end(image: np.ndarray, u_end: float, slope: float, v_end: float, direction: int,
               darkness: float, plate: float, p: GrooveParams) -> float | None:
     """Where the groove ends beyond a chain end at ``u_end`` (px; the chain's end line
-    ``v_end`` + ``slope``·Δu): scanning single columns outward up to three column steps,
+    ``v_end`` + ``slope``·Δu): scanning single columns outward up to six column steps
+    (columns near a plate's slanted edge are bridged: the light beside them is uneven),
     the u at which the darkness on the line falls to half the groove's ``darkness``
     (linear between the columns). None if it never does (the chain stopped for another
     reason), the image ends first, or a tack weld's bright bead follows on the line
@@ -320,12 +321,16 @@ def _seam_end(image: np.ndarray, u_end: float, slope: float, v_end: float, direc
         if not g + b <= r < h - g - b:
             return None
         col = image[:, uc].astype(np.float64)
-        base = max(float(np.median(np.r_[col[r - g - b:r - g], col[r + g + 1:r + g + b + 1]])),
-                   1.0)
-        return 1.0 - col[r - 1:r + 2].min() / base, col[r - 1:r + 2].mean() / plate
+        # the brighter band: near a plate's slanted edge the other may see the fixture
+        base = max(float(np.median(col[r - g - b:r - g])),
+                   float(np.median(col[r + g + 1:r + g + b + 1])), 1.0)
+        # the metal right beside the gap must be lit: beyond a plate's edge it is not
+        flank = min(col[r - p.window], col[r + p.window]) / plate
+        dark = 1.0 - col[r - 1:r + 2].min() / base if flank >= 0.5 else 0.0
+        return dark, col[r - 1:r + 2].mean() / plate
 
     prev_u, prev_d = u_end, darkness
-    for k in range(1, 3 * p.column_step + 1):
+    for k in range(1, 6 * p.column_step + 1):
         uc = int(round(u_end)) + direction * k
         got = column(uc)
         if got is None:

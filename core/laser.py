@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import median_filter
 
 from core.calibfile import Calibration
 from core.columns import brightest_rows
@@ -31,7 +32,8 @@ from core.columns import brightest_rows
 class StripeParams:
     column_step: int = 4
     min_peak: float = 40.0  # DN (8-bit scale) a stripe peak must reach
-    min_relative_peak: float = 0.3  # … and this fraction of the frame's stripe level
+    min_relative_peak: float = 0.5  # … and this fraction of the frame's stripe level (a
+    # stripe dimmed by a dark scratch under it has a biased centre)
     separation_px: int = 12  # rows between the two peaks of a column
     search_row_step: int = 4  # rows between samples of the coarse peak search (keep it
     # below the stripe's width along a column: the centroid is then full resolution)
@@ -39,9 +41,12 @@ class StripeParams:
     angle_range_deg: float = 25.0  # search around each plane's expected image direction
     hough_rho_px: float = 4.0
     fit_tolerance_px: float = 3.0  # final inlier distance to a stripe's fitted curve
+    piece_tolerance_px: float = 3.0  # inlier distance of a stripe piece's line (a step)
     # a high-low step between the plates breaks a stripe in two: a second piece is taken
     # when it runs parallel to the first, offset by at most this, beyond its end
     max_jump_px: float = 60.0
+    min_width_fraction: float = 0.6  # of the stripes' median width above half the peak
+    min_local_peak: float = 0.7  # of the neighbours' median peak along the stripe
 
 
 @dataclass(frozen=True)
@@ -123,7 +128,7 @@ class _Quadratic:
 def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
                   ) -> tuple[np.ndarray, ...]:
     """Two brightest, separated peaks per sampled column: (index into ``cols``, centre
-    row, peak value).
+    row, peak value, rows above half the peak).
 
     The peaks are searched on every ``search_row_step``-th row (a stripe is several
     pixels wide), their centroids computed on the full-resolution column around them.
@@ -132,7 +137,7 @@ def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
     n = cols.size
     rs = max(int(p.search_row_step), 1)
     idx = np.arange(n)
-    out_c, out_v, out_i = [], [], []
+    out_c, out_v, out_i, out_w = [], [], [], []
     win_half = p.window
     offs = np.arange(-win_half, win_half + 1)
     offs32 = offs.astype(np.float32)
@@ -154,7 +159,9 @@ def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
         out_c.append(idx[inside])
         out_v.append(centre[inside])
         out_i.append(peak[inside])
-    return np.concatenate(out_c), np.concatenate(out_v).astype(np.float64), np.concatenate(out_i)
+        out_w.append(np.count_nonzero(wts > 0, axis=1)[inside])
+    return (np.concatenate(out_c), np.concatenate(out_v).astype(np.float64),
+            np.concatenate(out_i), np.concatenate(out_w))
 
 
 def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
@@ -192,6 +199,16 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     return free[inl], quad
 
 
+def _bright_enough(peak: np.ndarray, p: StripeParams) -> np.ndarray:
+    """Mask of a stripe's points (in order along it) whose peak reaches
+    ``min_local_peak`` of the median of their neighbours along the stripe: where the
+    stripe runs over a dark scratch it dims, and where the scratch covers part of its
+    profile the centre is biased by pixels."""
+    if peak.size < 5:
+        return np.ones(peak.size, bool)
+    return peak >= p.min_local_peak * median_filter(peak, size=9, mode="nearest")
+
+
 def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: _Quadratic,
                  p: StripeParams, taken: np.ndarray, max_gap_px: float = 64.0
                  ) -> tuple[np.ndarray, _Quadratic]:
@@ -208,7 +225,7 @@ def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: _Quadratic
         return inl, quad
     quad = _Quadratic.fit(u[run], v[run])
     free = np.flatnonzero(~taken)
-    near = free[np.abs(quad(u[free]) - v[free]) <= p.fit_tolerance_px]
+    near = free[np.abs(quad(u[free]) - v[free]) <= p.piece_tolerance_px]
     near = near[np.argsort(u[near])]
     # only the peaks that continue the run without a hole
     pos = np.searchsorted(u[near], [u[run[0]], u[run[-1]]])
@@ -261,7 +278,7 @@ def _second_piece(u: np.ndarray, v: np.ndarray, first: np.ndarray, quad: _Quadra
                 sel = none
                 break
             resid = np.abs(np.polyval(coef, along) - across)
-            sel = np.flatnonzero(cand & (resid <= p.fit_tolerance_px))
+            sel = np.flatnonzero(cand & (resid <= p.piece_tolerance_px))
         if sel.size >= 8 and sel.size > best.size:
             best = free[sel]
     return best
@@ -275,15 +292,20 @@ def _check_image(image: np.ndarray) -> None:
 
 
 def _strong_peaks(image: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]:
-    """Column peaks (u, v px; peak on the 8-bit scale) and the mask of the weak ones."""
+    """Column peaks (u, v px; peak on the 8-bit scale) and the mask of the weak ones
+    (faint, or narrower than the stripes are)."""
     scale = 255.0 / np.iinfo(image.dtype).max
     step = max(int(p.column_step), 1)
     u_cols = np.arange(0, image.shape[1], step, dtype=np.float64)
-    c, v, peak = _column_peaks(image, u_cols.astype(np.intp), p)
+    c, v, peak, width = _column_peaks(image, u_cols.astype(np.intp), p)
     peak = peak * scale
     k90 = int(0.9 * (peak.size - 1))
     level = float(np.partition(peak, k90)[k90]) if peak.size else 0.0  # 90th percentile
     strong = peak >= max(p.min_peak, p.min_relative_peak * level)
+    # a profile cut on one side (the stripe running over a dark scratch's edge) is
+    # narrower than the stripe, and its centre biased: not a stripe point
+    if np.count_nonzero(strong) >= 10:
+        strong &= width >= p.min_width_fraction * float(np.median(width[strong]))
     return u_cols[c], v, peak, ~strong
 
 
@@ -314,6 +336,7 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
             inl = np.concatenate([inl, _second_piece(u, v, inl, quad, p, taken)])
         taken[inl] = True
         order = inl[np.argsort(u[inl])]
+        order = order[_bright_enough(peak[order], p)]
         stripes.append(Stripe(int(i), np.stack([u[order], v[order]], axis=1), peak[order]))
     stripes.sort(key=lambda s: s.plane)
     if len(curves) == 2:
