@@ -98,7 +98,8 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
       of the spot's own width centred on it (iterated, fractional edges), so that
       texture beside the gap does not pull it;
     - ``depth``: darkest pixel / local base; ``fwhm``: rows between the half-darkness
-      crossings; ``integral``: Σ darkness over ±``window`` rows (px: width × darkness);
+      crossings; ``integral``: Σ darkness (px: width × darkness) over the spot's own
+      width plus 2 px either side (within ±``window`` rows);
     - ``asym``: |half-darkness midpoint − centroid| (px; 0 for a symmetric profile);
     - ``base``: mean of the bright bands' medians above and below (the local light),
       ``base_asym`` their relative difference, ``saturated`` the fraction of band pixels
@@ -160,7 +161,6 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
             bl = max(bl, 1.0)
             cu = -(base_gap + 0.5 * (base_rows + 1))  # band centres, rows from rmin
             cl = -cu
-            integral = 0.0
             peak = 0.0
             for t in range(-w, w + 1):
                 r = rmin + t
@@ -169,7 +169,6 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
                     continue
                 base = bu + (bl - bu) * (t - cu) / (cl - cu)
                 dv = 1.0 - image[r, c] / base
-                integral += dv
                 d[t + w] = dv
                 if dv > peak:
                     peak = dv
@@ -202,11 +201,16 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
                 if sw <= 0.0:
                     break
                 cen = st / sw
+            # the darkness integral over the gap's own width and its blur (texture and
+            # specks farther out would add to it)
+            own = 0.0
+            for t in range(-w, w + 1):
+                own += d[t + w] * min(max(hw + 2.5 - abs(t - cen), 0.0), 1.0)
             o = out[j, q]
             o[0] = rmin + cen
             o[1] = depth
             o[2] = xr - xl
-            o[3] = integral
+            o[3] = own
             o[4] = abs(mid - cen)
             o[5] = 0.5 * (bu + bl)
             o[6] = abs(bu - bl) / max(bu, bl)

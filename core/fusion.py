@@ -48,6 +48,7 @@ class FusionParams:
     # the two planes are this far apart at the ray, the seam point is placed between them
     step_threshold_mm: float | None = 0.02  # (None: one plane across the gap, the paper)
     max_centroid_offset_mm: float | None = 0.6  # support's centroid from the ray (None: off)
+    two_sided_support: bool = True  # laser points before and after the pixel, along it
     refit_with_field: bool = True  # the point from the smoothed normal (else its own)
     step_two_sided_only: bool = True  # across a step, a point needs both plates' fits
     step_side_weight: float = 5.0  # weight each plate's fit needs near the ray
@@ -58,7 +59,8 @@ class FusionParams:
         """The paper's Gaussian-weighted plane fit."""
         return cls(sigma_mm=0.8, support_mm=2.5, min_weight=0.0, robust_iterations=0,
                    groove_clearance_px=0.0, normal_field_mm=None, step_threshold_mm=None,
-                   max_centroid_offset_mm=None, gross_outlier_mm=np.inf)
+                   max_centroid_offset_mm=None, gross_outlier_mm=np.inf,
+                   two_sided_support=False, refit_with_field=False)
 
 
 @dataclass(frozen=True)
@@ -189,7 +191,13 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     # each picked pixel's candidates: the points within reach along the groove
     lo = np.searchsorted(x, gx - reach_x, side="left")
     hi = np.searchsorted(x, gx + reach_x, side="right")
-    supported = np.flatnonzero(hi - lo >= p.min_points)
+    supported = hi - lo >= p.min_points
+    if p.two_sided_support:
+        # laser points on both sides along the groove: beyond the end of the laser's
+        # coverage a fit is one-sided and its tilt extrapolated
+        mid = np.searchsorted(x, gx)
+        supported &= (mid - lo >= 3) & (hi - mid >= 3)
+    supported = np.flatnonzero(supported)
     if supported.size == 0:
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     pick, rays = pick[supported], rays[supported]
