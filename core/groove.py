@@ -324,8 +324,10 @@ def _seam_end(image: np.ndarray, u_end: float, slope: float, v_end: float, direc
         # the brighter band: near a plate's slanted edge the other may see the fixture
         base = max(float(np.median(col[r - g - b:r - g])),
                    float(np.median(col[r + g + 1:r + g + b + 1])), 1.0)
-        # the metal right beside the gap must be lit: beyond a plate's edge it is not
-        flank = min(col[r - p.window], col[r + p.window]) / plate
+        # beyond a plate's edge nothing around the line is lit (a dark scratch beside
+        # the gap leaves the farther rows lit)
+        flank = max(col[r - p.window], col[r + p.window], col[r - g - b], col[r + g + b]
+                    ) / plate
         dark = 1.0 - col[r - 1:r + 2].min() / base if flank >= 0.5 else 0.0
         return dark, col[r - 1:r + 2].mean() / plate
 
@@ -374,8 +376,8 @@ def _refine_corners(u: np.ndarray, v: np.ndarray, k: int = 3, min_turn_deg: floa
         i = int(run[np.argmax(turn[run])])
         left = np.arange(max(i - k - arm, 0), i - k)
         right = np.arange(i + k + 1, min(i + k + 1 + arm, u.size))
-        if left.size < 3 or right.size < 3:
-            continue
+        if left.size < 6 or right.size < 6:
+            continue  # (a short arm at the image's edge: as likely a crossing scratch)
         ml, bl = np.polyfit(u[left], v[left], 1)
         mr, br = np.polyfit(u[right], v[right], 1)
         if abs(ml - mr) < 1e-6:
@@ -407,7 +409,7 @@ def _repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int =
     away on each side (so up to three bad points in a row do not hide each other;
     uniformly spaced stretches only): a point that a crossing scratch or a speck pulled
     off the curve is replaced by the fit. The chain's first and last ``half`` points are
-    checked against a line through the next points inward, unless they lie outside
+    checked against a line through the 8 points just inside them, unless they lie outside
     ``rows`` (v range where a centroid is not clipped by the image's border)."""
     n = u.size
     bad = np.zeros(n, bool)
@@ -428,24 +430,23 @@ def _repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int =
     v = v.copy()
     v[centre[off_curve]] = pred[off_curve]
     # the first and last ``half`` points have no neighbours on one side: a line through
-    # the next points 2..k+1 samples inward (a scratch crossing at the image's edge)
-    ends = np.r_[np.arange(min(half, n)), np.arange(max(n - half, half), n)]
-    inward = np.where(ends < half, 1, -1)
-    idx = ends[:, None] + inward[:, None] * np.arange(skip + 1, skip + 1 + 8)[None, :]
-    ok = (idx.min(axis=1) >= 0) & (idx.max(axis=1) < n)
-    ends, idx = ends[ok], idx[ok]
-    ok = ~keep[ends] & (v[ends] >= rows[0]) & (v[ends] <= rows[1])
-    du = u[idx] - u[ends][:, None]
-    ok &= np.all(np.abs(np.abs(np.diff(du, axis=1)) - step) <= 1e-6 * step, axis=1)
-    vv = v[idx]
-    dm = du - du.mean(axis=1, keepdims=True)
-    slope = np.einsum("ij,ij->i", dm, vv - vv.mean(axis=1, keepdims=True)) / np.maximum(
-        np.einsum("ij,ij->i", dm, dm), 1e-12)
-    icpt = vv.mean(axis=1) - slope * du.mean(axis=1)
-    fit_rms = np.sqrt(np.mean((slope[:, None] * du + icpt[:, None] - vv) ** 2, axis=1))
-    hit = ok & (fit_rms < 0.35) & (np.abs(v[ends] - icpt) > limit_px)
-    bad[ends[hit]] = True
-    v[ends[hit]] = icpt[hit]
+    # the 8 measured points just inside the end zone (a scratch crossing at the image's
+    # edge can cover the whole zone and bridge the points next to it)
+    measured = ~keep
+    z = min(2 * half, n // 3)  # the end zone: a crossing's merged stretch near the edge
+    for zone, inner in ((np.arange(z), np.arange(z, n)),
+                        (np.arange(n - z, n), np.arange(n - z - 1, -1, -1))):
+        ref = inner[measured[inner]][:8]
+        if ref.size < 5:
+            continue
+        slope, icpt = _line(u[ref], v[ref])
+        if float(np.sqrt(np.mean((slope * u[ref] + icpt - v[ref]) ** 2))) >= 0.35:
+            continue
+        zone = zone[measured[zone] & (v[zone] >= rows[0]) & (v[zone] <= rows[1])]
+        line = slope * u[zone] + icpt
+        hit = np.abs(v[zone] - line) > limit_px
+        bad[zone[hit]] = True
+        v[zone[hit]] = line[hit]
     return v, bad
 
 
@@ -547,14 +548,16 @@ def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
             continue  # the chain's end is bridged: no measured end
         if (direction < 0 and span[0] == 0) or (direction > 0 and span[-1] == u_all.size - 1):
             continue  # the chain runs to the image's border
+        if (direction < 0 and span[0] != js[0]) or (direction > 0 and span[-1] != js[-1]):
+            continue  # the chain goes on beyond, unmeasured (bridged): not the seam's end
         sl, v_first = _end_line(u_span[sel], v_span[sel], left=True)
         v_at = v_first + sl * (u_span[end_i] - u_span[sel[0]])
         plate = float(np.median(c.base[js[-6:], qs[-6:]] if direction > 0
                                 else c.base[js[:6], qs[:6]]))
         u_e = _seam_end(image, float(u_span[end_i]), sl, float(v_at), direction, darkness,
                         plate, p)
-        if u_e is None:
-            continue
+        if u_e is None or not 2 * step <= u_e <= w - 1 - 2 * step:
+            continue  # (within two columns of the border an end is not told from it)
         ends[side] = True
         row = np.array([[u_e, v_at + sl * (u_e - u_span[end_i])]])
         cf = conf_span[end_i]

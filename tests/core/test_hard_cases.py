@@ -115,22 +115,16 @@ def _rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(a**2)))
 
 
-KNOWN_OPEN = pytest.mark.xfail(
-    strict=True, reason="issue 15 open: near a plate's edge (the laser cross on the dark "
-    "fixture) a few fused points take stray laser points, mm off (seed 113)")
-
-
-@pytest.mark.parametrize("name", [n if n != "ends" else pytest.param(n, marks=KNOWN_OPEN)
-                                  for n in HARD])
+@pytest.mark.parametrize("name", HARD)
 def test_the_3d_seam_on_hard_surfaces_meets_the_targets(name: str) -> None:
-    """3D RMS ≤ 0.005 mm and normals ≤ 0.3° RMS on every hard case, crossing scratches and
-    the high-low step included; worst ≤ 0.015 mm (across the high-low step 0.03 mm: the
-    issue's 0.015 is not met there yet). The paper's pipeline fails on the cases the
-    improved one claims (scratches: position; high-low: normals)."""
+    """3D RMS ≤ 0.005 mm, worst ≤ 0.015 mm and normals ≤ 0.3° RMS on every hard case,
+    crossing scratches, the high-low step and the plates' edges included. The paper's
+    pipeline fails on the cases the improved one claims (scratches: position; high-low:
+    normals)."""
     seed = HELD_OUT[name]
     f = _fused(name, seed, "improved")
     assert _rms(f["e3"]) <= 0.005, _rms(f["e3"])
-    assert f["e3"].max() <= (0.03 if name == "high_low" else 0.015), f["e3"].max()
+    assert f["e3"].max() <= 0.015, f["e3"].max()
     assert _rms(f["ang"]) <= 0.3, _rms(f["ang"])
     if name == "high_low":  # the step height, per point
         assert f["step"].size > 100
