@@ -350,3 +350,159 @@ def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: 
         out[i] = (_ramp(rw, 1.3, 0.5) * _ramp(ri, 1.35, 0.6) * _ramp(asym[i], 0.25, 0.5)
                   * _ramp(depth[i] - med_d, 0.2, 0.3) * _ramp(base_asym[i], 0.15, 0.3))
     return out
+
+
+@_jit
+def _edge_line(pid: np.ndarray, plo: np.ndarray, phi: np.ndarray, count: int, start: np.ndarray,
+               U: np.ndarray, V: np.ndarray, left: bool, k: int) -> tuple[float, float, int]:
+    """(slope, v at the end, flat index of the end point) of the line through the last
+    ``k`` points of a chain's side: pieces ``pid/plo/phi`` (track, offsets) in order from
+    the middle outward, ``count`` of them."""
+    xs = np.empty(k)
+    ys = np.empty(k)
+    m = 0
+    end = -1
+    for a in range(count - 1, -1, -1):
+        s0 = start[pid[a]]
+        if left:  # the piece's points from its left end inward
+            for o in range(plo[a], phi[a]):
+                if m >= k:
+                    break
+                xs[m] = U[s0 + o]
+                ys[m] = V[s0 + o]
+                if end < 0:
+                    end = s0 + o
+                m += 1
+        else:
+            for o in range(phi[a] - 1, plo[a] - 1, -1):
+                if m >= k:
+                    break
+                xs[m] = U[s0 + o]
+                ys[m] = V[s0 + o]
+                if end < 0:
+                    end = s0 + o
+                m += 1
+        if m >= k:
+            break
+    xm = 0.0
+    ym = 0.0
+    for i in range(m):
+        xm += xs[i]
+        ym += ys[i]
+    xm /= m
+    ym /= m
+    sxx = 0.0
+    sxy = 0.0
+    for i in range(m):
+        sxx += (xs[i] - xm) ** 2
+        sxy += (xs[i] - xm) * (ys[i] - ym)
+    slope = sxy / sxx if sxx > 0.0 else 0.0
+    return slope, ym + slope * (U[end] - xm), end
+
+
+@_jit
+def grow_chain(seed: int, start: np.ndarray, size: np.ndarray, depth: np.ndarray,
+               J: np.ndarray, U: np.ndarray, V: np.ndarray, link_tol: float, step: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The chain grown from tracklet ``seed`` (see :func:`core.groove._chain_from`).
+
+    Tracklets are stored flat: tracklet t holds the points ``start[t]:start[t]+size[t]``
+    of ``J`` (column index, increasing), ``U`` (u px) and ``V`` (v px). Returns the
+    chain's pieces in order along u — (tracklet, first offset, end offset) — and the sum
+    of the joins' misfits."""
+    n_t = start.size
+    usable = np.empty(n_t, np.bool_)
+    for t in range(n_t):
+        usable[t] = depth[t] <= depth[seed] + 0.2
+    usable[seed] = False
+    first = np.empty(n_t, np.int64)
+    last = np.empty(n_t, np.int64)
+    for t in range(n_t):
+        first[t] = J[start[t]]
+        last[t] = J[start[t] + size[t] - 1]
+    # per side, pieces from the middle outward (the seed is piece 0 of the right side)
+    r_id = np.empty(n_t + 1, np.int64)
+    r_lo = np.empty(n_t + 1, np.int64)
+    r_hi = np.empty(n_t + 1, np.int64)
+    l_id = np.empty(n_t + 1, np.int64)
+    l_lo = np.empty(n_t + 1, np.int64)
+    l_hi = np.empty(n_t + 1, np.int64)
+    r_id[0], r_lo[0], r_hi[0] = seed, 0, size[seed]
+    n_r = 1
+    n_l = 0
+    misfit = 0.0
+    o_cost = np.empty(n_t)
+    o_gap = np.empty(n_t)
+    o_lo = np.empty(n_t, np.int64)
+    o_hi = np.empty(n_t, np.int64)
+    o_id = np.empty(n_t, np.int64)
+    for direction in (1, -1):
+        while True:
+            if direction > 0:
+                slope, v_end, e = _edge_line(r_id, r_lo, r_hi, n_r, start, U, V, False, 6)
+            elif n_l > 0:
+                slope, v_end, e = _edge_line(l_id, l_lo, l_hi, n_l, start, U, V, True, 6)
+            else:  # the seed's left end: its first points
+                slope, v_end, e = _edge_line(r_id, r_lo, r_hi, 1, start, U, V, True, 6)
+            end_j = J[e]
+            n_o = 0
+            for t in range(n_t):
+                if not usable[t]:
+                    continue
+                if direction > 0 and last[t] <= end_j:
+                    continue
+                if direction < 0 and first[t] >= end_j:
+                    continue
+                s0 = start[t]
+                lo, hi = 0, size[t]
+                if direction > 0:
+                    while lo < hi and J[s0 + lo] <= end_j:
+                        lo += 1
+                else:
+                    while hi > lo and J[s0 + hi - 1] >= end_j:
+                        hi -= 1
+                if hi - lo < 2:
+                    continue
+                near = s0 + lo if direction > 0 else s0 + hi - 1
+                du = U[near] - U[e]
+                gap = abs(du)
+                tol = link_tol + 0.04 * gap + 0.5 * np.sqrt(gap)
+                resid = abs(V[near] - (v_end + slope * du))
+                if resid > tol:
+                    continue
+                if not (gap <= 3 * step or hi - lo >= min(3.0 + gap / (10.0 * step), 8.0)):
+                    continue
+                o_cost[n_o] = resid / tol
+                o_gap[n_o] = gap
+                o_lo[n_o] = lo
+                o_hi[n_o] = hi
+                o_id[n_o] = t
+                n_o += 1
+            if n_o == 0:
+                break
+            gap_best = o_gap[:n_o].min()
+            best = 0
+            best_c = np.inf
+            for a in range(n_o):
+                cst = o_cost[a] + 0.5 * (o_gap[a] - gap_best) / (8.0 * step)
+                if cst < best_c:
+                    best_c = cst
+                    best = a
+            t = o_id[best]
+            usable[t] = False
+            misfit += o_cost[best]
+            if direction > 0:
+                r_id[n_r], r_lo[n_r], r_hi[n_r] = t, o_lo[best], o_hi[best]
+                n_r += 1
+            else:
+                l_id[n_l], l_lo[n_l], l_hi[n_l] = t, o_lo[best], o_hi[best]
+                n_l += 1
+    n = n_l + n_r
+    ids = np.empty(n, np.int64)
+    los = np.empty(n, np.int64)
+    his = np.empty(n, np.int64)
+    for a in range(n_l):  # the left side, outermost first
+        ids[a], los[a], his[a] = l_id[n_l - 1 - a], l_lo[n_l - 1 - a], l_hi[n_l - 1 - a]
+    for a in range(n_r):
+        ids[n_l + a], los[n_l + a], his[n_l + a] = r_id[a], r_lo[a], r_hi[a]
+    return ids, los, his, misfit

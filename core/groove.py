@@ -51,7 +51,7 @@ class GrooveParams:
     row_step: int = 4  # rows between the samples of the candidate search (then refined)
     # improved: a candidate's darkest pixel must be below this fraction of the local base
     max_depth_ratio: float = 0.6
-    candidates: int = 4  # dark spots kept per column
+    candidates: int = 2  # dark spots kept per column
     candidate_separation: int = 6  # rows between two candidates of a column
     max_width_factor: float = 2.0  # wider dark spots (× the groove's width) form no tracks
     seeds: int = 5  # chains grown from the strongest tracklets, the strongest kept
@@ -161,30 +161,33 @@ def _candidates(image: np.ndarray, cols: np.ndarray, p: GrooveParams) -> _Candid
     return _Candidates(*(prof[..., i] for i in range(len(_gp.FIELDS))))
 
 
-@dataclass
-class _Track:
-    j: np.ndarray  # column indices, increasing
-    q: np.ndarray  # slot per column
-    strength: float
-    depth: float
+@dataclass(frozen=True)
+class _Tracks:
+    """Tracklets stored flat: tracklet t holds the points ``start[t]:start[t]+size[t]`` of
+    ``j`` (column index, increasing within it) and ``q`` (slot); ``strength`` Σ(1 − depth)
+    and ``depth`` the mean depth of each."""
+
+    j: np.ndarray
+    q: np.ndarray
+    start: np.ndarray
+    size: np.ndarray
+    strength: np.ndarray
+    depth: np.ndarray
 
 
-def _tracks(tid: np.ndarray, depth: np.ndarray) -> list[_Track]:
-    """The tracklets of :func:`core._groove_profile.link_tracks` with ≥ 2 points
-    (``depth``: their mean depth)."""
+def _tracks(tid: np.ndarray, depth: np.ndarray) -> _Tracks:
+    """The tracklets of :func:`core._groove_profile.link_tracks` with ≥ 2 points."""
     jj, qq = np.nonzero(tid >= 0)
     ids = tid[jj, qq]
     order = np.lexsort((jj, ids))
     jj, qq, ids = jj[order], qq[order], ids[order]
-    starts = np.r_[0, np.flatnonzero(np.diff(ids)) + 1]
+    starts = np.r_[0, np.flatnonzero(np.diff(ids)) + 1] if ids.size else np.zeros(0, np.intp)
     sizes = np.diff(np.r_[starts, ids.size])
-    dark = 1.0 - depth[jj, qq]
-    strength = np.add.reduceat(dark, starts) if ids.size else np.zeros(0)
-    out = []
-    for a, k, st in zip(starts.tolist(), sizes.tolist(), strength.tolist(), strict=True):
-        if k >= 2:
-            out.append(_Track(jj[a:a + k], qq[a:a + k], st, 1.0 - st / k))
-    return out
+    strength = np.add.reduceat(1.0 - depth[jj, qq], starts) if ids.size else np.zeros(0)
+    keep = sizes >= 2
+    return _Tracks(jj.astype(np.int64), qq.astype(np.int64), starts[keep].astype(np.int64),
+                   sizes[keep].astype(np.int64), strength[keep],
+                   1.0 - strength[keep] / np.maximum(sizes[keep], 1))
 
 
 def _line(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
@@ -206,84 +209,35 @@ def _end_line(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[flo
     return float(slope), float(slope * end_u + icpt)
 
 
-def _chain_from(seed: int, tracks: list[_Track], u: np.ndarray, v: np.ndarray,
-                p: GrooveParams) -> tuple[np.ndarray, np.ndarray, float]:
-    """(columns, slots) of the chain grown from tracklet ``seed``: at each end, the
-    tracklet beyond it that continues the chain's end line best (tolerance growing with
-    the gap, for curves), about as dark as the seed, and long enough across a long gap
-    not to be a speck. Where a scratch crosses, both the groove and the scratch continue
-    beyond the crossing: the straight continuation wins. Also returns the sum of the
-    joins' misfits (residual / tolerance)."""
-    t0 = tracks[seed]
-    pieces = [(t0.j, t0.q)]
-    step = float(u[1] - u[0]) if u.size > 1 else 1.0
-    first = np.array([t.j[0] for t in tracks])
-    last = np.array([t.j[-1] for t in tracks])
-    usable = np.array([t.depth <= t0.depth + 0.2 for t in tracks])
-    usable[seed] = False
-    misfit = 0.0
-    for direction in (1, -1):
-        while True:
-            near = pieces[-2:] if direction > 0 else pieces[:2]  # ≥ 6 points, mostly
-            edge_j = np.concatenate([pc[0] for pc in near])
-            edge_q = np.concatenate([pc[1] for pc in near])
-            cj = edge_j[-6:] if direction > 0 else edge_j[:6]
-            cq = edge_q[-6:] if direction > 0 else edge_q[:6]
-            slope, v_end = _end_line(u[cj], v[cj, cq], left=direction < 0)
-            end_j = int(cj[-1] if direction > 0 else cj[0])
-            reach = (last > end_j) if direction > 0 else (first < end_j)
-            cand = np.flatnonzero(usable & reach)
-            best: tuple[float, float, int, np.ndarray, np.ndarray] | None = None
-            options = []
-            for i in cand.tolist():
-                t = tracks[i]
-                if (direction > 0 and first[i] > end_j) or (direction < 0 and last[i] < end_j):
-                    bj, bq = t.j, t.q  # wholly beyond the end: no copy to cut
-                else:
-                    beyond = t.j > end_j if direction > 0 else t.j < end_j
-                    bj, bq = t.j[beyond], t.q[beyond]
-                if bj.size < 2:
-                    continue
-                k = 0 if direction > 0 else -1
-                du = u[bj[k]] - u[end_j]
-                gap = abs(du)
-                tol = p.link_tolerance_px + 0.04 * gap + 0.5 * np.sqrt(gap)
-                resid = abs(v[bj[k], bq[k]] - (v_end + slope * du))
-                if resid <= tol and (gap <= 3 * step or bj.size >= min(3 + gap / (10 * step),
-                                                                       8)):
-                    options.append((resid / tol, gap, i, bj, bq))
-            if options:
-                gap_best = min(o[1] for o in options)
-                best = min(options, key=lambda o: o[0] + 0.5 * (o[1] - gap_best) / (8 * step))
-            if best is None:
-                break
-            fit, _, i, bj, bq = best
-            usable[i] = False
-            misfit += fit
-            if direction > 0:
-                pieces.append((bj, bq))
-            else:
-                pieces.insert(0, (bj, bq))
-    return (np.concatenate([pc[0] for pc in pieces]).astype(np.intp),
-            np.concatenate([pc[1] for pc in pieces]).astype(np.intp), misfit)
-
-
-def _chain(tracks: list[_Track], u: np.ndarray, v: np.ndarray, depth: np.ndarray,
+def _chain(tracks: _Tracks, u: np.ndarray, v: np.ndarray, depth: np.ndarray,
            p: GrooveParams) -> tuple[np.ndarray, np.ndarray]:
-    """The groove: of the chains grown from the strongest tracklets, the strongest, each
-    join's misfit costing the strength of 8 columns (a groove arm continued by a
-    scratch's arm is as strong as the groove, but bends where they meet)."""
-    if not tracks:
+    """The groove: chains grown from the strongest tracklets (compiled,
+    :func:`core._groove_profile.grow_chain`): at each end, the tracklet beyond it that
+    continues the chain's end line best (tolerance growing with the gap, for curves),
+    about as dark as the seed, and long enough across a long gap not to be a speck.
+    Where a scratch crosses, both the groove and the scratch continue beyond the
+    crossing: the straight continuation wins. Of those chains the strongest, each join's
+    misfit (residual / tolerance) costing the strength of 8 columns (a groove arm
+    continued by a scratch's arm is as strong as the groove, but bends where they
+    meet)."""
+    if tracks.start.size == 0:
         return np.zeros(0, np.intp), np.zeros(0, np.intp)
-    seeds = np.argsort([-t.strength for t in tracks])[: p.seeds]
-    best, best_s = None, -1.0
-    for a in seeds:
-        js, qs, misfit = _chain_from(int(a), tracks, u, v, p)
-        strength = float(np.sum(1.0 - depth[js, qs])) - 8.0 * misfit
+    U = u[tracks.j]
+    V = v[tracks.j, tracks.q]
+    dark = 1.0 - depth[tracks.j, tracks.q]
+    step = float(u[1] - u[0]) if u.size > 1 else 1.0
+    best, best_s = None, -np.inf
+    for a in np.argsort(-tracks.strength)[: p.seeds]:
+        ids, los, his, misfit = _gp.grow_chain(int(a), tracks.start, tracks.size,
+                                               tracks.depth, tracks.j, U, V,
+                                               p.link_tolerance_px, step)
+        flat = np.concatenate([np.arange(tracks.start[t] + lo, tracks.start[t] + hi)
+                               for t, lo, hi in zip(ids, los, his, strict=True)])
+        strength = float(dark[flat].sum()) - 8.0 * misfit
         if strength > best_s:
-            best, best_s = (js, qs), strength
+            best, best_s = flat, strength
     assert best is not None
-    return best
+    return tracks.j[best].astype(np.intp), tracks.q[best].astype(np.intp)
 
 
 def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
@@ -312,41 +266,37 @@ def _seam_end(image: np.ndarray, u_end: float, slope: float, v_end: float, direc
     (brighter than the ``plate``'s light beside the groove: the gap goes on under it)."""
     h, w = image.shape
     g, b = p.base_gap, p.base_rows
+    scan, bead = 6 * p.column_step, 5 * p.column_step
+    # every column the scan and the bead check may need, read at once
+    uc = int(round(u_end)) + direction * np.arange(1, scan + bead + 1)
+    r = np.rint(v_end + slope * (uc - u_end)).astype(np.intp)
+    valid = (uc >= 0) & (uc < w) & (r >= g + b) & (r < h - g - b)
+    n_valid = int(np.argmin(valid)) if not valid.all() else valid.size  # the valid prefix
+    if n_valid == 0:
+        return None
+    uc, r = uc[:n_valid], r[:n_valid]
+    def rows(offsets: np.ndarray) -> np.ndarray:
+        return image[r[:, None] + offsets[None, :], uc[:, None]].astype(np.float64)
 
-    def column(uc: int) -> tuple[float, float] | None:
-        """(darkness on the line, value on the line / base) in column uc."""
-        if not 0 <= uc < w:
-            return None
-        r = int(round(v_end + slope * (uc - u_end)))
-        if not g + b <= r < h - g - b:
-            return None
-        col = image[:, uc].astype(np.float64)
-        # the brighter band: near a plate's slanted edge the other may see the fixture
-        base = max(float(np.median(col[r - g - b:r - g])),
-                   float(np.median(col[r + g + 1:r + g + b + 1])), 1.0)
-        # beyond a plate's edge nothing around the line is lit (a dark scratch beside
-        # the gap leaves the farther rows lit)
-        flank = max(col[r - p.window], col[r + p.window], col[r - g - b], col[r + g + b]
-                    ) / plate
-        dark = 1.0 - col[r - 1:r + 2].min() / base if flank >= 0.5 else 0.0
-        return dark, col[r - 1:r + 2].mean() / plate
-
+    # the brighter band: near a plate's slanted edge the other may see the fixture
+    base = np.maximum(np.maximum(np.median(rows(np.arange(-g - b, -g)), axis=1),
+                                 np.median(rows(np.arange(g + 1, g + b + 1)), axis=1)), 1.0)
+    core_v = rows(np.arange(-1, 2))
+    # beyond a plate's edge nothing around the line is lit (a dark scratch beside the
+    # gap leaves the farther rows lit)
+    flank = rows(np.array([-p.window, p.window, -g - b, g + b])).max(axis=1) / plate
+    dark = np.where(flank >= 0.5, 1.0 - core_v.min(axis=1) / base, 0.0).tolist()
+    bright = (core_v.mean(axis=1) / plate).tolist()
     prev_u, prev_d = u_end, darkness
-    for k in range(1, 6 * p.column_step + 1):
-        uc = int(round(u_end)) + direction * k
-        got = column(uc)
-        if got is None:
-            return None
-        d = got[0]
+    for k in range(min(scan, n_valid)):
+        d = dark[k]
         if d < 0.5 * darkness:
             t = (prev_d - 0.5 * darkness) / max(prev_d - d, 1e-9)
-            u_e = prev_u + direction * t * abs(uc - prev_u)
-            for k2 in range(2, 5 * p.column_step):
-                beyond = column(uc + direction * k2)
-                if beyond is not None and beyond[1] > 1.06:
-                    return None  # a bright bead on the line: a tack weld, not the end
+            u_e = prev_u + direction * t * abs(float(uc[k]) - prev_u)
+            if any(x > 1.06 for x in bright[k + 2:k + bead]):
+                return None  # a bright bead on the line: a tack weld, not the end
             return u_e
-        prev_u, prev_d = float(uc), d
+        prev_u, prev_d = float(uc[k]), d
     return None
 
 
@@ -559,16 +509,24 @@ def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
         if u_e is None or not 2 * step <= u_e <= w - 1 - 2 * step:
             continue  # (within two columns of the border an end is not told from it)
         ends[side] = True
-        row = np.array([[u_e, v_at + sl * (u_e - u_span[end_i])]])
-        cf = conf_span[end_i]
+        # the end point, and the columns between it and the last measured one on the end
+        # line (bridged: the scan saw the gap there, the profile checks did not)
+        u0 = float(u_span[end_i])
+        between = u0 + direction * step * np.arange(1, int(abs(u_e - u0) // step) + 1)
+        between = between[np.abs(between - u0) < abs(u_e - u0) - 0.5]
+        us = np.r_[between, u_e] if direction > 0 else np.r_[u_e, between[::-1]]
+        rows_ = np.stack([us, v_at + sl * (us - u0)], axis=1)
+        k = us.size
+        flags = np.r_[np.ones(k - 1, bool), False] if direction > 0 else np.r_[
+            False, np.ones(k - 1, bool)]
+        cf = np.where(flags, 0.0, conf_span[end_i])
+        nan = np.full(k, np.nan)
         if side == 0:
-            pix, interp = np.r_[row, pix], np.r_[False, interp]
-            width, depth = np.r_[np.nan, width], np.r_[np.nan, depth]
-            conf_span = np.r_[cf, conf_span]
+            pix, interp = np.r_[rows_, pix], np.r_[flags, interp]
+            width, depth, conf_span = np.r_[nan, width], np.r_[nan, depth], np.r_[cf, conf_span]
         else:
-            pix, interp = np.r_[pix, row], np.r_[interp, False]
-            width, depth = np.r_[width, np.nan], np.r_[depth, np.nan]
-            conf_span = np.r_[conf_span, cf]
+            pix, interp = np.r_[pix, rows_], np.r_[interp, flags]
+            width, depth, conf_span = np.r_[width, nan], np.r_[depth, nan], np.r_[conf_span, cf]
     return GrooveDetection(True, pix, interp, width, "", depth, conf_span,
                            (bool(ends[0]), bool(ends[1])))
 
