@@ -41,6 +41,9 @@ class TeachConfig:
     pair_window_frames: float = 3.5
     #: the session finishes when the groove has been lost over this much travel (mm)
     lost_distance_mm: float = 6.0
+    #: before the groove is first found (a seam that starts inside the teaching range),
+    #: the search goes on over this much travel (mm)
+    search_distance_mm: float = 25.0
     #: points of the tracking-error history kept for the display
     history: int = 300
     #: the session fails when the source has delivered no image for this long (s)
@@ -211,6 +214,7 @@ class _Worker:
         self.laser_recent: deque[tuple[int, NDArray]] = deque(maxlen=8)
         self.found_once = False
         self.lost_since: float | None = None  # stage y where the groove was lost
+        self.end_seen = False  # the last groove found showed the seam's end
         # the local surface (workpiece frame) for the tracking error; before the first
         # fused point: the plane the camera's optical axis meets at its working distance
         T = self.cal.T_world_camera
@@ -308,15 +312,20 @@ class _Worker:
         y = float(frame.stage[1])
         if g.valid and np.isfinite(off.error_mm):
             self.found_once, self.lost_since = True, None
+            self.end_seen = any(g.ends)  # the seam ends in view (a plate's edge)
         elif self.lost_since is None:
             self.lost_since = y
         self.s._publish(led_image=frame.image, groove=g, tracking_error_mm=off.error_mm,
                         tracking=tuple(self.history))
         if g.valid:
             self.pending.append(_PendingLed(frame, g))
-        if self.lost_since is not None and abs(y - self.lost_since) > self.cfg.lost_distance_mm:
-            return (f"the groove was lost for {self.cfg.lost_distance_mm:g} mm" if self.found_once
-                    else f"no groove found within {self.cfg.lost_distance_mm:g} mm")
+        limit = self.cfg.lost_distance_mm if self.found_once else self.cfg.search_distance_mm
+        if self.lost_since is not None and abs(y - self.lost_since) > limit:
+            if not self.found_once:
+                return f"no groove found within {limit:g} mm"
+            if self.end_seen:
+                return "the seam ended in view (a plate's edge)"
+            return f"the groove was lost for {limit:g} mm"
         return ""
 
     def _laser(self, frame: Frame) -> None:

@@ -136,17 +136,27 @@ def test_the_3d_seam_on_hard_surfaces_meets_the_targets(name: str) -> None:
         assert _rms(paper["e3"]) > 0.05
 
 
-@pytest.mark.parametrize("name", ["scratched", "high_low"])
+@pytest.mark.parametrize("name", ["scratched", "high_low", "ends"])
 def test_teaching_on_hard_surfaces_follows_the_seam(name: str) -> None:
     """Closed loop: the tracker never follows a scratch; across the step the path
-    carries the step height; every point carries the groove's confidence."""
+    carries the step height; a seam that starts and ends inside the teaching range is
+    searched for, taught from end to end and the session says why it ended; every point
+    carries the groove's confidence."""
     wp, st, _ = closed_loop_run(name)
     assert st.state == "done", st.reason
+    if name == "ends":
+        assert st.reason == "the seam ended in view (a plate's edge)"
+        y = st.path.p[:, 1]
+        lo, hi = wp.part.seam_span
+        assert lo <= y.min() < lo + 2.0 and hi - 2.0 < y.max() <= hi, (y.min(), y.max())
     errors = np.array([e for _, e in st.tracking])
+    if name == "ends":  # found mid-way: where the stage was when the seam came in view
+        assert np.abs(errors[0]) < 2.0
+        errors = errors[10:]  # then converged
     assert np.abs(errors).max() < 1.0
     seam, _ = wp.seam_truth()
     dist = polyline_distance(st.path.p, seam)
-    assert _rms(dist) <= 0.03 and dist.max() <= 0.08, (_rms(dist), dist.max())
+    assert _rms(dist) <= 0.005 and dist.max() <= 0.015, (_rms(dist), dist.max())
     doc = path_document(st.path, [], st.raw_points)
     conf = np.array([p["confidence"] for p in doc["points"]])
     assert np.all((conf >= 0) & (conf <= 1)) and conf.mean() > 0.5

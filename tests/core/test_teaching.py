@@ -37,10 +37,11 @@ def test_closed_loop_teaching_follows_the_whole_seam(name):
     assert np.abs(errors).max() < 1.0
     dist = polyline_distance(path.p, seam)
     spread = _root_mean_square(dist)
-    assert spread <= 0.03 and dist.max() <= 0.08, (spread, dist.max())
+    # the figures the README quotes (the paper: ≤ 0.24 mm / 0.54°)
+    assert spread <= 0.005 and dist.max() <= 0.015, (spread, dist.max())
     _, k = cKDTree(seam).query(path.p)
     angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", path.n, normals[k]), -1, 1)))
-    assert _root_mean_square(angle) <= 0.5
+    assert _root_mean_square(angle) <= 0.25
     # resampled at 1 mm with unit tangents along the travel
     step = np.linalg.norm(np.diff(path.p, axis=0), axis=1)
     # (1 mm of arc; the chord across a corner is shorter)

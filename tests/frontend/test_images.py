@@ -50,3 +50,20 @@ def test_stripe_centres_in_their_plane_colour() -> None:
     assert tuple(out[r(200), r(400)]) == STRIPES[0]
     assert tuple(out[r(900), r(400)]) == STRIPES[1]
     assert np.count_nonzero(out.any(axis=2)) > 500
+
+
+def test_status_line_reports_how_much_of_the_groove_was_measured() -> None:
+    """The console's groove line: the share of measured points, the mean confidence, and
+    the seam's ends in view — from the detection, counted here independently."""
+    from frontend.panel import groove_line
+
+    u = np.arange(0, 1600, 4.0)
+    bridged = u >= 1200  # a quarter bridged
+    conf = np.where(bridged, 0.0, 0.8)
+    g = GrooveDetection(True, np.column_stack([u, np.full_like(u, 600.0)]), bridged,
+                        np.ones_like(u), confidence=conf, ends=(True, False))
+    line = groove_line(g)
+    assert "75 % measured" in line and "confidence 0.60" in line
+    assert "seam ends in view (left)" in line
+    assert groove_line(None) == "groove —"
+    assert "no groove" in groove_line(GrooveDetection.failed("no groove"))
