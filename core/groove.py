@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core import _groove_profile as _gp
+from core._fits import Quadratic, line_fit
 
 
 @dataclass(frozen=True)
@@ -190,21 +191,12 @@ def _tracks(tid: np.ndarray, depth: np.ndarray) -> _Tracks:
                    1.0 - strength[keep] / np.maximum(sizes[keep], 1))
 
 
-def _line(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """Least-squares line y = slope·x + intercept (closed form; ≥ 2 distinct x)."""
-    xm, ym = float(x.mean()), float(y.mean())
-    dx = x - xm
-    sxx = float(dx @ dx)
-    slope = float(dx @ (y - ym)) / sxx if sxx > 0 else 0.0
-    return slope, ym - slope * xm
-
-
-def _end_line(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[float, float]:
+def _endline_fit(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[float, float]:
     """(slope, v at the end) of a line fitted to the last k points of a chain end."""
     uu, vv = (u[:k], v[:k]) if left else (u[-k:], v[-k:])
     if uu.size < 2:
         return 0.0, float(vv[0] if left else vv[-1])
-    slope, icpt = _line(uu, vv)
+    slope, icpt = line_fit(uu, vv)
     end_u = uu[0] if left else uu[-1]
     return float(slope), float(slope * end_u + icpt)
 
@@ -328,8 +320,8 @@ def _refine_corners(u: np.ndarray, v: np.ndarray, k: int = 3, min_turn_deg: floa
         right = np.arange(i + k + 1, min(i + k + 1 + arm, u.size))
         if left.size < 6 or right.size < 6:
             continue  # (a short arm at the image's edge: as likely a crossing scratch)
-        ml, bl = np.polyfit(u[left], v[left], 1)
-        mr, br = np.polyfit(u[right], v[right], 1)
+        ml, bl = line_fit(u[left], v[left])
+        mr, br = line_fit(u[right], v[right])
         if abs(ml - mr) < 1e-6:
             continue
         u_corner = (br - bl) / (ml - mr)
@@ -389,7 +381,7 @@ def _repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int =
         ref = inner[measured[inner]][:8]
         if ref.size < 5:
             continue
-        slope, icpt = _line(u[ref], v[ref])
+        slope, icpt = line_fit(u[ref], v[ref])
         if float(np.sqrt(np.mean((slope * u[ref] + icpt - v[ref]) ** 2))) >= 0.35:
             continue
         zone = zone[measured[zone] & (v[zone] >= rows[0]) & (v[zone] <= rows[1])]
@@ -413,8 +405,7 @@ def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.
     for run, k in zip(runs, pos, strict=True):
         lo, hi = max(k - side, 0), min(k + side, u_meas.size)
         if k - lo >= 3 and hi - k >= 3:
-            coef = np.polyfit(u_meas[lo:hi] - u[run[0]], v_meas[lo:hi], 2)
-            v[run] = np.polyval(coef, u[run] - u[run[0]])
+            v[run] = Quadratic.fit(u_meas[lo:hi], v_meas[lo:hi])(u[run])
     return v
 
 
@@ -500,7 +491,7 @@ def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
             continue  # the chain runs to the image's border
         if (direction < 0 and span[0] != js[0]) or (direction > 0 and span[-1] != js[-1]):
             continue  # the chain goes on beyond, unmeasured (bridged): not the seam's end
-        sl, v_first = _end_line(u_span[sel], v_span[sel], left=True)
+        sl, v_first = _endline_fit(u_span[sel], v_span[sel], left=True)
         v_at = v_first + sl * (u_span[end_i] - u_span[sel[0]])
         plate = float(np.median(c.base[js[-6:], qs[-6:]] if direction > 0
                                 else c.base[js[:6], qs[:6]]))

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
+from core._fits import Quadratic
 from core.calibfile import Calibration
 from core.columns import brightest_rows
 
@@ -88,43 +89,6 @@ def expected_slopes(calibration: Calibration) -> NDArray[np.float64]:
     return np.array(out)
 
 
-@dataclass(frozen=True)
-class _Quadratic:
-    """v(u) = a·t² + b·t + c with t = u − u0 (centred for conditioning)."""
-
-    u0: float
-    a: float
-    b: float
-    c: float
-
-    @staticmethod
-    def fit(u: np.ndarray, v: np.ndarray) -> _Quadratic:
-        """Least squares from the normal equations (closed form: a 3×3 solve by numpy's
-        LAPACK costs more than the whole sum for a few hundred points)."""
-        u0 = float(u.mean())
-        t = u - u0
-        t2 = t * t
-        s1, s2, s3, s4 = float(t.sum()), float(t2.sum()), float(t2 @ t), float(t2 @ t2)
-        b0, b1, b2 = float(v.sum()), float(t @ v), float(t2 @ v)
-        s0 = float(u.size)
-        # Cramer's rule on [[s4, s3, s2], [s3, s2, s1], [s2, s1, s0]]·(a, b, c) = (b2, b1, b0)
-        m00, m01, m02 = s2 * s0 - s1 * s1, s3 * s0 - s1 * s2, s3 * s1 - s2 * s2
-        det = s4 * m00 - s3 * m01 + s2 * m02
-        if abs(det) < 1e-12 * max(s4 * s2 * s0, 1e-300):  # all u (nearly) equal
-            return _Quadratic(u0, 0.0, 0.0, b0 / max(s0, 1.0))
-        a = (b2 * m00 - s3 * (b1 * s0 - s1 * b0) + s2 * (b1 * s1 - s2 * b0)) / det
-        b = (s4 * (b1 * s0 - s1 * b0) - b2 * m01 + s2 * (s3 * b0 - b1 * s2)) / det
-        c = (s4 * (s2 * b0 - s1 * b1) - s3 * (s3 * b0 - s1 * b2) + s2 * (s3 * b1 - s2 * b2)) / det
-        return _Quadratic(u0, a, b, c)
-
-    def __call__(self, u: np.ndarray) -> np.ndarray:
-        t = u - self.u0
-        return (self.a * t + self.b) * t + self.c
-
-    def slope(self, u: np.ndarray) -> np.ndarray:
-        return 2.0 * self.a * (u - self.u0) + self.b
-
-
 def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
                   ) -> tuple[np.ndarray, ...]:
     """Two brightest, separated peaks per sampled column: (index into ``cols``, centre
@@ -165,7 +129,7 @@ def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
 
 
 def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
-                taken: np.ndarray, image_diag: float) -> tuple[np.ndarray, _Quadratic | None]:
+                taken: np.ndarray, image_diag: float) -> tuple[np.ndarray, Quadratic | None]:
     """Indices of the peaks that form the stripe whose image slope is about ``slope``,
     and the stripe's quadratic v(u).
 
@@ -194,7 +158,7 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     for tol in (6 * tol0, 2 * tol0, tol0):
         if np.count_nonzero(inl) < 6:
             return none
-        quad = _Quadratic.fit(uf[inl], vf[inl])
+        quad = Quadratic.fit(uf[inl], vf[inl])
         inl = np.abs(quad(uf) - vf) <= tol
     return free[inl], quad
 
@@ -209,9 +173,9 @@ def _bright_enough(peak: np.ndarray, p: StripeParams) -> np.ndarray:
     return peak >= p.min_local_peak * median_filter(peak, size=9, mode="nearest")
 
 
-def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: _Quadratic,
+def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: Quadratic,
                  p: StripeParams, taken: np.ndarray, max_gap_px: float = 64.0
-                 ) -> tuple[np.ndarray, _Quadratic]:
+                 ) -> tuple[np.ndarray, Quadratic]:
     """A fit that straddles the two pieces of a stripe broken by a high-low step keeps
     the outer ends of both with a hole between: keep the longest run of inliers (no hole
     over ``max_gap_px`` along u), refit it and take the free peaks on its curve."""
@@ -223,7 +187,7 @@ def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: _Quadratic
     run = max(runs, key=lambda r: float(np.ptp(u[r])) if r.size else -1.0)
     if run.size < 6:
         return inl, quad
-    quad = _Quadratic.fit(u[run], v[run])
+    quad = Quadratic.fit(u[run], v[run])
     free = np.flatnonzero(~taken)
     near = free[np.abs(quad(u[free]) - v[free]) <= p.piece_tolerance_px]
     near = near[np.argsort(u[near])]
@@ -236,10 +200,10 @@ def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: _Quadratic
     while hi < near.size - 1 and not gaps[hi]:
         hi += 1
     keep = near[lo:hi + 1] if near.size else run
-    return (keep, _Quadratic.fit(u[keep], v[keep])) if keep.size >= 6 else (run, quad)
+    return (keep, Quadratic.fit(u[keep], v[keep])) if keep.size >= 6 else (run, quad)
 
 
-def _second_piece(u: np.ndarray, v: np.ndarray, first: np.ndarray, quad: _Quadratic,
+def _second_piece(u: np.ndarray, v: np.ndarray, first: np.ndarray, quad: Quadratic,
                   p: StripeParams, taken: np.ndarray) -> np.ndarray:
     """Indices of the free peaks that continue a stripe beyond a high-low step: a straight
     piece parallel to the first piece's end (±3°), offset across it by 2 px to
@@ -321,7 +285,7 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
     u, v, peak, taken = _strong_peaks(image, p)
     slopes = expected_slopes(calibration)
     stripes: list[Stripe] = []
-    curves: dict[int, _Quadratic] = {}
+    curves: dict[int, Quadratic] = {}
     reasons: dict[int, str] = {}
     # a fixed order (steepest expected stripe first); the planes share no peaks, as the
     # taken ones are removed and the crossing is dropped below
@@ -354,7 +318,7 @@ def extract_lines(image: np.ndarray, n_lines: int = 2, params: StripeParams | No
     _check_image(image)
     h, w = image.shape
     u, v, peak, taken = _strong_peaks(image, p)
-    found: list[tuple[np.ndarray, _Quadratic]] = []
+    found: list[tuple[np.ndarray, Quadratic]] = []
     for _ in range(n_lines):
         inl, quad = _fit_stripe(u, v, 0.0, p, taken, float(np.hypot(w, h)))
         if quad is None:
@@ -370,7 +334,7 @@ def extract_lines(image: np.ndarray, n_lines: int = 2, params: StripeParams | No
     return stripes
 
 
-def _drop_crossing(stripes: list[Stripe], curves: dict[int, _Quadratic],
+def _drop_crossing(stripes: list[Stripe], curves: dict[int, Quadratic],
                    clearance_px: float) -> list[Stripe]:
     """Where the two stripes cross their profiles merge and the centres are biased:
     drop each stripe's points within ``clearance_px`` of the other stripe's curve."""
