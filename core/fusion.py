@@ -38,6 +38,7 @@ class FusionParams:
     support_mm: float = 3.0  # points farther from the ray are ignored (and beyond 3σ)
     min_points: int = 12
     min_weight: float = 15.0  # sum of weights a pixel needs: points close to its ray
+    field_min_weight: float = 10.0  # … and a fit needs to support the normal field
     normal_field_mm: float | None = 3.0  # radius of the normal-field fit (None: off)
     pixel_step: int = 48  # evaluate a groove pixel every n px along u (0.6 mm)
     min_spread_mm: float = 0.25  # the points must span a surface, not a line
@@ -209,8 +210,9 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     c += origin
     denom = np.einsum("ij,ij->i", n, rays)
     with np.errstate(invalid="ignore"):
+        # (fits down to field_min_weight support the normal field; points need min_weight)
         good = ((count >= p.min_points) & (var1 >= p.min_spread_mm**2)
-                & (wsum >= p.min_weight) & (np.abs(denom) > 1e-6))
+                & (wsum >= min(p.field_min_weight, p.min_weight)) & (np.abs(denom) > 1e-6))
     step = np.full(len(pick), np.nan)
     stepped = np.zeros(len(pick), bool)
     if p.step_threshold_mm is not None:
@@ -243,7 +245,13 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
             r_s, c_s, n_s = rays[good][sg], c[good][sg], normals[sg]
             X[sg] = r_s * (np.einsum("ij,ij->i", n_s, c_s)
                            / np.einsum("ij,ij->i", n_s, r_s))[:, None]
-    widths = _gap_widths(groove.width_px[pick], ends0[good], ends1[good], X, normals)
+    out = wsum >= p.min_weight
+    if not np.any(out):
+        return SeamPoints.failed("no groove pixel has enough laser weight near its ray")
+    X, normals, pick, wsum, step, rms = X[out], normals[out], pick[out], wsum[out], \
+        step[out], rms[out]
+    ends0, ends1 = ends0[good][out], ends1[good][out]
+    widths = _gap_widths(groove.width_px[pick], ends0, ends1, X, normals)
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
     conf = groove.confidence[pick] if len(groove.confidence) == n_px else np.where(
         groove.interpolated[pick], 0.0, 1.0)
