@@ -506,3 +506,111 @@ def grow_chain(seed: int, start: np.ndarray, size: np.ndarray, depth: np.ndarray
     for a in range(n_r):
         ids[n_l + a], los[n_l + a], his[n_l + a] = r_id[a], r_lo[a], r_hi[a]
     return ids, los, his, misfit
+
+
+@_jit
+def bridge_runs(u: np.ndarray, v: np.ndarray, measured: np.ndarray, u_meas: np.ndarray,
+                v_meas: np.ndarray, side: int) -> None:
+    """In place: across each run of unmeasured points of ``v`` (at ``u``), a quadratic
+    through up to ``side`` measurements (``u_meas``, ``v_meas``, increasing u) on either
+    side, when there are at least 3 on each (see :func:`core.groove._bridge`)."""
+    n = u.size
+    m = u_meas.size
+    i = 0
+    while i < n:
+        if measured[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and not measured[j]:
+            j += 1
+        # measurements before the run: those with u_meas < u[i]
+        k = np.searchsorted(u_meas, u[i])
+        lo, hi = max(k - side, 0), min(k + side, m)
+        if k - lo >= 3 and hi - k >= 3:
+            u0 = 0.0
+            for a in range(lo, hi):
+                u0 += u_meas[a]
+            u0 /= hi - lo
+            s0 = s1 = s2 = s3 = s4 = b0 = b1 = b2 = 0.0
+            for a in range(lo, hi):
+                t = u_meas[a] - u0
+                t2 = t * t
+                s0 += 1.0
+                s1 += t
+                s2 += t2
+                s3 += t2 * t
+                s4 += t2 * t2
+                b0 += v_meas[a]
+                b1 += t * v_meas[a]
+                b2 += t2 * v_meas[a]
+            m00 = s2 * s0 - s1 * s1
+            m01 = s3 * s0 - s1 * s2
+            m02 = s3 * s1 - s2 * s2
+            det = s4 * m00 - s3 * m01 + s2 * m02
+            if abs(det) > 1e-12 * max(s4 * s2 * s0, 1e-300):
+                qa = (b2 * m00 - s3 * (b1 * s0 - s1 * b0) + s2 * (b1 * s1 - s2 * b0)) / det
+                qb = (s4 * (b1 * s0 - s1 * b0) - b2 * m01 + s2 * (s3 * b0 - b1 * s2)) / det
+                qc = (s4 * (s2 * b0 - s1 * b1) - s3 * (s3 * b0 - s1 * b2)
+                      + s2 * (s3 * b1 - s2 * b2)) / det
+                for r in range(i, j):
+                    t = u[r] - u0
+                    v[r] = (qa * t + qb) * t + qc
+        i = j
+
+
+@_jit
+def _line_of(u: np.ndarray, v: np.ndarray, lo: int, hi: int) -> tuple[float, float]:
+    n = hi - lo
+    xm = 0.0
+    ym = 0.0
+    for a in range(lo, hi):
+        xm += u[a]
+        ym += v[a]
+    xm /= n
+    ym /= n
+    sxx = 0.0
+    sxy = 0.0
+    for a in range(lo, hi):
+        sxx += (u[a] - xm) ** 2
+        sxy += (u[a] - xm) * (v[a] - ym)
+    slope = sxy / sxx if sxx > 0.0 else 0.0
+    return slope, ym - slope * xm
+
+
+@_jit
+def refine_corners(u: np.ndarray, v: np.ndarray, turn: np.ndarray, k: int, min_turn: float,
+                   arm: int) -> tuple[np.ndarray, np.ndarray]:
+    """(v, mask near a corner) of :func:`core.groove._refine_corners` (compiled): per run
+    of points turning more than ``min_turn`` (rad), at its sharpest point the ``k``
+    points either side are replaced by the two arms' lines (``arm`` points each, at
+    least 6) where they meet inside that zone."""
+    n = u.size
+    v = v.copy()
+    near = np.zeros(n, np.bool_)
+    i = 0
+    while i < n:
+        if turn[i] <= min_turn:
+            i += 1
+            continue
+        j = i
+        best = i
+        while j < n and turn[j] > min_turn:
+            if turn[j] > turn[best]:
+                best = j
+            j += 1
+        c = best
+        l0, l1 = max(c - k - arm, 0), c - k
+        r0, r1 = c + k + 1, min(c + k + 1 + arm, n)
+        if l1 - l0 >= 6 and r1 - r0 >= 6:
+            ml, bl = _line_of(u, v, l0, l1)
+            mr, br = _line_of(u, v, r0, r1)
+            if abs(ml - mr) >= 1e-6:
+                u_corner = (br - bl) / (ml - mr)
+                z0, z1 = max(c - k, 0), min(c + k + 1, n)
+                if u[z0] - 1 <= u_corner <= u[z1 - 1] + 1:
+                    for a in range(z0, z1):
+                        v[a] = ml * u[a] + bl if u[a] <= u_corner else mr * u[a] + br
+                        near[a] = True
+        i = j
+    return v, near

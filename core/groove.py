@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core import _groove_profile as _gp
-from core._fits import Quadratic, line_fit
+from core._fits import line_fit
 
 
 @dataclass(frozen=True)
@@ -309,28 +309,11 @@ def _refine_corners(u: np.ndarray, v: np.ndarray, k: int = 3, min_turn_deg: floa
     the inside, so the points within ``k`` samples of it are replaced by the two arms'
     lines, which meet at the corner. Returns (v, mask of the points near a corner)."""
     turn = _turning(u, v, k)
-    near = np.zeros(u.size, bool)
-    cand = np.flatnonzero(turn > np.radians(min_turn_deg))
-    if cand.size == 0:
-        return v, near
-    v = v.copy()
-    for run in np.split(cand, np.flatnonzero(np.diff(cand) > 1) + 1):
-        i = int(run[np.argmax(turn[run])])
-        left = np.arange(max(i - k - arm, 0), i - k)
-        right = np.arange(i + k + 1, min(i + k + 1 + arm, u.size))
-        if left.size < 6 or right.size < 6:
-            continue  # (a short arm at the image's edge: as likely a crossing scratch)
-        ml, bl = line_fit(u[left], v[left])
-        mr, br = line_fit(u[right], v[right])
-        if abs(ml - mr) < 1e-6:
-            continue
-        u_corner = (br - bl) / (ml - mr)
-        zone = np.arange(max(i - k, 0), min(i + k + 1, u.size))
-        if not u[zone[0]] - 1 <= u_corner <= u[zone[-1]] + 1:
-            continue
-        v[zone] = np.where(u[zone] <= u_corner, ml * u[zone] + bl, mr * u[zone] + br)
-        near[zone] = True
-    return v, near
+    if not np.any(turn > np.radians(min_turn_deg)):
+        return v, np.zeros(u.size, bool)
+    # (compiled; a short arm at the image's edge is as likely a crossing scratch: an arm
+    # needs 6 points)
+    return _gp.refine_corners(u, v, turn, k, float(np.radians(min_turn_deg)), arm)
 
 
 @functools.cache
@@ -397,15 +380,8 @@ def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.
     """v at every u: measurements where measured, and across each gap a quadratic through
     up to ``side`` measurements on either side (follows a curve instead of its chord)."""
     v = np.interp(u, u_meas, v_meas)
-    missing = np.flatnonzero(~measured)
-    if missing.size == 0:
-        return v
-    runs = np.split(missing, np.flatnonzero(np.diff(missing) > 1) + 1)
-    pos = np.searchsorted(u_meas, u[[r[0] for r in runs]])
-    for run, k in zip(runs, pos, strict=True):
-        lo, hi = max(k - side, 0), min(k + side, u_meas.size)
-        if k - lo >= 3 and hi - k >= 3:
-            v[run] = Quadratic.fit(u_meas[lo:hi], v_meas[lo:hi])(u[run])
+    if not measured.all():
+        _gp.bridge_runs(u, v, measured, u_meas, v_meas, side)  # (compiled)
     return v
 
 
