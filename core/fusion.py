@@ -51,6 +51,8 @@ class FusionParams:
     max_centroid_offset_mm: float | None = 0.6  # support's centroid from the ray (None: off)
     two_sided_support: bool = True  # laser points before and after the pixel, along it
     refit_with_field: bool = True  # the point from the smoothed normal (else its own)
+    edge_centroid_offset_mm: float = 0.3  # … beyond it an outermost point's normal is
+    # its inner neighbour's
     step_two_sided_only: bool = True  # across a step, a point needs both plates' fits
     step_side_weight: float = 5.0  # weight each plate's fit needs near the ray
     gross_outlier_mm: float = 1.0  # depth off a robust surface through all the points
@@ -225,6 +227,8 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         off_ray = np.linalg.norm(c - np.einsum("ij,ij->i", c, unit)[:, None] * unit, axis=1)
         with np.errstate(invalid="ignore"):
             good &= off_ray <= p.max_centroid_offset_mm
+    else:
+        off_ray = np.zeros(len(c))
     if not np.any(count >= p.min_points):
         return SeamPoints.failed("no groove pixel has enough laser points near its ray")
     if not np.any(good):
@@ -245,6 +249,13 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
             r_s, c_s, n_s = rays[good][sg], c[good][sg], normals[sg]
             X[sg] = r_s * (np.einsum("ij,ij->i", n_s, c_s)
                            / np.einsum("ij,ij->i", n_s, r_s))[:, None]
+    # at the ends of the laser's coverage the normal field extrapolates: an outermost
+    # point whose support is off its ray takes the normal of its inner neighbour
+    lop = off_ray[good]
+    if len(normals) >= 2:
+        for e, inner in ((0, 1), (len(normals) - 1, len(normals) - 2)):
+            if lop[e] > p.edge_centroid_offset_mm:
+                normals[e] = normals[inner]
     out = wsum >= p.min_weight
     if not np.any(out):
         return SeamPoints.failed("no groove pixel has enough laser weight near its ray")
