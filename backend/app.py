@@ -44,6 +44,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         service = TeachingService(settings.data_dir, live if settings.preview else None,
                                   settings.calibration_file)
         app.state.service = service
+        if settings.warm_sensor:
+            service.warm_up()
         console = None
         if settings.viser_enabled:
             from backend.console_bridge import ConsoleBridge

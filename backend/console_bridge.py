@@ -55,7 +55,7 @@ class ConsoleBridge:
 
     def calibration(self) -> Calibration:
         session = self.service.session
-        if session is not None:
+        if session is not None and session.calibration is not None:  # (None: starting)
             return session.calibration
         return operations.calibration(self.settings.calibration_file)
 

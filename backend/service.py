@@ -4,6 +4,7 @@ REST API and the console (thread-safe; every read is a snapshot)."""
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -80,17 +81,59 @@ class TeachingService:
         self.generation = 0  # counts sessions (clients notice a new one)
         #: the simulated workpiece of the newest session (None for recordings, cameras)
         self.workpiece: Any = None
+        self._spare: Any = None  # a simulated sensor process spawned ahead of use
+        self._spare_lock = threading.Lock()
+        self.warm = False  # keep a spare sensor process (warm_up)
 
-    def _source(self, req: StartRequest) -> FrameSource:
+    def warm_up(self) -> None:
+        """Make the next start quick: a simulated sensor process spawned ahead of use
+        (it imports while nobody waits; again after every simulated session) and the
+        vision kernels of this process compiled or loaded from their cache (in a
+        background thread)."""
+        self.warm = True
+        self._spawn_spare()
+        threading.Thread(target=_warm_kernels, name="seamteach-warm", daemon=True).start()
+
+    def _spawn_spare(self) -> None:
+        from core.sim.remote import SensorProcess
+
+        with self._spare_lock:
+            if self._spare is None:
+                self._spare = SensorProcess()
+
+    def _take_spare(self) -> Any:
+        with self._spare_lock:
+            spare, self._spare = self._spare, None
+        if spare is not None and not spare.proc.is_alive():
+            spare = None
+        return spare
+
+    def close(self) -> None:
+        """End the spare sensor process (the server is shutting down)."""
+        with self._spare_lock:
+            spare, self._spare = self._spare, None
+        if spare is not None:
+            spare.close()
+
+    def _source(self, req: StartRequest) -> FrameSource | Callable[[], FrameSource]:
+        """The source, or for the simulated sensor an opener the session calls in its
+        worker thread (building the twin takes a second: the start does not wait)."""
         if req.kind == "simulated":
             from core.sim.remote import RemoteSimulatedSource
             from core.sim.workpieces import make_workpiece
 
-            # rendered in its own process, as a camera delivers frames: the rendering
-            # does not compete with the server for this interpreter
-            return RemoteSimulatedSource(make_workpiece(req.workpiece, seed=req.seed),
-                                         fps=req.fps, speed_mm_min=req.speed_mm_min,
-                                         seed=req.seed, realtime=req.realtime)
+            workpiece = make_workpiece(req.workpiece, seed=req.seed)
+            spare = self._take_spare()
+
+            def open_sensor() -> FrameSource:
+                # rendered in its own process, as a camera delivers frames: the rendering
+                # does not compete with the server for this interpreter
+                return RemoteSimulatedSource(workpiece, process=spare, fps=req.fps,
+                                             speed_mm_min=req.speed_mm_min, seed=req.seed,
+                                             realtime=req.realtime)
+
+            open_sensor.workpiece = workpiece  # type: ignore[attr-defined]
+            return open_sensor
         if req.kind == "recording":
             folder = resolve_inside(self.data_dir, req.recording)
             if not (folder / "recording.json").is_file():
@@ -123,17 +166,27 @@ class TeachingService:
                                  path=PathParams(spacing_mm=req.spacing_mm))
             if self.preview is not None:
                 self.preview.stop()
-            session = TeachingSession(source, config)
-            self.workpiece = getattr(source, "workpiece", None)
-            session.on_end = self._resume_preview
+            if callable(source) and not hasattr(source, "read"):
+                self.workpiece = source.workpiece  # type: ignore[attr-defined]
+                session = TeachingSession(config=config, opener=source,
+                                          name=f"simulated {self.workpiece.name}")
+            else:
+                session = TeachingSession(source, config)
+                self.workpiece = getattr(source, "workpiece", None)
+            session.on_end = self._session_ended
             self.session = session
             self.generation += 1
             session.start()
             return session.snapshot()
 
-    def _resume_preview(self) -> None:
+    def _session_ended(self) -> None:
         if self.preview is not None:
             self.preview.start()
+        if self._spare is None and self.workpiece is not None and self.warm:
+            try:  # the next simulated session's sensor, spawned while nobody waits
+                self._spawn_spare()
+            except Exception:  # a start without a spare is only slower
+                pass
 
     def stop(self, timeout: float = 2.0) -> SessionState:
         session = self.session
@@ -152,6 +205,8 @@ class TeachingService:
         if session is None:
             raise NotFound("no teaching session")
         st = session.snapshot()
+        if session.calibration is None:
+            raise NotFound("no path yet: the session is still opening its source")
         if st.path is None:
             from dataclasses import replace
 
@@ -162,3 +217,19 @@ class TeachingService:
         session = self.session
         if session is not None:
             session.stop(2.0)
+        self.close()
+
+
+def _warm_kernels() -> None:
+    """Run the vision pipeline once on a synthetic frame, so that the compiled kernels
+    are loaded (or compiled) before the first session needs them."""
+    import numpy as np
+
+    from core.groove import detect_groove
+
+    img = np.full((1200, 1600), 200, np.uint8)
+    img[598:603] = 20
+    try:
+        detect_groove(img)
+    except Exception:  # warming only
+        pass

@@ -26,6 +26,9 @@ class Settings(BaseSettings):
     api_token: str | None = None  # when set, mutating requests need "Bearer <token>"
     max_upload_bytes: int = Field(20_000_000, gt=0)
     preview: bool = True  # render the idle twin for the live view between sessions
+    #: keep a simulated sensor process spawned ahead of use (a start answers at once
+    #: and runs within about a second)
+    warm_sensor: bool = True
     #: browser origins besides the server's own that may use the console and mutate
     allowed_origins: list[str] = Field(default_factory=list)
 

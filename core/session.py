@@ -14,6 +14,7 @@ import threading
 import time
 import traceback
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -27,7 +28,7 @@ from core.path import Detection, PathParams, ProcessedPath, RawPoints, process
 from core.sources import Frame, FrameSource
 from core.tracking import PIController, TrackingParams, seam_offset
 
-STATES = ("idle", "running", "finishing", "done", "error")
+STATES = ("idle", "starting", "running", "finishing", "done", "error")
 
 
 @dataclass(frozen=True)
@@ -109,14 +110,20 @@ class TeachingSession:
     start :class:`core.recording.RecordingWriter`-like object with ``add_frame``; every
     frame is recorded as it arrives."""
 
-    def __init__(self, source: FrameSource, config: TeachConfig | None = None,
-                 recorder: Any = None) -> None:
-        self.source = source
+    def __init__(self, source: FrameSource | None = None, config: TeachConfig | None = None,
+                 recorder: Any = None, *, opener: Callable[[], FrameSource] | None = None,
+                 name: str = "") -> None:
+        if (source is None) == (opener is None):
+            raise ValueError("give either a source or an opener")
+        #: the frame source; with an ``opener`` it is opened by the worker thread (state
+        #: "starting" until then), so that starting never waits for a slow source
+        self.source: FrameSource = source  # type: ignore[assignment]
+        self._opener = opener
         self.config = config or TeachConfig()
-        self.calibration = source.calibration
+        self.calibration = source.calibration if source is not None else None
         self.recorder = recorder
         self.detections: list[Detection] = []
-        self._state = SessionState(source=source.name)
+        self._state = SessionState(source=source.name if source is not None else name)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -127,7 +134,7 @@ class TeachingSession:
     def start(self) -> None:
         if self._thread is not None:
             raise RuntimeError("a session runs once; create a new one")
-        self._publish(state="running")
+        self._publish(state="running" if self._opener is None else "starting")
         self._thread = threading.Thread(target=self._run, name="seamteach-teach", daemon=True)
         self._thread.start()
 
@@ -162,7 +169,33 @@ class TeachingSession:
         with self._lock:
             self._state = replace(self._state, **changes)
 
+    def _open(self) -> bool:
+        """Open the source of a session started with an opener; False when a stop came
+        first (the source is then closed again)."""
+        if self._opener is None:
+            return True
+        source = self._opener()
+        self.source, self.calibration = source, source.calibration
+        if self._stop.is_set():
+            source.close()
+            return False
+        self._publish(state="running", source=source.name)
+        return True
+
     def _run(self) -> None:
+        try:
+            opened = self._open()
+        except Exception as exc:  # the source could not be opened: reported
+            self._publish(state="error", reason=f"the source could not be opened: "
+                          f"{type(exc).__name__}: {exc}")
+            if self.on_end is not None:
+                self.on_end()
+            return
+        if not opened:
+            self._publish(state="done", reason="stopped before the source opened")
+            if self.on_end is not None:
+                self.on_end()
+            return
         w = _Worker(self)
         final: dict[str, Any] = {}
         try:

@@ -41,15 +41,27 @@ def groove_line(groove: GrooveDetection | None) -> str:
             + (f" · seam ends in view ({', '.join(ends)})" if ends else ""))
 
 
+#: what to do next, per session state (the status block's first line)
+HINTS = {
+    "idle": "Choose a source and press *Start teaching*.",
+    "starting": "Starting… the sensor is being opened; *Stop* cancels.",
+    "running": "Teaching: the path grows in the scene; *Stop* ends it and keeps the path.",
+    "finishing": "Processing the path…",
+    "done": "Done: name the path and *Save path*, then export it.",
+    "error": "Stopped by an error (below): fix the source and start again.",
+}
+
+
 def status_markdown(st: SessionState | None, generation: int, path_points: int,
                     path_length_mm: float, gap_mm: float, idle_note: str = "") -> str:
-    """The status block of the panel (markdown)."""
+    """The status block of the panel (markdown): a hint what to do next, then the
+    figures."""
     if st is None:
-        return f"**idle** · no session yet{idle_note}"
+        return f"{HINTS['idle']}  \n**idle** · no session yet{idle_note}"
     t = st.timings_ms
     stages = " · ".join(f"{k} {t[k]:.1f} ms" for k in ("groove", "laser", "fusion",
                                                         "tracking", "frame") if k in t)
-    lines = [f"**{st.state}** · session {generation} · {st.source}",
+    lines = [HINTS.get(st.state, ""), f"**{st.state}** · session {generation} · {st.source}",
              f"{st.fps:.1f} frames/s · frames {st.frames} (LED {st.led_frames}, "
              f"laser {st.laser_frames}, dropped {st.dropped})",
              stages or "no timings yet",

@@ -18,10 +18,14 @@ import numpy as np
 from core.sources import Frame
 
 
-def _serve(conn: Any, workpiece: Any, kwargs: dict[str, Any]) -> None:
+def _serve(conn: Any) -> None:
     try:
         from core.sources import SimulatedSource
 
+        msg = conn.recv()  # spawned ahead of use: the imports are done while it waits
+        if msg[0] != "open":
+            return
+        _, workpiece, kwargs = msg
         src = SimulatedSource(workpiece, **kwargs)
         conn.send(("ready", src.calibration, src.vy, src.name))
         sensor, stage = src.sensor, src.stage
@@ -52,21 +56,47 @@ def _serve(conn: Any, workpiece: Any, kwargs: dict[str, Any]) -> None:
         conn.close()
 
 
+class SensorProcess:
+    """A child process for the simulated sensor, spawned ahead of use: it imports the
+    simulator while nobody waits, then serves one :class:`RemoteSimulatedSource`."""
+
+    def __init__(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_serve, args=(child,), daemon=True,
+                                name="seamteach-sim-sensor")
+        self.proc.start()
+        child.close()
+
+    def close(self) -> None:
+        """End an unused process."""
+        try:
+            self.conn.send(("close",))
+        except (BrokenPipeError, OSError):
+            pass
+        self.proc.join(2.0)
+        if self.proc.is_alive():
+            self.proc.terminate()
+        self.conn.close()
+
+
 class RemoteSimulatedSource:
-    """:class:`core.sources.SimulatedSource` rendered in a child process (same arguments).
-    ``realtime`` pacing happens here, in the reader's process."""
+    """:class:`core.sources.SimulatedSource` rendered in a child process (same arguments),
+    a :class:`SensorProcess` spawned earlier if given. ``realtime`` pacing happens here,
+    in the reader's process."""
 
     closed_loop = True
 
     def __init__(self, workpiece: Any, realtime: bool = False, start_timeout_s: float = 120.0,
-                 **kwargs: Any) -> None:
+                 process: SensorProcess | None = None, **kwargs: Any) -> None:
         self.workpiece = workpiece  # (the ground truth, for displays)
-        ctx = multiprocessing.get_context("spawn")
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, workpiece, kwargs), daemon=True,
-                                 name="seamteach-sim-sensor")
-        self._proc.start()
-        child.close()
+        process = process if process is not None else SensorProcess()
+        self._conn, self._proc = process.conn, process.proc
+        try:
+            self._conn.send(("open", workpiece, kwargs))
+        except (BrokenPipeError, OSError):
+            raise RuntimeError("the simulated sensor process ended before it was used "
+                               f"(exit code {self._proc.exitcode})") from None
         if not self._conn.poll(start_timeout_s):
             self._proc.terminate()
             raise RuntimeError("the simulated sensor process did not start")

@@ -33,7 +33,8 @@ def free_port() -> int:
 
 
 def make_settings(tmp_path, **overrides) -> Settings:
-    base = {"data_dir": tmp_path, "viser_enabled": False, "preview": False}
+    base = {"data_dir": tmp_path, "viser_enabled": False, "preview": False,
+            "warm_sensor": False}
     base.update(overrides)
     return Settings(**base)
 

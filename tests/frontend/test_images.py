@@ -67,3 +67,17 @@ def test_status_line_reports_how_much_of_the_groove_was_measured() -> None:
     assert "seam ends in view (left)" in line
     assert groove_line(None) == "groove —"
     assert "no groove" in groove_line(GrooveDetection.failed("no groove"))
+
+
+def test_the_status_block_says_what_to_do_next_in_every_state() -> None:
+    from dataclasses import replace
+
+    from core.session import STATES, SessionState
+    from frontend.panel import HINTS, status_markdown
+
+    assert set(HINTS) == set(STATES)
+    assert status_markdown(None, 0, 0, 0.0, float("nan")).startswith(HINTS["idle"])
+    for state in STATES:
+        text = status_markdown(replace(SessionState(source="simulated flat"), state=state),
+                               1, 0, 0.0, float("nan"))
+        assert text.splitlines()[0].strip() == HINTS[state] and f"**{state}**" in text

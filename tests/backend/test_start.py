@@ -1,0 +1,115 @@
+"""Starting answers at once: the slow part (building the twin, opening the sensor) runs in
+the session's worker thread behind a "starting" state, and a sensor process spawned ahead
+of use is taken by the next simulated session (issue 16, item 1)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from fastapi.testclient import TestClient
+
+from backend.app import create_app
+from core.session import TeachingSession
+from core.sim.workpieces import make_workpiece
+from core.sources import SimulatedSource
+from tests.backend.conftest import make_settings
+
+
+class _Short(SimulatedSource):
+    """The simulated sensor over its first ``frames`` frames only."""
+
+    def __init__(self, *args, frames: int = 6, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.left = frames
+
+    def read(self):
+        self.left -= 1
+        return super().read() if self.left >= 0 else None
+
+
+def _wait(predicate, timeout: float = 60.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_a_session_with_an_opener_is_starting_until_its_source_is_open() -> None:
+    release = threading.Event()
+    opened = []
+
+    def opener():
+        release.wait(30)
+        src = _Short(make_workpiece("flat"), frames=6)
+        opened.append(src)
+        return src
+
+    session = TeachingSession(opener=opener, name="simulated flat")
+    session.start()
+    st = session.snapshot()
+    assert st.state == "starting" and st.source == "simulated flat" and not st.finished
+    release.set()
+    assert session.join(60)
+    st = session.snapshot()
+    assert st.state == "done" and st.source == opened[0].name and st.led_frames == 3
+
+
+def test_a_stop_while_starting_ends_the_session_and_closes_the_source() -> None:
+    release = threading.Event()
+    closed = []
+
+    class Source(_Short):
+        def close(self) -> None:
+            closed.append(True)
+            super().close()
+
+    def opener():
+        release.wait(30)
+        return Source(make_workpiece("flat"))
+
+    session = TeachingSession(opener=opener, name="simulated flat")
+    session.start()
+    session._stop.set()  # the stop arrives while the source is opening
+    release.set()
+    assert session.join(60)
+    st = session.snapshot()
+    assert st.state == "done" and st.reason == "stopped before the source opened"
+    assert closed == [True] and st.frames == 0
+
+
+def test_a_source_that_cannot_be_opened_is_an_error_state_with_the_reason() -> None:
+    def opener():
+        raise OSError("no such sensor")
+
+    ended = []
+    session = TeachingSession(opener=opener, name="camera 0")
+    session.on_end = lambda: ended.append(True)
+    session.start()
+    assert session.join(10)
+    st = session.snapshot()
+    assert st.state == "error" and "no such sensor" in st.reason and ended == [True]
+
+
+def test_start_answers_starting_and_a_spare_sensor_process_serves_each_session(tmp_path):
+    settings = make_settings(tmp_path, warm_sensor=True)
+    with TestClient(create_app(settings)) as client:
+        service = client.app.state.service
+        spare = service._spare
+        assert spare is not None and spare.proc.is_alive()  # spawned at startup
+        body = {"source": {"kind": "simulated", "workpiece": "flat", "realtime": False},
+                "speed_mm_min": 2300}
+        r = client.post("/api/teach/start", json=body)
+        assert r.status_code == 202, r.text
+        assert r.json()["state"] in ("starting", "running")  # never waits for the twin
+        assert service._spare is None or service._spare is not spare  # taken
+        assert _wait(lambda: client.get("/api/status").json()["state"] == "running")
+        client.post("/api/teach/stop")
+        assert _wait(lambda: client.get("/api/status").json()["state"] == "done")
+        # the next session's sensor process is spawned once this one has ended
+        assert _wait(lambda: service._spare is not None and service._spare.proc.is_alive(),
+                     30)
+        second = service._spare
+    assert not second.proc.is_alive()  # the server's shutdown ends the spare
