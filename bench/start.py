@@ -1,0 +1,83 @@
+"""How fast the controls answer over REST: the start request's own latency, start to
+"running", and stop to "done", medians of N sessions on the simulated sensor, with the
+sensor process spawned ahead of use (the default) against a server that spawns it per
+session (``warm_sensor=False``, the baseline, measured in the same run).
+
+    python bench/start.py [--runs 5] [--workpiece flat]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+from _server import serve
+
+from backend.settings import Settings
+
+
+def _until(c: httpx.Client, states: tuple[str, ...], timeout: float = 120.0) -> float:
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        if c.get("/api/status").json()["state"] in states:
+            return time.perf_counter() - t0
+        time.sleep(0.01)
+    raise RuntimeError(f"no state {states} within {timeout} s")
+
+
+def measure(warm: bool, runs: int, workpiece: str) -> dict[str, float]:
+    out: dict[str, list[float]] = {"request": [], "running": [], "stopped": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        server, thread, url = serve(Settings(data_dir=Path(tmp), preview=False,
+                                             viser_enabled=False, warm_sensor=warm))
+        try:
+            with httpx.Client(base_url=url, timeout=120) as c:
+                for k in range(runs + 1):  # the first one warms this process up
+                    if warm:  # the spare process of the previous session is ready
+                        spare = server.app.state.service
+                        while spare._spare is None:
+                            time.sleep(0.05)
+                        time.sleep(2.0)  # (its imports done)
+                    t0 = time.perf_counter()
+                    r = c.post("/api/teach/start", json={
+                        "source": {"kind": "simulated", "workpiece": workpiece,
+                                   "realtime": True}})
+                    r.raise_for_status()
+                    request = time.perf_counter() - t0
+                    running = request + _until(c, ("running",))
+                    time.sleep(0.5)
+                    t1 = time.perf_counter()
+                    c.post("/api/teach/stop").raise_for_status()
+                    stopped = time.perf_counter() - t1 + _until(c, ("done", "error"))
+                    if k:
+                        out["request"].append(request)
+                        out["running"].append(running)
+                        out["stopped"].append(stopped)
+        finally:
+            server.should_exit = True
+            thread.join(10)
+    return {k: 1e3 * float(np.median(v)) for k, v in out.items()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--workpiece", default="flat")
+    args = ap.parse_args()
+    cold = measure(False, args.runs, args.workpiece)
+    warm = measure(True, args.runs, args.workpiece)
+    print(f"simulated {args.workpiece}, medians of {args.runs} sessions over REST (ms)")
+    print(f"{'':<34} {'per-session spawn':>18} {'spawned ahead':>14} {'ratio':>6}")
+    for key, title in (("request", "POST /api/teach/start answers"),
+                       ("running", "start → running"),
+                       ("stopped", "stop → done")):
+        print(f"{title:<34} {cold[key]:>18.0f} {warm[key]:>14.0f} "
+              f"{cold[key] / max(warm[key], 1e-9):>6.1f}")
+
+
+if __name__ == "__main__":
+    main()
