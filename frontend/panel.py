@@ -69,12 +69,38 @@ def status_markdown(st: SessionState | None, generation: int, path_points: int,
              + (f"{gap_mm:.3f} mm" if np.isfinite(gap_mm) else "—"),
              "tracking error " + (f"{st.tracking_error_mm:+.3f} mm"
                                   if np.isfinite(st.tracking_error_mm) else "—")]
-    lines.append(groove_line(st.groove))
+    if st.state == "done" and st.path is not None:
+        lines += summary_lines(st)  # a normal end: what was taught, not the last hiccup
+    else:
+        lines.append(groove_line(st.groove))
     if st.reason:
         lines.append(f"end: {st.reason}")
-    if st.last_problem:
+    if st.last_problem and st.state != "done":
         lines.append(f"last problem: {st.last_problem}")
     return "  \n".join(lines) + idle_note
+
+
+def summary_lines(st: SessionState) -> list[str]:
+    """The end-of-teaching summary: the path's length and points, the gap width's
+    min/median/max, the share of bridged (low-confidence) points, the tracking error and
+    the frames dropped."""
+    path = st.path
+    assert path is not None
+    out = [f"**taught** {len(path)} points over {path.length_mm:.1f} mm"]
+    w = path.width[np.isfinite(path.width)] if len(path.width) else np.zeros(0)
+    if w.size:
+        out.append(f"gap width min {w.min():.3f} · median {np.median(w):.3f} · max "
+                   f"{w.max():.3f} mm")
+    if len(path.confidence) == len(path) and len(path):
+        out.append(f"bridged {100.0 * float(np.mean(path.confidence < 0.5)):.0f} % of the "
+                   f"path · mean confidence {float(np.mean(path.confidence)):.2f}")
+    step = path.step[np.isfinite(path.step)] if len(path.step) else np.zeros(0)
+    if step.size and float(np.median(step)) > 0.02:
+        out.append(f"high-low step median {np.median(step):.3f} mm")
+    err = np.array([e for _, e in st.tracking])
+    out.append("tracking error RMS " + (f"{np.sqrt(np.mean(err**2)):.3f} mm" if err.size
+                                        else "—") + f" · frames dropped {st.dropped}")
+    return out
 
 
 class Panel:

@@ -81,3 +81,33 @@ def test_the_status_block_says_what_to_do_next_in_every_state() -> None:
         text = status_markdown(replace(SessionState(source="simulated flat"), state=state),
                                1, 0, 0.0, float("nan"))
         assert text.splitlines()[0].strip() == HINTS[state] and f"**{state}**" in text
+
+
+def test_a_normal_end_shows_a_summary_not_the_last_problem() -> None:
+    """After a taught session: length, points, gap width min/median/max, bridged share,
+    step, tracking error and dropped frames — and no 'last problem' (a fusion hiccup on
+    a frame is not a fault); while running and on an error it still shows."""
+    from dataclasses import replace
+
+    from core.path import ProcessedPath
+    from core.session import SessionState
+    from frontend.panel import status_markdown
+
+    m = 11
+    p = np.column_stack([np.zeros(m), np.arange(m, dtype=float), np.zeros(m)])
+    n = np.tile([0.0, 0.0, 1.0], (m, 1))
+    width = np.linspace(0.05, 0.07, m)
+    conf = np.r_[np.zeros(2), np.ones(m - 2)]
+    path = ProcessedPath(p, np.tile([0.0, 1.0, 0.0], (m, 1)), n, width, np.zeros(m),
+                         np.zeros(m, np.int64), np.ones(m, bool), conf, np.full(m, 0.3))
+    st = replace(SessionState(source="simulated flat"), state="done", path=path,
+                 last_problem="frame 56: a single stripe", dropped=1,
+                 tracking=((0.0, 0.03), (0.1, -0.04)))
+    text = status_markdown(st, 1, m, path.length_mm, 0.06)
+    assert "taught** 11 points over 10.0 mm" in text
+    assert "min 0.050 · median 0.060 · max 0.070 mm" in text
+    assert "bridged 18 %" in text and "high-low step median 0.300 mm" in text
+    assert "tracking error RMS 0.035 mm · frames dropped 1" in text
+    assert "last problem" not in text
+    running = replace(st, state="running", path=None)
+    assert "last problem: frame 56" in status_markdown(running, 1, 0, 0.0, 0.06)
