@@ -111,6 +111,8 @@ class Panel:
         #: may this client act (logged in)?
         self.admitted = admitted
         self._paths: dict[str, SavedPath] = {}
+        self._last_raw: Any = None  # the raw points of the state last shown
+        self._saved_raw: Any = None  # … and of the state last saved
         gui = server.gui
         with gui.add_folder("Sensor"):
             self.led = gui.add_image(_blank(), label="LED: groove (green measured, magenta "
@@ -258,8 +260,10 @@ class Panel:
             self._show_paths(paths)
 
     def _show_paths(self, paths: list[SavedPath]) -> None:
+        known = set(self._paths)
         self._paths = {p.label: p for p in paths}
         options = tuple(self._paths) or (NONE,)
+        new = bool(known) and options[0] not in known
         for dd in (self.saved, self.reference, self.other):
             previous = dd.value
             dd.options = options
@@ -268,6 +272,9 @@ class Panel:
             else:  # newest for the list and "other", the one before for the reference
                 dd.value = options[min(1, len(options) - 1)] if dd is self.reference \
                     else options[0]
+        if len(paths) >= 2 and (new or self.reference.value == self.other.value):
+            # a new path, or both the same: compare the two newest
+            self.other.value, self.reference.value = options[0], options[1]
         have = bool(paths)
         for button in (self.show, self.hide, self.delete, self.download, self.preview):
             button.disabled = not have
@@ -307,6 +314,8 @@ class Panel:
         if not name:
             raise ValueError("path name: give the path a name")
         saved = self.actions.save(name)
+        self._saved_raw = self._last_raw  # this session's points are saved
+        self.save.disabled = True
         self.refresh_paths()
         self.saved.value = saved.label
         self.notify(event.client, "Path saved", saved.label)
@@ -432,7 +441,9 @@ class Panel:
         for widget in (self.source, self.workpiece, self.recording, self.cti, self.device,
                        self.speed):
             widget.disabled = running
-        self.save.disabled = st is None or not st.raw
+        # (disabled again once these points are saved; new points enable it)
+        self._last_raw = st.raw if st is not None else None
+        self.save.disabled = st is None or not st.raw or st.raw is self._saved_raw
 
     def show_tracking(self, history: tuple[tuple[float, float], ...]) -> None:
         if len(history) < 2:

@@ -70,6 +70,9 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     assert listed[0]["points"] == len(current["points"])
     assert panel.saved.value.startswith(f"#{listed[0]['id']} flat before")
     assert not panel.download.disabled and panel.compare.disabled  # one path only
+    assert panel.save.disabled  # saved: not twice by a second click
+    console.refresh()
+    assert panel.save.disabled  # … also after the next refresh of the same state
 
     # export: the same program the REST API gives for the same options
     panel.format.value = next(k for k, v in panel._format_keys.items() if v == "csv")
@@ -91,6 +94,8 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     console.refresh()  # a path saved over REST appears in the console's lists
     assert any("flat after" in k for k in panel.saved.options)
     assert not panel.compare.disabled
+    # compare defaults to the two newest paths: the new one against the one before
+    assert "flat after" in panel.other.value and "flat before" in panel.reference.value
     panel.reference.value = next(k for k in panel._paths if "flat before" in k)
     panel.other.value = next(k for k in panel._paths if "flat after" in k)
     assert panel.run(panel.on_compare, event)
