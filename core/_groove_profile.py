@@ -17,60 +17,6 @@ FIELDS = ("centre", "depth", "fwhm", "integral", "asym", "base", "base_asym", "s
 
 
 @_jit
-def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, sep: int,
-                    probe: int, min_lit: float) -> np.ndarray:
-    """Per column ``cols[j]``: rows of up to ``k`` darkest spots at least ``sep`` rows
-    apart, among every ``row_step``-th row (−1 for an unused slot), of those on lit
-    metal: the brighter of the pixels ``probe`` rows above and below reaches
-    ``min_lit`` (a dark fixture beyond a plate's edge has no dark spots). n×k int64,
-    and n×k float64 of each spot's value over that brighter pixel (its rough depth)."""
-    n = cols.size
-    h = image.shape[0]
-    rows = np.full((n, k), -1, np.int64)
-    vals = np.full((n, k), np.iinfo(np.int64).max, np.int64)
-    ratio = np.full((n, k), np.inf)
-    worst = np.full(n, np.iinfo(np.int64).max, np.int64)
-    for r in range(0, image.shape[0], row_step):
-        line = image[r]
-        for j in range(n):
-            x = np.int64(line[cols[j]])
-            if x >= worst[j]:
-                continue
-            lit = 0.0
-            if r >= probe:
-                lit = max(lit, float(image[r - probe, cols[j]]))
-            if r + probe < h:
-                lit = max(lit, float(image[r + probe, cols[j]]))
-            if lit < min_lit:
-                continue
-            near = -1
-            for q in range(k):
-                if rows[j, q] >= 0 and r - rows[j, q] <= sep:
-                    near = q
-                    break
-            if near >= 0:
-                if x >= vals[j, near]:
-                    continue
-                vals[j, near] = x
-                rows[j, near] = r
-                ratio[j, near] = x / lit
-            else:
-                qw = 0
-                for q in range(1, k):
-                    if vals[j, q] > vals[j, qw]:
-                        qw = q
-                vals[j, qw] = x
-                rows[j, qw] = r
-                ratio[j, qw] = x / lit
-            w = vals[j, 0]
-            for q in range(1, k):
-                if vals[j, q] > w:
-                    w = vals[j, q]
-            worst[j] = w
-    return rows, ratio
-
-
-@_jit
 def _median(a: np.ndarray) -> float:
     """Median of a short buffer, sorted in place (insertion sort: no allocation)."""
     m = a.size
@@ -353,6 +299,25 @@ def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: 
 
 
 @_jit
+def _line_of(u: np.ndarray, v: np.ndarray, lo: int, hi: int) -> tuple[float, float]:
+    n = hi - lo
+    xm = 0.0
+    ym = 0.0
+    for a in range(lo, hi):
+        xm += u[a]
+        ym += v[a]
+    xm /= n
+    ym /= n
+    sxx = 0.0
+    sxy = 0.0
+    for a in range(lo, hi):
+        sxx += (u[a] - xm) ** 2
+        sxy += (u[a] - xm) * (v[a] - ym)
+    slope = sxy / sxx if sxx > 0.0 else 0.0
+    return slope, ym - slope * xm
+
+
+@_jit
 def _edge_line(pid: np.ndarray, plo: np.ndarray, phi: np.ndarray, count: int, start: np.ndarray,
                U: np.ndarray, V: np.ndarray, left: bool, k: int) -> tuple[float, float, int]:
     """(slope, v at the end, flat index of the end point) of the line through the last
@@ -364,40 +329,20 @@ def _edge_line(pid: np.ndarray, plo: np.ndarray, phi: np.ndarray, count: int, st
     end = -1
     for a in range(count - 1, -1, -1):
         s0 = start[pid[a]]
-        if left:  # the piece's points from its left end inward
-            for o in range(plo[a], phi[a]):
-                if m >= k:
-                    break
-                xs[m] = U[s0 + o]
-                ys[m] = V[s0 + o]
-                if end < 0:
-                    end = s0 + o
-                m += 1
-        else:
-            for o in range(phi[a] - 1, plo[a] - 1, -1):
-                if m >= k:
-                    break
-                xs[m] = U[s0 + o]
-                ys[m] = V[s0 + o]
-                if end < 0:
-                    end = s0 + o
-                m += 1
+        # the piece's points from its outer end inward
+        first, stop, step = (plo[a], phi[a], 1) if left else (phi[a] - 1, plo[a] - 1, -1)
+        for o in range(first, stop, step):
+            if m >= k:
+                break
+            xs[m] = U[s0 + o]
+            ys[m] = V[s0 + o]
+            if end < 0:
+                end = s0 + o
+            m += 1
         if m >= k:
             break
-    xm = 0.0
-    ym = 0.0
-    for i in range(m):
-        xm += xs[i]
-        ym += ys[i]
-    xm /= m
-    ym /= m
-    sxx = 0.0
-    sxy = 0.0
-    for i in range(m):
-        sxx += (xs[i] - xm) ** 2
-        sxy += (xs[i] - xm) * (ys[i] - ym)
-    slope = sxy / sxx if sxx > 0.0 else 0.0
-    return slope, ym + slope * (U[end] - xm), end
+    slope, icpt = _line_of(xs, ys, 0, m)
+    return slope, icpt + slope * U[end], end
 
 
 @_jit
@@ -557,25 +502,6 @@ def bridge_runs(u: np.ndarray, v: np.ndarray, measured: np.ndarray, u_meas: np.n
                     t = u[r] - u0
                     v[r] = (qa * t + qb) * t + qc
         i = j
-
-
-@_jit
-def _line_of(u: np.ndarray, v: np.ndarray, lo: int, hi: int) -> tuple[float, float]:
-    n = hi - lo
-    xm = 0.0
-    ym = 0.0
-    for a in range(lo, hi):
-        xm += u[a]
-        ym += v[a]
-    xm /= n
-    ym /= n
-    sxx = 0.0
-    sxy = 0.0
-    for a in range(lo, hi):
-        sxx += (u[a] - xm) ** 2
-        sxy += (u[a] - xm) * (v[a] - ym)
-    slope = sxy / sxx if sxx > 0.0 else 0.0
-    return slope, ym - slope * xm
 
 
 @_jit

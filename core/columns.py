@@ -1,5 +1,6 @@
 """Coarse column scans, the access pattern of both frame detectors: per sampled column,
-the row of the darkest or brightest pixel among every ``row_step``-th row.
+among every ``row_step``-th row, the rows of the darkest spots on lit metal (the groove's
+candidates) or of the brightest pixel (the stripes' peaks).
 
 Compiled (numba) row-major loops: the image is read once, in memory order, without the
 strided copy and transpose that an ``argmin`` along columns needs in numpy.
@@ -15,18 +16,57 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
-def _darkest(image: np.ndarray, cols: np.ndarray, row_step: int) -> np.ndarray:
+def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, sep: int,
+                    probe: int, min_lit: float) -> np.ndarray:
+    """Per column ``cols[j]``: rows of up to ``k`` darkest spots at least ``sep`` rows
+    apart, among every ``row_step``-th row (−1 for an unused slot), of those on lit
+    metal: the brighter of the pixels ``probe`` rows above and below reaches
+    ``min_lit`` (a dark fixture beyond a plate's edge has no dark spots). n×k int64,
+    and n×k float64 of each spot's value over that brighter pixel (its rough depth)."""
     n = cols.size
-    best = np.full(n, -1, np.int64)
-    val = np.full(n, np.iinfo(np.int64).max, np.int64)
+    h = image.shape[0]
+    rows = np.full((n, k), -1, np.int64)
+    vals = np.full((n, k), np.iinfo(np.int64).max, np.int64)
+    ratio = np.full((n, k), np.inf)
+    worst = np.full(n, np.iinfo(np.int64).max, np.int64)
     for r in range(0, image.shape[0], row_step):
-        row = image[r]
+        line = image[r]
         for j in range(n):
-            x = np.int64(row[cols[j]])
-            if x < val[j]:
-                val[j] = x
-                best[j] = r
-    return best
+            x = np.int64(line[cols[j]])
+            if x >= worst[j]:
+                continue
+            lit = 0.0
+            if r >= probe:
+                lit = max(lit, float(image[r - probe, cols[j]]))
+            if r + probe < h:
+                lit = max(lit, float(image[r + probe, cols[j]]))
+            if lit < min_lit:
+                continue
+            near = -1
+            for q in range(k):
+                if rows[j, q] >= 0 and r - rows[j, q] <= sep:
+                    near = q
+                    break
+            if near >= 0:
+                if x >= vals[j, near]:
+                    continue
+                vals[j, near] = x
+                rows[j, near] = r
+                ratio[j, near] = x / max(lit, 1.0)
+            else:
+                qw = 0
+                for q in range(1, k):
+                    if vals[j, q] > vals[j, qw]:
+                        qw = q
+                vals[j, qw] = x
+                rows[j, qw] = r
+                ratio[j, qw] = x / max(lit, 1.0)
+            w = vals[j, 0]
+            for q in range(1, k):
+                if vals[j, q] > w:
+                    w = vals[j, q]
+            worst[j] = w
+    return rows, ratio
 
 
 @_jit
@@ -43,13 +83,6 @@ def _brightest(image: np.ndarray, cols: np.ndarray, row_step: int, skip_row: np.
                 val[j] = x
                 best[j] = r
     return best
-
-
-def darkest_rows(image: np.ndarray, cols: NDArray[np.intp], row_step: int = 2
-                 ) -> NDArray[np.int64]:
-    """Per column ``cols[j]`` of ``image`` (H×W), the row (a multiple of ``row_step``) of
-    its darkest sampled pixel; the first one on ties."""
-    return _darkest(image, np.asarray(cols, np.int64), int(row_step))
 
 
 def brightest_rows(image: np.ndarray, cols: NDArray[np.intp], row_step: int = 2,

@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 
 from core import _groove_profile as _gp
 from core._fits import line_fit
+from core.columns import dark_candidates
 
 
 @dataclass(frozen=True)
@@ -154,7 +155,7 @@ class _Candidates:
 
 def _candidates(image: np.ndarray, cols: np.ndarray, p: GrooveParams) -> _Candidates:
     full = float(np.iinfo(image.dtype).max)
-    rows, ratio = _gp.dark_candidates(image, cols, p.row_step, p.candidates,
+    rows, ratio = dark_candidates(image, cols, p.row_step, p.candidates,
                                p.candidate_separation, p.base_gap + p.base_rows // 2,
                                p.min_base_fraction * full)
     prof = _gp.profiles(image, cols, rows, ratio, p.row_step, p.base_gap, p.base_rows,

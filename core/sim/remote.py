@@ -68,13 +68,13 @@ class SensorProcess:
         self.proc.start()
         child.close()
 
-    def close(self) -> None:
-        """End an unused process."""
+    def close(self, timeout: float = 2.0) -> None:
+        """End the process (unused, or when its source closes)."""
         try:
             self.conn.send(("close",))
         except (BrokenPipeError, OSError):
             pass
-        self.proc.join(2.0)
+        self.proc.join(timeout)
         if self.proc.is_alive():
             self.proc.terminate()
         self.conn.close()
@@ -90,8 +90,8 @@ class RemoteSimulatedSource:
     def __init__(self, workpiece: Any, realtime: bool = False, start_timeout_s: float = 120.0,
                  process: SensorProcess | None = None, **kwargs: Any) -> None:
         self.workpiece = workpiece  # (the ground truth, for displays)
-        process = process if process is not None else SensorProcess()
-        self._conn, self._proc = process.conn, process.proc
+        self._process = process if process is not None else SensorProcess()
+        self._conn, self._proc = self._process.conn, self._process.proc
         try:
             self._conn.send(("open", workpiece, kwargs))
         except (BrokenPipeError, OSError):
@@ -153,11 +153,4 @@ class RemoteSimulatedSource:
         if self._closed:
             return
         self._closed = True
-        try:
-            self._conn.send(("close",))
-        except (BrokenPipeError, OSError):
-            pass
-        self._proc.join(5.0)
-        if self._proc.is_alive():
-            self._proc.terminate()
-        self._conn.close()
+        self._process.close(5.0)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core.columns import brightest_rows, darkest_rows
+from core.columns import brightest_rows, dark_candidates
 
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
@@ -18,8 +18,9 @@ def test_scans_match_numpy(dtype, row_step, layout):
         image = np.ascontiguousarray(np.pad(image, 3))[3:-3, 3:-3]
     cols = np.array([0, 5, 17, 50, 96])
     samples = image[::row_step][:, cols].astype(np.int64)
-    np.testing.assert_array_equal(darkest_rows(image, cols, row_step),
-                                  row_step * np.argmin(samples, axis=0))
+    # one candidate, nothing excluded as unlit: the darkest sample (the first on ties)
+    rows, _ = dark_candidates(image, cols, row_step, 1, 6, 18, 0.0)
+    np.testing.assert_array_equal(rows[:, 0], row_step * np.argmin(samples, axis=0))
     first = brightest_rows(image, cols, row_step)
     np.testing.assert_array_equal(first, row_step * np.argmax(samples, axis=0))
     rows = np.arange(0, image.shape[0], row_step)[:, None]
