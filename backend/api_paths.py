@@ -87,7 +87,7 @@ def _save(sessions: sessionmaker, service: TeachingService, raw: bytes) -> PathS
                                          ) from None
         with sessions() as db, _http_errors():
             return _summary(operations.save(db, service, body.name, body.notes,
-                                            body.document))
+                                            body.document, replace=body.replace))
 
 
 @router.get("", response_model=PathPage)
@@ -112,8 +112,9 @@ def get_path(path_id: PathId, db: DbDep) -> PathDetail:
 @router.patch("/{path_id}", response_model=PathSummary, dependencies=[Auth])
 def patch_path(path_id: PathId, body: PatchPath, db: DbDep) -> PathSummary:
     row = _row(db, path_id)
-    if body.name is not None:
-        row.name = body.name
+    with _http_errors():
+        if body.name is not None:
+            operations.rename(db, row, body.name)
     if body.notes is not None:
         row.notes = body.notes
     db.commit()

@@ -33,6 +33,48 @@ class Invalid(ValueError):
     """The request's content is wrong (the message names the field)."""
 
 
+class NameTaken(Conflict):
+    """A path of that name exists: ``existing`` is its id, ``suggestion`` a free name."""
+
+    def __init__(self, name: str, existing: int, suggestion: str) -> None:
+        self.name, self.existing, self.suggestion = name, existing, suggestion
+        super().__init__(f"name: '{name}' is already used by path #{existing}; choose "
+                         f"another name (e.g. '{suggestion}') or replace that path "
+                         "(replace: true)")
+
+
+def free_name(db: Session, name: str) -> str:
+    """``name`` if no path has it, else the first of 'name 2', 'name 3', … that is free."""
+    if repository.by_name(db, name) is None:
+        return name
+    base = name[:190]
+    k = 2
+    while repository.by_name(db, f"{base} {k}") is not None:
+        k += 1
+    return f"{base} {k}"
+
+
+def _name_taken(db: Session, name: str) -> NameTaken | None:
+    found = repository.by_name(db, name)
+    return None if found is None else NameTaken(name, found.id, free_name(db, name))
+
+
+def rename(db: Session, path: TaughtPathRow, name: str) -> None:
+    """Give ``path`` a new name (refused when another path has it)."""
+    name = name.strip()
+    if name == path.name:
+        return
+    taken = _name_taken(db, name)
+    if taken is not None:
+        raise taken
+    path.name = name
+    try:
+        db.commit()
+    except IntegrityError:  # taken meanwhile by a concurrent save
+        db.rollback()
+        raise _name_taken(db, name) or Conflict(f"name: '{name}' is already used") from None
+
+
 def row(db: Session, path_id: int) -> TaughtPathRow:
     found = repository.get(db, path_id)
     if found is None:
@@ -41,11 +83,15 @@ def row(db: Session, path_id: int) -> TaughtPathRow:
 
 
 def save(db: Session, service: TeachingService, name: str, notes: str = "",
-         document: dict[str, Any] | None = None) -> TaughtPathRow:
-    """Save ``document``, or the current session's path when None."""
+         document: dict[str, Any] | None = None, replace: bool = False) -> TaughtPathRow:
+    """Save ``document``, or the current session's path when None, under a name no other
+    path has; with ``replace`` a path of that name takes the new document (same id)."""
     name = name.strip()
     if not 1 <= len(name) <= 200:
         raise Invalid("name: 1 to 200 characters")
+    existing = repository.by_name(db, name)
+    if existing is not None and not replace:
+        raise NameTaken(name, existing.id, free_name(db, name))
     if document is None:
         try:
             document = service.current_document()
@@ -54,9 +100,11 @@ def save(db: Session, service: TeachingService, name: str, notes: str = "",
         if not document.get("points"):
             raise Conflict("the current session has no points yet")
     try:
-        return repository.save(db, name, notes, document)
+        return repository.save(db, name, notes, document, replace=existing)
     except FormatError as exc:
         raise Invalid(str(exc)) from None
+    except IntegrityError:  # the same name saved meanwhile by another client
+        raise _name_taken(db, name) or Conflict(f"name: '{name}' is already used") from None
 
 
 def cell(db: Session) -> CellSetupVersion:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -13,22 +14,41 @@ from backend.db import CellSetupRow, ExportRow, TaughtPathRow
 from core.path import path_from_document
 
 
-def save(db: Session, name: str, notes: str, document: dict[str, Any]) -> TaughtPathRow:
+def save(db: Session, name: str, notes: str, document: dict[str, Any],
+         replace: TaughtPathRow | None = None) -> TaughtPathRow:
     """Validate ``document`` (FormatError names the field) and store it in one
-    transaction: a crash mid-write leaves no partial row."""
+    transaction: a crash mid-write leaves no partial row. With ``replace``, that row takes
+    the new document (same id, its export history kept) instead of a new row. A name
+    already used raises IntegrityError (the column is unique)."""
     path = path_from_document(document, "document")
     stats = document.get("statistics") if isinstance(document.get("statistics"), dict) else {}
 
     length = float(np.linalg.norm(np.diff(path.p, axis=0), axis=1).sum()) if len(path.p) > 1 \
         else 0.0
-    row = TaughtPathRow(name=name, notes=notes, source=str(document.get("source", ""))[:300],
-                        calibration=document.get("calibration")
-                        if isinstance(document.get("calibration"), dict) else None,
-                        document=document, statistics=stats, points=len(path.p),
-                        length_mm=length)
-    with db.begin():
-        db.add(row)
+    fields = {"name": name, "notes": notes, "source": str(document.get("source", ""))[:300],
+              "calibration": document.get("calibration")
+              if isinstance(document.get("calibration"), dict) else None,
+              "document": document, "statistics": stats, "points": len(path.p),
+              "length_mm": length}
+    try:
+        if replace is None:
+            row = TaughtPathRow(**fields)
+            db.add(row)
+        else:
+            row = replace
+            for key, value in fields.items():
+                setattr(row, key, value)
+            row.created = datetime.now(UTC)
+        db.commit()
+    except Exception:
+        db.rollback()
+        raise
     return row
+
+
+def by_name(db: Session, name: str) -> TaughtPathRow | None:
+    return db.scalars(select(TaughtPathRow).options(defer(TaughtPathRow.document))
+                      .where(TaughtPathRow.name == name)).first()
 
 
 def page(db: Session, offset: int, limit: int) -> tuple[list[TaughtPathRow], int]:

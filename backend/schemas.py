@@ -89,6 +89,9 @@ class SavePath(BaseModel):
     notes: StoredStr = Field("", max_length=10000)
     document: dict[str, Any] | None = Field(
         None, description="a seamteach-path/1 document; omitted: the current session's path")
+    replace: bool = Field(False, description="a path of this name exists: give it this "
+                          "document (same id, export history kept); without it a name "
+                          "already used is refused (409, with a free name proposed)")
 
 
 class PatchPath(BaseModel):

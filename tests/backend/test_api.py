@@ -255,3 +255,37 @@ def test_a_blank_name_is_refused(client) -> None:
     r = client.post("/api/paths", json={"name": "  kept  ", "document": doc})
     assert r.status_code == 201 and r.json()["name"] == "kept"
     assert client.patch(f"/api/paths/{r.json()['id']}", json={"name": " "}).status_code == 422
+
+
+def test_a_name_already_used_is_refused_with_a_free_one_proposed_or_replaced(client):
+    first = client.post("/api/paths", json={"name": "seam", "document": _posted_document()})
+    assert first.status_code == 201
+    pid = first.json()["id"]
+    client.get(f"/api/paths/{pid}/export", params={"format": "csv"})  # an export to keep
+    r = client.post("/api/paths", json={"name": " seam ", "document": _posted_document()})
+    assert r.status_code == 409
+    assert "name: 'seam' is already used by path #" + str(pid) in r.json()["detail"]
+    assert "'seam 2'" in r.json()["detail"]
+    assert [p["name"] for p in client.get("/api/paths").json()["items"]] == ["seam"]
+    assert client.post("/api/paths", json={"name": "seam 2",
+                                           "document": _posted_document()}).status_code == 201
+    r = client.post("/api/paths", json={"name": "seam", "document": _posted_document()})
+    assert "'seam 3'" in r.json()["detail"]  # the next free one
+
+    moved = _posted_document()
+    for p in moved["points"]:
+        p["p"][0] = 1.0
+    r = client.post("/api/paths", json={"name": "seam", "document": moved, "replace": True})
+    assert r.status_code == 201 and r.json()["id"] == pid  # the same path, new content
+    detail = client.get(f"/api/paths/{pid}").json()
+    assert detail["document"]["points"][0]["p"][0] == 1.0
+    assert [e["format"] for e in detail["exports"]] == ["csv"]  # its history kept
+    assert client.get("/api/paths").json()["total"] == 2
+
+    # renaming onto a used name is refused too; onto its own name is no change
+    other = next(p["id"] for p in client.get("/api/paths").json()["items"]
+                 if p["name"] == "seam 2")
+    r = client.patch(f"/api/paths/{other}", json={"name": "seam"})
+    assert r.status_code == 409 and "already used" in r.json()["detail"]
+    assert client.patch(f"/api/paths/{other}", json={"name": "seam 2"}).status_code == 200
+    assert client.patch(f"/api/paths/{other}", json={"name": "weld"}).json()["name"] == "weld"

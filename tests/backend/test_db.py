@@ -27,7 +27,7 @@ def test_migrations_create_the_schema_and_sqlite_is_in_wal_mode(tmp_path):
     with engine.connect() as c:
         assert c.execute(text("PRAGMA journal_mode")).scalar() == "wal"
         assert c.execute(text("PRAGMA foreign_keys")).scalar() == 1
-        assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0002"
+        assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0003"
 
 
 def test_a_version_1_database_upgrades_keeping_its_paths(tmp_path):
@@ -50,6 +50,33 @@ def test_a_version_1_database_upgrades_keeping_its_paths(tmp_path):
         assert repository.latest_cell(db) is None
         repository.save_cell(db, {"tool": {}})
         assert repository.latest_cell(db).id == 1
+
+
+def test_upgrading_to_unique_names_keeps_every_duplicate(tmp_path):
+    from alembic import command
+    from alembic.config import Config
+    from sqlalchemy.exc import IntegrityError
+
+    from backend.db import MIGRATIONS
+
+    engine = make_engine(f"sqlite:///{tmp_path / 'old.sqlite'}")
+    cfg = Config()
+    cfg.set_main_option("script_location", str(MIGRATIONS))
+    with engine.begin() as conn:
+        cfg.attributes["connection"] = conn
+        command.upgrade(cfg, "0002")
+    with engine.begin() as conn:  # three paths of one name, as version 2 allowed
+        for _ in range(3):
+            conn.execute(text("INSERT INTO taught_paths (name, notes, created, source, "
+                              "document, statistics, points, length_mm) VALUES ('seam', '', "
+                              "'2026-01-01', '', '{}', '{}', 5, 4.0)"))
+    migrate(engine)
+    with session_factory(engine)() as db:
+        names = sorted(r.name for r in repository.page(db, 0, 10)[0])
+        assert names == ["seam", "seam (#2)", "seam (#3)"]
+        with pytest.raises(IntegrityError):  # the database itself refuses a duplicate
+            repository.save(db, "seam", "", _doc())
+        assert repository.page(db, 0, 10)[1] == 3
 
 
 def test_deleting_a_path_deletes_its_export_history(tmp_path):
