@@ -69,7 +69,9 @@ class ConsoleBridge:
                                         fps=self.settings.fps, seed=self.settings.seed))
 
     def stop(self) -> None:
-        self.service.stop()
+        """Ask the engine to stop and return at once (the worker ends the run; the
+        console's thread is never held while it does)."""
+        self.service.stop(timeout=0.0)
 
     # -- choices ------------------------------------------------------------------
     def workpieces(self) -> list[str]:
@@ -83,9 +85,15 @@ class ConsoleBridge:
         return {f.key: f.title for f in FORMATS.values()}
 
     # -- saved paths --------------------------------------------------------------
-    def save(self, name: str) -> SavedPath:
+    def save(self, name: str, replace: bool = False) -> SavedPath:
         with self.sessions() as db:
-            return _saved(operations.save(db, self.service, name))
+            return _saved(operations.save(db, self.service, name, replace=replace))
+
+    def path_named(self, name: str) -> tuple[SavedPath | None, str]:
+        with self.sessions() as db:
+            found = repository.by_name(db, name.strip())
+            return (None if found is None else _saved(found)), \
+                operations.free_name(db, name.strip())
 
     def paths(self) -> list[SavedPath]:
         with self.sessions() as db:

@@ -75,7 +75,12 @@ class ConsoleActions(Protocol):
         """Export formats: key → title."""
 
     # -- saved paths --------------------------------------------------------------
-    def save(self, name: str) -> SavedPath: ...
+    def save(self, name: str, replace: bool = False) -> SavedPath:
+        """Save the session's path as ``name``; a used name is refused unless
+        ``replace`` (then that path takes the new points)."""
+
+    def path_named(self, name: str) -> tuple[SavedPath | None, str]:
+        """(the saved path of that name or None, a free name like it)."""
 
     def paths(self) -> list[SavedPath]: ...
 

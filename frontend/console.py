@@ -1,10 +1,14 @@
 """The operator console: a viser server in the backend's process showing the engine's
-state (scene + panel) and acting on it through :class:`frontend.actions.ConsoleActions`.
+state (one shared scene, one panel per browser) and acting on it through
+:class:`frontend.actions.ConsoleActions`.
 
-A refresh thread reads the newest state ``refresh_hz`` times a second and sends what
-changed — images (downscaled JPEG), the new path chunks, the laser cloud, the status.
-It never waits for the worker (states are immutable snapshots) and does nothing while
-no browser is connected, so a console nobody watches costs the worker nothing.
+Each browser that connects gets its own :class:`frontend.panel.Panel` (viser's per-client
+GUI): its fields, selections and tabs are its own; the engine, the database and the 3D
+scene are shared, and every panel shows every change. A refresh thread reads the newest
+state ``refresh_hz`` times a second and sends what changed — images (downscaled JPEG,
+encoded once per change), the new path chunks, the laser cloud, the status. It never
+waits for the worker (states are immutable snapshots) and does nothing while no browser
+is connected, so a console nobody watches costs the worker nothing.
 """
 
 from __future__ import annotations
@@ -23,8 +27,9 @@ import viser
 from core.session import SessionState
 from frontend.actions import ConsoleActions
 from frontend.images import laser_view, led_view, preview_rgb
-from frontend.panel import Panel, status_markdown
-from frontend.scene import SceneView
+from frontend.panel import Panel
+from frontend.scene import SceneView, camera_view
+from frontend.status import headline, status_markdown
 
 log = logging.getLogger("seamteach.console")
 
@@ -47,10 +52,13 @@ class Console:
         self._attempts: dict[int, int] = {}
         self.lock = threading.RLock()
         self.scene = SceneView(self.server, chunk_mm=chunk_mm)
-        self.panel = Panel(self.server, actions, self.scene, self.lock, self.admitted)
+        #: client id → that browser's panel
+        self.panels: dict[int, Panel] = {}
+        #: the images on screen now: every panel shows these (a new one at once)
+        self.images: dict[str, np.ndarray | None] = {"led": None, "laser": None}
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
-        # every browser starts looking at the torch from the front, z up
+        # every browser starts looking at the work (the torch before any), z up
         self.server.initial_camera.position = (0.09, -0.11, 0.09)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
@@ -99,7 +107,75 @@ class Console:
         self._attempts[client_id] = tries + 1
         return False
 
+    # -- panels, one per browser --------------------------------------------------------
+    def open_panel(self, client: Any, gui: viser.GuiApi | None = None) -> Panel:
+        """Build ``client``'s panel (on its own GUI; tests may pass another) showing the
+        current state."""
+        with self.lock:
+            panel = Panel(gui if gui is not None else client.gui, client, self.actions,
+                          self.scene, self.lock, self, admitted=self.admitted)
+            self.panels[getattr(client, "client_id", id(client))] = panel
+            panel.show_paths(self.actions.paths())
+            self._show_panel(panel, *self.actions.session())
+        return panel
+
+    @property
+    def panel(self) -> Panel:
+        """The newest browser's panel (tests and benchmarks with one browser)."""
+        if not self.panels:
+            raise LookupError("no browser is connected")
+        return next(reversed(self.panels.values()))
+
+    def paths_changed(self) -> None:
+        paths = self.actions.paths()
+        with self.lock:
+            for panel in list(self.panels.values()):
+                panel.show_paths(paths)
+
+    def layer_changed(self, layer: str, visible: bool) -> None:
+        with self.lock:
+            self.scene.set_layer(layer, visible)
+            for panel in list(self.panels.values()):
+                panel.show_layer(layer, visible)
+
+    def view(self, client: Any, preset: str) -> None:
+        """Move one browser's camera to a view preset (:func:`frontend.scene.camera_view`)."""
+        camera = client.camera
+        with self.lock:
+            bounds = self.scene.work_bounds()
+        vfov = float(camera.fov)
+        aspect = float(camera.image_width) / max(float(camera.image_height), 1.0)
+        hfov = 2.0 * np.arctan(np.tan(0.5 * vfov) * aspect)
+        position, look_at = camera_view(preset, bounds, min(vfov, hfov))
+        with client.atomic():  # (position first: setting it moves look_at along)
+            camera.up_direction = (0.0, 0.0, 1.0)
+            camera.position = tuple(position)
+            camera.look_at = tuple(look_at)
+
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        try:
+            self.refresh()  # the scene as of now (the refresh thread idles without clients)
+        except Exception:
+            log.exception("console refresh failed")
+        self.open_panel(client)
+        fitted: dict[str, Any] = {"size": None, "position": None}
+
+        def fit(camera: Any) -> None:
+            # fit the work once the browser reports its canvas, and again when the canvas
+            # changes size (the docked columns settle) until the operator moves the view
+            size = (camera.image_width, camera.image_height)
+            moved = fitted["position"] is not None and not np.allclose(
+                camera.position, fitted["position"], atol=1e-6)
+            if size == fitted["size"] or moved:
+                return
+            fitted["size"] = size
+            try:
+                self.view(client, "fit")
+            except Exception:  # the camera is the browser's: a failure costs the view only
+                log.exception("initial view failed")
+            fitted["position"] = np.array(camera.position, float)
+
+        client.camera.on_update(fit)
         if self.token is None:
             return
         with client.gui.add_modal("seamteach: log in") as modal:
@@ -122,6 +198,10 @@ class Console:
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         self.logged_in.discard(client.client_id)
         self._attempts.pop(client.client_id, None)
+        with self.lock:
+            panel = self.panels.pop(client.client_id, None)
+        if panel is not None:
+            panel.close()
 
     def _loop(self) -> None:
         while not self._stop.wait(self._period):
@@ -145,24 +225,27 @@ class Console:
                 self._shown.clear()
                 self._laser_index = -1
                 self._show_calibration()
+                for panel in self.panels.values():
+                    panel.released = False
             self.scene.set_workpiece(self.actions.workpiece())
-            live = st is not None and not st.finished
             if st is not None:
                 self._session(st)
-            if not live:
-                self._preview(moving_scene=st is None)
-            self.panel.sync(st)
-            self._status(st, generation, live)
+            self._preview(st)
+            for panel in list(self.panels.values()):
+                self._show_panel(panel, generation, st)
             if st is not None and st.finished and self._notified_end != generation:
                 self._notified_end = generation
-                if st.state == "error":
-                    self.panel.notify(None, "Teaching failed", st.reason, error=True)
-                else:
-                    self.panel.notify(None, "Teaching done", f"{st.reason}; "
-                                      f"{len(st.path) if st.path is not None else 0} "
-                                      "path points")
+                for panel in list(self.panels.values()):
+                    if st.state == "error":
+                        panel.notify(None, "Teaching failed", st.reason, error=True)
+                    else:
+                        panel.notify(None, "Teaching done", f"{st.reason}; "
+                                     f"{len(st.path) if st.path is not None else 0} "
+                                     "path points")
             if self.refreshes % self.paths_every == 0:  # changed elsewhere (REST)
-                self.panel.refresh_paths()
+                paths = self.actions.paths()
+                for panel in list(self.panels.values()):
+                    panel.show_paths(paths)
                 self._show_calibration()
         self.refreshes += 1
         self.refresh_s.append(time.perf_counter() - t0)
@@ -193,37 +276,54 @@ class Console:
             self.scene.show_laser(st.laser_work)
         if self._changed("stage", st.stage) and st.frames:
             self.scene.move_stage(st.stage)
+        # the live images, encoded once for every panel; they stay after the end
         if self._changed("led", st.led_image):
-            self.panel.led.image = led_view(st.led_image, st.groove, self.image_width)
+            self.images["led"] = led_view(st.led_image, st.groove, self.image_width)
         if self._changed("laser", st.laser_image):
-            self.panel.laser.image = laser_view(st.laser_image, st.stripes, self.image_width)
-        if self._changed("tracking", st.tracking):
-            self.panel.show_tracking(st.tracking)
+            self.images["laser"] = laser_view(st.laser_image, st.stripes, self.image_width)
 
-    def _preview(self, moving_scene: bool) -> None:
+    def _wants_preview(self, st: SessionState | None) -> bool:
+        """The idle sensor is shown before any session, and after one has ended once an
+        operator sets up the next job (changes the source or the part)."""
+        if st is None:
+            return True
+        return st.finished and any(p.released for p in self.panels.values())
+
+    def _preview(self, st: SessionState | None) -> None:
+        if not self._wants_preview(st):
+            return
         state = self.actions.preview()
         if state is None:
             return
-        for light, handle in (("led", self.panel.led), ("laser", self.panel.laser)):
+        for light in ("led", "laser"):
             frame = getattr(state, light)
             if frame is not None and self._changed(f"preview_{light}", frame):
-                handle.image = preview_rgb(frame.image, self.image_width)[0]
-                if moving_scene:
+                self.images[light] = preview_rgb(frame.image, self.image_width)[0]
+                if st is None:
                     self.scene.move_stage(frame.stage)
 
-    def _status(self, st: SessionState | None, generation: int, live: bool) -> None:
+    def _show_panel(self, panel: Panel, generation: int, st: SessionState | None) -> None:
+        live = st is not None and not st.finished
+        panel.sync(st)
+        panel.set_text(panel.headline, "headline", headline(st, generation))
+        preview = not live and self._wants_preview(st) and self.actions.preview() is not None
+        note = "  \n*images: the idle sensor (simulated preview)*" if preview else \
+            "  \n*images: the session's last frames*" if st is not None and st.finished \
+            else ""
         chunks = self.scene.live.ordered()
         gap = float("nan")
         if chunks:
             w = chunks[-1].width[np.isfinite(chunks[-1].width)]
             gap = float(np.median(w)) if w.size else gap
-        note = "" if live else "  \n*images: the idle sensor (simulated preview)*" \
-            if self.actions.preview() is not None else ""
         if st is not None and st.path is not None:  # finished: the processed path
             points, length = len(st.path), st.path.length_mm
         else:
             points, length = self.scene.live.points, self.scene.live.length_mm
-        self.panel.status.content = status_markdown(st, generation, points, length, gap, note)
+        panel.set_text(panel.status, "status", status_markdown(st, points, length, gap, note))
+        panel.set_image(panel.led, "led", self.images["led"])
+        panel.set_image(panel.laser, "laser", self.images["laser"])
+        if st is not None:
+            panel.show_tracking(st.tracking)
 
     def wait_clients(self, count: int, timeout: float = 10.0) -> bool:
         """Block until ``count`` browsers are connected (benchmarks, tests)."""

@@ -1,132 +1,102 @@
-"""The control panel (viser GUI): live images, status, tracking error plot, and the
-controls of the whole job — teach, save, show, delete, export, compare. Buttons follow
-the engine's state; a failed action shows a notification with the reason (the page never
-freezes: every callback catches)."""
+"""One operator's control panel (viser GUI of one browser): its own fields, choices and
+tabs, over the engine and database every browser shares.
+
+Layout (fits 1280×720 without scrolling for the job's first steps): the sensor column
+docked left (LED image with the groove, the colour legend of the scene, the laser image,
+the tracking error); the control column docked right — the hint what to do next and the
+state above tabs *Teach* (source, speed, Start/Stop, live figures), *Paths* (save, show,
+delete, compare), *Export*, *View* (layers, fit to work, view presets) and *Cell*.
+
+Every callback runs through :meth:`Panel.run`: refused for a client not logged in and for
+a control disabled now (checked on the server), a failure becomes a notification to that
+client; deleting and replacing ask first in a modal.
+"""
 
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import viser
 
-from core.groove import GrooveDetection
 from core.session import SessionState
 from frontend.actions import ConsoleActions, SavedPath, StartOptions
-from frontend.scene import SceneView
+from frontend.scene import LAYERS, SceneView, legend_html
 
 NONE = "(none)"
 SOURCES = ("simulated", "recording", "camera")
 _UPLOT_SCALES: dict[str, Any] = {"x": {"time": False, "auto": True}, "y": {"auto": True}}
+#: the fastest each live element of a panel is sent (s): the state, the hint and the
+#: buttons go at once; the LED image ~6/s, the figures, the laser image and the plot less
+MIN_INTERVAL_S = {"led": 0.15, "laser": 0.4, "status": 0.4, "tracking": 0.6}
+#: pixels: the sensor column (images ~360 px wide) and the control column
+SENSOR_WIDTH, CONTROL_WIDTH = 380, 390
 
 
 def _blank(width: int = 640, height: int = 480) -> np.ndarray:
     return np.full((height, width, 3), 24, np.uint8)
 
 
-def groove_line(groove: GrooveDetection | None) -> str:
-    """The last LED frame's groove in one line: how much of it was measured (the rest
-    bridged over scratches, tacks, glare), its mean confidence, and seam ends in view."""
-    if groove is None:
-        return "groove —"
-    if not groove.valid:
-        return f"groove not found: {groove.reason}"
-    measured = ~np.asarray(groove.interpolated, bool)
-    conf = np.asarray(groove.confidence, float)
-    mean = float(conf.mean()) if conf.size else float(measured.mean())
-    ends = [side for side, e in zip(("left", "right"), groove.ends, strict=True) if e]
-    return (f"groove {100.0 * measured.mean():.0f} % measured · confidence {mean:.2f}"
-            + (f" · seam ends in view ({', '.join(ends)})" if ends else ""))
+class PanelHost(Protocol):
+    """What a panel asks of the console that owns every panel."""
 
+    def paths_changed(self) -> None:
+        """Saved paths changed here: every panel re-reads them."""
 
-#: what to do next, per session state (the status block's first line)
-HINTS = {
-    "idle": "Choose a source and press *Start teaching*.",
-    "starting": "Starting… the sensor is being opened; *Stop* cancels.",
-    "running": "Teaching: the path grows in the scene; *Stop* ends it and keeps the path.",
-    "finishing": "Processing the path…",
-    "done": "Done: name the path and *Save path*, then export it.",
-    "error": "Stopped by an error (below): fix the source and start again.",
-}
+    def layer_changed(self, layer: str, visible: bool) -> None:
+        """A scene layer switched here: the shared scene and every panel follow."""
 
-
-def status_markdown(st: SessionState | None, generation: int, path_points: int,
-                    path_length_mm: float, gap_mm: float, idle_note: str = "") -> str:
-    """The status block of the panel (markdown): a hint what to do next, then the
-    figures."""
-    if st is None:
-        return f"{HINTS['idle']}  \n**idle** · no session yet{idle_note}"
-    t = st.timings_ms
-    stages = " · ".join(f"{k} {t[k]:.1f} ms" for k in ("groove", "laser", "fusion",
-                                                        "tracking", "frame") if k in t)
-    lines = [HINTS.get(st.state, ""), f"**{st.state}** · session {generation} · {st.source}",
-             f"{st.fps:.1f} frames/s · frames {st.frames} (LED {st.led_frames}, "
-             f"laser {st.laser_frames}, dropped {st.dropped})",
-             stages or "no timings yet",
-             f"points taught {path_points} · path {path_length_mm:.1f} mm · gap "
-             + (f"{gap_mm:.3f} mm" if np.isfinite(gap_mm) else "—"),
-             "tracking error " + (f"{st.tracking_error_mm:+.3f} mm"
-                                  if np.isfinite(st.tracking_error_mm) else "—")]
-    if st.state == "done" and st.path is not None:
-        lines += summary_lines(st)  # a normal end: what was taught, not the last hiccup
-    else:
-        lines.append(groove_line(st.groove))
-    if st.reason:
-        lines.append(f"end: {st.reason}")
-    if st.last_problem and st.state != "done":
-        lines.append(f"last problem: {st.last_problem}")
-    return "  \n".join(lines) + idle_note
-
-
-def summary_lines(st: SessionState) -> list[str]:
-    """The end-of-teaching summary: the path's length and points, the gap width's
-    min/median/max, the share of bridged (low-confidence) points, the tracking error and
-    the frames dropped."""
-    path = st.path
-    assert path is not None
-    out = [f"**taught** {len(path)} points over {path.length_mm:.1f} mm"]
-    w = path.width[np.isfinite(path.width)] if len(path.width) else np.zeros(0)
-    if w.size:
-        out.append(f"gap width min {w.min():.3f} · median {np.median(w):.3f} · max "
-                   f"{w.max():.3f} mm")
-    if len(path.confidence) == len(path) and len(path):
-        out.append(f"bridged {100.0 * float(np.mean(path.confidence < 0.5)):.0f} % of the "
-                   f"path · mean confidence {float(np.mean(path.confidence)):.2f}")
-    step = path.step[np.isfinite(path.step)] if len(path.step) else np.zeros(0)
-    if step.size and float(np.median(step)) > 0.02:
-        out.append(f"high-low step median {np.median(step):.3f} mm")
-    err = np.array([e for _, e in st.tracking])
-    out.append("tracking error RMS " + (f"{np.sqrt(np.mean(err**2)):.3f} mm" if err.size
-                                        else "—") + f" · frames dropped {st.dropped}")
-    return out
+    def view(self, client: Any, preset: str) -> None:
+        """Move this client's camera to a view preset."""
 
 
 class Panel:
-    def __init__(self, server: viser.ViserServer, actions: ConsoleActions, scene: SceneView,
-                 lock: threading.RLock, admitted: Callable[[Any], bool] = lambda _c: True
-                 ) -> None:
-        self.server, self.actions, self.scene, self.lock = server, actions, scene, lock
+    def __init__(self, gui: viser.GuiApi, client: Any, actions: ConsoleActions,
+                 scene: SceneView, lock: threading.RLock, host: PanelHost, *,
+                 admitted: Callable[[Any], bool] = lambda _c: True) -> None:
+        self.gui, self.client, self.actions, self.scene, self.lock = (gui, client, actions,
+                                                                      scene, lock)
+        self.host = host
         #: may this client act (logged in)?
         self.admitted = admitted
         self._paths: dict[str, SavedPath] = {}
         self._last_raw: Any = None  # the raw points of the state last shown
         self._saved_raw: Any = None  # … and of the state last saved
-        gui = server.gui
-        with gui.add_folder("Sensor"):
-            self.led = gui.add_image(_blank(), label="LED: groove (green measured, magenta "
-                                     "bridged)", format="jpeg", jpeg_quality=80)
+        self._error: Any = None  # the error notification on screen (replaced by the next)
+        self._modal: Any = None
+        #: the open question's answers (label → action)
+        self.pending: dict[str, Callable[[Any], None]] = {}
+        self.modal_buttons: dict[str, Any] = {}
+        #: the operator changed the source after a session ended: show the idle sensor
+        self.released = False
+        self._shown: dict[str, object] = {}
+        self._sent_at: dict[str, float] = {}
+        gui.configure_theme(show_logo=False, show_share_button=False,
+                            brand_color=(40, 110, 200))
+        main = gui.main_panel
+        main.dock_right()
+        main.set_width(CONTROL_WIDTH)
+        self.sensor_panel = gui.add_panel()
+        with self.sensor_panel.add_tab("Sensor", icon="camera"):
+            self.led = gui.add_image(_blank(), label="LED: groove (green measured, "
+                                     "magenta bridged)", format="jpeg", jpeg_quality=80)
+            self.legend = gui.add_html(legend_html(()))
             self.laser = gui.add_image(_blank(), label="Laser: stripe centres",
                                        format="jpeg", jpeg_quality=80)
-        with gui.add_folder("Status"):
-            self.status = gui.add_markdown("starting…")
             self.tracking = gui.add_uplot(
                 (np.zeros(1), np.zeros(1)),
                 ({"label": "t (s)"}, {"label": "tracking error (mm)", "stroke": "#e0503c",
                                       "width": 2}),
                 title="Tracking error", scales=_UPLOT_SCALES, aspect=2.2)
-        with gui.add_folder("Teach"):
+        self.sensor_panel.dock_left()
+        self.sensor_panel.set_width(SENSOR_WIDTH)
+
+        self.headline = gui.add_markdown("starting…")
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Teach", icon="player-play"):
             self.source = gui.add_dropdown("Source", SOURCES, initial_value="simulated")
             pieces = actions.workpieces()
             current = actions.workpiece()
@@ -142,14 +112,26 @@ class Panel:
                                         step=10.0)
             self.start = gui.add_button("Start teaching", color="green", icon="player-play")
             self.stop = gui.add_button("Stop", color="red", icon="player-stop", disabled=True)
-        with gui.add_folder("Paths"):
+            self.status = gui.add_markdown("")
+        with tabs.add_tab("Paths", icon="route"):
             self.name = gui.add_text("Path name", "seam")
             self.save = gui.add_button("Save path", icon="device-floppy", disabled=True)
             self.saved = gui.add_dropdown("Saved paths", (NONE,))
             self.show = gui.add_button("Show", icon="eye")
             self.hide = gui.add_button("Hide", icon="eye-off")
-            self.delete = gui.add_button("Delete", color="red", icon="trash")
-        with gui.add_folder("Export"):
+            self.delete = gui.add_button("Delete…", color="red", icon="trash")
+            with gui.add_folder("Compare"):
+                self.reference = gui.add_dropdown("Reference", (NONE,))
+                self.other = gui.add_dropdown("Other", (NONE,))
+                self.compare = gui.add_button("Compare", icon="chart-line")
+                self.compare_text = gui.add_markdown("")
+                self.compare_plot = gui.add_uplot(
+                    (np.zeros(1), np.zeros(1)),
+                    ({"label": "point"}, {"label": "deviation (mm)", "stroke": "#3c78e0",
+                                          "width": 2}),
+                    title="Deviation from the reference", scales=_UPLOT_SCALES, aspect=2.2,
+                    visible=False)
+        with tabs.add_tab("Export", icon="download"):
             formats = actions.formats()
             self._format_keys = {f"{title} ({key})": key for key, title in formats.items()}
             labels = tuple(self._format_keys)
@@ -170,7 +152,13 @@ class Panel:
             self.preview = gui.add_button("Preview program", icon="eye")
             self.download = gui.add_button("Download program", icon="download")
             self.preview_text = gui.add_markdown("")
-        with gui.add_folder("Robot cell", expand_by_default=False):
+        with tabs.add_tab("View", icon="eye"):
+            gui.add_markdown("Layers (the scene is shared: every browser sees the switch)")
+            self.layers = {key: gui.add_checkbox(title, scene.layers[key])
+                           for key, title in LAYERS.items()}
+            self.fit = gui.add_button("Fit to work", icon="zoom-in")
+            self.views = gui.add_button_group("View", ("top", "side", "torch"))
+        with tabs.add_tab("Cell", icon="robot"):
             self.cell_version = gui.add_markdown("")
             self.tcp_xyz = gui.add_vector3("Tool TCP (mm)", (0.0, 0.0, 300.0), step=0.1)
             self.tcp_rpy = gui.add_vector3("Tool TCP rx ry rz (°)", (0.0, 0.0, 0.0), step=0.1)
@@ -185,19 +173,9 @@ class Panel:
             self.approach_speed = gui.add_number("Approach speed (mm/s)", 50.0, min=0.1,
                                                  max=5000.0, step=1.0)
             self.apply_cell = gui.add_button("Save cell setup", icon="device-floppy")
-        with gui.add_folder("Compare"):
-            self.reference = gui.add_dropdown("Reference", (NONE,))
-            self.other = gui.add_dropdown("Other", (NONE,))
-            self.compare = gui.add_button("Compare", icon="chart-line")
-            self.compare_text = gui.add_markdown("")
-            self.compare_plot = gui.add_uplot(
-                (np.zeros(1), np.zeros(1)),
-                ({"label": "point"}, {"label": "deviation (mm)", "stroke": "#3c78e0",
-                                      "width": 2}),
-                title="Deviation from the reference", scales=_UPLOT_SCALES, aspect=2.2,
-                visible=False)
 
         self.source.on_update(self._guard(self.on_source))
+        self.workpiece.on_update(self._guard(self.on_source))
         self.start.on_click(self._guard(self.on_start))
         self.stop.on_click(self._guard(self.on_stop))
         self.save.on_click(self._guard(self.on_save))
@@ -208,14 +186,21 @@ class Panel:
         self.preview.on_click(self._guard(self.on_preview))
         self.apply_cell.on_click(self._guard(self.on_apply_cell))
         self.compare.on_click(self._guard(self.on_compare))
-        self.refresh_paths()
+        self.fit.on_click(self._guard(lambda e: self.host.view(e.client, "fit")))
+        self.views.on_click(self._guard(lambda e: self.host.view(e.client, self.views.value)))
+        for key, box in self.layers.items():
+            box.on_update(self._guard(self._layer_switch(key)))
         self.show_cell(actions.cell())
 
     # -- plumbing -------------------------------------------------------------------
     def _guard(self, fn: Callable[[viser.GuiEvent], None]) -> Callable[[viser.GuiEvent], None]:
-        return lambda event: self.run(fn, event)
+        def guarded(event: viser.GuiEvent) -> None:
+            if event.client is None:  # a value set here on the server: not an operator
+                return
+            self.run(fn, event)
+        return guarded
 
-    def run(self, fn: Callable[[viser.GuiEvent], None], event: viser.GuiEvent) -> bool:
+    def run(self, fn: Callable[[viser.GuiEvent], None], event: Any) -> bool:
         """Run a control's callback — only for a logged-in client (when the console has a
         token) and never for a control that is disabled now (a disabled button is also
         refused here, on the server); a failure becomes a notification to the client that
@@ -236,13 +221,27 @@ class Panel:
             self.notify(event.client, "Failed", f"{exc}", error=True)
             return False
 
-    def notify(self, client: viser.ClientHandle | None, title: str, body: str,
-               error: bool = False) -> None:
-        """A notification for ``client`` (all clients when None)."""
-        clients = [client] if client is not None else list(self.server.get_clients().values())
-        for c in clients:
-            c.add_notification(title, body, color="red" if error else "green",
-                               auto_close_seconds=None if error else 6.0)
+    def notify(self, client: Any, title: str, body: str, error: bool = False) -> None:
+        """A notification for ``client`` (this panel's browser when None): successes
+        close by themselves; an error stays until dismissed or replaced by the next
+        notification of this panel."""
+        target = client if client is not None else self.client
+        if target is None:
+            return
+        if self._error is not None and target is self.client:
+            try:
+                self._error.remove()
+            except Exception:  # already closed by the operator
+                pass
+            self._error = None
+        handle = target.add_notification(title, body, color="red" if error else "green",
+                                         auto_close_seconds=None if error else 5.0)
+        if error and target is self.client:
+            self._error = handle
+
+    def close(self) -> None:
+        """Forget this panel (its browser left); viser drops the client's GUI itself."""
+        self._modal = None
 
     def _recording_options(self) -> tuple[str, ...]:
         return tuple(self.actions.recordings()) or (NONE,)
@@ -253,13 +252,17 @@ class Panel:
             raise ValueError("no saved path selected: save one first")
         return chosen
 
-    def refresh_paths(self) -> None:
-        """Re-read the saved paths into the three dropdowns (keeping the choices)."""
-        paths = self.actions.paths()
-        with self.lock:
-            self._show_paths(paths)
+    def _layer_switch(self, key: str) -> Callable[[viser.GuiEvent], None]:
+        def switch(_: viser.GuiEvent) -> None:
+            self.host.layer_changed(key, bool(self.layers[key].value))
+        return switch
 
-    def _show_paths(self, paths: list[SavedPath]) -> None:
+    def show_layer(self, key: str, visible: bool) -> None:
+        self.layers[key].value = visible  # (a server-side set: the guard ignores it)
+
+    def show_paths(self, paths: list[SavedPath]) -> None:
+        """The saved paths in the three dropdowns (keeping this operator's choices; a new
+        path is selected in the list and compared against the one before)."""
         known = set(self._paths)
         self._paths = {p.label: p for p in paths}
         options = tuple(self._paths) or (NONE,)
@@ -279,6 +282,38 @@ class Panel:
         for button in (self.show, self.hide, self.delete, self.download, self.preview):
             button.disabled = not have
         self.compare.disabled = len(paths) < 2
+        self.legend.content = legend_html(self.scene.saved_legend(self._paths_by_id()))
+
+    def _paths_by_id(self) -> dict[int, str]:
+        return {p.id: p.name for p in self._paths.values()}
+
+    def _ask(self, title: str, text: str, choices: list[tuple[str, str | None,
+                                                              Callable[[Any], None]]]
+             ) -> None:
+        """A modal with ``text`` and one button per choice (label, colour, action) and
+        Cancel; a button closes it and runs its action (:meth:`answer`)."""
+        self.answer("Cancel", None)  # (one question at a time)
+        with self.gui.add_modal(title) as modal:
+            self.gui.add_markdown(text)
+            buttons = [self.gui.add_button(label, color=colour)
+                       for label, colour, _ in choices + [("Cancel", None, lambda _e: None)]]
+        self._modal = modal
+        self.pending = {label: action for label, _, action in choices}
+        self.modal_buttons = {b.label: b for b in buttons}
+        for button in buttons:
+            button.on_click(lambda event, label=button.label: self.answer(label, event))
+
+    def answer(self, label: str, event: Any) -> bool:
+        """The operator's answer to the open question: its action runs (through
+        :meth:`run`, so refused for a client not logged in); Cancel only closes."""
+        if self._modal is not None:
+            self._modal.close()
+            self._modal = None
+        action = self.pending.pop(label, None)
+        self.pending = {}
+        if action is None or event is None or event.client is None:
+            return False
+        return self.run(action, event)
 
     # -- callbacks ------------------------------------------------------------------
     def on_source(self, _: viser.GuiEvent) -> None:
@@ -288,12 +323,14 @@ class Panel:
         self.cti.visible = self.device.visible = kind == "camera"
         if kind == "recording":
             self.recording.options = self._recording_options()
+        self.released = True  # setting up the next job: the idle sensor again
 
     def on_start(self, event: viser.GuiEvent) -> None:
         kind = self.source.value
         if kind == "recording" and self.recording.value == NONE:
             raise ValueError("no recording in the data folder's recordings/")
         self.start.disabled = True
+        self.headline.content = "**Starting…**  \nstarting"
         try:
             self.actions.start(StartOptions(
                 kind=kind, workpiece=self.workpiece.value,
@@ -303,6 +340,7 @@ class Panel:
         except Exception:
             self.start.disabled = False
             raise
+        self.released = False
         self.notify(event.client, "Teaching started", f"source: {kind}")
 
     def on_stop(self, _: viser.GuiEvent) -> None:
@@ -313,30 +351,50 @@ class Panel:
         name = self.name.value.strip()
         if not name:
             raise ValueError("path name: give the path a name")
-        saved = self.actions.save(name)
+        existing, free = self.actions.path_named(name)
+        if existing is None:
+            self._save(event, name, replace=False)
+            return
+        self._ask("Name already used",
+                  f"A path named **{name}** exists: {existing.label}.",
+                  [(f"Save as '{free}'", "green",
+                    lambda e: self._save(e, free, replace=False)),
+                   (f"Replace #{existing.id}", "red",
+                    lambda e: self._save(e, name, replace=True))])
+
+    def _save(self, event: Any, name: str, replace: bool) -> None:
+        saved = self.actions.save(name, replace=replace)
         self._saved_raw = self._last_raw  # this session's points are saved
         self.save.disabled = True
-        self.refresh_paths()
+        self.name.value = saved.name
+        self.host.paths_changed()
         self.saved.value = saved.label
-        self.notify(event.client, "Path saved", saved.label)
+        self.notify(event.client, "Path replaced" if replace else "Path saved", saved.label)
 
     def on_show(self, _: viser.GuiEvent) -> None:
         chosen = self._selected(self.saved)
         path = self.actions.path(chosen.id)
         with self.lock:
             self.scene.show_saved(chosen.id, path)
+        self.host.paths_changed()
 
     def on_hide(self, _: viser.GuiEvent) -> None:
         chosen = self._selected(self.saved)
         with self.lock:
             self.scene.hide_saved(chosen.id)
+        self.host.paths_changed()
 
-    def on_delete(self, event: viser.GuiEvent) -> None:
+    def on_delete(self, _: viser.GuiEvent) -> None:
         chosen = self._selected(self.saved)
+        self._ask("Delete path", f"Delete **{chosen.label}** and its export history? "
+                  "This cannot be undone.",
+                  [("Delete", "red", lambda e: self._delete(e, chosen))])
+
+    def _delete(self, event: Any, chosen: SavedPath) -> None:
         self.actions.delete(chosen.id)
         with self.lock:
             self.scene.hide_saved(chosen.id)
-        self.refresh_paths()
+        self.host.paths_changed()
         self.notify(event.client, "Path deleted", chosen.label)
 
     def export_options(self) -> dict[str, Any]:
@@ -371,6 +429,7 @@ class Panel:
                     np.array([f["quaternion_wxyz"] for f in pv.frames]))
             else:
                 self.scene.hide_torch_frames()
+        self.host.paths_changed()
 
     def show_cell(self, current: Any) -> None:
         """The stored cell setup in the fields."""
@@ -433,6 +492,28 @@ class Panel:
         self.compare_plot.visible = True
 
     # -- state ------------------------------------------------------------------------
+    def _due(self, key: str) -> bool:
+        """May ``key`` be sent now? At most every :data:`MIN_INTERVAL_S` seconds: the
+        browser (often software WebGL on a cell PC) stays free for the operator's
+        clicks; the newest value is sent at the next refresh after the interval."""
+        now = time.monotonic()
+        if now - self._sent_at.get(key, -1e9) < MIN_INTERVAL_S.get(key, 0.0):
+            return False
+        self._sent_at[key] = now
+        return True
+
+    def set_text(self, handle: Any, key: str, content: str) -> None:
+        """Set a markdown's content when it changed (nothing sent otherwise)."""
+        if self._shown.get(key) != content and self._due(key):
+            self._shown[key] = content
+            handle.content = content
+
+    def set_image(self, handle: Any, key: str, image: np.ndarray | None) -> None:
+        """Set an image when it is a new one (by identity)."""
+        if image is not None and self._shown.get(key) is not image and self._due(key):
+            self._shown[key] = image
+            handle.image = image
+
     def sync(self, st: SessionState | None) -> None:
         """Enable the controls the state allows."""
         running = st is not None and not st.finished
@@ -446,7 +527,9 @@ class Panel:
         self.save.disabled = st is None or not st.raw or st.raw is self._saved_raw
 
     def show_tracking(self, history: tuple[tuple[float, float], ...]) -> None:
-        if len(history) < 2:
+        if len(history) < 2 or self._shown.get("tracking") is history or \
+                not self._due("tracking"):
             return
+        self._shown["tracking"] = history
         h = np.asarray(history, float)
         self.tracking.data = (h[:, 0] - h[-1, 0], h[:, 1])

@@ -11,6 +11,7 @@ frame its name says. The path and the cloud arrive in chunks (:mod:`core.livepat
 from __future__ import annotations
 
 from collections import Counter
+from typing import Any
 
 import cv2
 import numpy as np
@@ -28,8 +29,21 @@ M = 1e-3  # scene metres per millimetre
 #: gap widths mapped onto the colour scale (mm)
 WIDTH_RANGE_MM = (0.0, 0.15)
 NO_WIDTH = (150, 150, 150)
-SAVED_COLOURS = ((40, 120, 255), (255, 140, 0), (170, 60, 220), (0, 170, 150),
-                 (220, 40, 80))
+#: saved paths: colours used nowhere else in the scene (not on the gap-width scale, not
+#: the true seam's orange, the cloud's pale blue, the normals' yellow or the laser's red)
+SAVED_COLOURS = (((230, 40, 160), "pink"), ((130, 75, 20), "brown"), ((20, 20, 20), "black"),
+                 ((150, 150, 0), "olive"), ((120, 120, 120), "grey"))
+TRUE_SEAM = (255, 150, 40)
+NORMALS = (215, 190, 0)
+PATH_PX = 5.0  # the taught path's line (screen pixels): the thickest thing in the scene
+#: the true surface and seam are references drawn this far below their place (mm, along
+#: the part's z), so that the taught path and the cloud on the real surface are never
+#: under them (the true seam shows where the path is not, or not yet)
+SURFACE_DROP_MM = 0.3
+#: the scene's layers the operator can switch (key → title), all shown at first
+LAYERS = {"path": "Taught path", "normals": "Normals", "cloud": "Surface cloud",
+          "laser": "Laser points", "surface": "True surface", "seam": "True seam",
+          "saved": "Saved paths", "targets": "Program targets"}
 
 
 def width_colours(width_mm: NDArray[np.float64]) -> NDArray[np.uint8]:
@@ -43,6 +57,37 @@ def width_colours(width_mm: NDArray[np.float64]) -> NDArray[np.uint8]:
     rgb = bgr[:, ::-1].copy()
     rgb[~np.isfinite(w)] = NO_WIDTH
     return rgb
+
+
+def vertex_colours(rgb: Any) -> NDArray[np.uint8]:
+    """sRGB colours (…×3, 0–255) as the values to send for per-vertex colours: viser's
+    browser treats those as linear and encodes them to sRGB on screen (measured: viridis
+    (44, 114, 142) showed as (117, 184, 201)), so each channel is linearized first and the
+    screen shows the colour asked for. Material colours (meshes, the frustum) are not
+    affected."""
+    c = np.asarray(rgb, float) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return np.round(lin * 255.0).astype(np.uint8)
+
+
+def legend_html(saved: tuple[tuple[str, tuple[int, int, int]], ...]) -> str:
+    """The scene's colour legend (HTML): the gap-width scale of the taught path, grey
+    where not measured, the true seam, and each saved path shown (name, colour)."""
+    stops = width_colours(np.linspace(*WIDTH_RANGE_MM, 6))
+    gradient = ", ".join(f"rgb({r},{g},{b})" for r, g, b in stops)
+    lo, hi = WIDTH_RANGE_MM
+
+    def swatch(rgb: tuple[int, int, int], label: str) -> str:
+        return (f"<span style='display:inline-block;width:18px;height:4px;vertical-align:"
+                f"middle;background:rgb{tuple(int(c) for c in rgb)}'></span>&nbsp;{label}")
+
+    items = [swatch(NO_WIDTH, "not measured"), swatch(TRUE_SEAM, "true seam")]
+    items += [swatch(rgb, name) for name, rgb in saved]
+    return ("<div style='font-size:12px;line-height:1.5;padding:2px 4px'>"
+            "<b>Taught path: gap width</b><div style='display:flex;align-items:center;"
+            f"gap:6px'><span>{lo:g}</span><span style='flex:1;height:10px;border-radius:2px;"
+            f"background:linear-gradient(to right, {gradient})'></span><span>{hi:g} mm"
+            "</span></div>" + " &nbsp; ".join(items) + "</div>")
 
 
 def _wxyz(R: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -74,34 +119,43 @@ class SceneView:
         self.normal_length_mm = normal_length_mm
         s = server.scene
         s.set_up_direction("+z")
-        self.world = s.add_frame("/world", axes_length=0.012, axes_radius=0.0006)
+        # no environment map and no shadows: in a browser without a GPU (software WebGL)
+        # they cost seconds per page load and every frame, and the scene needs neither
+        s.configure_environment_map(None, environment_intensity=0.0)
+        s.configure_default_lights(True, cast_shadow=False)
+        self.world = s.add_frame("/world", axes_length=0.005, axes_radius=0.00025)
         axis = 80.0
         self.stage_axes = s.add_line_segments(
             "/world/stage_axes",
             np.array([[[-axis, 0, 0], [axis, 0, 0]], [[0, -axis, 0], [0, axis, 0]]],
                      np.float32) * M,
-            colors=np.array([[[200, 60, 60]] * 2, [[60, 170, 60]] * 2], np.uint8),
+            colors=vertex_colours([[[200, 60, 60]] * 2, [[60, 170, 60]] * 2]),
             thickness=1.5, thickness_units="screen")
         s.add_label("/world/stage_axes/x", "stage x", position=(axis * M, 0, 0))
         s.add_label("/world/stage_axes/y", "stage y", position=(0, axis * M, 0))
         # the torch: the world frame is fixed to it, its tool point at the origin
         s.add_line_segments("/world/torch", np.array([[[0, 0, 4 * M], [0, 0, 60 * M]]],
                                                      np.float32),
-                            colors=(120, 120, 130), thickness=0.006)
+                            colors=vertex_colours((150, 150, 160)), thickness=4.0,
+                            thickness_units="screen")
         s.add_line_segments("/world/torch/wire", np.array([[[0, 0, 0], [0, 0, 4 * M]]],
                                                           np.float32),
-                            colors=(200, 120, 50), thickness=0.0012)
+                            colors=vertex_colours((200, 120, 50)), thickness=0.0012)
         self.sensor: viser.CameraFrustumHandle | None = None
         self._calibration_key: bytes | None = None
-        self.workpiece_frame = s.add_frame("/workpiece", axes_length=0.008,
-                                           axes_radius=0.0004)
+        self.workpiece_frame = s.add_frame("/workpiece", show_axes=False)
         self._workpiece_key: tuple | None = None
         self._surface: list = []
-        self.laser = s.add_point_cloud("/workpiece/laser", np.zeros((1, 3), np.float32),
-                                       colors=(255, 40, 30), point_size=0.0004,
+        self._surface_bounds: tuple[NDArray, NDArray] | None = None
+        #: one group node per layer: switching it hides everything under it
+        self.layers = dict.fromkeys(LAYERS, True)
+        self.groups = {key: s.add_frame(f"/workpiece/{key}", show_axes=False)
+                       for key in LAYERS}
+        self.laser = s.add_point_cloud("/workpiece/laser/points", np.zeros((1, 3), np.float32),
+                                       colors=vertex_colours((255, 40, 30)), point_size=0.0004,
                                        precision="float32", visible=False)
         self.path_lines: dict[int, viser.LineSegmentsHandle] = {}
-        self.path_normals: dict[int, viser.ArrowsHandle] = {}
+        self.path_normals: dict[int, viser.LineSegmentsHandle] = {}
         self.cloud_handles: dict[int, viser.PointCloudHandle] = {}
         self.saved: dict[int, viser.LineSegmentsHandle] = {}
         self.torch_frames: viser.BatchedAxesHandle | None = None
@@ -144,16 +198,20 @@ class SceneView:
             handle.remove()
         self._surface = []
         if wp is None:
+            self._surface_bounds = None
             return
         verts, faces = wp.surface_mesh(half_width=12.0, step=1.0)
         seam, _ = wp.seam_truth(spacing=0.5)
+        self._surface_bounds = (verts.min(axis=0), verts.max(axis=0))
         self._surface = [
-            self.server.scene.add_mesh_simple("/workpiece/surface", verts * M, faces,
-                                              color=(205, 205, 215), opacity=0.45,
-                                              side="double", flat_shading=False),
-            self.server.scene.add_line_segments("/workpiece/seam_truth", _segments(seam),
-                                                colors=(255, 170, 60), thickness=1.0,
-                                                thickness_units="screen")]
+            self.server.scene.add_mesh_simple("/workpiece/surface/mesh", verts * M, faces,
+                                              color=(225, 225, 230), side="double",
+                                              flat_shading=False,
+                                              position=(0.0, 0.0, -SURFACE_DROP_MM * M)),
+            self.server.scene.add_line_segments("/workpiece/seam/truth", _segments(seam),
+                                                colors=vertex_colours(TRUE_SEAM), thickness=2.0,
+                                                thickness_units="screen",
+                                                position=(0.0, 0.0, -SURFACE_DROP_MM * M))]
 
     def move_stage(self, stage_mm: NDArray[np.float64]) -> None:
         """Place the workpiece frame at the stage position [sx, sy] (mm, world)."""
@@ -206,8 +264,8 @@ class SceneView:
             return
         seg = _segments(v)
         # each segment takes the gap width of the point it ends at
-        colours = np.repeat(width_colours(chunk.width[len(chunk.p) - len(seg):])[:, None, :],
-                            2, axis=1)
+        colours = np.repeat(vertex_colours(width_colours(
+            chunk.width[len(chunk.p) - len(seg):]))[:, None, :], 2, axis=1)
         step = max(1, round(self.normal_every_mm / max(self.path_params.spacing_mm, 1e-6)))
         p = chunk.p[::step]
         arrows = np.stack([p, p + chunk.n[::step] * self.normal_length_mm], axis=1) * M
@@ -215,12 +273,12 @@ class SceneView:
         with self.server.atomic():
             if line is None:
                 self.path_lines[chunk.key] = self.server.scene.add_line_segments(
-                    f"/workpiece/path/{chunk.key}", seg, colors=colours, thickness=3.0,
+                    f"/workpiece/path/{chunk.key}", seg, colors=colours, thickness=PATH_PX,
                     thickness_units="screen")
-                self.path_normals[chunk.key] = self.server.scene.add_arrows(
+                # unlit lines, not arrows: lit meshes cost seconds in software WebGL
+                self.path_normals[chunk.key] = self.server.scene.add_line_segments(
                     f"/workpiece/normals/{chunk.key}", arrows.astype(np.float32),
-                    colors=(230, 230, 60), shaft_radius=0.00012, head_radius=0.0003,
-                    head_length=0.0006)
+                    colors=vertex_colours(NORMALS), thickness=1.5, thickness_units="screen")
             else:
                 line.points, line.colors = seg, colours
                 self.path_normals[chunk.key].points = arrows.astype(np.float32)
@@ -243,8 +301,8 @@ class SceneView:
             handle = self.cloud_handles.get(key)
             if handle is None:
                 self.cloud_handles[key] = self.server.scene.add_point_cloud(
-                    f"/workpiece/cloud/{key}", data, colors=(150, 190, 230),
-                    point_size=0.00025, precision="float32")
+                    f"/workpiece/cloud/{key}", data, colors=vertex_colours((165, 200, 235)),
+                    point_size=0.0002, precision="float32")
             else:
                 handle.points = data
 
@@ -254,10 +312,16 @@ class SceneView:
         self.hide_saved(path_id)
         if len(path.p) < 2:
             return
-        colour = SAVED_COLOURS[path_id % len(SAVED_COLOURS)]
+        colour, _ = saved_colour(path_id)
         self.saved[path_id] = self.server.scene.add_line_segments(
-            f"/workpiece/saved/{path_id}", _segments(path.p), colors=colour, thickness=2.0,
-            thickness_units="screen")
+            f"/workpiece/saved/{path_id}", _segments(path.p), colors=vertex_colours(colour),
+            thickness=3.0, thickness_units="screen")
+
+    def saved_legend(self, names: dict[int, str]
+                     ) -> tuple[tuple[str, tuple[int, int, int]], ...]:
+        """(label, colour) of each saved path in the scene, for the legend."""
+        return tuple((f"#{pid} {names.get(pid, '')}".strip(), saved_colour(pid)[0])
+                     for pid in sorted(self.saved))
 
     def hide_saved(self, path_id: int) -> None:
         handle = self.saved.pop(path_id, None)
@@ -276,10 +340,58 @@ class SceneView:
         if not len(p):
             return
         self.torch_frames = self.server.scene.add_batched_axes(
-            "/workpiece/torch_frames", q.astype(np.float32), (p * M).astype(np.float32),
+            "/workpiece/targets/axes", q.astype(np.float32), (p * M).astype(np.float32),
             axes_length=axes_mm * M, axes_radius=axes_mm * M * 0.06)
 
     def hide_torch_frames(self) -> None:
         if self.torch_frames is not None:
             self.torch_frames.remove()
             self.torch_frames = None
+
+    # -- layers and views ----------------------------------------------------------------
+    def set_layer(self, layer: str, visible: bool) -> None:
+        """Show or hide one layer (:data:`LAYERS`) for every browser."""
+        if layer not in self.groups:
+            raise ValueError(f"layer: one of {', '.join(LAYERS)}")
+        self.layers[layer] = visible
+        self.groups[layer].visible = visible
+
+    def work_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """The work in view as a box in the world frame (mm): the simulated part's true
+        surface, else the taught path and the surface cloud; None before anything."""
+        if self._surface_bounds is not None:
+            lo, hi = self._surface_bounds
+        else:
+            pts = [c.p for c in self.live.ordered() if len(c.p)]
+            pts += [self.cloud.chunk(k) for k in self.cloud_handles]
+            pts = [p for p in pts if len(p)]
+            if not pts:
+                return None
+            allp = np.concatenate(pts)
+            lo, hi = allp.min(axis=0), allp.max(axis=0)
+        offset = np.asarray(self.workpiece_frame.position, float) / M
+        return lo + offset, hi + offset
+
+
+def saved_colour(path_id: int) -> tuple[tuple[int, int, int], str]:
+    return SAVED_COLOURS[path_id % len(SAVED_COLOURS)]
+
+
+def camera_view(preset: str, bounds: tuple[NDArray, NDArray] | None, fov_rad: float
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A camera (position, look-at) in scene metres for a view preset: ``fit`` (the whole
+    work from the front and above), ``top``, ``side`` (across the stage's y travel) or
+    ``torch`` (close on the tool point); ``bounds`` the work's box (world, mm)."""
+    if preset == "torch" or bounds is None:
+        return np.array([0.05, -0.065, 0.05]), np.zeros(3)
+    lo, hi = (np.asarray(b, float) for b in bounds)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 5.0)
+    distance = 1.15 * radius / np.tan(0.5 * max(fov_rad, 0.2))
+    directions = {"fit": (0.55, -0.6, 0.58), "top": (0.0, -0.02, 1.0),
+                  "side": (1.0, 0.0, 0.12)}
+    if preset not in directions:
+        raise ValueError("view: one of fit, top, side, torch")
+    d = np.asarray(directions[preset], float)
+    d /= np.linalg.norm(d)
+    return (centre + distance * d) * M, centre * M

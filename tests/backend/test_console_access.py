@@ -15,7 +15,7 @@ from backend.app import create_app
 from backend.settings import Settings
 from frontend.console import Console
 from tests.backend.conftest import LiveServer, free_port, make_settings
-from tests.frontend.conftest import FakeClient, FakeEvent
+from tests.frontend.conftest import FakeClient, FakeEvent, open_test_panel
 
 
 async def _first_message(url: str, origin: str | None) -> bytes:
@@ -54,7 +54,7 @@ def console_with_token(tmp_path):
 
 def test_with_a_token_no_control_acts_before_the_browser_logs_in(console_with_token):
     client, console = console_with_token
-    panel = console.panel
+    panel, _ = open_test_panel(console)
     browser = FakeClient(client_id=7)
     doc = {"format": "seamteach-path/1", "points": [
         {"p": [0.0, float(y), 0.0], "n": [0.0, 0.0, 1.0]} for y in range(5)]}
@@ -70,9 +70,13 @@ def test_with_a_token_no_control_acts_before_the_browser_logs_in(console_with_to
     assert client.get("/api/status").json()["state"] == "idle"
     assert not console.login(7, "wrong")
     assert console.login(7, "s3cret \u2603")
-    assert panel.run(panel.on_delete, FakeEvent(client=browser))
-    assert client.get(f"/api/paths/{pid}").status_code == 404
+    assert panel.run(panel.on_delete, FakeEvent(client=browser))  # asks first
     other = FakeClient(client_id=8)  # per browser: another one is still out
+    assert not panel.answer("Delete", FakeEvent(client=other))  # its answer is refused
+    assert client.get(f"/api/paths/{pid}").status_code == 200
+    assert panel.run(panel.on_delete, FakeEvent(client=browser))
+    assert panel.answer("Delete", FakeEvent(client=browser))
+    assert client.get(f"/api/paths/{pid}").status_code == 404
     assert not panel.run(panel.on_start, FakeEvent(client=other))
     for _ in range(5):
         console.login(9, "guess")
@@ -83,7 +87,7 @@ def test_a_disabled_control_is_refused_on_the_server(tmp_path):
     settings = make_settings(tmp_path, viser_enabled=True)
     with TestClient(create_app(settings)) as client:
         console = client.app.state.console
-        panel = console.panel
+        panel, _ = open_test_panel(console)
         console.refresh()
         assert panel.stop.disabled  # nothing runs
         stopped = []
@@ -111,28 +115,51 @@ def test_a_taken_console_port_fails_instead_of_moving(tmp_path):
             Console(None, port=port, start=False)  # type: ignore[arg-type]
 
 
-def _click(port: int, uuid: str, path: str = "/") -> None:
-    """A raw websocket client presses a button the way the browser does (the attack of
-    the issue: a GuiUpdateMessage for the button)."""
+def _attack(console, port: int, path: str = "/") -> None:
+    """A raw websocket client presses the buttons of its own panel the way the browser
+    does (the attack of the issue: GuiUpdateMessages for Delete, then for the modal's
+    Delete), straight to viser, past the relay."""
+    import time
+
     import msgspec
     from viser import _messages
 
-    # the browser reports its camera first (then viser counts it as connected), then the
-    # click: both built with viser's own message classes, as its client sends them
+    # the browser reports its camera first (then viser counts it as connected and builds
+    # its panel), then the clicks: both built with viser's own message classes
     camera = _messages.ViewerCameraMessage(
         wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.1, 0.1, 0.1), fov=1.0, near=0.001,
         far=100.0, image_height=600, image_width=800, look_at=(0.0, 0.0, 0.0),
         up_direction=(0.0, 0.0, 1.0))
-    click = _messages.GuiUpdateMessage(uuid=uuid, updates={"value": True})
+
+    def click(uuid: str) -> bytes:
+        return msgspec.msgpack.encode(_messages.GuiUpdateMessage(
+            uuid=uuid, updates={"value": True}).as_serializable_dict())
+
+    async def settle(ws, seconds: float) -> None:  # read what the server sends meanwhile
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                await asyncio.wait_for(ws.recv(), max(0.01, end - time.monotonic()))
+            except TimeoutError:
+                return
 
     async def go() -> None:
+        before = set(console.panels)
         async with websockets.connect(f"ws://127.0.0.1:{port}{path}",
                                       subprotocols=["viser-v1.1.1"], open_timeout=10,
                                       max_size=None) as ws:
             await ws.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
-            await asyncio.sleep(0.5)
-            await ws.send(msgspec.msgpack.encode(click.as_serializable_dict()))
-            await asyncio.sleep(1.0)
+            for _ in range(100):
+                await settle(ws, 0.1)
+                if set(console.panels) - before:
+                    break
+            panel = console.panels[(set(console.panels) - before).pop()]
+            await ws.send(click(panel.delete._impl.uuid))
+            await settle(ws, 1.0)
+            confirm = panel.modal_buttons.get("Delete")
+            if confirm is not None:
+                await ws.send(click(confirm._impl.uuid))
+                await settle(ws, 1.0)
 
     asyncio.run(go())
 
@@ -149,11 +176,8 @@ def test_a_raw_websocket_client_cannot_delete_without_the_token(tmp_path, token)
         pid = api.post("/api/paths", json={"name": "kept", "document": doc},
                        headers=headers).json()["id"]
         console = srv.app.state.console
-        console.paths_every = 1
-        console.refresh()
-        uuid = console.panel.delete._impl.uuid  # what the page shows every browser
-        _click(console.port, uuid)  # straight to viser, past the relay
+        _attack(console, console.port)  # straight to viser, past the relay
         if token is None:  # the unprotected default: the loopback port acts (documented)
             assert api.get(f"/api/paths/{pid}").status_code == 404
-        else:  # not logged in: refused, the path stays
+        else:  # not logged in: refused (already the first click), the path stays
             assert api.get(f"/api/paths/{pid}").status_code == 200

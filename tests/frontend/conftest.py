@@ -44,3 +44,10 @@ class FakeClient:
 class FakeEvent:
     client: FakeClient = field(default_factory=FakeClient)
     target: Any = None  # the control clicked
+
+
+def open_test_panel(console, client_id: int = 1) -> tuple[Any, FakeClient]:
+    """A panel as a browser gets it on connecting (on the server-wide GUI here: no
+    browser), and the stand-in client it belongs to."""
+    client = FakeClient(client_id=client_id)
+    return console.open_panel(client, gui=console.server.gui), client

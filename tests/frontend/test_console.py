@@ -14,7 +14,7 @@ from fastapi.testclient import TestClient
 from backend.app import create_app
 from frontend.panel import NONE
 from tests.backend.conftest import free_port, make_settings, wait_state
-from tests.frontend.conftest import FakeEvent
+from tests.frontend.conftest import FakeEvent, open_test_panel
 
 
 @pytest.fixture
@@ -36,9 +36,10 @@ def _refresh_until(console, test, timeout: float = 60.0) -> None:
 
 def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) -> None:
     client, console = app_client
-    panel, scene = console.panel, console.scene
+    (panel, browser), scene = open_test_panel(console), console.scene
     console.refresh()
     assert "no session yet" in panel.status.content
+    assert "Start teaching" in panel.headline.content
     assert not panel.start.disabled and panel.stop.disabled and panel.save.disabled
     assert panel.saved.options == (NONE,) and panel.download.disabled
 
@@ -55,14 +56,17 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     _refresh_until(console, lambda: scene.final)  # refreshing all along, as the thread does
     # every laser frame went into the surface cloud, none twice
     assert scene.accumulated == client.get("/api/status").json()["laser_frames"]
-    assert "**done**" in panel.status.content and not panel.start.disabled
+    assert "**taught**" in panel.status.content and not panel.start.disabled
+    assert "done · session" in panel.headline.content and "Save" in panel.headline.content
     assert panel.stop.disabled and not panel.save.disabled
+    # the last live images stay after the end (not the idle preview)
+    assert panel.led.image is console.images["led"] and "last frames" in panel.status.content
     current = client.get("/api/teach/current").json()
     drawn = sum(len(h.points) for h in scene.path_lines.values())
     assert abs(drawn - len(current["points"])) <= len(scene.path_lines)
 
     # saved in the browser → in GET /api/paths
-    event = FakeEvent()
+    event = FakeEvent(client=browser)
     panel.name.value = "flat before"
     assert panel.run(panel.on_save, event)
     listed = client.get("/api/paths").json()["items"]
@@ -108,7 +112,15 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     assert panel.run(panel.on_show, event)
     after_id = r.json()["id"]
     assert after_id in scene.saved
+    assert "pink" not in panel.legend.content and f"#{after_id} flat after" in \
+        panel.legend.content  # the legend names the saved path shown
+    assert panel.run(panel.on_delete, event)  # asks first: nothing deleted yet
+    assert client.get(f"/api/paths/{after_id}").status_code == 200
+    assert set(panel.pending) == {"Delete"}
+    assert not panel.answer("Cancel", event)
+    assert client.get(f"/api/paths/{after_id}").status_code == 200
     assert panel.run(panel.on_delete, event)
+    assert panel.answer("Delete", event)
     assert after_id not in scene.saved
     assert client.get(f"/api/paths/{after_id}").status_code == 404
     assert len(panel._paths) == 1 and panel.compare.disabled
@@ -117,8 +129,8 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
 
 def test_panel_errors_become_notifications(app_client) -> None:
     client, console = app_client
-    panel = console.panel
-    event = FakeEvent()
+    panel, browser = open_test_panel(console)
+    event = FakeEvent(client=browser)
     assert not panel.run(panel.on_save, event)  # no session
     assert "no teaching session" in event.client.errors[-1]
     assert not panel.run(panel.on_download, event)  # nothing saved
@@ -153,7 +165,7 @@ def test_panel_errors_become_notifications(app_client) -> None:
     console.paths_every = 1
     console.refresh()
     np.testing.assert_array_equal(console.scene.sensor.position, frustum)
-    assert "**done**" in panel.status.content
+    assert "done · session" in panel.headline.content
 
 
 def test_cell_setup_and_program_preview_in_the_console(app_client) -> None:
@@ -163,14 +175,14 @@ def test_cell_setup_and_program_preview_in_the_console(app_client) -> None:
     from scipy.spatial.transform import Rotation
 
     client, console = app_client
-    panel, scene = console.panel, console.scene
+    (panel, browser), scene = open_test_panel(console), console.scene
     y = np.arange(0.0, 31.0)
     doc = {"format": "seamteach-path/1", "points": [
         {"p": [float(2 * np.sin(v / 10)), float(v), 0.0], "n": [0.0, 0.0, 1.0]} for v in y]}
     pid = client.post("/api/paths", json={"name": "cell", "document": doc}).json()["id"]
     console.paths_every = 1
     console.refresh()
-    event = FakeEvent()
+    event = FakeEvent(client=browser)
     assert "version 0" in panel.cell_version.content
     panel.tcp_xyz.value = (0.0, 0.0, 410.0)
     panel.tool_mass.value = 5.0

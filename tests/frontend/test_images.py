@@ -55,7 +55,7 @@ def test_stripe_centres_in_their_plane_colour() -> None:
 def test_status_line_reports_how_much_of_the_groove_was_measured() -> None:
     """The console's groove line: the share of measured points, the mean confidence, and
     the seam's ends in view — from the detection, counted here independently."""
-    from frontend.panel import groove_line
+    from frontend.status import groove_line
 
     u = np.arange(0, 1600, 4.0)
     bridged = u >= 1200  # a quarter bridged
@@ -73,14 +73,15 @@ def test_the_status_block_says_what_to_do_next_in_every_state() -> None:
     from dataclasses import replace
 
     from core.session import STATES, SessionState
-    from frontend.panel import HINTS, status_markdown
+    from frontend.status import HINTS, headline
 
     assert set(HINTS) == set(STATES)
-    assert status_markdown(None, 0, 0, 0.0, float("nan")).startswith(HINTS["idle"])
+    assert headline(None, 0).startswith(f"**{HINTS['idle']}**")
     for state in STATES:
-        text = status_markdown(replace(SessionState(source="simulated flat"), state=state),
-                               1, 0, 0.0, float("nan"))
-        assert text.splitlines()[0].strip() == HINTS[state] and f"**{state}**" in text
+        text = headline(replace(SessionState(source="simulated flat"), state=state), 3)
+        first, second = text.splitlines()
+        assert first.strip() == f"**{HINTS[state]}**"
+        assert second == f"{state} · session 3 · simulated flat"
 
 
 def test_a_normal_end_shows_a_summary_not_the_last_problem() -> None:
@@ -91,7 +92,7 @@ def test_a_normal_end_shows_a_summary_not_the_last_problem() -> None:
 
     from core.path import ProcessedPath
     from core.session import SessionState
-    from frontend.panel import status_markdown
+    from frontend.status import status_markdown
 
     m = 11
     p = np.column_stack([np.zeros(m), np.arange(m, dtype=float), np.zeros(m)])
@@ -103,11 +104,11 @@ def test_a_normal_end_shows_a_summary_not_the_last_problem() -> None:
     st = replace(SessionState(source="simulated flat"), state="done", path=path,
                  last_problem="frame 56: a single stripe", dropped=1,
                  tracking=((0.0, 0.03), (0.1, -0.04)))
-    text = status_markdown(st, 1, m, path.length_mm, 0.06)
+    text = status_markdown(st, m, path.length_mm, 0.06)
     assert "taught** 11 points over 10.0 mm" in text
     assert "min 0.050 · median 0.060 · max 0.070 mm" in text
     assert "bridged 18 %" in text and "high-low step median 0.300 mm" in text
     assert "tracking error RMS 0.035 mm · frames dropped 1" in text
     assert "last problem" not in text
     running = replace(st, state="running", path=None)
-    assert "last problem: frame 56" in status_markdown(running, 1, 0, 0.0, 0.06)
+    assert "last problem: frame 56" in status_markdown(running, 0, 0.0, 0.06)
