@@ -319,11 +319,13 @@ class Console:
             points, length = len(st.path), st.path.length_mm
         else:
             points, length = self.scene.live.points, self.scene.live.length_mm
-        panel.set_text(panel.status, "status", status_markdown(st, points, length, gap, note))
-        panel.set_image(panel.led, "led", self.images["led"])
-        panel.set_image(panel.laser, "laser", self.images["laser"])
+        urgent = not live  # the end and the idle sensor: at once, not rate-limited
+        panel.set_text(panel.status, "status", status_markdown(st, points, length, gap, note),
+                       urgent)
+        panel.set_image(panel.led, "led", self.images["led"], urgent and st is not None)
+        panel.set_image(panel.laser, "laser", self.images["laser"], urgent and st is not None)
         if st is not None:
-            panel.show_tracking(st.tracking)
+            panel.show_tracking(st.tracking, urgent)
 
     def wait_clients(self, count: int, timeout: float = 10.0) -> bool:
         """Block until ``count`` browsers are connected (benchmarks, tests)."""

@@ -502,15 +502,18 @@ class Panel:
         self._sent_at[key] = now
         return True
 
-    def set_text(self, handle: Any, key: str, content: str) -> None:
-        """Set a markdown's content when it changed (nothing sent otherwise)."""
-        if self._shown.get(key) != content and self._due(key):
+    def set_text(self, handle: Any, key: str, content: str, urgent: bool = False) -> None:
+        """Set a markdown's content when it changed (nothing sent otherwise); ``urgent``
+        (not live: the end, idle) skips the rate limit."""
+        if self._shown.get(key) != content and (urgent or self._due(key)):
             self._shown[key] = content
             handle.content = content
 
-    def set_image(self, handle: Any, key: str, image: np.ndarray | None) -> None:
+    def set_image(self, handle: Any, key: str, image: np.ndarray | None,
+                  urgent: bool = False) -> None:
         """Set an image when it is a new one (by identity)."""
-        if image is not None and self._shown.get(key) is not image and self._due(key):
+        if image is not None and self._shown.get(key) is not image and \
+                (urgent or self._due(key)):
             self._shown[key] = image
             handle.image = image
 
@@ -526,9 +529,10 @@ class Panel:
         self._last_raw = st.raw if st is not None else None
         self.save.disabled = st is None or not st.raw or st.raw is self._saved_raw
 
-    def show_tracking(self, history: tuple[tuple[float, float], ...]) -> None:
+    def show_tracking(self, history: tuple[tuple[float, float], ...],
+                      urgent: bool = False) -> None:
         if len(history) < 2 or self._shown.get("tracking") is history or \
-                not self._due("tracking"):
+                not (urgent or self._due("tracking")):
             return
         self._shown["tracking"] = history
         h = np.asarray(history, float)

@@ -46,6 +46,7 @@ def test_teach_save_export_in_the_browser(browser, tmp_path) -> None:
         done = _wait(lambda: (s := api.get("/api/status").json())["state"] in
                      ("done", "error") and s, 30, "the session to end")
         assert done["state"] == "done", done
+        page.get_by_role("tab", name="Paths").click()
         _wait(lambda: not page.get_by_role("button", name="Save path", exact=True)
               .is_disabled(), 30, "Save path to be enabled")
 
@@ -60,6 +61,7 @@ def test_teach_save_export_in_the_browser(browser, tmp_path) -> None:
         path_id = saved[0]["id"]
         assert saved[0]["points"] >= 5
 
+        page.get_by_role("tab", name="Export").click()
         page.get_by_role("combobox", name="Format", exact=True).click()
         page.get_by_role("option", name="ABB RAPID module (.mod) (abb)", exact=True).click()
         _wait(lambda: "abb" in console.panel.format.value, 10, "the format to arrive")

@@ -10,7 +10,7 @@ from core.compare import compare_paths
 from core.livepath import split_path
 from core.sim.rig import default_rig
 from core.sim.workpieces import make_workpiece
-from frontend.scene import NO_WIDTH, SceneView, width_colours
+from frontend.scene import NO_WIDTH, SceneView, vertex_colours, width_colours
 from tests.conftest import closed_loop_run
 
 
@@ -78,7 +78,7 @@ def test_path_grows_in_chunks_updated_in_place(server) -> None:
     for key in keys[1:3]:  # each segment coloured by the gap width where it ends
         chunk = scene.live.chunks[key]
         np.testing.assert_array_equal(scene.path_lines[key].colors[:, 1],
-                                      width_colours(chunk.width))
+                                      vertex_colours(width_colours(chunk.width)))
     drawn = np.vstack([_mm(scene.path_lines[k]) for k in keys])
     truth, _ = wp.seam_truth(0.05)
     assert compare_paths(truth, drawn).max_mm < 0.03
@@ -142,6 +142,17 @@ def test_saved_paths_shown_and_hidden(server) -> None:
     scene.hide_saved(7)
     assert 7 not in scene.saved
     scene.hide_saved(7)  # hiding twice is harmless
+
+
+def test_vertex_colours_show_on_screen_as_asked() -> None:
+    """The browser encodes vertex colours linear → sRGB (IEC 61966-2-1, written out here):
+    what is sent must come back as the colour asked for (8-bit rounding of the linear
+    value costs a few levels in the dark)."""
+    asked = np.arange(30, 256, dtype=float)
+    sent = vertex_colours(np.stack([asked] * 3, axis=1)).astype(float) / 255.0
+    shown = np.where(sent <= 0.0031308, 12.92 * sent, 1.055 * sent ** (1 / 2.4) - 0.055)
+    assert np.abs(shown * 255.0 - asked[:, None]).max() <= 4.5
+    assert vertex_colours((255, 0, 128)).tolist() == [255, 0, 55]
 
 
 def test_width_colours() -> None:

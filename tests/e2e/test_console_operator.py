@@ -1,0 +1,210 @@
+"""The console as an operator meets it, in Chromium: the controls and the LED image on
+screen without scrolling at 1440×900 and 1280×720, Start answering at once, Stop right
+after a reload, one panel per browser, the taught path visible at the default view, and
+the questions asked before deleting or reusing a name.
+
+Latencies are measured by ``bench/console.py``, never asserted here (machines are noisy):
+these tests check what the operator sees, with timeouts generous enough for a loaded CI.
+"""
+
+from __future__ import annotations
+
+import cv2
+import httpx
+import numpy as np
+import pytest
+
+from tests.backend.conftest import LiveServer, make_settings
+from tests.e2e.test_console_browser import _wait
+
+TIMEOUT_MS = 60_000
+
+
+def _open(browser, url: str, size: tuple[int, int] = (1440, 900)):
+    page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+    page.goto(f"{url}/console/")
+    page.get_by_role("button", name="Start teaching", exact=True).wait_for(timeout=TIMEOUT_MS)
+    return page
+
+
+def _inside(box, size: tuple[int, int]) -> bool:
+    return box is not None and box["x"] >= 0 and box["y"] >= 0 and \
+        box["x"] + box["width"] <= size[0] + 0.5 and box["y"] + box["height"] <= size[1] + 0.5
+
+
+def _state(api) -> dict:
+    return api.get("/api/status").json()
+
+
+def _posted(name: str, api, headers=None) -> int:
+    doc = {"format": "seamteach-path/1", "points": [
+        {"p": [0.0, float(y), 0.0], "n": [0.0, 0.0, 1.0]} for y in range(20)]}
+    r = api.post("/api/paths", json={"name": name, "document": doc}, headers=headers or {})
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
+@pytest.mark.parametrize("size", [(1440, 900), (1280, 720)])
+def test_the_job_fits_the_screen_without_scrolling(browser, tmp_path, size) -> None:
+    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=True,
+                             workpiece="flat")
+    with LiveServer(settings) as srv:
+        page = _open(browser, srv.url, size)
+        must_see = {
+            "hint": page.get_by_text("Choose a source and press", exact=False).first,
+            "state": page.get_by_text("idle · no session yet", exact=False).first,
+            "source": page.get_by_role("combobox", name="Source", exact=True),
+            "speed": page.get_by_role("textbox", name="Speed (mm/min)", exact=True),
+            "start": page.get_by_role("button", name="Start teaching", exact=True),
+            "stop": page.get_by_role("button", name="Stop", exact=True),
+            "LED image": page.get_by_text("LED: groove", exact=False)
+            .locator("xpath=following::img[1]"),
+        }
+        for what, locator in must_see.items():
+            locator.wait_for(timeout=TIMEOUT_MS)
+            assert _inside(locator.bounding_box(), size), (what, locator.bounding_box())
+        led = must_see["LED image"].bounding_box()
+        assert led["width"] >= 300 and led["height"] >= 200  # an image one can read
+        # the rest is one click away, in tabs
+        for tab in ("Paths", "Export", "View", "Cell"):
+            assert _inside(page.get_by_role("tab", name=tab).bounding_box(), size), tab
+        page.close()
+
+
+def test_start_answers_at_once_and_stop_right_after_a_reload_ends_the_session(
+        browser, tmp_path) -> None:
+    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=False,
+                             workpiece="saddle")
+    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
+        page = _open(browser, srv.url)
+        speed = page.get_by_role("textbox", name="Speed (mm/min)", exact=True)
+        speed.fill("600")  # a slow run: still teaching after the reload
+        speed.press("Enter")
+        _wait(lambda: srv.app.state.console.panel.speed.value == 600.0, 10, "the speed")
+        start = page.get_by_role("button", name="Start teaching", exact=True)
+        start.click()
+        # the click is answered before the sensor is open: Start off, the state shown
+        _wait(lambda: start.is_disabled(), 30, "Start to be disabled")
+        page.get_by_text("Starting", exact=False).first.wait_for(timeout=TIMEOUT_MS)
+        _wait(lambda: _state(api)["state"] == "running", 60, "the session to run")
+        page.get_by_text("running · session 1", exact=False).first.wait_for(timeout=TIMEOUT_MS)
+
+        page.reload()
+        stop = page.get_by_role("button", name="Stop", exact=True)
+        stop.click(timeout=TIMEOUT_MS)  # as soon as it is there and enabled
+        done = _wait(lambda: (s := _state(api))["state"] in ("done", "error") and s, 60,
+                     "the session to end")
+        assert done["state"] == "done" and done["reason"] == "stopped", done
+        page.get_by_text("taught", exact=False).first.wait_for(timeout=TIMEOUT_MS)
+        page.close()
+
+
+def test_each_browser_has_its_own_panel_and_sees_every_change(browser, tmp_path) -> None:
+    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=False,
+                             workpiece="flat")
+    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
+        console = srv.app.state.console
+        a, b = _open(browser, srv.url), _open(browser, srv.url)
+        assert console.wait_clients(2, timeout=30)
+        panel_a, panel_b = list(console.panels.values())
+        for page in (a, b):
+            page.get_by_role("tab", name="Paths").click()
+        name_a = a.locator("xpath=//label[normalize-space()='Path name']/following::input[1]")
+        name_a.fill("operator A")
+        name_a.press("Enter")
+        _wait(lambda: panel_a.name.value == "operator A", 10, "A's name")
+        name_b = b.locator("xpath=//label[normalize-space()='Path name']/following::input[1]")
+        assert name_b.input_value() == "seam" and panel_b.name.value == "seam"
+        a.get_by_role("tab", name="Export").click()
+        a.get_by_role("combobox", name="Format", exact=True).click()
+        a.get_by_role("option", name="ABB RAPID module (.mod) (abb)", exact=True).click()
+        _wait(lambda: "abb" in panel_a.format.value, 10, "A's format")
+        assert "abb" not in panel_b.format.value
+
+        # shared: a path saved elsewhere appears in both lists
+        _posted("from REST", api)
+        console.paths_changed()
+        for page in (a, b):
+            page.get_by_role("tab", name="Paths").click()
+            page.get_by_role("combobox", name="Saved paths", exact=True).click()
+            page.get_by_role("option", name="from REST", exact=False).first.wait_for(
+                timeout=TIMEOUT_MS)
+            page.keyboard.press("Escape")
+        # a tab that leaves takes its panel along; the other keeps working
+        a.close()
+        _wait(lambda: len(console.panels) == 1, 30, "A's panel to go")
+        assert next(iter(console.panels.values())) is panel_b
+        b.close()
+
+
+def test_the_taught_path_is_visible_at_the_default_view(browser, tmp_path) -> None:
+    """Pixels of the path's own colours (the gap-width scale, OpenCV's viridis at the
+    widths the path measured) are on the canvas at the default view, and go when the path
+    layer is switched off: they are the path, not something else of that colour."""
+    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=False,
+                             workpiece="s_curve")
+    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
+        console = srv.app.state.console
+        page = _open(browser, srv.url)
+        page.get_by_role("button", name="Start teaching", exact=True).click()
+        _wait(lambda: _state(api)["state"] == "done", 120, "the session to end")
+        _wait(lambda: console.scene.final, 30, "the final path in the scene")
+        widths = np.array([p["width_mm"] for p in api.get("/api/teach/current").json()
+                           ["points"] if p.get("width_mm") is not None])
+        level = np.clip(widths / 0.15, 0, 1)  # the legend's range, 0–0.15 mm
+        expected = cv2.applyColorMap((np.unique(np.round(level * 255))).astype(np.uint8)
+                                     .reshape(-1, 1), cv2.COLORMAP_VIRIDIS).reshape(-1, 3)
+        expected = expected[:, ::-1].astype(float)  # RGB
+
+        def path_pixels() -> int:
+            canvas = page.locator("canvas").first
+            png = np.frombuffer(canvas.screenshot(), np.uint8)
+            shot = cv2.imdecode(png, cv2.IMREAD_COLOR)[:, :, ::-1].reshape(-1, 1, 3).astype(
+                float)
+            d = np.linalg.norm(shot - expected[None], axis=2).min(axis=1)
+            return int(np.count_nonzero(d < 45.0))  # (shading and antialiasing)
+
+        page.reload()  # a fresh browser: its default view
+        page.get_by_role("button", name="Start teaching", exact=True).wait_for(
+            timeout=TIMEOUT_MS)
+        shown = _wait(lambda: (n := path_pixels()) > 300 and n, 60, "path pixels")
+        page.get_by_role("tab", name="View").click()
+        page.get_by_role("checkbox", name="Taught path", exact=True).uncheck()
+        _wait(lambda: not console.scene.layers["path"], 10, "the layer switch")
+        _wait(lambda: path_pixels() < 0.1 * shown, 30, "the path pixels to go")
+        page.close()
+
+
+def test_a_used_name_and_a_delete_ask_first(browser, tmp_path) -> None:
+    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=False,
+                             workpiece="flat")
+    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
+        console = srv.app.state.console
+        page = _open(browser, srv.url)
+        page.get_by_role("button", name="Start teaching", exact=True).click()
+        _wait(lambda: _state(api)["state"] == "done", 120, "the session to end")
+        first = _posted("seam", api)
+        console.paths_changed()
+        page.get_by_role("tab", name="Paths").click()
+        save = page.get_by_role("button", name="Save path", exact=True)
+        _wait(lambda: not save.is_disabled(), 30, "Save path enabled")
+        save.click()  # the name "seam" is used: a question, nothing saved yet
+        page.get_by_text("A path named", exact=False).first.wait_for(timeout=TIMEOUT_MS)
+        assert api.get("/api/paths").json()["total"] == 1
+        page.get_by_role("button", name="Save as 'seam 2'", exact=True).click()
+        _wait(lambda: api.get("/api/paths").json()["total"] == 2, 30, "the second path")
+        names = sorted(p["name"] for p in api.get("/api/paths").json()["items"])
+        assert names == ["seam", "seam 2"]
+
+        # delete asks: Cancel keeps the path, Delete removes it
+        page.get_by_role("combobox", name="Saved paths", exact=True).click()
+        page.get_by_role("option", name=f"#{first} seam (", exact=False).click()
+        page.get_by_role("button", name="Delete…", exact=True).click()
+        page.get_by_text("This cannot be undone", exact=False).first.wait_for(
+            timeout=TIMEOUT_MS)
+        page.get_by_role("button", name="Cancel", exact=True).click()
+        assert api.get(f"/api/paths/{first}").status_code == 200
+        page.get_by_role("button", name="Delete…", exact=True).click()
+        page.get_by_role("button", name="Delete", exact=True).click()
+        _wait(lambda: api.get(f"/api/paths/{first}").status_code == 404, 30, "the delete")
+        page.close()
