@@ -7,7 +7,14 @@ machine the browsers' rendering competes with the server for the CPU, which a re
 operator's browser on another machine or GPU does not), and bare websocket clients that
 receive every message the console sends but render nothing (the server's own cost).
 
+Then the operator's latencies in Chromium at 1440×900 (median of ``--repeat`` runs):
+click Start → the panel shows the session starting (Start disabled) and → the engine
+running; click Stop → the engine stops (leaves "running") and → the session is done;
+reload during a run → Stop visible and enabled (the page interactive), and a Stop clicked
+right after the reload → the engine stops.
+
     python bench/console.py [--workpiece flat] [--clients 1,3] [--kinds chromium,socket]
+                            [--repeat 5] [--skip-load]
 """
 
 from __future__ import annotations
@@ -88,12 +95,106 @@ def _wait_clients(console, count: int) -> None:
     time.sleep(2.0)  # the initial scene and panel have been sent
 
 
+def _watch(console, until: set[str], t0: float, out: dict[str, float]) -> None:
+    """Poll the engine's state (server side, every 5 ms) and note when it first is one
+    of ``until`` or leaves "running"."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        _, st = console.actions.session()
+        state = st.state if st is not None else "idle"
+        now = time.monotonic()
+        if state != "running" and "left running" not in out and "seen running" in out:
+            out["left running"] = now - t0
+        if state == "running":
+            out.setdefault("seen running", now - t0)
+        if state in until:
+            out.setdefault(state, now - t0)
+            return
+        time.sleep(0.005)
+
+
+def latencies(repeat: int, workpiece: str) -> dict[str, list[float]]:
+    """The operator's latencies in the browser (s), ``repeat`` times each."""
+    import threading
+
+    from playwright.sync_api import sync_playwright
+
+    found: dict[str, list[float]] = {k: [] for k in (
+        "click Start → Start disabled", "click Start → running", "click Stop → engine stops",
+        "click Stop → done", "reload → Stop enabled", "reload + Stop → engine stops")}
+    with tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
+        server, thread, url = serve(Settings(data_dir=Path(tmp), preview=True))
+        console = server.app.state.console
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
+                                    args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1440, "height": 900})
+        page.goto(f"{url}/console/")
+        start = page.get_by_role("button", name="Start teaching", exact=True)
+        stop = page.get_by_role("button", name="Stop", exact=True)
+        start.wait_for(timeout=60_000)
+        speed = page.get_by_role("textbox", name="Speed (mm/min)", exact=True)
+        speed.fill("600")  # long runs: room for a reload while teaching
+        speed.press("Enter")
+        page.get_by_role("combobox", name="Workpiece", exact=True).click()
+        page.get_by_role("option", name=workpiece, exact=True).click()
+        time.sleep(2.0)
+        for k in range(repeat):
+            for reload in (False, True):
+                print(f"  run {k + 1}/{repeat}{' with a reload' if reload else ''}",
+                      flush=True)
+                out: dict[str, float] = {}
+                t0 = time.monotonic()
+                watcher = threading.Thread(target=_watch, args=(console, {"running"}, t0,
+                                                                 out))
+                watcher.start()
+                start.click()
+                while not start.is_disabled():
+                    time.sleep(0.005)
+                found["click Start → Start disabled"].append(time.monotonic() - t0)
+                watcher.join()
+                found["click Start → running"].append(out["running"])
+                time.sleep(3.0)  # teaching
+                if reload:
+                    t1 = time.monotonic()
+                    page.reload()
+                    stop.wait_for(timeout=60_000)
+                    while stop.is_disabled():
+                        time.sleep(0.005)
+                    found["reload → Stop enabled"].append(time.monotonic() - t1)
+                out = {"seen running": 0.0}
+                t0 = time.monotonic()
+                watcher = threading.Thread(target=_watch, args=(console, {"done", "error"},
+                                                                 t0, out))
+                watcher.start()
+                stop.click()
+                watcher.join()
+                if reload:
+                    found["reload + Stop → engine stops"].append(out["left running"])
+                else:
+                    found["click Stop → engine stops"].append(out["left running"])
+                    found["click Stop → done"].append(out["done"])
+                start.wait_for(timeout=60_000)
+                while start.is_disabled():
+                    time.sleep(0.01)
+                time.sleep(1.0)
+        browser.close()
+        server.should_exit = True
+        thread.join(10)
+    return found
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workpiece", default="flat")
     ap.add_argument("--clients", default="1,3")
     ap.add_argument("--kinds", default="chromium,socket")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--skip-load", action="store_true",
+                    help="only the operator's latencies")
     args = ap.parse_args()
+    if args.skip_load:
+        _print_latencies(latencies(args.repeat, "saddle"), args.repeat)
+        return
     counts = [int(c) for c in args.clients.split(",")]
     kinds = args.kinds.split(",")
     rows: list[tuple[str, int, dict]] = []
@@ -159,6 +260,17 @@ def main() -> None:
               f"{refresh:>19} {kb:>15}")
     print("vision ms: the worker's processing per frame (moving average at the end); the "
           "simulated sensor renders in its own process and needs most of a core")
+    print()
+    _print_latencies(latencies(args.repeat, "saddle"), args.repeat)
+
+
+def _print_latencies(found: dict[str, list[float]], repeat: int) -> None:
+    print(f"operator latencies in Chromium at 1440×900 on the simulated saddle at 600 mm/min "
+          f"(software WebGL on this machine; median, min, max of {repeat}; s, measured "
+          "from the click (Playwright) to the state in the engine, polled every 5 ms)")
+    for what, values in found.items():
+        v = np.array(values)
+        print(f"  {what:<32} {np.median(v):6.2f}   ({v.min():.2f} … {v.max():.2f})")
 
 
 if __name__ == "__main__":
