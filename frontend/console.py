@@ -32,6 +32,9 @@ from frontend.scene import SceneView, camera_view
 from frontend.status import headline, status_markdown
 
 log = logging.getLogger("seamteach.console")
+#: while teaching, the fastest the scene's layers are re-sent (s): the path ~5 times a
+#: second, the laser points ~4, the growing cloud ~2 (at once at the end)
+SCENE_INTERVAL_S = {"path": 0.2, "laser": 0.25, "cloud": 0.5}
 
 
 class Console:
@@ -70,6 +73,7 @@ class Console:
         #: wall time of the latest refreshes (s), for benchmarks
         self.refresh_s: deque[float] = deque(maxlen=2000)
         self._shown: dict[str, object] = {}  # what was last sent, by identity
+        self._scene_sent: dict[str, float] = {}
         self._notified_end = -1
         self._laser_index = -1  # newest laser frame added to the surface cloud
         self._period = 1.0 / refresh_hz
@@ -264,15 +268,29 @@ class Console:
         self._shown[key] = value
         return True
 
+    def _due(self, key: str, live: bool) -> bool:
+        """While teaching, the scene's heavier layers go at most every
+        :data:`SCENE_INTERVAL_S` (the browser rebuilds their buffers each time); the stage
+        position and the end go at once."""
+        now = time.monotonic()
+        if live and now - self._scene_sent.get(key, -1e9) < SCENE_INTERVAL_S[key]:
+            return False
+        self._scene_sent[key] = now
+        return True
+
     def _session(self, st: SessionState) -> None:
-        self.scene.update_path(st.raw)
+        live = not st.finished
+        if self._due("path", live):
+            self.scene.update_path(st.raw)
         if st.state == "done" and st.path is not None:
             self.scene.show_final(st.path)
         for index, points in st.laser_recent:  # every laser frame since the last refresh
             if index > self._laser_index:
-                self.scene.accumulate(points)
+                self.scene.accumulate(points, send=False)
                 self._laser_index = index
-        if self._changed("laser_work", st.laser_work):
+        if self._due("cloud", live):
+            self.scene.flush_cloud()
+        if self._due("laser", live) and self._changed("laser_work", st.laser_work):
             self.scene.show_laser(st.laser_work)
         if self._changed("stage", st.stage) and st.frames:
             self.scene.move_stage(st.stage)

@@ -100,6 +100,20 @@ def _finite(points: NDArray) -> NDArray[np.float64]:
     return p[np.isfinite(p).all(axis=1)]
 
 
+def _wire(verts: NDArray, faces: NDArray) -> NDArray[np.float32]:
+    """A triangle mesh's grid as line segments (E×2×3, the vertices' unit): each
+    triangle's two shorter edges, once each (the diagonals of a grid's quads left out)."""
+    v = np.asarray(verts, float)
+    f = np.asarray(faces, np.int64)
+    edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1)  # F×3×2
+    length = np.linalg.norm(v[edges[:, :, 0]] - v[edges[:, :, 1]], axis=2)
+    keep = np.ones_like(length, bool)
+    keep[np.arange(len(f)), length.argmax(axis=1)] = False
+    kept = np.sort(edges[keep], axis=1)
+    kept = np.unique(kept, axis=0)
+    return v[kept].astype(np.float32)
+
+
 def _segments(vertices_mm: NDArray[np.float64]) -> NDArray[np.float32]:
     v = np.asarray(vertices_mm, float) * M
     return np.stack([v[:-1], v[1:]], axis=1).astype(np.float32)
@@ -123,7 +137,14 @@ class SceneView:
         # they cost seconds per page load and every frame, and the scene needs neither
         s.configure_environment_map(None, environment_intensity=0.0)
         s.configure_default_lights(True, cast_shadow=False)
-        self.world = s.add_frame("/world", axes_length=0.005, axes_radius=0.00025)
+        # the world frame's axes as unlit lines (x red, y green, z blue), 5 mm
+        self.world = s.add_frame("/world", show_axes=False)
+        s.add_line_segments("/world/axes", np.array(
+            [[[0, 0, 0], [5 * M, 0, 0]], [[0, 0, 0], [0, 5 * M, 0]],
+             [[0, 0, 0], [0, 0, 5 * M]]], np.float32),
+            colors=vertex_colours([[[220, 40, 40]] * 2, [[40, 180, 40]] * 2,
+                                   [[40, 80, 230]] * 2]), thickness=3.0,
+            thickness_units="screen")
         axis = 80.0
         self.stage_axes = s.add_line_segments(
             "/world/stage_axes",
@@ -166,6 +187,7 @@ class SceneView:
         self.final = False
         #: laser frames added to the surface cloud
         self.accumulated = 0
+        self._cloud_pending: set[int] = set()
 
     # -- fixed parts ----------------------------------------------------------------
     def set_calibration(self, cal: Calibration) -> None:
@@ -204,10 +226,12 @@ class SceneView:
         seam, _ = wp.seam_truth(spacing=0.5)
         self._surface_bounds = (verts.min(axis=0), verts.max(axis=0))
         self._surface = [
-            self.server.scene.add_mesh_simple("/workpiece/surface/mesh", verts * M, faces,
-                                              color=(225, 225, 230), side="double",
-                                              flat_shading=False,
-                                              position=(0.0, 0.0, -SURFACE_DROP_MM * M)),
+            # a wire grid (unlit lines): a lit mesh costs seconds in software WebGL
+            self.server.scene.add_line_segments("/workpiece/surface/grid",
+                                                _wire(verts, faces) * M,
+                                                colors=vertex_colours((200, 200, 208)),
+                                                thickness=1.0, thickness_units="screen",
+                                                position=(0.0, 0.0, -SURFACE_DROP_MM * M)),
             self.server.scene.add_line_segments("/workpiece/seam/truth", _segments(seam),
                                                 colors=vertex_colours(TRUE_SEAM), thickness=2.0,
                                                 thickness_units="screen",
@@ -233,6 +257,7 @@ class SceneView:
         self.laser.visible = False
         self.final = False
         self.accumulated = 0
+        self._cloud_pending = set()
 
     def update_path(self, raw: tuple[RawPoints, ...]) -> list[PathChunk]:
         """Take the session's raw chunks so far; send the path chunks that changed."""
@@ -292,11 +317,18 @@ class SceneView:
         self.laser.points = (pts * M).astype(np.float32)
         self.laser.visible = True
 
-    def accumulate(self, points_work: NDArray[np.float64]) -> None:
+    def accumulate(self, points_work: NDArray[np.float64], send: bool = True) -> None:
         """Add one laser frame's points (N×3, workpiece frame, mm) to the decimated
-        surface cloud; only the cloud chunks that grew are sent."""
+        surface cloud; the cloud chunks that grew are sent now (``send``) or at the next
+        :meth:`flush_cloud`."""
         self.accumulated += 1
-        for key in self.cloud.add(_finite(points_work)):
+        self._cloud_pending.update(self.cloud.add(_finite(points_work)))
+        if send:
+            self.flush_cloud()
+
+    def flush_cloud(self) -> None:
+        """Send the cloud chunks that grew since the last send."""
+        for key in sorted(self._cloud_pending):
             data = (self.cloud.chunk(key) * M).astype(np.float32)
             handle = self.cloud_handles.get(key)
             if handle is None:
@@ -305,6 +337,7 @@ class SceneView:
                     point_size=0.0002, precision="float32")
             else:
                 handle.points = data
+        self._cloud_pending.clear()
 
     # -- saved paths -----------------------------------------------------------------
     def show_saved(self, path_id: int, path: ProcessedPath) -> None:
