@@ -7,7 +7,8 @@ machine the browsers' rendering competes with the server for the CPU, which a re
 operator's browser on another machine or GPU does not), and bare websocket clients that
 receive every message the console sends but render nothing (the server's own cost).
 
-Then the operator's latencies in Chromium at 1440×900 (median of ``--repeat`` runs):
+Then the operator's latencies in Chromium at 1440×900 (median of ``--repeat`` runs; a
+click is the mouse pressed at the button, as an operator does):
 click Start → the panel shows the session starting (Start disabled) and → the engine
 running; click Stop → the engine stops (leaves "running") and → the session is done;
 reload during a run → Stop visible and enabled (the page interactive), and a Stop clicked
@@ -121,10 +122,19 @@ def latencies(repeat: int, workpiece: str) -> dict[str, list[float]]:
 
     found: dict[str, list[float]] = {k: [] for k in (
         "click Start → Start disabled", "click Start → running", "click Stop → engine stops",
-        "click Stop → done", "reload → Stop enabled", "reload + Stop → engine stops")}
+        "click Stop → done", "click Stop → server has it", "server has it → engine stops",
+        "reload → Stop enabled", "reload + Stop → engine stops")}
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
         server, thread, url = serve(Settings(data_dir=Path(tmp), preview=True))
         console = server.app.state.console
+        received: list[float] = []  # when the console's Stop reached the engine's API
+        stop_engine = console.actions.stop
+
+        def noting_stop() -> None:
+            received.append(time.monotonic())
+            stop_engine()
+
+        console.actions.stop = noting_stop
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
                                     args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1440, "height": 900})
@@ -132,11 +142,27 @@ def latencies(repeat: int, workpiece: str) -> dict[str, list[float]]:
         start = page.get_by_role("button", name="Start teaching", exact=True)
         stop = page.get_by_role("button", name="Stop", exact=True)
         start.wait_for(timeout=60_000)
-        speed = page.get_by_role("textbox", name="Speed (mm/min)", exact=True)
-        speed.fill("600")  # long runs: room for a reload while teaching
-        speed.press("Enter")
-        page.get_by_role("combobox", name="Workpiece", exact=True).click()
-        page.get_by_role("option", name=workpiece, exact=True).click()
+
+        def setup() -> None:  # (a reloaded page is a new panel: its own fields again)
+            speed = page.get_by_role("textbox", name="Speed (mm/min)", exact=True)
+            speed.fill("600")  # long runs: room for a reload while teaching
+            speed.press("Enter")
+            page.get_by_role("combobox", name="Workpiece", exact=True).click()
+            page.get_by_role("option", name=workpiece, exact=True).click()
+            deadline = time.monotonic() + 30
+            while console.panel.speed.value != 600.0 or console.panel.workpiece.value \
+                    != workpiece:
+                if time.monotonic() > deadline:
+                    raise RuntimeError("the fields did not arrive")
+                time.sleep(0.05)
+
+        def click(button) -> None:
+            # as an operator clicks: the mouse at the button, no waiting for the page to
+            # be idle (Playwright's click waits for two still animation frames first)
+            box = button.bounding_box()
+            page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+
+        setup()
         time.sleep(2.0)
         for k in range(repeat):
             for reload in (False, True):
@@ -147,7 +173,7 @@ def latencies(repeat: int, workpiece: str) -> dict[str, list[float]]:
                 watcher = threading.Thread(target=_watch, args=(console, {"running"}, t0,
                                                                  out))
                 watcher.start()
-                start.click()
+                click(start)
                 while not start.is_disabled():
                     time.sleep(0.005)
                 found["click Start → Start disabled"].append(time.monotonic() - t0)
@@ -166,16 +192,21 @@ def latencies(repeat: int, workpiece: str) -> dict[str, list[float]]:
                 watcher = threading.Thread(target=_watch, args=(console, {"done", "error"},
                                                                  t0, out))
                 watcher.start()
-                stop.click()
+                click(stop)
                 watcher.join()
                 if reload:
                     found["reload + Stop → engine stops"].append(out["left running"])
                 else:
                     found["click Stop → engine stops"].append(out["left running"])
                     found["click Stop → done"].append(out["done"])
+                    found["click Stop → server has it"].append(received[-1] - t0)
+                    found["server has it → engine stops"].append(
+                        out["left running"] - (received[-1] - t0))
                 start.wait_for(timeout=60_000)
                 while start.is_disabled():
                     time.sleep(0.01)
+                if reload:
+                    setup()
                 time.sleep(1.0)
         browser.close()
         server.should_exit = True
@@ -266,8 +297,8 @@ def main() -> None:
 
 def _print_latencies(found: dict[str, list[float]], repeat: int) -> None:
     print(f"operator latencies in Chromium at 1440×900 on the simulated saddle at 600 mm/min "
-          f"(software WebGL on this machine; median, min, max of {repeat}; s, measured "
-          "from the click (Playwright) to the state in the engine, polled every 5 ms)")
+          f"(software WebGL on this machine; median, min, max of {repeat}; s, from the "
+          "mouse pressed at the button to the state in the engine, polled every 5 ms)")
     for what, values in found.items():
         v = np.array(values)
         print(f"  {what:<32} {np.median(v):6.2f}   ({v.min():.2f} … {v.max():.2f})")

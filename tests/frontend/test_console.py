@@ -77,6 +77,14 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     assert panel.save.disabled  # saved: not twice by a second click
     console.refresh()
     assert panel.save.disabled  # … also after the next refresh of the same state
+    # the same name again: a question (a free name, or replace), nothing saved meanwhile
+    assert panel.run(panel.on_save, event)
+    assert set(panel.pending) == {"Save as 'flat before 2'", f"Replace #{listed[0]['id']}"}
+    assert client.get("/api/paths").json()["total"] == 1
+    assert panel.answer(f"Replace #{listed[0]['id']}", event)
+    again = client.get("/api/paths").json()["items"]
+    assert [(p["id"], p["name"]) for p in again] == [(listed[0]["id"], "flat before")]
+    assert "Path replaced" in [title for title, _, _ in event.client.notes]
 
     # export: the same program the REST API gives for the same options
     panel.format.value = next(k for k, v in panel._format_keys.items() if v == "csv")
