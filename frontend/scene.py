@@ -60,11 +60,12 @@ def width_colours(width_mm: NDArray[np.float64]) -> NDArray[np.uint8]:
 
 
 def vertex_colours(rgb: Any) -> NDArray[np.uint8]:
-    """sRGB colours (…×3, 0–255) as the values to send for per-vertex colours: viser's
-    browser treats those as linear and encodes them to sRGB on screen (measured: viridis
-    (44, 114, 142) showed as (117, 184, 201)), so each channel is linearized first and the
-    screen shows the colour asked for. Material colours (meshes, the frustum) are not
-    affected."""
+    """sRGB colours (…×3, 0–255) as the values to send for line segments' per-vertex
+    colours: viser's browser treats those as linear and encodes them to sRGB on screen
+    (measured: viridis (44, 114, 142) showed as (117, 184, 201)), so each channel is
+    linearized first and the screen shows the colour asked for. Point clouds and material
+    colours (meshes, the frustum) show as sent (measured: (190, 190, 200) points showed as
+    sent): they take the colours as they are."""
     c = np.asarray(rgb, float) / 255.0
     lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
     return np.round(lin * 255.0).astype(np.uint8)
@@ -98,20 +99,6 @@ def _wxyz(R: NDArray[np.float64]) -> NDArray[np.float64]:
 def _finite(points: NDArray) -> NDArray[np.float64]:
     p = np.asarray(points, float).reshape(-1, 3)
     return p[np.isfinite(p).all(axis=1)]
-
-
-def _wire(verts: NDArray, faces: NDArray) -> NDArray[np.float32]:
-    """A triangle mesh's grid as line segments (E×2×3, the vertices' unit): each
-    triangle's two shorter edges, once each (the diagonals of a grid's quads left out)."""
-    v = np.asarray(verts, float)
-    f = np.asarray(faces, np.int64)
-    edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1)  # F×3×2
-    length = np.linalg.norm(v[edges[:, :, 0]] - v[edges[:, :, 1]], axis=2)
-    keep = np.ones_like(length, bool)
-    keep[np.arange(len(f)), length.argmax(axis=1)] = False
-    kept = np.sort(edges[keep], axis=1)
-    kept = np.unique(kept, axis=0)
-    return v[kept].astype(np.float32)
 
 
 def _segments(vertices_mm: NDArray[np.float64]) -> NDArray[np.float32]:
@@ -173,7 +160,7 @@ class SceneView:
         self.groups = {key: s.add_frame(f"/workpiece/{key}", show_axes=False)
                        for key in LAYERS}
         self.laser = s.add_point_cloud("/workpiece/laser/points", np.zeros((1, 3), np.float32),
-                                       colors=vertex_colours((255, 40, 30)), point_size=0.0004,
+                                       colors=(255, 40, 30), point_size=0.0004,
                                        precision="float32", visible=False)
         self.path_lines: dict[int, viser.LineSegmentsHandle] = {}
         self.path_normals: dict[int, viser.LineSegmentsHandle] = {}
@@ -222,16 +209,18 @@ class SceneView:
         if wp is None:
             self._surface_bounds = None
             return
-        verts, faces = wp.surface_mesh(half_width=12.0, step=1.0)
+        verts, _ = wp.surface_mesh(half_width=12.0, step=1.0)
         seam, _ = wp.seam_truth(spacing=0.5)
         self._surface_bounds = (verts.min(axis=0), verts.max(axis=0))
         self._surface = [
-            # a wire grid (unlit lines): a lit mesh costs seconds in software WebGL
-            self.server.scene.add_line_segments("/workpiece/surface/grid",
-                                                _wire(verts, faces) * M,
-                                                colors=vertex_colours((200, 200, 208)),
-                                                thickness=1.0, thickness_units="screen",
-                                                position=(0.0, 0.0, -SURFACE_DROP_MM * M)),
+            # its grid as unlit points, one draw call with the cloud's shader: a lit mesh
+            # (shader compile) or a wire grid of fat lines (thousands of instances) cost a
+            # loaded browser ~1 s per click in software WebGL
+            self.server.scene.add_point_cloud("/workpiece/surface/points",
+                                              (verts * M).astype(np.float32),
+                                              colors=(200, 200, 208),
+                                              point_size=0.0004, precision="float32",
+                                              position=(0.0, 0.0, -SURFACE_DROP_MM * M)),
             self.server.scene.add_line_segments("/workpiece/seam/truth", _segments(seam),
                                                 colors=vertex_colours(TRUE_SEAM), thickness=2.0,
                                                 thickness_units="screen",
@@ -333,7 +322,7 @@ class SceneView:
             handle = self.cloud_handles.get(key)
             if handle is None:
                 self.cloud_handles[key] = self.server.scene.add_point_cloud(
-                    f"/workpiece/cloud/{key}", data, colors=vertex_colours((165, 200, 235)),
+                    f"/workpiece/cloud/{key}", data, colors=(165, 200, 235),
                     point_size=0.0002, precision="float32")
             else:
                 handle.points = data
