@@ -32,9 +32,10 @@ from frontend.scene import SceneView, camera_view
 from frontend.status import headline, status_markdown
 
 log = logging.getLogger("seamteach.console")
-#: while teaching, the fastest the scene's layers are re-sent (s): the path ~5 times a
-#: second, the laser points ~4, the growing cloud ~2 (at once at the end)
-SCENE_INTERVAL_S = {"path": 0.2, "laser": 0.25, "cloud": 0.5}
+#: while teaching, the fastest the scene's layers are re-sent (s): the stage position ~6
+#: times a second, the path ~5, the laser points ~4, the growing cloud ~2 (at once at
+#: the end)
+SCENE_INTERVAL_S = {"path": 0.2, "laser": 0.25, "cloud": 0.5, "stage": 0.15}
 
 
 class Console:
@@ -292,7 +293,7 @@ class Console:
             self.scene.flush_cloud()
         if self._due("laser", live) and self._changed("laser_work", st.laser_work):
             self.scene.show_laser(st.laser_work)
-        if self._changed("stage", st.stage) and st.frames:
+        if st.frames and self._due("stage", live) and self._changed("stage", st.stage):
             self.scene.move_stage(st.stage)
         # the live images, encoded once for every panel; they stay after the end
         if self._changed("led", st.led_image):
@@ -317,7 +318,7 @@ class Console:
             frame = getattr(state, light)
             if frame is not None and self._changed(f"preview_{light}", frame):
                 self.images[light] = preview_rgb(frame.image, self.image_width)[0]
-                if st is None:
+                if st is None and self._due("stage", True):
                     self.scene.move_stage(frame.stage)
 
     def _show_panel(self, panel: Panel, generation: int, st: SessionState | None) -> None:
@@ -337,13 +338,14 @@ class Console:
             points, length = len(st.path), st.path.length_mm
         else:
             points, length = self.scene.live.points, self.scene.live.length_mm
-        urgent = not live  # the end and the idle sensor: at once, not rate-limited
+        # the end at once; live and the idle sensor's images at the panel's rates
+        finished = st is not None and st.finished
         panel.set_text(panel.status, "status", status_markdown(st, points, length, gap, note),
-                       urgent)
-        panel.set_image(panel.led, "led", self.images["led"], urgent and st is not None)
-        panel.set_image(panel.laser, "laser", self.images["laser"], urgent and st is not None)
+                       finished)
+        panel.set_image(panel.led, "led", self.images["led"], finished and not preview)
+        panel.set_image(panel.laser, "laser", self.images["laser"], finished and not preview)
         if st is not None:
-            panel.show_tracking(st.tracking, urgent)
+            panel.show_tracking(st.tracking, finished)
 
     def wait_clients(self, count: int, timeout: float = 10.0) -> bool:
         """Block until ``count`` browsers are connected (benchmarks, tests)."""
