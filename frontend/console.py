@@ -233,9 +233,10 @@ class Console:
                 for panel in self.panels.values():
                     panel.released = False
             self.scene.set_workpiece(self.actions.workpiece())
-            if st is not None:
-                self._session(st)
-            self._preview(st)
+            with self.server.atomic():  # one refresh's scene changes: one render
+                if st is not None:
+                    self._session(st)
+                self._preview(st)
             for panel in list(self.panels.values()):
                 self._show_panel(panel, generation, st)
             if st is not None and st.finished and self._notified_end != generation:
