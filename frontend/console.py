@@ -75,6 +75,8 @@ class Console:
         self.refresh_s: deque[float] = deque(maxlen=2000)
         self._shown: dict[str, object] = {}  # what was last sent, by identity
         self._scene_sent: dict[str, float] = {}
+        #: the images on screen are the idle sensor's (set by each refresh)
+        self.previewing = False
         self._notified_end = -1
         self._laser_index = -1  # newest laser frame added to the surface cloud
         self._period = 1.0 / refresh_hz
@@ -310,11 +312,15 @@ class Console:
         return st.finished and any(p.released for p in self.panels.values())
 
     def _preview(self, st: SessionState | None) -> None:
+        """The idle sensor's newest images when wanted; ``self.previewing`` says whether
+        the images on screen are the idle sensor's (read once per refresh)."""
+        self.previewing = False
         if not self._wants_preview(st):
             return
         state = self.actions.preview()
         if state is None:
             return
+        self.previewing = True
         for light in ("led", "laser"):
             frame = getattr(state, light)
             if frame is not None and self._changed(f"preview_{light}", frame):
@@ -326,7 +332,7 @@ class Console:
         live = st is not None and not st.finished
         panel.sync(st)
         panel.set_text(panel.headline, "headline", headline(st, generation))
-        preview = not live and self._wants_preview(st) and self.actions.preview() is not None
+        preview = not live and self.previewing
         note = "  \n*images: the idle sensor (simulated preview)*" if preview else \
             "  \n*images: the session's last frames*" if st is not None and st.finished \
             else ""

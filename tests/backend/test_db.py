@@ -30,7 +30,8 @@ def test_migrations_create_the_schema_and_sqlite_is_in_wal_mode(tmp_path):
         assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0003"
 
 
-def test_a_version_1_database_upgrades_keeping_its_paths(tmp_path):
+def _database_at(tmp_path, revision: str):
+    """An SQLite database migrated to ``revision`` only (an older installation's)."""
     from alembic import command
     from alembic.config import Config
 
@@ -41,7 +42,12 @@ def test_a_version_1_database_upgrades_keeping_its_paths(tmp_path):
     cfg.set_main_option("script_location", str(MIGRATIONS))
     with engine.begin() as conn:
         cfg.attributes["connection"] = conn
-        command.upgrade(cfg, "0001")
+        command.upgrade(cfg, revision)
+    return engine
+
+
+def test_a_version_1_database_upgrades_keeping_its_paths(tmp_path):
+    engine = _database_at(tmp_path, "0001")
     with session_factory(engine)() as db:
         repository.save(db, "old", "", _doc())
     migrate(engine)
@@ -53,18 +59,9 @@ def test_a_version_1_database_upgrades_keeping_its_paths(tmp_path):
 
 
 def test_upgrading_to_unique_names_keeps_every_duplicate(tmp_path):
-    from alembic import command
-    from alembic.config import Config
     from sqlalchemy.exc import IntegrityError
 
-    from backend.db import MIGRATIONS
-
-    engine = make_engine(f"sqlite:///{tmp_path / 'old.sqlite'}")
-    cfg = Config()
-    cfg.set_main_option("script_location", str(MIGRATIONS))
-    with engine.begin() as conn:
-        cfg.attributes["connection"] = conn
-        command.upgrade(cfg, "0002")
+    engine = _database_at(tmp_path, "0002")
     with engine.begin() as conn:  # three paths of one name, as version 2 allowed
         for _ in range(3):
             conn.execute(text("INSERT INTO taught_paths (name, notes, created, source, "

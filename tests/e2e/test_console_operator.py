@@ -9,6 +9,9 @@ these tests check what the operator sees, with timeouts generous enough for a lo
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import cv2
 import httpx
 import numpy as np
@@ -32,6 +35,15 @@ def _inside(box, size: tuple[int, int]) -> bool:
         box["x"] + box["width"] <= size[0] + 0.5 and box["y"] + box["height"] <= size[1] + 0.5
 
 
+@contextmanager
+def _console(tmp_path, workpiece: str, preview: bool = False) -> Iterator[tuple]:
+    """The app with its console on a free port: (server, REST client, console)."""
+    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=preview,
+                             workpiece=workpiece)
+    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
+        yield srv, api, srv.app.state.console
+
+
 def _state(api) -> dict:
     return api.get("/api/status").json()
 
@@ -46,9 +58,7 @@ def _posted(name: str, api, headers=None) -> int:
 
 @pytest.mark.parametrize("size", [(1440, 900), (1280, 720)])
 def test_the_job_fits_the_screen_without_scrolling(browser, tmp_path, size) -> None:
-    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=True,
-                             workpiece="flat")
-    with LiveServer(settings) as srv:
+    with _console(tmp_path, "flat", preview=True) as (srv, _api, _app_console):
         page = _open(browser, srv.url, size)
         must_see = {
             "hint": page.get_by_text("Choose a source and press", exact=False).first,
@@ -73,9 +83,7 @@ def test_the_job_fits_the_screen_without_scrolling(browser, tmp_path, size) -> N
 
 def test_start_answers_at_once_and_stop_right_after_a_reload_ends_the_session(
         browser, tmp_path) -> None:
-    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=False,
-                             workpiece="saddle")
-    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
+    with _console(tmp_path, "saddle", preview=False) as (srv, api, _):
         page = _open(browser, srv.url)
         speed = page.get_by_role("textbox", name="Speed (mm/min)", exact=True)
         speed.fill("600")  # a slow run: still teaching after the reload
@@ -100,10 +108,7 @@ def test_start_answers_at_once_and_stop_right_after_a_reload_ends_the_session(
 
 
 def test_each_browser_has_its_own_panel_and_sees_every_change(browser, tmp_path) -> None:
-    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=False,
-                             workpiece="flat")
-    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
-        console = srv.app.state.console
+    with _console(tmp_path, "flat", preview=False) as (srv, api, console):
         a, b = _open(browser, srv.url), _open(browser, srv.url)
         assert console.wait_clients(2, timeout=30)
         panel_a, panel_b = list(console.panels.values())
@@ -141,10 +146,7 @@ def test_the_taught_path_is_visible_at_the_default_view(browser, tmp_path) -> No
     """Pixels of the path's own colours (the gap-width scale, OpenCV's viridis at the
     widths the path measured) are on the canvas at the default view, and go when the path
     layer is switched off: they are the path, not something else of that colour."""
-    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=False,
-                             workpiece="s_curve")
-    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
-        console = srv.app.state.console
+    with _console(tmp_path, "s_curve", preview=False) as (srv, api, console):
         page = _open(browser, srv.url)
         page.get_by_role("button", name="Start teaching", exact=True).click()
         _wait(lambda: _state(api)["state"] == "done", 120, "the session to end")
@@ -176,10 +178,7 @@ def test_the_taught_path_is_visible_at_the_default_view(browser, tmp_path) -> No
 
 
 def test_a_used_name_and_a_delete_ask_first(browser, tmp_path) -> None:
-    settings = make_settings(tmp_path / "data", viser_enabled=True, preview=False,
-                             workpiece="flat")
-    with LiveServer(settings) as srv, httpx.Client(base_url=srv.url, timeout=30) as api:
-        console = srv.app.state.console
+    with _console(tmp_path, "flat", preview=False) as (srv, api, console):
         page = _open(browser, srv.url)
         page.get_by_role("button", name="Start teaching", exact=True).click()
         _wait(lambda: _state(api)["state"] == "done", 120, "the session to end")
