@@ -36,12 +36,6 @@ router = APIRouter(prefix="/api/paths", tags=["paths"])
 PathId = Annotated[int, Path(ge=1, le=2**62, description="id of a saved path")]
 
 
-def _summary(row) -> PathSummary:
-    return PathSummary(id=row.id, name=row.name, notes=row.notes, created=row.created,
-                       source=row.source, points=row.points, length_mm=round(row.length_mm, 3),
-                       statistics=row.statistics or {})
-
-
 def _row(db, path_id: PathId):
     with _http_errors():
         return operations.row(db, path_id)
@@ -86,7 +80,7 @@ def _save(sessions: sessionmaker, service: TeachingService, raw: bytes) -> PathS
             raise RequestValidationError(exc.errors(include_url=False, include_input=False)
                                          ) from None
         with sessions() as db, _http_errors():
-            return _summary(operations.save(db, service, body.name, body.notes,
+            return PathSummary.of(operations.save(db, service, body.name, body.notes,
                                             body.document, replace=body.replace))
 
 
@@ -95,7 +89,8 @@ def list_paths(db: DbDep, offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
                limit: Annotated[int, Query(ge=1, le=200)] = 50) -> PathPage:
     """Saved paths, newest first."""
     rows, total = repository.page(db, offset, limit)
-    return PathPage(items=[_summary(r) for r in rows], total=total, offset=offset, limit=limit)
+    return PathPage(items=[PathSummary.of(r) for r in rows], total=total, offset=offset,
+                    limit=limit)
 
 
 @router.get("/{path_id}", response_model=PathDetail)
@@ -105,7 +100,7 @@ def get_path(path_id: PathId, db: DbDep) -> PathDetail:
         exports = [{"format": e.format, "filename": e.filename,
                     "created": e.created.isoformat(), "options": e.options}
                    for e in row.exports]
-        return PathDetail(**_summary(row).model_dump(), document=row.document,
+        return PathDetail(**PathSummary.of(row).model_dump(), document=row.document,
                           exports=exports)
 
 
@@ -118,7 +113,7 @@ def patch_path(path_id: PathId, body: PatchPath, db: DbDep) -> PathSummary:
     if body.notes is not None:
         row.notes = body.notes
     db.commit()
-    return _summary(row)
+    return PathSummary.of(row)
 
 
 @router.delete("/{path_id}", status_code=204, dependencies=[Auth])

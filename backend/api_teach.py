@@ -16,7 +16,7 @@ from backend.service import (
     Busy,
     NotFound,
     OutsideDataFolder,
-    StartRequest,
+    TeachingService,
     Unavailable,
     relative_message,
 )
@@ -25,20 +25,8 @@ from core.errors import FormatError
 router = APIRouter(prefix="/api", tags=["teaching"])
 
 
-def status_of(service) -> Status:
-    st = service.snapshot()
-    if st is None:
-        return Status(state="idle", session=service.generation)
-    err = st.tracking_error_mm
-    return Status(state=st.state, reason=st.reason, source=st.source,
-                   session=service.generation, frames=st.frames, led_frames=st.led_frames,
-                   laser_frames=st.laser_frames, dropped=st.dropped,
-                   last_problem=st.last_problem, fps=round(st.fps, 3),
-                   timings_ms={k: round(v, 4) for k, v in st.timings_ms.items()},
-                   tracking_error_mm=float(err) if np.isfinite(err) else None,
-                   raw_points=sum(len(c) for c in st.raw),
-                   path_points=len(st.path) if st.path is not None else 0,
-                   path_length_mm=round(st.path.length_mm, 3) if st.path is not None else 0.0)
+def status_of(service: TeachingService) -> Status:
+    return Status.of(service.generation, service.snapshot())
 
 
 @router.get("/status", response_model=Status)
@@ -52,14 +40,8 @@ async def status(service: ServiceDep) -> Status:
                                               "source cannot be opened here"}})
 def start(body: StartTeaching, service: ServiceDep) -> Status:
     """Start a teaching session on the simulated sensor or a recording."""
-    src = body.source
-    req = StartRequest(kind=src.kind, workpiece=getattr(src, "workpiece", "saddle"),
-                       seed=getattr(src, "seed", 0), recording=getattr(src, "path", ""),
-                       realtime=getattr(src, "realtime", True), speed_mm_min=body.speed_mm_min,
-                       cti_file=getattr(src, "cti_file", ""), device=getattr(src, "device", 0),
-                       fps=body.fps, kp=body.kp, ki=body.ki, spacing_mm=body.spacing_mm)
     try:
-        service.start(req)
+        service.start(body)
     except Busy as exc:
         raise HTTPException(409, str(exc)) from None
     except OutsideDataFolder as exc:

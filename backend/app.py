@@ -7,8 +7,8 @@ import errno
 import json
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from importlib.metadata import version
-from typing import Any, ClassVar
+from importlib.metadata import entry_points, version
+from typing import Any, ClassVar, Protocol
 
 import cv2
 from fastapi import FastAPI, HTTPException, Request, Response
@@ -16,19 +16,52 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
 
 from backend import api_cell, api_paths, api_teach, console_proxy, operations
+from backend.console_bridge import ConsoleBridge
 from backend.db import open_database, session_factory
 from backend.deps import Auth, ServiceDep, SettingsDep
 from backend.schemas import RecordingInfo
 from backend.service import TeachingService
 from backend.settings import Settings
-from core.atomic import atomic_write_bytes
-from core.calibfile import calibration_from_dict, save_calibration
 from core.errors import FormatError
+from core.formats.atomic import atomic_write_bytes
+from core.formats.calibfile import calibration_from_dict, save_calibration
 from core.sim.live import LiveSimulation
 from core.sim.workpieces import make_workpiece
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+class ConsoleHandle(Protocol):
+    """A running console (the viser scene and GUI)."""
+
+    def stop(self) -> None: ...
+
+
+class ConsoleFactory(Protocol):
+    """Starts a console on ``host:port`` over the server's engine and database (``actions``:
+    a :class:`backend.console_bridge.ConsoleBridge`)."""
+
+    def __call__(self, actions: ConsoleBridge, *, host: str, port: int,
+                 token: str | None) -> ConsoleHandle: ...
+
+
+#: the entry-point group a console registers in (``frontend.console`` as ``viser``): the
+#: backend never imports the console, the console plugs into it
+CONSOLE_GROUP = "seamteach.consoles"
+
+
+def installed_console(name: str = "viser") -> ConsoleFactory:
+    """The console installed under ``name`` in :data:`CONSOLE_GROUP`."""
+    found = entry_points(group=CONSOLE_GROUP, name=name)
+    if not found:
+        raise RuntimeError(f"no console {name!r} installed (entry point group "
+                           f"{CONSOLE_GROUP!r}); reinstall seamteach (pip install -e .)")
+    factory: ConsoleFactory = next(iter(found)).load()
+    return factory
+
+
+def create_app(settings: Settings | None = None, *,
+               console_factory: ConsoleFactory | None = None) -> FastAPI:
+    """The app; its console is ``console_factory`` or the installed one (when
+    ``settings.viser_enabled``)."""
     settings = settings or Settings()
 
     @asynccontextmanager
@@ -48,14 +81,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             service.warm_up()
         console = None
         if settings.viser_enabled:
-            from backend.console_bridge import ConsoleBridge
-            from frontend.console import Console
-
             # viser on the loopback only: browsers reach it through /console/ (the relay
             # checks their Origin), and with a token each one logs in
-            console = Console(ConsoleBridge(settings, service, app.state.sessions, live),
-                              host="127.0.0.1", port=settings.viser_port,
-                              token=settings.api_token)
+            console = (console_factory or installed_console())(
+                ConsoleBridge(settings, service, app.state.sessions, live),
+                host="127.0.0.1", port=settings.viser_port, token=settings.api_token)
             app.state.console = console
         try:
             yield
@@ -186,7 +216,9 @@ def _system_routes(app: FastAPI) -> None:
         st = service.snapshot()
         live = request.app.state.live
         preview = live.latest.get()
-        return {"status": "ok", "sensor": "simulated",
+        sensor = service.kind if st is not None and not st.finished else \
+            "simulated" if live.running else "none"
+        return {"status": "ok", "sensor": sensor,
                 "session_error": st.reason if st is not None and st.state == "error" else None,
                 "error": preview.error}
 

@@ -88,7 +88,7 @@ def record(
 @app.command()
 def check(recording: Annotated[Path, typer.Argument(help="Recording folder.")]) -> None:
     """Validate a recording folder and decode every frame."""
-    from core.recording import Recording
+    from core.formats.recording import Recording
 
     try:
         rec = Recording.open(recording)

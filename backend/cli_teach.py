@@ -63,8 +63,8 @@ def _summary(st, out: Path) -> None:
 
 
 def _write(session, st, out: Path) -> None:
-    from core.path import save_path
-    from core.session import result_document
+    from core.formats.pathfile import save_path
+    from core.teach.session import result_document
 
     save_path(result_document(session, st), out)
 
@@ -84,12 +84,12 @@ def teach(
     realtime: Annotated[bool, typer.Option(help="Pace frames at the frame rate.")] = False,
 ) -> None:
     """A closed-loop teaching run on the simulated sensor and stage (headless)."""
-    from core.recording import RecordingWriter
-    from core.session import TeachConfig, TeachingSession
+    from core.formats.recording import RecordingWriter
     from core.sim.openloop import frames_for_range
+    from core.sim.source import SimulatedSource
     from core.sim.workpieces import make_workpiece
-    from core.sources import SimulatedSource
-    from core.tracking import TrackingParams
+    from core.teach.session import TeachConfig, TeachingSession
+    from core.teach.tracking import TrackingParams
 
     try:
         wp = make_workpiece(workpiece, seed=seed)
@@ -119,8 +119,8 @@ def replay(
 ) -> None:
     """Teach from a recording, as fast as possible; writes the path with one detection
     per LED frame."""
-    from core.session import TeachingSession
-    from core.sources import RecordingSource
+    from core.teach.session import TeachingSession
+    from core.teach.sources import RecordingSource
 
     try:
         src = RecordingSource(recording)

@@ -1,12 +1,15 @@
-"""The console's view of the server (:class:`frontend.actions.ConsoleActions`): the same
-teaching service and database as the REST API, so a path saved in the browser is in
-``GET /api/paths`` and a session started over REST shows live in the browser."""
+"""The console's view of the server (what ``frontend.actions.ConsoleActions`` asks, met
+structurally: the backend never imports the console): the same teaching service,
+request models and database as the REST API, so a path saved in the browser is in
+``GET /api/paths``, a start is validated as ``POST /api/teach/start`` validates it, and a
+session started over REST shows live in the browser."""
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, Literal
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 from sqlalchemy.orm import sessionmaker
 
 from backend import operations, repository
@@ -15,18 +18,24 @@ from backend.schemas import (
     CellSetupVersion,
     ExportPreview,
     ExportRequest,
+    PathSummary,
+    StartTeaching,
     first_error,
 )
-from backend.service import StartRequest, TeachingService
+from backend.service import TeachingService
 from backend.settings import Settings
-from core.calibfile import Calibration
-from core.compare import Comparison
-from core.export import FORMATS
-from core.path import ProcessedPath
-from core.session import SessionState
-from core.sim.live import LiveSimulation, LiveState
-from core.sim.workpieces import WORKPIECES, Workpiece
-from frontend.actions import Download, SavedPath, StartOptions
+from core.export import FORMATS, ExportResult
+from core.formats.calibfile import Calibration
+from core.formats.pathfile import ProcessedPath
+from core.sim.live import LiveSimulation
+from core.sim.workpieces import WORKPIECES
+from core.teach.compare import Comparison
+from core.teach.preview import PreviewState
+from core.teach.session import SessionState
+from core.teach.truth import TruePart
+
+_MODELS: dict[str, type[BaseModel]] = {"start": StartTeaching, "export": ExportRequest,
+                                       "cell": CellSetupModel}
 
 
 class ConsoleBridge:
@@ -38,7 +47,7 @@ class ConsoleBridge:
     def session(self) -> tuple[int, SessionState | None]:
         return self.service.generation, self.service.snapshot()
 
-    def preview(self) -> LiveState | None:
+    def preview(self) -> PreviewState | None:
         """The idle sensor's newest frames; asking keeps it rendering (a browser
         watches)."""
         if self.live is None or not self.settings.preview:
@@ -46,11 +55,11 @@ class ConsoleBridge:
         self.live.watch()
         return self.live.latest.get()
 
-    def workpiece(self) -> Workpiece | None:
+    def workpiece(self) -> TruePart | None:
         if self.service.session is not None:  # the scene keeps the session's part
-            return self.service.workpiece
+            return self.service.true_part
         if self.live is not None and self.settings.preview:
-            return self.live.workpiece
+            return self.live.true_part
         return None
 
     def calibration(self) -> Calibration:
@@ -59,14 +68,21 @@ class ConsoleBridge:
             return session.calibration
         return operations.calibration(self.settings.calibration_file)
 
-    def start(self, options: StartOptions) -> None:
-        if not 100.0 <= options.speed_mm_min <= 20000.0:
-            raise operations.Invalid("speed: 100–20000 mm/min")
-        self.service.start(StartRequest(kind=options.kind, workpiece=options.workpiece,
-                                        recording=options.recording,
-                                        cti_file=options.cti_file, device=options.device,
-                                        speed_mm_min=options.speed_mm_min,
-                                        fps=self.settings.fps, seed=self.settings.seed))
+    def schema(self, model: Literal["start", "export", "cell"]) -> dict[str, Any]:
+        return _MODELS[model].model_json_schema()
+
+    def start(self, request: Mapping[str, Any]) -> None:
+        """Validated by the REST model (errors name the field); the server's frame rate
+        and seed unless the request gives them."""
+        body = {"fps": self.settings.fps, **request}
+        source = body.get("source")
+        if isinstance(source, Mapping) and source.get("kind", "simulated") == "simulated":
+            body["source"] = {"seed": self.settings.seed, **source}
+        try:
+            start = StartTeaching.model_validate(body)
+        except ValidationError as exc:
+            raise operations.Invalid(first_error(exc)) from None
+        self.service.start(start)
 
     def stop(self) -> None:
         """Ask the engine to stop and return at once (the worker ends the run; the
@@ -85,20 +101,20 @@ class ConsoleBridge:
         return {f.key: f.title for f in FORMATS.values()}
 
     # -- saved paths --------------------------------------------------------------
-    def save(self, name: str, replace: bool = False) -> SavedPath:
+    def save(self, name: str, replace: bool = False) -> PathSummary:
         with self.sessions() as db:
-            return _saved(operations.save(db, self.service, name, replace=replace))
+            return PathSummary.of(operations.save(db, self.service, name, replace=replace))
 
-    def path_named(self, name: str) -> tuple[SavedPath | None, str]:
+    def path_named(self, name: str) -> tuple[PathSummary | None, str]:
         with self.sessions() as db:
             found = repository.by_name(db, name.strip())
-            return (None if found is None else _saved(found)), \
+            return (None if found is None else PathSummary.of(found)), \
                 operations.free_name(db, name.strip())
 
-    def paths(self) -> list[SavedPath]:
+    def paths(self) -> list[PathSummary]:
         with self.sessions() as db:
             rows, _ = repository.page(db, 0, 200)
-            return [_saved(r) for r in rows]
+            return [PathSummary.of(r) for r in rows]
 
     def path(self, path_id: int) -> ProcessedPath:
         with self.sessions() as db:
@@ -108,10 +124,9 @@ class ConsoleBridge:
         with self.sessions() as db:
             repository.delete(db, operations.row(db, path_id))
 
-    def export(self, path_id: int, fmt: str, options: dict[str, Any]) -> Download:
+    def export(self, path_id: int, fmt: str, options: dict[str, Any]) -> ExportResult:
         with self.sessions() as db:
-            result = operations.export(db, path_id, _request(fmt, options))
-        return Download(result.filename, result.content, tuple(result.notes))
+            return operations.export(db, path_id, _request(fmt, options))
 
     def preview_export(self, path_id: int, fmt: str, options: dict[str, Any]
                        ) -> ExportPreview:
@@ -141,8 +156,3 @@ def _request(fmt: str, options: dict[str, Any]) -> ExportRequest:
         return ExportRequest.model_validate({"format": fmt, **options})
     except ValidationError as exc:
         raise operations.Invalid(first_error(exc)) from None
-
-
-def _saved(row: Any) -> SavedPath:
-    return SavedPath(id=row.id, name=row.name, points=row.points,
-                     length_mm=float(row.length_mm))

@@ -17,12 +17,12 @@ from backend import repository
 from backend.db import TaughtPathRow
 from backend.schemas import CellSetupModel, CellSetupVersion, ExportPreview, ExportRequest
 from backend.service import NotFound, TeachingService, resolve_inside
-from core.calibfile import Calibration, load_calibration
-from core.compare import Comparison, compare_paths
 from core.errors import FormatError
 from core.export import ExportError, ExportResult, export_path
-from core.path import ProcessedPath, path_from_document
-from core.recording import Recording
+from core.formats.calibfile import Calibration, load_calibration
+from core.formats.pathfile import ProcessedPath, path_from_document
+from core.formats.recording import Recording
+from core.teach.compare import Comparison, compare_paths
 
 
 class Conflict(RuntimeError):

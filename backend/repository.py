@@ -11,7 +11,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session, defer
 
 from backend.db import CellSetupRow, ExportRow, TaughtPathRow
-from core.path import path_from_document
+from core.formats.pathfile import path_from_document
 
 
 def save(db: Session, name: str, notes: str, document: dict[str, Any],

@@ -6,13 +6,20 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+)
 from scipy.spatial.transform import Rotation
 
 from core.errors import FormatError
 from core.export import CellSetup, ExportOptions, Tool, WeldEquipment, WorkObject
-from core.jsonvalues import text
-from core.path import MAX_POINTS as MAX_PATH_POINTS
+from core.formats.jsonvalues import text
+from core.formats.pathfile import MAX_POINTS as MAX_PATH_POINTS
 
 __all__ = ["MAX_PATH_POINTS"]
 
@@ -63,7 +70,12 @@ class StartTeaching(BaseModel):
 
 
 class Status(BaseModel):
-    state: str = Field(..., examples=["running"])
+    """The engine's state: the session's state (:class:`core.teach.session.SessionState`)
+    read attribute by attribute, rounded for display; ``idle`` before any session."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    state: str = Field("idle", examples=["running"])
     reason: str = ""
     source: str = ""
     session: int = Field(0, description="counts sessions since the server started")
@@ -75,9 +87,30 @@ class Status(BaseModel):
     fps: float = 0.0
     timings_ms: dict[str, float] = Field(default_factory=dict)
     tracking_error_mm: float | None = None
-    raw_points: int = 0
+    raw_points: int = Field(0, validation_alias="raw_count")
     path_points: int = 0
     path_length_mm: float = 0.0
+
+    @field_validator("fps", "path_length_mm")
+    @classmethod
+    def _round3(cls, v: float) -> float:
+        return round(v, 3)
+
+    @field_validator("timings_ms")
+    @classmethod
+    def _round_timings(cls, v: dict[str, float]) -> dict[str, float]:
+        return {k: round(t, 4) for k, t in v.items()}
+
+    @field_validator("tracking_error_mm")
+    @classmethod
+    def _finite(cls, v: float | None) -> float | None:
+        return None if v is None or not np.isfinite(v) else float(v)
+
+    @classmethod
+    def of(cls, generation: int, st: Any) -> Status:
+        """The status of session number ``generation`` in state ``st`` (None: idle)."""
+        status = cls() if st is None else cls.model_validate(st)
+        return status.model_copy(update={"session": generation})
 
 
 class SavePath(BaseModel):
@@ -108,6 +141,13 @@ class PathSummary(BaseModel):
     points: int
     length_mm: float
     statistics: dict[str, Any]
+
+    @classmethod
+    def of(cls, row: Any) -> PathSummary:
+        """The summary of a stored path (a database row)."""
+        return cls(id=row.id, name=row.name, notes=row.notes, created=row.created,
+                   source=row.source, points=row.points, length_mm=round(row.length_mm, 3),
+                   statistics=row.statistics or {})
 
 
 class PathDetail(PathSummary):

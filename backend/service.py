@@ -5,14 +5,22 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from core.path import PathParams, process
-from core.session import SessionState, TeachConfig, TeachingSession, result_document
-from core.sources import FrameSource, RecordingSource
-from core.tracking import TrackingParams
+from backend.schemas import (
+    CameraSourceSpec,
+    RecordingSourceSpec,
+    SimulatedSourceSpec,
+    StartTeaching,
+)
+from core.sim.remote import RemoteSimulatedSource, SensorProcess
+from core.sim.workpieces import Workpiece, make_workpiece
+from core.teach.path import PathParams, process
+from core.teach.session import SessionState, TeachConfig, TeachingSession, result_document
+from core.teach.sources import FrameSource, RecordingSource
+from core.teach.tracking import TrackingParams
+from core.teach.truth import TruePart
 
 
 class Busy(RuntimeError):
@@ -54,22 +62,6 @@ def relative_message(message: str, root: Path) -> str:
     return message
 
 
-@dataclass(frozen=True)
-class StartRequest:
-    kind: str  # "simulated" | "recording" | "camera"
-    workpiece: str = "saddle"
-    cti_file: str = ""
-    device: int = 0
-    seed: int = 0
-    recording: str = ""
-    speed_mm_min: float = 2300.0
-    fps: float = 30.0
-    kp: float = 100.0
-    ki: float = 0.01
-    spacing_mm: float = 1.0
-    realtime: bool = True
-
-
 class TeachingService:
     def __init__(self, data_dir: Path, preview: Any = None,
                  calibration_file: Path | None = None) -> None:
@@ -79,9 +71,12 @@ class TeachingService:
         self._lock = threading.Lock()
         self.session: TeachingSession | None = None
         self.generation = 0  # counts sessions (clients notice a new one)
+        #: the source kind of the newest session ("simulated", "recording", "camera")
+        self.kind: str | None = None
         #: the simulated workpiece of the newest session (None for recordings, cameras)
-        self.workpiece: Any = None
-        self._spare: Any = None  # a simulated sensor process spawned ahead of use
+        self.workpiece: Workpiece | None = None
+        self._true_part: TruePart | None = None
+        self._spare: SensorProcess | None = None  # a simulated sensor process spawned ahead of use
         self._spare_lock = threading.Lock()
         self.warm = False  # keep a spare sensor process (warm_up)
 
@@ -95,13 +90,11 @@ class TeachingService:
         threading.Thread(target=_warm_kernels, name="seamteach-warm", daemon=True).start()
 
     def _spawn_spare(self) -> None:
-        from core.sim.remote import SensorProcess
-
         with self._spare_lock:
             if self._spare is None:
                 self._spare = SensorProcess()
 
-    def _take_spare(self) -> Any:
+    def _take_spare(self) -> SensorProcess | None:
         with self._spare_lock:
             spare, self._spare = self._spare, None
         if spare is not None and not spare.proc.is_alive():
@@ -115,64 +108,74 @@ class TeachingService:
         if spare is not None:
             spare.close()
 
-    def _source(self, req: StartRequest) -> FrameSource | Callable[[], FrameSource]:
-        """The source, or for the simulated sensor an opener the session calls in its
-        worker thread (building the twin takes a second: the start does not wait)."""
-        if req.kind == "simulated":
-            from core.sim.remote import RemoteSimulatedSource
-            from core.sim.workpieces import make_workpiece
+    @property
+    def true_part(self) -> TruePart | None:
+        """The true shape of the newest session's part, where known (simulated)."""
+        if self.workpiece is None:
+            return None
+        if self._true_part is None:
+            self._true_part = self.workpiece.true_part()
+        return self._true_part
 
-            workpiece = make_workpiece(req.workpiece, seed=req.seed)
-            spare = self._take_spare()
+    def _simulated(self, src: SimulatedSourceSpec, req: StartTeaching
+                   ) -> tuple[Callable[[], FrameSource], Workpiece]:
+        """An opener of the simulated sensor the session calls in its worker thread
+        (building the twin takes a second: the start does not wait), and its part."""
+        workpiece = make_workpiece(src.workpiece, seed=src.seed)
+        spare = self._take_spare()
 
-            def open_sensor() -> FrameSource:
-                # rendered in its own process, as a camera delivers frames: the rendering
-                # does not compete with the server for this interpreter
-                return RemoteSimulatedSource(workpiece, process=spare, fps=req.fps,
-                                             speed_mm_min=req.speed_mm_min, seed=req.seed,
-                                             realtime=req.realtime)
+        def open_sensor() -> FrameSource:
+            # rendered in its own process, as a camera delivers frames: the rendering
+            # does not compete with the server for this interpreter
+            return RemoteSimulatedSource(workpiece, process=spare, fps=req.fps,
+                                         speed_mm_min=req.speed_mm_min, seed=src.seed,
+                                         realtime=src.realtime)
 
-            open_sensor.workpiece = workpiece  # type: ignore[attr-defined]
-            return open_sensor
-        if req.kind == "recording":
-            folder = resolve_inside(self.data_dir, req.recording)
+        return open_sensor, workpiece
+
+    def _source(self, req: StartTeaching) -> FrameSource:
+        """A recording or camera source, opened here."""
+        src = req.source
+        if isinstance(src, RecordingSourceSpec):
+            folder = resolve_inside(self.data_dir, src.path)
             if not (folder / "recording.json").is_file():
-                raise NotFound(f"no recording at {req.recording!r}")
+                raise NotFound(f"no recording at {src.path!r}")
             return RecordingSource(folder)
-        if req.kind == "camera":
-            from core.calibfile import load_calibration
-            from core.camera_source import CameraSource, HarvestersGrabber
+        if isinstance(src, CameraSourceSpec):
+            from core.formats.calibfile import load_calibration
+            from core.teach.camera_source import CameraSource, HarvestersGrabber
 
             cal_path = self.calibration_file
             if not cal_path.is_file():
                 raise Unavailable("a camera needs the sensor's calibration.json in the data "
                                   "folder (PUT /api/calibration)")
             try:
-                grabber = HarvestersGrabber(req.cti_file, req.device)
+                grabber = HarvestersGrabber(src.cti_file, src.device)
             except Exception as exc:  # no harvesters, no producer, no camera
                 raise Unavailable(f"camera: {exc}") from None
             return CameraSource(grabber, load_calibration(cal_path), fps=req.fps,
                                 speed_mm_min=req.speed_mm_min)
-        raise ValueError(f"unknown source kind {req.kind!r}")
+        raise ValueError(f"unknown source kind {src.kind!r}")
 
-    def start(self, req: StartRequest) -> SessionState:
+    def start(self, req: StartTeaching) -> SessionState:
+        """Start a session (the one start model of REST, console and CLI)."""
         with self._lock:
             if self.session is not None and self.session.alive:
                 if not self.session.snapshot().finished:
                     raise Busy("a teaching session is already running; stop it first")
                 self.session.join(5.0)  # it has ended and is releasing its thread
-            source = self._source(req)
             config = TeachConfig(tracking=TrackingParams(kp=req.kp, ki=req.ki),
                                  path=PathParams(spacing_mm=req.spacing_mm))
-            if self.preview is not None:
-                self.preview.stop()
-            if callable(source) and not hasattr(source, "read"):
-                self.workpiece = source.workpiece  # type: ignore[attr-defined]
-                session = TeachingSession(config=config, opener=source,
-                                          name=f"simulated {self.workpiece.name}")
+            if isinstance(req.source, SimulatedSourceSpec):
+                opener, workpiece = self._simulated(req.source, req)
+                session = TeachingSession(config=config, opener=opener,
+                                          name=f"simulated {workpiece.name}")
             else:
-                session = TeachingSession(source, config)
-                self.workpiece = getattr(source, "workpiece", None)
+                session, workpiece = TeachingSession(self._source(req), config), None
+            if self.preview is not None:  # the answer never waits for the preview
+                self.preview.stop(timeout=0.0)
+            self.workpiece, self._true_part = workpiece, None
+            self.kind = req.source.kind
             session.on_end = self._session_ended
             self.session = session
             self.generation += 1
@@ -225,7 +228,7 @@ def _warm_kernels() -> None:
     are loaded (or compiled) before the first session needs them."""
     import numpy as np
 
-    from core.groove import detect_groove
+    from core.vision.groove import detect_groove
 
     img = np.full((1200, 1600), 200, np.uint8)
     img[598:603] = 20

@@ -26,15 +26,15 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from core import transforms
-from core.atomic import atomic_write_text
-from core.fusion import FusionParams, fuse, laser_near, to_workpiece
-from core.groove import GrooveParams, detect_groove
-from core.laser import extract_stripes, triangulate
-from core.scoring import polyline_distance
+from core.formats.atomic import atomic_write_text
+from core.geometry import transforms
+from core.geometry.polyline import polyline_distance
 from core.sim.openloop import open_loop_run
 from core.sim.rig import default_rig
 from core.sim.workpieces import WORKPIECES, make_workpiece
+from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
+from core.vision.groove import GrooveParams, detect_groove
+from core.vision.laser import extract_stripes, triangulate
 
 NAN = float("nan")
 

@@ -15,11 +15,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.recording import Recording
-from core.session import TeachingSession
+from core.formats.recording import Recording
 from core.sim.record import record
+from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
-from core.sources import RecordingSource, SimulatedSource
+from core.teach.session import TeachingSession
+from core.teach.sources import RecordingSource
 
 
 def _fps(fn, runs: int = 3) -> float:

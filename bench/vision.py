@@ -19,12 +19,12 @@ import time
 import cv2
 import numpy as np
 
-from core.fusion import FusionParams, fuse, laser_near
-from core.groove import GrooveParams, detect_groove
-from core.laser import extract_stripes, triangulate
 from core.sim.openloop import open_loop_run
 from core.sim.rig import default_rig
 from core.sim.workpieces import make_workpiece
+from core.vision.fusion import FusionParams, fuse, laser_near
+from core.vision.groove import GrooveParams, detect_groove
+from core.vision.laser import extract_stripes, triangulate
 
 
 def _median_ms(fn, items, rounds: int) -> float:

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from calibration.errors import CalibrationError
-from core import transforms
+from core.geometry import transforms
 
 
 def _stage3(s: ArrayLike) -> NDArray[np.float64]:

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from calibration.board import SUBPIX_CRITERIA, SUBPIX_WINDOW, Chessboard, find_corners
 from calibration.errors import CalibrationError
-from core.camera import CameraModel
+from core.geometry.camera import CameraModel
 
 Progress = Callable[[str], None]
 

@@ -20,9 +20,9 @@ from numpy.typing import NDArray
 
 from calibration.board import Chessboard, find_corners
 from calibration.errors import CalibrationError
-from core.calibfile import LaserPlane
-from core.camera import CameraModel
-from core.laser import extract_lines
+from core.formats.calibfile import LaserPlane
+from core.geometry.camera import CameraModel
+from core.vision.laser import extract_lines
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from calibration.errors import CalibrationError
-from core.calibfile import Calibration, LaserPlane, load_calibration, save_calibration
-from core.camera import CameraModel
 from core.errors import FormatError
+from core.formats.calibfile import Calibration, LaserPlane, load_calibration, save_calibration
+from core.geometry.camera import CameraModel
 
 
 def previous_path(path: Path) -> Path:

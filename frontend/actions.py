@@ -1,52 +1,59 @@
 """What the console asks of the server: the engine's state and the operations on saved
-paths. The backend implements it (``backend.console_bridge``) over the same engine and
-database as the REST API; tests implement it with fakes. Errors are exceptions whose
-message is shown to the operator as it is."""
+paths. The backend implements it (``backend.console_bridge``) over the same engine,
+request models and database as the REST API; tests implement it with fakes. The console
+imports neither the backend nor the simulator: what it gets back are the core's data
+types or the shapes below. Errors are exceptions whose message is shown to the operator
+as it is."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Protocol
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal, Protocol
 
-from core.calibfile import Calibration
-from core.compare import Comparison
-from core.path import ProcessedPath
-from core.session import SessionState
-from core.sim.live import LiveState
-from core.sim.workpieces import Workpiece
+from core.formats.calibfile import Calibration
+from core.formats.pathfile import ProcessedPath
+from core.teach.compare import Comparison
+from core.teach.preview import PreviewState
+from core.teach.session import SessionState
+from core.teach.truth import TruePart
+
+#: the request models whose fields the console edits (their JSON schemas give the
+#: defaults and ranges: ``POST /api/teach/start``, the export options, ``PUT /api/cell``)
+Model = Literal["start", "export", "cell"]
 
 
-@dataclass(frozen=True)
-class SavedPath:
+class SavedPath(Protocol):
     """One saved path as listed: database id, name, points, length (mm)."""
 
-    id: int
-    name: str
-    points: int
-    length_mm: float
+    @property
+    def id(self) -> int: ...
 
     @property
-    def label(self) -> str:
-        return f"#{self.id} {self.name} ({self.points} pts, {self.length_mm:.0f} mm)"
+    def name(self) -> str: ...
+
+    @property
+    def points(self) -> int: ...
+
+    @property
+    def length_mm(self) -> float: ...
 
 
-@dataclass(frozen=True)
-class StartOptions:
-    """A teaching start as the panel asks for it (see ``POST /api/teach/start``)."""
-
-    kind: str = "simulated"  # "simulated" | "recording" | "camera"
-    workpiece: str = "saddle"
-    recording: str = ""
-    cti_file: str = ""
-    device: int = 0
-    speed_mm_min: float = 2300.0
+def path_label(path: SavedPath) -> str:
+    """How a saved path is named in the dropdowns."""
+    return f"#{path.id} {path.name} ({path.points} pts, {path.length_mm:.0f} mm)"
 
 
-@dataclass(frozen=True)
-class Download:
-    filename: str
-    content: bytes
-    notes: tuple[str, ...] = ()
+class Download(Protocol):
+    """A program written for download."""
+
+    @property
+    def filename(self) -> str: ...
+
+    @property
+    def content(self) -> bytes: ...
+
+    @property
+    def notes(self) -> Sequence[str]: ...
 
 
 class ConsoleActions(Protocol):
@@ -54,15 +61,21 @@ class ConsoleActions(Protocol):
     def session(self) -> tuple[int, SessionState | None]:
         """(generation, newest state): the generation counts sessions."""
 
-    def preview(self) -> LiveState | None:
+    def preview(self) -> PreviewState | None:
         """The idle sensor's newest frames (None without a preview)."""
 
-    def workpiece(self) -> Workpiece | None:
-        """The simulated workpiece under the sensor now (None for real parts)."""
+    def workpiece(self) -> TruePart | None:
+        """The true shape of the part under the sensor, where it is known (a simulated
+        part); None for real parts."""
 
     def calibration(self) -> Calibration: ...
 
-    def start(self, options: StartOptions) -> None: ...
+    def schema(self, model: Model) -> dict[str, Any]:
+        """The JSON schema of a request model (defaults and ranges of its fields)."""
+
+    def start(self, request: Mapping[str, Any]) -> None:
+        """Start teaching: ``request`` as ``POST /api/teach/start`` takes it (errors name
+        the field)."""
 
     def stop(self) -> None: ...
 
@@ -82,7 +95,7 @@ class ConsoleActions(Protocol):
     def path_named(self, name: str) -> tuple[SavedPath | None, str]:
         """(the saved path of that name or None, a free name like it)."""
 
-    def paths(self) -> list[SavedPath]: ...
+    def paths(self) -> Sequence[SavedPath]: ...
 
     def path(self, path_id: int) -> ProcessedPath: ...
 

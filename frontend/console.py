@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from core.session import SessionState
+from core.teach.session import SessionState
 from frontend.actions import ConsoleActions
 from frontend.images import laser_view, led_view, preview_rgb
 from frontend.panel import Panel

@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.groove import GrooveDetection
-from core.laser import StripeSet
+from core.vision.groove import GrooveDetection
+from core.vision.laser import StripeSet
 
 MEASURED = (60, 220, 60)  # the groove where it was measured
 BRIDGED = (255, 60, 200)  # interpolated stretches

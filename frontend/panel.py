@@ -22,8 +22,9 @@ from typing import Any, Protocol
 import numpy as np
 import viser
 
-from core.session import SessionState
-from frontend.actions import ConsoleActions, SavedPath, StartOptions
+from core.teach.session import SessionState
+from frontend.actions import ConsoleActions, SavedPath, path_label
+from frontend.fields import number_field
 from frontend.scene import LAYERS, SceneView, legend_html
 
 NONE = "(none)"
@@ -97,6 +98,7 @@ class Panel:
         self.headline = gui.add_markdown("starting…")
         tabs = gui.add_tab_group()
         with tabs.add_tab("Teach", icon="player-play"):
+            start = actions.schema("start")
             self.source = gui.add_dropdown("Source", SOURCES, initial_value="simulated")
             pieces = actions.workpieces()
             current = actions.workpiece()
@@ -106,10 +108,9 @@ class Panel:
             self.recording = gui.add_dropdown("Recording", self._recording_options(),
                                               visible=False)
             self.cti = gui.add_text("GenTL producer (.cti)", "", visible=False)
-            self.device = gui.add_number("Camera index", 0, min=0, max=64, step=1,
-                                         visible=False)
-            self.speed = gui.add_number("Speed (mm/min)", 2300.0, min=100.0, max=20000.0,
-                                        step=10.0)
+            self.device = number_field(gui, "Camera index", start, "source.device", 1,
+                                       visible=False)
+            self.speed = number_field(gui, "Speed (mm/min)", start, "speed_mm_min", 10.0)
             self.start = gui.add_button("Start teaching", color="green", icon="player-play")
             self.stop = gui.add_button("Stop", color="red", icon="player-stop", disabled=True)
             self.status = gui.add_markdown("")
@@ -136,17 +137,16 @@ class Panel:
             self._format_keys = {f"{title} ({key})": key for key, title in formats.items()}
             labels = tuple(self._format_keys)
             self.format = gui.add_dropdown("Format", labels, initial_value=labels[0])
-            self.tcp_speed = gui.add_number("Speed (mm/s)", 10.0, min=0.1, max=10000.0,
-                                            step=0.1)
-            self.travel = gui.add_number("Travel angle (°, push > 0)", 10.0, min=-60.0,
-                                         max=60.0, step=0.5)
-            self.work = gui.add_number("Work angle (°)", 0.0, min=-60.0, max=60.0, step=0.5)
-            self.approach = gui.add_number("Approach (mm)", 20.0, min=0.0, max=1000.0,
-                                           step=1.0)
-            self.tolerance = gui.add_number("Position tolerance (mm)", 0.05, min=0.0,
-                                            max=10.0, step=0.01)
-            self.ori_tolerance = gui.add_number("Orientation tolerance (°)", 0.5, min=0.01,
-                                                max=10.0, step=0.05)
+            export = actions.schema("export")
+            self.tcp_speed = number_field(gui, "Speed (mm/s)", export, "speed_mm_s", 0.1)
+            self.travel = number_field(gui, "Travel angle (°, push > 0)", export,
+                                       "travel_deg", 0.5)
+            self.work = number_field(gui, "Work angle (°)", export, "work_deg", 0.5)
+            self.approach = number_field(gui, "Approach (mm)", export, "approach_mm", 1.0)
+            self.tolerance = number_field(gui, "Position tolerance (mm)", export,
+                                          "chord_tolerance_mm", 0.01)
+            self.ori_tolerance = number_field(gui, "Orientation tolerance (°)", export,
+                                              "orientation_tolerance_deg", 0.05)
             self.weld = gui.add_checkbox("Weld (arc on)", False,
                                          hint="off: a dry run, the arc stays off")
             self.preview = gui.add_button("Preview program", icon="eye")
@@ -162,16 +162,17 @@ class Panel:
             self.cell_version = gui.add_markdown("")
             self.tcp_xyz = gui.add_vector3("Tool TCP (mm)", (0.0, 0.0, 300.0), step=0.1)
             self.tcp_rpy = gui.add_vector3("Tool TCP rx ry rz (°)", (0.0, 0.0, 0.0), step=0.1)
-            self.tool_mass = gui.add_number("Tool mass (kg)", 3.5, min=0.01, max=1000.0,
-                                            step=0.1)
-            self.tool_number = gui.add_number("Tool number", 1, min=1, max=64, step=1)
+            cell = actions.schema("cell")
+            self.tool_mass = number_field(gui, "Tool mass (kg)", cell, "tool.mass_kg", 0.1)
+            self.tool_number = number_field(gui, "Tool number", cell, "tool.number", 1)
             self.wobj_xyz = gui.add_vector3("Work object (mm)", (0.0, 0.0, 0.0), step=0.1)
             self.wobj_rpy = gui.add_vector3("Work object rx ry rz (°)", (0.0, 0.0, 0.0),
                                             step=0.1)
-            self.wobj_number = gui.add_number("User frame number", 1, min=1, max=64, step=1)
+            self.wobj_number = number_field(gui, "User frame number", cell,
+                                            "work_object.number", 1)
             self.home = gui.add_text("Home joints (°, 6 or empty)", "")
-            self.approach_speed = gui.add_number("Approach speed (mm/s)", 50.0, min=0.1,
-                                                 max=5000.0, step=1.0)
+            self.approach_speed = number_field(gui, "Approach speed (mm/s)", cell,
+                                               "approach_speed_mm_s", 1.0)
             self.apply_cell = gui.add_button("Save cell setup", icon="device-floppy")
 
         self.source.on_update(self._guard(self.on_source))
@@ -264,7 +265,7 @@ class Panel:
         """The saved paths in the three dropdowns (keeping this operator's choices; a new
         path is selected in the list and compared against the one before)."""
         known = set(self._paths)
-        self._paths = {p.label: p for p in paths}
+        self._paths = {path_label(p): p for p in paths}
         options = tuple(self._paths) or (NONE,)
         new = bool(known) and options[0] not in known
         for dd in (self.saved, self.reference, self.other):
@@ -325,6 +326,14 @@ class Panel:
             self.recording.options = self._recording_options()
         self.released = True  # setting up the next job: the idle sensor again
 
+    def source_request(self, kind: str) -> dict[str, Any]:
+        """The source as ``POST /api/teach/start`` takes it."""
+        if kind == "simulated":
+            return {"kind": kind, "workpiece": self.workpiece.value}
+        if kind == "recording":
+            return {"kind": kind, "path": self.recording.value}
+        return {"kind": kind, "cti_file": self.cti.value, "device": int(self.device.value)}
+
     def on_start(self, event: viser.GuiEvent) -> None:
         kind = self.source.value
         if kind == "recording" and self.recording.value == NONE:
@@ -332,11 +341,8 @@ class Panel:
         self.start.disabled = True
         self.headline.content = "**Starting…**  \nstarting"
         try:
-            self.actions.start(StartOptions(
-                kind=kind, workpiece=self.workpiece.value,
-                recording=self.recording.value if kind == "recording" else "",
-                cti_file=self.cti.value, device=int(self.device.value),
-                speed_mm_min=float(self.speed.value)))
+            self.actions.start({"source": self.source_request(kind),
+                                "speed_mm_min": float(self.speed.value)})
         except Exception:
             self.start.disabled = False
             raise
@@ -356,7 +362,7 @@ class Panel:
             self._save(event, name, replace=False)
             return
         self._ask("Name already used",
-                  f"A path named **{name}** exists: {existing.label}.",
+                  f"A path named **{name}** exists: {path_label(existing)}.",
                   [(f"Save as '{free}'", "green",
                     lambda e: self._save(e, free, replace=False)),
                    (f"Replace #{existing.id}", "red",
@@ -368,8 +374,8 @@ class Panel:
         self.save.disabled = True
         self.name.value = saved.name
         self.host.paths_changed()
-        self.saved.value = saved.label
-        self.notify(event.client, "Path replaced" if replace else "Path saved", saved.label)
+        self.saved.value = path_label(saved)
+        self.notify(event.client, "Path replaced" if replace else "Path saved", path_label(saved))
 
     def on_show(self, _: viser.GuiEvent) -> None:
         chosen = self._selected(self.saved)
@@ -386,7 +392,7 @@ class Panel:
 
     def on_delete(self, _: viser.GuiEvent) -> None:
         chosen = self._selected(self.saved)
-        self._ask("Delete path", f"Delete **{chosen.label}** and its export history? "
+        self._ask("Delete path", f"Delete **{path_label(chosen)}** and its export history? "
                   "This cannot be undone.",
                   [("Delete", "red", lambda e: self._delete(e, chosen))])
 
@@ -395,7 +401,7 @@ class Panel:
         with self.lock:
             self.scene.hide_saved(chosen.id)
         self.host.paths_changed()
-        self.notify(event.client, "Path deleted", chosen.label)
+        self.notify(event.client, "Path deleted", path_label(chosen))
 
     def export_options(self) -> dict[str, Any]:
         """The export fields as the export request's options."""
@@ -411,7 +417,7 @@ class Panel:
         fmt = self._format_keys[self.format.value]
         pv = self.actions.preview_export(chosen.id, fmt, self.export_options())
         s = pv.summary
-        lines = [f"**{pv.filename}** · {chosen.label}"]
+        lines = [f"**{pv.filename}** · {path_label(chosen)}"]
         if s:
             lines.append(f"{int(s['targets'])} targets · {int(s['exact_stops'])} exact stops · "
                          f"{int(s['blends'])} blends · {int(s['corner_turns'])} corner turns  \n"

@@ -4,8 +4,8 @@ holding the true surface and seam (simulated parts), the laser points, the accum
 surface cloud, the taught path in chunks with its normals, and saved paths.
 
 The scene is in metres (viser's unit); every array handed in is in millimetres, in the
-frame its name says. The path and the cloud arrive in chunks (:mod:`core.livepath`,
-:mod:`core.cloud`): only the chunks that changed are sent to the browsers.
+frame its name says. The path and the cloud arrive in chunks (:mod:`core.teach.livepath`,
+:mod:`core.geometry.cloud`): only the chunks that changed are sent to the browsers.
 """
 
 from __future__ import annotations
@@ -19,11 +19,12 @@ import viser
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from core.calibfile import Calibration
-from core.cloud import VoxelCloud
-from core.livepath import LivePath, PathChunk, split_path
-from core.path import PathParams, ProcessedPath, RawPoints
-from core.sim.workpieces import Workpiece
+from core.formats.calibfile import Calibration
+from core.formats.pathfile import ProcessedPath, RawPoints
+from core.geometry.cloud import VoxelCloud
+from core.teach.livepath import LivePath, PathChunk, split_path
+from core.teach.path import PathParams
+from core.teach.truth import TruePart
 
 M = 1e-3  # scene metres per millimetre
 #: gap widths mapped onto the colour scale (mm)
@@ -152,7 +153,8 @@ class SceneView:
         self.sensor: viser.CameraFrustumHandle | None = None
         self._calibration_key: bytes | None = None
         self.workpiece_frame = s.add_frame("/workpiece", show_axes=False)
-        self._workpiece_key: tuple | None = None
+        #: the true part shown (None: none known)
+        self.part: TruePart | None = None
         self._surface: list = []
         self._surface_bounds: tuple[NDArray, NDArray] | None = None
         #: one group node per layer: switching it hides everything under it
@@ -196,22 +198,20 @@ class SceneView:
             self.sensor.fov, self.sensor.aspect = fov, w / h
             self.sensor.wxyz, self.sensor.position = _wxyz(T[:3, :3]), T[:3, 3] * M
 
-    def set_workpiece(self, wp: Workpiece | None) -> None:
-        """The true surface (light mesh) and seam (faint line) of a simulated part; none
-        for a real one."""
-        key = None if wp is None else (wp.name, wp.seed, wp.T_work_part.tobytes())
-        if key == self._workpiece_key:
+    def set_workpiece(self, wp: TruePart | None) -> None:
+        """The true surface (light points) and seam (faint line) of a part whose true
+        shape is known (a simulated one); none for a real one."""
+        if (None if wp is None else wp.key) == (None if self.part is None else self.part.key):
             return
-        self._workpiece_key = key
+        self.part = wp
         for handle in self._surface:
             handle.remove()
         self._surface = []
         if wp is None:
             self._surface_bounds = None
             return
-        verts, _ = wp.surface_mesh(half_width=12.0, step=1.0)
-        seam, _ = wp.seam_truth(spacing=0.5)
-        self._surface_bounds = (verts.min(axis=0), verts.max(axis=0))
+        verts, seam = wp.surface, wp.seam
+        self._surface_bounds = wp.bounds
         self._surface = [
             # its grid as unlit points, one draw call with the cloud's shader: a lit mesh
             # (shader compile) or a wire grid of fat lines (thousands of instances) cost a

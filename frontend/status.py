@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.groove import GrooveDetection
-from core.session import SessionState
+from core.teach.session import SessionState
+from core.vision.groove import GrooveDetection
 
 
 def groove_line(groove: GrooveDetection | None) -> str:

@@ -47,8 +47,8 @@ def open_loop_frames(name: str) -> tuple:
 def closed_loop_run(name: str, seed: int = 0):
     """A closed-loop teaching run over a built-in workpiece (cached per session):
     (workpiece, final SessionState, the session)."""
-    from core.session import TeachingSession
-    from core.sources import SimulatedSource
+    from core.sim.source import SimulatedSource
+    from core.teach.session import TeachingSession
 
     wp = make_workpiece(name, seed=seed)
     session = TeachingSession(SimulatedSource(wp, seed=seed))

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 from core.export._base import ExportOptions
 from core.export.motion import Interpolation, MotionPlan, plan_motion
 from core.export.poses import torch_frames
-from core.path import PathFile
+from core.formats.pathfile import PathFile
 
 
 def plan_for(path: PathFile, o: ExportOptions, interpolation: Interpolation = "slerp",

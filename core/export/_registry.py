@@ -10,7 +10,7 @@ from core.export import abb, fanuc, gcode, kuka, native, urscript, yaskawa
 from core.export import csv as csv_format
 from core.export._base import ExportError, ExportOptions, ExportResult
 from core.export.motion import CANCEL
-from core.path import PathFile, path_from_document
+from core.formats.pathfile import PathFile, path_from_document
 
 
 @dataclass(frozen=True)

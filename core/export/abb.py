@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from core.export._base import ExportOptions, ExportResult, safe_name
 from core.export._plan import header, plan_for
-from core.path import PathFile
+from core.formats.pathfile import PathFile
 
 
 def _q(R: Rotation) -> np.ndarray:

@@ -7,7 +7,7 @@ import io
 import numpy as np
 
 from core.export._base import ExportOptions, ExportResult, safe_name
-from core.path import PathFile
+from core.formats.pathfile import PathFile
 
 HEADER = ["x", "y", "z", "nx", "ny", "nz", "tx", "ty", "tz", "width_mm", "t", "frame"]
 

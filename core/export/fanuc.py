@@ -30,7 +30,7 @@ from scipy.spatial.transform import Rotation
 from core.export._base import ExportOptions, ExportResult, safe_name
 from core.export._chunks import chunks, zip_files
 from core.export._plan import header, plan_for, wrap180
-from core.path import PathFile
+from core.formats.pathfile import PathFile
 
 
 def wpr(R: Rotation) -> np.ndarray:

@@ -19,7 +19,7 @@ import numpy as np
 from core.export._base import ExportOptions, ExportResult, safe_name
 from core.export._plan import header, plan_for
 from core.export.motion import tool_angles
-from core.path import PathFile
+from core.formats.pathfile import PathFile
 
 __all__ = ["tool_angles", "write_3axis", "write_5axis"]
 

@@ -25,7 +25,7 @@ from scipy.spatial.transform import Rotation
 from core.export._base import ExportOptions, ExportResult, safe_name
 from core.export._chunks import zip_files
 from core.export._plan import header, plan_for, wrap180
-from core.path import PathFile
+from core.formats.pathfile import PathFile
 
 #: the torch frame (z along the torch) into KUKA's tool frame with X along the torch
 R_TORCH_KUKA_X = Rotation.from_euler("y", -90.0, degrees=True)

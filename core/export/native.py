@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from core.export._base import ExportOptions, ExportResult, safe_name
-from core.path import PathFile
+from core.formats.pathfile import PathFile
 
 
 def write(path: PathFile, options: ExportOptions) -> ExportResult:

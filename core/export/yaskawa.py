@@ -29,7 +29,7 @@ from core.export._base import ExportOptions, ExportResult, safe_name
 from core.export._chunks import chunks, zip_files
 from core.export._plan import header, plan_for
 from core.export.fanuc import wpr
-from core.path import PathFile
+from core.formats.pathfile import PathFile
 
 
 def _c(j: int, p: np.ndarray, a: np.ndarray) -> str:

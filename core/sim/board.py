@@ -14,8 +14,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.calibfile import LaserPlane
-from core.camera import CameraModel
+from core.formats.calibfile import LaserPlane
+from core.geometry.camera import CameraModel
 
 
 @dataclass(frozen=True)

@@ -17,9 +17,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from core import transforms
-from core.atomic import atomic_directory
-from core.calibfile import save_calibration
+from core.formats.atomic import atomic_directory
+from core.formats.calibfile import save_calibration
+from core.geometry import transforms
 from core.sim.board import BoardRenderer, BoardSpec
 from core.sim.rig import SimRig, default_rig
 

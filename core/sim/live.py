@@ -1,6 +1,7 @@
 """The twin running live: a worker thread that captures frames at the frame rate.
 
-The newest LED and laser frames are kept in a :class:`LatestFrames` holder; readers get
+The newest LED and laser frames are kept in a
+:class:`core.teach.preview.LatestFrames` holder; readers get
 the latest state without ever blocking the worker (a slow viewer skips frames, it never
 builds a backlog). The run repeats the workpiece's open-loop pass until stopped.
 """
@@ -9,46 +10,12 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
 
 from core.sim.openloop import open_loop_run
-from core.sim.sensor import SimFrame
 from core.sim.workpieces import Workpiece
-
-
-@dataclass(frozen=True)
-class LiveState:
-    """Snapshot: the newest frame of each light, frames captured, passes completed."""
-
-    led: SimFrame | None
-    laser: SimFrame | None
-    frames: int
-    passes: int
-    error: str | None
-
-
-class LatestFrames:
-    """Thread-safe holder of the newest frame per light (the writer never waits long)."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._state = LiveState(None, None, 0, 0, None)
-
-    def put(self, frame: SimFrame, passes: int) -> None:
-        with self._lock:
-            s = self._state
-            self._state = LiveState(frame if frame.light == "led" else s.led,
-                                    frame if frame.light == "laser" else s.laser,
-                                    s.frames + 1, passes, None)
-
-    def fail(self, reason: str) -> None:
-        with self._lock:
-            s = self._state
-            self._state = LiveState(s.led, s.laser, s.frames, s.passes, reason)
-
-    def get(self) -> LiveState:
-        with self._lock:
-            return self._state
+from core.teach.preview import LatestFrames
+from core.teach.sources import Frame
+from core.teach.truth import TruePart
 
 
 class LiveSimulation:
@@ -68,11 +35,19 @@ class LiveSimulation:
         self._wake = threading.Event()
         self._watched_until = 0.0
         self._thread: threading.Thread | None = None
+        self._true_part: TruePart | None = None
 
     def watch(self, seconds: float = 5.0) -> None:
         """Someone looks at the preview: render for the next ``seconds``."""
         self._watched_until = max(self._watched_until, time.monotonic() + seconds)
         self._wake.set()
+
+    @property
+    def true_part(self) -> TruePart:
+        """The part's true shape as data for displays (computed once)."""
+        if self._true_part is None:
+            self._true_part = self.workpiece.true_part()
+        return self._true_part
 
     @property
     def watched(self) -> bool:
@@ -90,17 +65,22 @@ class LiveSimulation:
 
     def start(self) -> None:
         if self._thread is not None and self._thread.is_alive():
-            return
+            if not self._stop.is_set():
+                return  # running
+            self._thread.join(5.0)  # asked to stop without waiting: let it end first
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="seamteach-sim", daemon=True)
         self._thread.start()
 
     def stop(self, timeout: float = 2.0) -> None:
+        """Ask the worker to stop and wait up to ``timeout`` s for it (0: return at once;
+        :meth:`start` waits for a worker still ending)."""
         self._stop.set()
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout)
-            self._thread = None
+            if not self._thread.is_alive():
+                self._thread = None
 
     @property
     def running(self) -> bool:
@@ -116,7 +96,8 @@ class LiveSimulation:
                     start += self._wait_for_watchers()  # (renders the next frame lazily)
                     if self._stop.is_set():
                         return
-                    self.latest.put(frame, passes)
+                    self.latest.put(Frame(frame.index, frame.t, frame.light, frame.stage,
+                                          frame.image), passes)
                     delay = start + frame.t + 1.0 / self.fps - time.monotonic()
                     if delay > 0:
                         self._stop.wait(delay)

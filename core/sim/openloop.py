@@ -12,7 +12,7 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from core import transforms
+from core.geometry import transforms
 from core.sim.render import RenderConfig, Renderer
 from core.sim.rig import SimRig
 from core.sim.sensor import SimFrame, SimSensor

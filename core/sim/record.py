@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from core.recording import RecordingWriter
+from core.formats.recording import RecordingWriter
 from core.sim.openloop import frames_for_range, open_loop_run
 from core.sim.render import RenderConfig
 from core.sim.rig import SimRig, default_rig

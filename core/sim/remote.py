@@ -2,7 +2,7 @@
 rendering (20–30 ms a frame) no longer shares the teaching worker's interpreter with the
 server, and the next frame is rendered while the worker processes the current one.
 
-Closed-loop semantics are those of :class:`core.sources.SimulatedSource` exactly: frame
+Closed-loop semantics are those of :class:`core.sim.source.SimulatedSource` exactly: frame
 k+1 is rendered where the stage is after frame k's period, and each period moves the
 stage with the latest velocity command received before the frame is read.
 """
@@ -15,13 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from core.sources import Frame
+from core.sim.source import SimulatedSource
+from core.teach.sources import Frame
 
 
 def _serve(conn: Any) -> None:
     try:
-        from core.sources import SimulatedSource
-
         msg = conn.recv()  # spawned ahead of use: the imports are done while it waits
         if msg[0] != "open":
             return
@@ -32,7 +31,7 @@ def _serve(conn: Any) -> None:
         dt = 1.0 / src.fps
 
         def next_frame():
-            return None if stage.true_position[1] < src._end_sy else sensor.capture()
+            return None if src.past_end() else sensor.capture()
 
         pending = next_frame()
         while True:
@@ -44,7 +43,7 @@ def _serve(conn: Any) -> None:
                     conn.send(("end",))
                     continue
                 f = pending
-                conn.send(("frame", f.index, f.t, f.light, f.stage, f.image, f.truth,
+                conn.send(("frame", f.index, f.t, f.light, f.stage, f.image,
                            any(stage.at_limit)))
                 stage.advance(dt)  # this frame's period, with the latest command
                 pending = next_frame()  # rendered while the worker processes this one
@@ -81,7 +80,7 @@ class SensorProcess:
 
 
 class RemoteSimulatedSource:
-    """:class:`core.sources.SimulatedSource` rendered in a child process (same arguments),
+    """:class:`core.sim.source.SimulatedSource` rendered in a child process (same arguments),
     a :class:`SensorProcess` spawned earlier if given. ``realtime`` pacing happens here,
     in the reader's process."""
 
@@ -123,13 +122,13 @@ class RemoteSimulatedSource:
             return None
         if msg[0] == "error":
             raise RuntimeError(f"simulated sensor: {msg[1]}")
-        _, index, t, light, stage, image, truth, at_limit = msg
+        _, index, t, light, stage, image, at_limit = msg
         self._at_limit = at_limit
         if self.realtime:
             delay = self._t0 + t - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-        return Frame(index, t, light, np.asarray(stage, float), image, "", truth)
+        return Frame(index, t, light, np.asarray(stage, float), image)
 
     def _recv(self) -> tuple:
         try:

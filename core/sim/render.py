@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import erfc
 
-from core import transforms
+from core.geometry import transforms
 from core.sim.rig import SimRig
 from core.sim.texture import ALBEDO_SCALE, AlbedoMap, make_albedo
 from core.sim.workpieces import Workpiece

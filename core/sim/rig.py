@@ -10,9 +10,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from core import transforms
-from core.calibfile import Calibration, LaserPlane
-from core.camera import CameraModel
+from core.formats.calibfile import Calibration, LaserPlane
+from core.geometry import transforms
+from core.geometry.camera import CameraModel
 
 
 @dataclass(frozen=True)

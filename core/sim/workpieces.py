@@ -16,6 +16,7 @@ starts and ends inside the field of view (``ends``).
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -23,8 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from core import transforms
+from core.geometry import transforms
 from core.sim.parts import FlatPart, Part, PolylinePart, SaddlePart, SCurvePart
+from core.teach.truth import TruePart
 
 MATERIALS = ("stainless", "aluminium")
 
@@ -134,6 +136,14 @@ class Workpiece:
         p_part[:, 2] += 0.5 * self.step  # the mean height of the two edges
         return (transforms.apply(self.T_work_part, p_part),
                 transforms.rotate(self.T_work_part, n_part))
+
+    def true_part(self) -> TruePart:
+        """The part's true surface (grid of 1 mm, 12 mm either side of the seam) and seam
+        (vertices 0.5 mm apart) as data for displays."""
+        verts, _ = self.surface_mesh(half_width=12.0, step=1.0)
+        seam, _ = self.seam_truth(spacing=0.5)
+        key = f"{self.name}/{self.seed}/{hashlib.sha1(self.T_work_part.tobytes()).hexdigest()}"
+        return TruePart(self.name, key, verts, seam)
 
     def surface_mesh(self, half_width: float = 12.0, step: float = 1.0
                      ) -> tuple[NDArray[np.float32], NDArray[np.uint32]]:

@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from core.export import FORMATS
-from core.path import path_from_document
+from core.formats.pathfile import path_from_document
 from tests.backend.conftest import make_settings, wait_state
 
 
@@ -219,14 +219,14 @@ def test_chunked_uploads_over_the_limit_are_refused(tmp_path):
 
 def test_a_session_that_fails_at_run_time_leaves_the_server_healthy(client, tmp_path,
                                                                    sample_dir, monkeypatch):
-    import core.session
+    import core.teach.session
 
     shutil.copytree(sample_dir, tmp_path / "recordings" / "sample")
 
     def broken(image, params=None):
         raise MemoryError("the vision code fell over")
 
-    monkeypatch.setattr(core.session, "detect_groove", broken)
+    monkeypatch.setattr(core.teach.session, "detect_groove", broken)
     s = _teach(client, source={"kind": "recording", "path": "recordings/sample"})
     assert s["state"] == "error" and "MemoryError: the vision code fell over" in s["reason"]
     health = client.get("/api/health").json()

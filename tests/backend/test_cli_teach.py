@@ -6,9 +6,9 @@ import numpy as np
 from typer.testing import CliRunner
 
 from backend.cli import app
-from core.path import load_path
-from core.recording import Recording
-from core.scoring import polyline_distance
+from core.formats.pathfile import load_path
+from core.formats.recording import Recording
+from core.geometry.polyline import polyline_distance
 from core.sim.workpieces import make_workpiece
 
 runner = CliRunner()

@@ -156,7 +156,7 @@ def test_an_empty_token_is_a_configuration_error(tmp_path):
 
 def test_recording_names_are_confined_to_the_recording(client, tmp_path):
     from core.errors import FormatError
-    from core.recording import Recording
+    from core.formats.recording import Recording
 
     data = client.app.state.settings.data_dir
     outside = tmp_path.parent / f"{tmp_path.name}-cal.json"

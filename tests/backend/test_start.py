@@ -10,9 +10,9 @@ import time
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
-from core.session import TeachingSession
+from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
-from core.sources import SimulatedSource
+from core.teach.session import TeachingSession
 from tests.backend.conftest import make_settings
 
 

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
 from backend.cli import app
-from core.calibfile import load_calibration
+from core.formats.calibfile import load_calibration
 
 runner = CliRunner()
 
@@ -73,7 +73,7 @@ def test_simulate_refuses_an_existing_folder(tmp_path):
 def test_hand_eye_robot_from_rendered_views(calset, tmp_path):
     import cv2
 
-    from core import transforms
+    from core.geometry import transforms
     from core.sim.board import BoardRenderer, BoardSpec
     from core.sim.calibset import free_poses
     from core.sim.rig import default_rig

@@ -12,7 +12,7 @@ from calibration.errors import CalibrationError
 from calibration.hand_eye import HAND_EYE_METHODS, robot_hand_eye, stage_hand_eye, stage_rotation
 from calibration.laser_planes import board_pose
 from calibration.sets import read_handeye_set
-from core import transforms
+from core.geometry import transforms
 from core.sim.rig import default_rig
 
 

@@ -11,7 +11,7 @@ from calibration.board import Chessboard
 from calibration.errors import CalibrationError
 from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics
 from calibration.sets import load_images
-from core import transforms
+from core.geometry import transforms
 from core.sim.board import BoardRenderer, BoardSpec
 from core.sim.rig import default_rig
 

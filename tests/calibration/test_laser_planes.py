@@ -9,7 +9,7 @@ from calibration.board import Chessboard
 from calibration.errors import CalibrationError
 from calibration.laser_planes import calibrate_laser_planes, fit_plane
 from calibration.sets import read_laser_set
-from core.calibfile import LaserPlane
+from core.formats.calibfile import LaserPlane
 from core.sim.rig import default_rig
 
 

@@ -9,8 +9,8 @@ import pytest
 
 from calibration.board import Chessboard, find_corners
 from calibration.sets import read_handeye_set, read_laser_set, read_robot_set
-from core import transforms
 from core.errors import FormatError
+from core.geometry import transforms
 from core.sim.board import BoardRenderer, BoardSpec
 from core.sim.rig import default_rig
 

@@ -4,8 +4,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.calibfile import LaserPlane, calibration_from_dict, load_calibration, save_calibration
 from core.errors import FormatError
+from core.formats.calibfile import (
+    LaserPlane,
+    calibration_from_dict,
+    load_calibration,
+    save_calibration,
+)
 
 
 def _doc(sample_dir: Path) -> dict:

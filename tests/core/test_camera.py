@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from core.camera import CameraModel
+from core.geometry.camera import CameraModel
 from core.sim.rig import default_rig
 
 
@@ -96,7 +96,7 @@ def test_projection_is_opencvs(dist) -> None:
 
 
 def test_pixels_newton_cannot_invert_fall_back_to_opencv(monkeypatch) -> None:
-    from core import _lens
+    from core.geometry import _lens
 
     cam = STRONG
     uv = np.array([[5.0, 7.0], [cam.width / 2 + 3.3, cam.height / 2 - 1.1],

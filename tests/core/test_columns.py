@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core.columns import brightest_rows, dark_candidates
+from core.vision.columns import brightest_rows, dark_candidates
 
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.uint16])

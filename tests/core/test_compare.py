@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.compare import compare_paths
+from core.teach.compare import compare_paths
 
 
 def _brute(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:

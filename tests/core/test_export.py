@@ -34,7 +34,7 @@ from core.export import (
     WorkObject,
     export_path,
 )
-from core.path import path_from_document
+from core.formats.pathfile import path_from_document
 from tests.core import export_readers as rd
 
 TOL_MM, TOL_DEG = 0.05, 0.5

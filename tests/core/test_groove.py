@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from core.groove import GrooveParams, detect_groove
-from core.scoring import polyline_distance
+from core.geometry.polyline import polyline_distance
 from core.sim.workpieces import WORKPIECES
+from core.vision.groove import GrooveParams, detect_groove
 from tests.conftest import open_loop_frames, renderer
 
 
@@ -150,8 +150,8 @@ def test_a_long_scratch_near_the_seam_is_not_followed() -> None:
 
 
 def test_laser_stripes_in_16_bit() -> None:
-    from core.laser import extract_stripes
     from core.sim.rig import default_rig
+    from core.vision.laser import extract_stripes
 
     f = next(f for f in open_loop_frames("flat") if f.light == "laser")
     cal = default_rig().calibration()

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from core import transforms
-from core.fusion import FusionParams, fuse, laser_near, to_workpiece
-from core.groove import GrooveParams, detect_groove
-from core.laser import extract_stripes, triangulate
-from core.path import path_document
-from core.scoring import polyline_distance
+from core.formats.pathfile import path_document
+from core.geometry import transforms
+from core.geometry.polyline import polyline_distance
 from core.sim.openloop import open_loop_run
 from core.sim.rig import default_rig
 from core.sim.workpieces import HARD, make_workpiece
+from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
+from core.vision.groove import GrooveParams, detect_groove
+from core.vision.laser import extract_stripes, triangulate
 from tests.conftest import closed_loop_run
 
 HELD_OUT = {"scratched": 101, "high_low": 103, "narrowing": 107, "glare": 109, "ends": 113}

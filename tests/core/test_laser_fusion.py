@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from core.fusion import FusionParams, fuse, laser_near, to_workpiece
-from core.groove import detect_groove
-from core.laser import LaserPoints, extract_stripes, triangulate
-from core.scoring import polyline_distance
+from core.geometry.polyline import polyline_distance
 from core.sim.rig import default_rig
 from core.sim.workpieces import BASIC as WORKPIECES  # hard: test_hard_cases
 from core.sim.workpieces import make_workpiece
+from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
+from core.vision.groove import detect_groove
+from core.vision.laser import LaserPoints, extract_stripes, triangulate
 from tests.conftest import open_loop_frames
 
 CAL = default_rig().calibration()

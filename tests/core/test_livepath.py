@@ -8,11 +8,12 @@ import itertools
 import numpy as np
 import pytest
 
-from core.cloud import VoxelCloud
-from core.compare import compare_paths
-from core.livepath import LivePath, split_path
-from core.path import RawPoints, process
+from core.formats.pathfile import RawPoints
+from core.geometry.cloud import VoxelCloud
 from core.sim.workpieces import make_workpiece
+from core.teach.compare import compare_paths
+from core.teach.livepath import LivePath, split_path
+from core.teach.path import process
 from tests.conftest import closed_loop_run
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core import _planefit
+from core.vision import _planefit
 
 
 def _reference(P, unit, reach, sigma):

@@ -5,10 +5,10 @@ import cv2
 import numpy as np
 import pytest
 
-from core.calibfile import Calibration, LaserPlane
-from core.camera import CameraModel
 from core.errors import FormatError
-from core.recording import Recording, RecordingWriter
+from core.formats.calibfile import Calibration, LaserPlane
+from core.formats.recording import Recording, RecordingWriter
+from core.geometry.camera import CameraModel
 
 
 def _small_calibration() -> Calibration:

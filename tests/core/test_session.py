@@ -12,12 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import core.session as session_module
-from core.camera_source import CameraSource, Grabbed
-from core.recording import Recording, RecordingWriter
-from core.session import TeachConfig, TeachingSession
+import core.teach.session as session_module
+from core.formats.recording import Recording, RecordingWriter
+from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
-from core.sources import Frame, RecordingSource, SimulatedSource
+from core.teach.camera_source import CameraSource, Grabbed
+from core.teach.session import TeachConfig, TeachingSession
+from core.teach.sources import Frame, RecordingSource
 
 
 class ListSource:

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from core import transforms
-from core.scoring import polyline_distance
-from core.session import TeachingSession
+from core.geometry import transforms
+from core.geometry.polyline import polyline_distance
 from core.sim.workpieces import BASIC as WORKPIECES  # the hard ones: test_hard_cases.py
-from core.sources import RecordingSource
+from core.teach.session import TeachingSession
+from core.teach.sources import RecordingSource
 from tests.conftest import closed_loop_run
 
 

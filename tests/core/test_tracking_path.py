@@ -8,17 +8,16 @@ import numpy as np
 import pytest
 
 from core.errors import FormatError
-from core.path import (
+from core.formats.pathfile import (
     Detection,
-    PathParams,
     RawPoints,
     load_path,
     path_document,
     path_from_document,
-    process,
     save_path,
 )
-from core.tracking import PIController, TrackingParams
+from core.teach.path import PathParams, process
+from core.teach.tracking import PIController, TrackingParams
 
 
 def test_pi_output_units_and_sign():

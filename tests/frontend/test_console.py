@@ -51,7 +51,7 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     st = client.get("/api/status").json()
     if st["state"] == "running":
         assert panel.start.disabled and not panel.stop.disabled
-    assert scene._workpiece_key[0] == "flat"
+    assert scene.part is not None and scene.part.name == "flat"
     assert panel.led.image.shape[1] == 640 and panel.laser.image.shape[1] == 640
     _refresh_until(console, lambda: scene.final)  # refreshing all along, as the thread does
     # every laser frame went into the surface cloud, none twice

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.groove import GrooveDetection
-from core.laser import Stripe, StripeSet
+from core.vision.groove import GrooveDetection
+from core.vision.laser import Stripe, StripeSet
 from frontend.images import BRIDGED, MEASURED, STRIPES, laser_view, led_view, preview_rgb
 
 
@@ -72,7 +72,7 @@ def test_status_line_reports_how_much_of_the_groove_was_measured() -> None:
 def test_the_status_block_says_what_to_do_next_in_every_state() -> None:
     from dataclasses import replace
 
-    from core.session import STATES, SessionState
+    from core.teach.session import STATES, SessionState
     from frontend.status import HINTS, headline
 
     assert set(HINTS) == set(STATES)
@@ -90,8 +90,8 @@ def test_a_normal_end_shows_a_summary_not_the_last_problem() -> None:
     a frame is not a fault); while running and on an error it still shows."""
     from dataclasses import replace
 
-    from core.path import ProcessedPath
-    from core.session import SessionState
+    from core.formats.pathfile import ProcessedPath
+    from core.teach.session import SessionState
     from frontend.status import status_markdown
 
     m = 11

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core.compare import compare_paths
-from core.livepath import split_path
 from core.sim.rig import default_rig
 from core.sim.workpieces import make_workpiece
+from core.teach.compare import compare_paths
+from core.teach.livepath import split_path
 from frontend.scene import NO_WIDTH, SceneView, vertex_colours, width_colours
 from tests.conftest import closed_loop_run
 
@@ -39,13 +39,13 @@ def test_sensor_frustum_at_the_calibrated_pose(server) -> None:
 def test_workpiece_surface_and_truth_follow_the_part(server) -> None:
     scene = SceneView(server)
     wp = make_workpiece("s_curve")
-    scene.set_workpiece(wp)
+    scene.set_workpiece(wp.true_part())
     mesh, truth = scene._surface
     seam, _ = wp.seam_truth(0.5)
     np.testing.assert_allclose(_mm(truth), seam, atol=1e-3)
-    scene.set_workpiece(wp)
+    scene.set_workpiece(wp.true_part())
     assert scene._surface[0] is mesh  # unchanged part: not re-sent
-    scene.set_workpiece(make_workpiece("flat"))
+    scene.set_workpiece(make_workpiece("flat").true_part())
     assert scene._surface[0] is not mesh and mesh._impl.removed
     scene.set_workpiece(None)
     assert scene._surface == []

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from core import transforms
+from core.geometry import transforms
 from core.sim.openloop import start_stage
 from core.sim.render import Renderer
 from core.sim.workpieces import BASIC as WORKPIECES  # the hard ones: test_hard_twin.py

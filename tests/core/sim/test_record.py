@@ -6,8 +6,8 @@ import numpy as np
 from typer.testing import CliRunner
 
 from backend.cli import app
-from core import transforms
-from core.recording import Recording
+from core.formats.recording import Recording
+from core.geometry import transforms
 
 runner = CliRunner()
 

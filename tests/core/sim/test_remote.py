@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.session import TeachingSession
 from core.sim.remote import RemoteSimulatedSource
+from core.teach.session import TeachingSession
 from tests.conftest import closed_loop_run
 
 

@@ -1,5 +1,5 @@
 """Compiled kernels of the improved groove detector: dark candidates per image column and
-the profile across each. Private to :mod:`core.groove`, which documents the method.
+the profile across each. Private to :mod:`core.vision.groove`, which documents the method.
 
 Numba loops: the image is read once in memory order for the candidates, then only the
 few rows around each candidate (a few thousand pixels per frame).
@@ -276,7 +276,7 @@ def _ramp(x: float, start: float, width: float) -> float:
 @_jit
 def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: np.ndarray,
                base_asym: np.ndarray, half: int = 5) -> np.ndarray:
-    """Per chain point, 0..1 (see :func:`core.groove._confidence`): 1 up to 1.3× the
+    """Per chain point, 0..1 (see :func:`core.vision.groove._confidence`): 1 up to 1.3× the
     reference half-darkness width, 1.35× the reference integral, 0.25 px asymmetry, 0.2
     shallower than the groove's median depth and 15 % light imbalance, falling linearly
     to 0 at 1.8×, 1.95×, 0.75 px, 0.5 and 45 %. The references: the narrower of the local
@@ -349,7 +349,7 @@ def _edge_line(pid: np.ndarray, plo: np.ndarray, phi: np.ndarray, count: int, st
 def grow_chain(seed: int, start: np.ndarray, size: np.ndarray, depth: np.ndarray,
                J: np.ndarray, U: np.ndarray, V: np.ndarray, link_tol: float, step: float
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """The chain grown from tracklet ``seed`` (see :func:`core.groove._chain_from`).
+    """The chain grown from tracklet ``seed`` (see :func:`core.vision.groove._chain_from`).
 
     Tracklets are stored flat: tracklet t holds the points ``start[t]:start[t]+size[t]``
     of ``J`` (column index, increasing), ``U`` (u px) and ``V`` (v px). Returns the
@@ -458,7 +458,7 @@ def bridge_runs(u: np.ndarray, v: np.ndarray, measured: np.ndarray, u_meas: np.n
                 v_meas: np.ndarray, side: int) -> None:
     """In place: across each run of unmeasured points of ``v`` (at ``u``), a quadratic
     through up to ``side`` measurements (``u_meas``, ``v_meas``, increasing u) on either
-    side, when there are at least 3 on each (see :func:`core.groove._bridge`)."""
+    side, when there are at least 3 on each (see :func:`core.vision.groove._bridge`)."""
     n = u.size
     m = u_meas.size
     i = 0
@@ -507,7 +507,7 @@ def bridge_runs(u: np.ndarray, v: np.ndarray, measured: np.ndarray, u_meas: np.n
 @_jit
 def refine_corners(u: np.ndarray, v: np.ndarray, turn: np.ndarray, k: int, min_turn: float,
                    arm: int) -> tuple[np.ndarray, np.ndarray]:
-    """(v, mask near a corner) of :func:`core.groove._refine_corners` (compiled): per run
+    """(v, mask near a corner) of :func:`core.vision.groove._refine_corners` (compiled): per run
     of points turning more than ``min_turn`` (rad), at its sharpest point the ``k``
     points either side are replaced by the two arms' lines (``arm`` points each, at
     least 6) where they meet inside that zone."""

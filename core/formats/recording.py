@@ -21,9 +21,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.atomic import atomic_directory
-from core.calibfile import Calibration, load_calibration
 from core.errors import FormatError, check_format_version, read_json_file
+from core.formats.atomic import atomic_directory
+from core.formats.calibfile import Calibration, load_calibration
 
 RECORDING_FORMAT = "seamteach-recording/1"
 Light = Literal["led", "laser"]

@@ -1,6 +1,6 @@
 """An accumulated, decimated point cloud in chunks: every voxel keeps the first point
 that fell into it, and points are grouped by y chunks (as the path in
-:mod:`core.livepath`), so a viewer re-sends only the chunks that grew."""
+:mod:`core.teach.livepath`), so a viewer re-sends only the chunks that grew."""
 
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core import _lens
+from core.geometry import _lens
 
 _DIST_SIZES = (4, 5, 8, 12, 14)
 #: Pixel reprojection tolerance of the iterative undistortion.

@@ -1,6 +1,6 @@
 """Closed-form least-squares fits of short point runs (a line, a quadratic): numpy's
 ``polyfit`` costs tens of µs per call in scaling and LAPACK, these a few. Private to the
-detectors (:mod:`core.groove`, :mod:`core.laser`)."""
+detectors (:mod:`core.vision.groove`, :mod:`core.vision.laser`)."""
 
 from __future__ import annotations
 

@@ -24,8 +24,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from core.calibfile import Calibration
-from core.sources import Frame, Stage
+from core.formats.calibfile import Calibration
+from core.teach.sources import Frame, Stage
 
 
 @dataclass(frozen=True)

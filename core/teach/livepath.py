@@ -3,7 +3,7 @@ touch are processed again, so a viewer re-sends only those (a 2 m path is not re
 every frame, and processing costs the same at metre 2 as at metre 0).
 
 The path is a function of the workpiece's y (the stage travels along y, see
-:func:`core.path.process`); chunk ``k`` holds the processed points with y in
+:func:`core.teach.path.process`); chunk ``k`` holds the processed points with y in
 ``[k·L, (k+1)·L)``. A chunk is processed from the raw points of its own y range plus a
 margin either side (the local fits and the outlier test see the same neighbourhood as in
 the whole-path processing), so chunks meet without a seam in the curve.
@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from core.path import PathParams, ProcessedPath, RawPoints, process
+from core.formats.pathfile import ProcessedPath, RawPoints
+from core.teach.path import PathParams, process
 
 
 @dataclass(frozen=True)

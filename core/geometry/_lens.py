@@ -1,4 +1,4 @@
-"""Compiled inverse of OpenCV's 4/5-coefficient lens model (private to core.camera).
+"""Compiled inverse of OpenCV's 4/5-coefficient lens model (private to core.geometry.camera).
 
 Newton's method on the distortion equations, started at the distorted coordinates; a
 point that has not converged to the pixel tolerance is reported, and the caller falls

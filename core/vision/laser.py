@@ -24,9 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
-from core._fits import Quadratic
-from core.calibfile import Calibration
-from core.columns import brightest_rows
+from core.formats.calibfile import Calibration
+from core.vision._fits import Quadratic
+from core.vision.columns import brightest_rows
 
 
 @dataclass(frozen=True)

@@ -74,7 +74,7 @@ class SeamOffset:
 def seam_offset(groove, calibration, surface_point_cam: np.ndarray,
                 surface_normal_cam: np.ndarray, lead_mm: float = 0.0,
                 slope_window_mm: float = 1.5) -> SeamOffset:
-    """Measure the tracking error from a groove detection (``core.groove``) on the local
+    """Measure the tracking error from a groove detection (``core.vision.groove``) on the local
     surface plane through ``surface_point_cam`` with ``surface_normal_cam`` (camera
     frame, mm): the latest fused seam point, or the working plane before the first.
 

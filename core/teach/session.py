@@ -21,12 +21,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from core.fusion import FusionParams, fuse, laser_near, to_workpiece
-from core.groove import GrooveDetection, GrooveParams, detect_groove
-from core.laser import LaserPoints, StripeParams, StripeSet, extract_stripes, triangulate
-from core.path import Detection, PathParams, ProcessedPath, RawPoints, process
-from core.sources import Frame, FrameSource
-from core.tracking import PIController, TrackingParams, seam_offset
+from core.formats.pathfile import Detection, ProcessedPath, RawPoints
+from core.teach.path import PathParams, process
+from core.teach.sources import Frame, FrameSource
+from core.teach.tracking import PIController, TrackingParams, seam_offset
+from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
+from core.vision.groove import GrooveDetection, GrooveParams, detect_groove
+from core.vision.laser import (
+    LaserPoints,
+    StripeParams,
+    StripeSet,
+    extract_stripes,
+    triangulate,
+)
 
 STATES = ("idle", "starting", "running", "finishing", "done", "error")
 
@@ -94,6 +101,19 @@ class SessionState:
     def finished(self) -> bool:
         return self.state in ("done", "error")
 
+    @property
+    def raw_count(self) -> int:
+        """Fused points so far."""
+        return sum(len(c) for c in self.raw)
+
+    @property
+    def path_points(self) -> int:
+        return len(self.path) if self.path is not None else 0
+
+    @property
+    def path_length_mm(self) -> float:
+        return self.path.length_mm if self.path is not None else 0.0
+
 
 class SourceStalled(RuntimeError):
     """The frame source stopped delivering images."""
@@ -107,7 +127,7 @@ class _PendingLed:
 
 class TeachingSession:
     """One teaching run over ``source`` (see the module). ``recorder``: an entered-on-
-    start :class:`core.recording.RecordingWriter`-like object with ``add_frame``; every
+    start :class:`core.formats.recording.RecordingWriter`-like object with ``add_frame``; every
     frame is recorded as it arrives."""
 
     def __init__(self, source: FrameSource | None = None, config: TeachConfig | None = None,
@@ -420,7 +440,7 @@ def result_document(session: TeachingSession, state: SessionState | None = None,
                     meta: dict[str, Any] | None = None) -> dict[str, Any]:
     """The taught path of a finished session as a ``seamteach-path/1`` document, with
     one ``detections`` entry per LED frame, the raw points, and statistics."""
-    from core.path import path_document
+    from core.formats.pathfile import path_document
 
     st = state or session.snapshot()
     path = st.path if st.path is not None else process(st.raw_points, session.config.path)

@@ -26,10 +26,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core import _planefit, transforms
-from core.calibfile import Calibration
-from core.groove import GrooveDetection
-from core.laser import LaserPoints
+from core.formats.calibfile import Calibration
+from core.geometry import transforms
+from core.vision import _planefit
+from core.vision.groove import GrooveDetection
+from core.vision.laser import LaserPoints
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
 """Compiled kernels of the fusion: Gaussian-weighted plane fits per ray, and the normal
-field. Private to :mod:`core.fusion`, which documents the method.
+field. Private to :mod:`core.vision.fusion`, which documents the method.
 
 Numba loops, because the work is a few dozen small fits per frame: as numpy array
 expressions it is dominated by the per-call overhead of ~150 array operations, here it

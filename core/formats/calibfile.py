@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core.atomic import atomic_write_text
-from core.camera import CameraModel
 from core.errors import FormatError, check_format_version, read_json_file
-from core.jsonvalues import check_depth, number
-from core.transforms import is_rigid
+from core.formats.atomic import atomic_write_text
+from core.formats.jsonvalues import check_depth, number
+from core.geometry.camera import CameraModel
+from core.geometry.transforms import is_rigid
 
 CALIBRATION_FORMAT = "seamteach-calibration/1"
 _FAMILY = "seamteach-calibration"

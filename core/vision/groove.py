@@ -8,7 +8,7 @@ longest run below the threshold; a Hough transform per strip (Δρ = 10 px, Δθ
 maximum cell's points are kept; linear interpolation of the whole curve.
 
 ``GrooveParams()`` (default, improved) — every ``column_step``-th column: up to four dark
-spots on lit metal as candidates (:mod:`core._groove_profile`), each with its profile
+spots on lit metal as candidates (:mod:`core.vision._groove_profile`), each with its profile
 across the groove judged against the *local* base (the bright bands above and below,
 interpolated linearly, so shading and glare edges do not tilt it): depth, half-darkness
 width, darkness integral (the gap width, whatever the blur), symmetry, the base's
@@ -39,9 +39,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core import _groove_profile as _gp
-from core._fits import line_fit
-from core.columns import dark_candidates
+from core.vision import _groove_profile as _gp
+from core.vision._fits import line_fit
+from core.vision.columns import dark_candidates
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,8 @@ def detect_groove(image: np.ndarray, params: GrooveParams | None = None) -> Groo
 # -- the improved detector -------------------------------------------------------------
 @dataclass(frozen=True)
 class _Candidates:
-    """Per sampled column (n) × slot (k): the profile figures of :mod:`core._groove_profile`."""
+    """Per sampled column (n) × slot (k): the profile figures of
+    :mod:`core.vision._groove_profile`."""
 
     centre: np.ndarray
     depth: np.ndarray
@@ -178,7 +179,7 @@ class _Tracks:
 
 
 def _tracks(tid: np.ndarray, depth: np.ndarray) -> _Tracks:
-    """The tracklets of :func:`core._groove_profile.link_tracks` with ≥ 2 points."""
+    """The tracklets of :func:`core.vision._groove_profile.link_tracks` with ≥ 2 points."""
     jj, qq = np.nonzero(tid >= 0)
     ids = tid[jj, qq]
     order = np.lexsort((jj, ids))
@@ -205,7 +206,7 @@ def _endline_fit(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[
 def _chain(tracks: _Tracks, u: np.ndarray, v: np.ndarray, depth: np.ndarray,
            p: GrooveParams) -> tuple[np.ndarray, np.ndarray]:
     """The groove: chains grown from the strongest tracklets (compiled,
-    :func:`core._groove_profile.grow_chain`): at each end, the tracklet beyond it that
+    :func:`core.vision._groove_profile.grow_chain`): at each end, the tracklet beyond it that
     continues the chain's end line best (tolerance growing with the gap, for curves),
     about as dark as the seed, and long enough across a long gap not to be a speck.
     Where a scratch crosses, both the groove and the scratch continue beyond the

@@ -1,0 +1,112 @@
+"""Frame sources for the teaching engine: one interface for a recording replayed, a real
+camera (:mod:`core.teach.camera_source`) or the simulated sensor and stage
+(:mod:`core.sim.source`, closed loop).
+
+A source delivers frames in capture order with the light that was on and the stage
+position at the exposure; a source that moves a stage takes velocity commands. A frame
+whose image could not be decoded arrives with ``image=None`` and an ``error`` (the
+session counts it and goes on); ``read()`` returns None at the end of the source.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.errors import FormatError
+from core.formats.calibfile import Calibration
+from core.formats.recording import Recording
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One frame: ``index`` (capture order), ``t`` exposure instant (s), ``light`` "led"
+    or "laser", ``stage`` [sx, sy] (mm, world frame) at ``t``, ``image`` H×W uint8/uint16
+    (None with ``error`` when it could not be read). Ground truth, where a simulator has
+    it, stays with the simulator (:class:`core.sim.source.SimulatedSource`)."""
+
+    index: int
+    t: float
+    light: str
+    stage: NDArray[np.float64]
+    image: np.ndarray | None
+    error: str = ""
+
+
+class Stage(Protocol):
+    """A velocity-commanded translation stage (mm, mm/s, world frame axes). To add a
+    driver for a real stage, implement these on top of its controller's API (e.g. a
+    serial or fieldbus jog-velocity command and the encoder readout) and hand it to a
+    camera source; the session only calls these (the simulator has its own)."""
+
+    def command_velocity(self, vx: float, vy: float) -> None: ...
+
+    def read_position(self) -> NDArray[np.float64]:
+        """The encoder readout [sx, sy] (mm)."""
+        ...
+
+    def at_travel_limit(self) -> bool: ...
+
+    def stop(self) -> None:
+        """Command zero velocity on every axis."""
+        ...
+
+
+class FrameSource(Protocol):
+    """What a teaching session reads frames from."""
+
+    calibration: Calibration
+    fps: float
+    #: the source moves a stage that follows :meth:`command_velocity`
+    closed_loop: bool
+    #: a description for status displays
+    name: str
+
+    def read(self) -> Frame | None: ...
+
+    def command_velocity(self, vx_mm_s: float, vy_mm_s: float) -> None: ...
+
+    def at_limit(self) -> bool: ...
+
+    def close(self) -> None: ...
+
+
+class RecordingSource:
+    """Replay of a recording folder, as fast as the reader asks (no stage)."""
+
+    closed_loop = False
+
+    def __init__(self, path: str | Path) -> None:
+        self.recording = Recording.open(path)
+        self.calibration = self.recording.calibration
+        self.fps = self.recording.fps
+        self.name = f"recording {self.recording.path.name}"
+        self._next = 0
+
+    def __len__(self) -> int:
+        return len(self.recording)
+
+    def read(self) -> Frame | None:
+        if self._next >= len(self.recording):
+            return None
+        i = self._next
+        self._next += 1
+        info = self.recording.frames[i]
+        try:
+            image, error = self.recording.image(i), ""
+        except FormatError as exc:
+            image, error = None, str(exc)
+        return Frame(info.index, info.t, info.light, info.stage[:2].copy(), image, error)
+
+    def command_velocity(self, vx_mm_s: float, vy_mm_s: float) -> None:
+        """A replay cannot move the stage: ignored."""
+
+    def at_limit(self) -> bool:
+        return False
+
+    def close(self) -> None:
+        self._next = len(self.recording)
