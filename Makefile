@@ -27,8 +27,11 @@ serve: $(STAMP_RUN)
 test: $(STAMP_DEV)
 	$(PY) -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; rc=0; fi; exit $$rc
 
+# style, the import contracts of the design card (pyproject.toml), the type check
 lint: $(STAMP_DEV)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 bench: $(STAMP_DEV)
 	$(PY) bench/sim.py

@@ -23,7 +23,7 @@ from backend.schemas import RecordingInfo
 from backend.service import TeachingService
 from backend.settings import Settings
 from core.errors import FormatError
-from core.formats.atomic import atomic_write_bytes
+from core.formats.atomic import atomic_copy
 from core.formats.calibfile import calibration_from_dict, save_calibration
 from core.sim.live import LiveSimulation
 from core.sim.workpieces import make_workpiece
@@ -286,7 +286,7 @@ def _system_routes(app: FastAPI) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.is_file():  # a link there is replaced, never followed
             previous = path.with_name(path.stem + ".previous" + path.suffix)
-            atomic_write_bytes(previous, path.read_bytes())
+            atomic_copy(path, previous)
         save_calibration(cal, path)
         return cal.to_dict()
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -127,10 +127,9 @@ def serve(
     from backend.settings import Settings
     from core.sim.workpieces import canonical_name
 
-    overrides = {k: v for k, v in {"host": host, "api_port": api_port,
-                                   "viser_port": viser_port, "workpiece": workpiece,
-                                   "data_dir": data}.items()
-                 if v is not None}
+    overrides: dict[str, Any] = {k: v for k, v in {
+        "host": host, "api_port": api_port, "viser_port": viser_port, "workpiece": workpiece,
+        "data_dir": data}.items() if v is not None}
     try:
         settings = Settings(**overrides)
     except ValueError as exc:  # e.g. beyond the loopback without a token

@@ -8,10 +8,12 @@ from typing import Annotated
 
 import numpy as np
 import typer
+from pydantic import ValidationError
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
+from backend.schemas import StartTeaching, option_error
 from core.errors import FormatError
 
 console = Console(stderr=True, soft_wrap=True)
@@ -69,21 +71,26 @@ def _write(session, st, out: Path) -> None:
     save_path(result_document(session, st), out)
 
 
+#: the start model's fields as this command's options
+_OPTIONS = {"source.workpiece": "--workpiece", "source.seed": "--seed", "speed_mm_min": "--speed",
+            "fps": "--fps", "kp": "--kp", "ki": "--ki"}
+
+
 def teach(
     out: Annotated[Path, typer.Option("--out", "-o", help="Path file to write.")],
     workpiece: Annotated[str, typer.Option(help="flat, s_curve, corner, saddle or lifted.")]
     = "saddle",
-    speed: Annotated[float, typer.Option(min=1.0, max=20000.0, help="Travel speed, mm/min.")]
-    = 2300.0,
-    fps: Annotated[float, typer.Option(min=1.0, max=1000.0, help="Frame rate, 1/s.")] = 30.0,
+    speed: Annotated[float, typer.Option(help="Travel speed, mm/min.")] = 2300.0,
+    fps: Annotated[float, typer.Option(help="Frame rate, 1/s.")] = 30.0,
     seed: Annotated[int, typer.Option(help="Seed of defects, texture and noise.")] = 0,
-    kp: Annotated[float, typer.Option(min=0.0, help="PI gain, (mm/min)/mm.")] = 100.0,
-    ki: Annotated[float, typer.Option(min=0.0, help="PI gain, (mm/min)/(mm·update).")] = 0.01,
+    kp: Annotated[float, typer.Option(help="PI gain, (mm/min)/mm.")] = 100.0,
+    ki: Annotated[float, typer.Option(help="PI gain, (mm/min)/(mm·update).")] = 0.01,
     record: Annotated[Path | None, typer.Option(help="Also record the run to this "
                                                 "folder.")] = None,
     realtime: Annotated[bool, typer.Option(help="Pace frames at the frame rate.")] = False,
 ) -> None:
-    """A closed-loop teaching run on the simulated sensor and stage (headless)."""
+    """A closed-loop teaching run on the simulated sensor and stage (headless). The
+    options are checked by the start model of ``POST /api/teach/start`` (same ranges)."""
     from core.formats.recording import RecordingWriter
     from core.sim.openloop import frames_for_range
     from core.sim.source import SimulatedSource
@@ -92,9 +99,14 @@ def teach(
     from core.teach.tracking import TrackingParams
 
     try:
-        wp = make_workpiece(workpiece, seed=seed)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from None
+        req = StartTeaching.model_validate({
+            "source": {"kind": "simulated", "workpiece": workpiece, "seed": seed,
+                       "realtime": realtime},
+            "speed_mm_min": speed, "fps": fps, "kp": kp, "ki": ki})
+    except ValidationError as exc:
+        raise typer.BadParameter(option_error(exc, _OPTIONS)) from None
+    speed, fps = req.speed_mm_min, req.fps
+    wp = make_workpiece(workpiece, seed=seed)
     if record is not None and record.exists():
         console.print(f"[red]error:[/] {record} already exists")
         raise typer.Exit(2)

@@ -16,6 +16,7 @@ import websockets
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import FileResponse, RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
+from websockets.typing import Subprotocol
 
 router = APIRouter(include_in_schema=False)
 
@@ -74,7 +75,8 @@ async def console_socket(websocket: WebSocket, path: str = "") -> None:
     protocol = next((p for p in offered if p.startswith("viser-v")), None)
     try:
         upstream = await websockets.connect(
-            f"ws://127.0.0.1:{console.port}/", subprotocols=[protocol] if protocol else None,
+            f"ws://127.0.0.1:{console.port}/",
+            subprotocols=[Subprotocol(protocol)] if protocol else None,
             max_size=50 * 1024 * 1024, compression=None, open_timeout=10)
     except (OSError, websockets.WebSocketException, TimeoutError):
         await websocket.close(code=1011, reason="console unavailable")

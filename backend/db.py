@@ -4,6 +4,7 @@ schema migrations (Alembic, run to head at start-up)."""
 
 from __future__ import annotations
 
+import os
 import sqlite3
 from datetime import UTC, datetime
 from pathlib import Path
@@ -25,6 +26,7 @@ from sqlalchemy.exc import DatabaseError
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship, sessionmaker
 
 from backend.heavy import loads
+from core.formats.atomic import fsync_directory
 
 MIGRATIONS = Path(__file__).with_name("migrations")
 
@@ -124,6 +126,26 @@ def _sqlite_file(url: str) -> Path | None:
     return Path(url[len("sqlite:///"):])
 
 
+def _backup(path: Path, backup: Path) -> None:
+    """SQLite's online backup of ``path`` into a temporary file beside ``backup``, fsynced
+    and renamed over it: the last good copy is never half-written."""
+    tmp = backup.with_name(f".{backup.name}.{os.getpid()}.part")
+    try:
+        src, dst = sqlite3.connect(path), sqlite3.connect(tmp)
+        try:
+            src.backup(dst)
+            dst.execute("PRAGMA journal_mode=DELETE")  # one self-contained file
+        finally:
+            dst.close()
+            src.close()
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, backup)
+        fsync_directory(backup.parent)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def open_database(url: str) -> Engine:
     """The engine for ``url`` with the schema migrated; a SQLite file is checked first (a
     zero-length file is refused, not taken as an empty database) and, once it opened,
@@ -131,9 +153,10 @@ def open_database(url: str) -> Engine:
     can be restored. :class:`DatabaseFileError` with a one-line reason otherwise."""
     path = _sqlite_file(url)
     backup = path.with_name(path.name + ".bak") if path is not None else None
-    restore = (f"; restore the last good copy with: cp {backup} {path} (or move {path.name} "
+    name = path.name if path is not None else "it"
+    restore = (f"; restore the last good copy with: cp {backup} {path} (or move {name} "
                "away to start with an empty database)") if backup is not None and \
-        backup.is_file() else f"; move {path.name if path else 'it'} away to start empty"
+        backup.is_file() else f"; move {name} away to start empty"
     if path is not None and path.is_file() and path.stat().st_size == 0:
         raise DatabaseFileError(f"{path}: the database file is empty (0 bytes), not a "
                                 f"database{restore}")
@@ -141,13 +164,7 @@ def open_database(url: str) -> Engine:
     try:
         migrate(engine)
         if path is not None and backup is not None:
-            src, dst = sqlite3.connect(path), sqlite3.connect(backup)
-            try:
-                src.backup(dst)
-                dst.execute("PRAGMA journal_mode=DELETE")  # one self-contained file
-            finally:
-                dst.close()
-                src.close()
+            _backup(path, backup)
     except DatabaseError as exc:
         engine.dispose()
         reason = str(exc.orig).splitlines()[0] if exc.orig is not None else str(exc)

@@ -193,7 +193,7 @@ def _src_first(name: str) -> tuple[int, str]:
 
 
 def processed(db: Session, path_id: int) -> ProcessedPath:
-    return path_from_document(row(db, path_id).document)
+    return path_from_document(row(db, path_id).document).processed()
 
 
 def compare(db: Session, reference: int, other: int) -> Comparison:

@@ -271,7 +271,8 @@ class CellSetupModel(BaseModel):
     def to_core(self) -> CellSetup:
         return CellSetup(
             tool=Tool(T_flange_tcp=self.tool.tcp.matrix(), mass_kg=self.tool.mass_kg,
-                      cog_mm=tuple(self.tool.cog_mm), number=self.tool.number),
+                      cog_mm=(self.tool.cog_mm[0], self.tool.cog_mm[1], self.tool.cog_mm[2]),
+                      number=self.tool.number),
             work_object=WorkObject(T_base_workpiece=self.work_object.pose.matrix(),
                                    number=self.work_object.number),
             home_joints_deg=None if self.home_joints_deg is None
@@ -281,8 +282,8 @@ class CellSetupModel(BaseModel):
             reorient_speed_deg_s=self.reorient_speed_deg_s,
             weld=WeldEquipment(**self.weld.model_dump()),
             kuka_tool_direction=self.kuka_tool_direction, fanuc_cnt=self.fanuc_cnt,
-            yaskawa_pl=self.yaskawa_pl, max_points=dict(self.max_points),
-            controllers=dict(self.controllers))
+            yaskawa_pl=self.yaskawa_pl, max_points={str(k): v for k, v in self.max_points.items()},
+            controllers={str(k): v for k, v in self.controllers.items()})
 
 
 class CellSetupVersion(BaseModel):
@@ -334,3 +335,11 @@ def first_error(exc: ValidationError) -> str:
     """A validation error as one line naming the field."""
     e = exc.errors()[0]
     return f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}"
+
+
+def option_error(exc: ValidationError, options: dict[str, str]) -> str:
+    """A validation error as one line naming the command-line option (``options``: the
+    model's dotted field → the option) where it has one."""
+    e = exc.errors()[0]
+    loc = ".".join(str(x) for x in e["loc"] if str(x) not in ("simulated",))
+    return f"{options.get(loc, loc)}: {e['msg']}"

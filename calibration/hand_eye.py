@@ -34,13 +34,7 @@ from scipy.spatial.transform import Rotation
 
 from calibration.errors import CalibrationError
 from core.geometry import transforms
-
-
-def _stage3(s: ArrayLike) -> NDArray[np.float64]:
-    out = np.zeros(3)
-    a = np.asarray(s, dtype=np.float64).reshape(-1)
-    out[: a.size] = a
-    return out
+from core.geometry.stage import stage_xyz
 
 
 @dataclass(frozen=True)
@@ -67,7 +61,7 @@ def stage_rotation(stages: Sequence[ArrayLike], T_camera_board: Sequence[NDArray
     if len(stages) < 3:
         raise CalibrationError(f"{len(stages)} board views; at least 3 stage positions "
                                "(two non-parallel displacements) are needed")
-    s = np.array([_stage3(x) for x in stages])
+    s = np.array([stage_xyz(x) for x in stages])
     t = np.array([T[:3, 3] for T in T_camera_board])
     ds, dt = s[1:] - s[0], t[1:] - t[0]
     # two non-parallel displacements are needed for a rotation
@@ -92,8 +86,8 @@ def stage_hand_eye(stages: Sequence[ArrayLike], T_camera_board: Sequence[NDArray
     the board point ``point_board`` (board frame, mm) was touched by the torch tip at
     ``touch_stage`` and seen, in the pose ``T_camera_board_view``, at ``view_stage``."""
     R, rms, turn = stage_rotation(stages, T_camera_board)
-    p_cam = transforms.apply(T_camera_board_view, _stage3(point_board))
-    t = _stage3(view_stage) - _stage3(touch_stage) - R @ p_cam
+    p_cam = transforms.apply(T_camera_board_view, stage_xyz(point_board))
+    t = stage_xyz(view_stage) - stage_xyz(touch_stage) - R @ p_cam
     warnings = []
     if turn > 0.2:
         warnings.append(f"the board turned {turn:.2f}° between stage positions: a pure "

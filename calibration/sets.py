@@ -56,7 +56,7 @@ def _manifest(path: Path, kind: tuple[str, int]) -> dict[str, Any]:
 
 
 def _board(doc: dict[str, Any], where: Path) -> Chessboard:
-    b = doc.get("board")
+    b: Any = doc.get("board")
     try:
         return Chessboard(int(b["cols"]), int(b["rows"]), float(b["square_mm"]))
     except (TypeError, KeyError, ValueError) as exc:

@@ -5,7 +5,6 @@ rename), so a failed or interrupted calibration never replaces a good one."""
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +13,7 @@ from numpy.typing import NDArray
 
 from calibration.errors import CalibrationError
 from core.errors import FormatError
+from core.formats.atomic import atomic_copy
 from core.formats.calibfile import Calibration, LaserPlane, load_calibration, save_calibration
 from core.geometry.camera import CameraModel
 
@@ -66,6 +66,6 @@ def update_calibration(path: str | Path, *, camera: CameraModel | None = None,
     extras.update(quality or {})
     cal = Calibration(cam, tuple(planes), T, extras)
     if path.exists():
-        shutil.copy2(path, previous_path(path))
+        atomic_copy(path, previous_path(path))
     save_calibration(cal, path)
     return cal, notes

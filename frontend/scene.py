@@ -22,6 +22,7 @@ from scipy.spatial.transform import Rotation
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import ProcessedPath, RawPoints
 from core.geometry.cloud import VoxelCloud
+from core.geometry.stage import stage_xyz
 from core.teach.livepath import LivePath, PathChunk, split_path
 from core.teach.path import PathParams
 from core.teach.truth import TruePart
@@ -228,10 +229,7 @@ class SceneView:
 
     def move_stage(self, stage_mm: NDArray[np.float64]) -> None:
         """Place the workpiece frame at the stage position [sx, sy] (mm, world)."""
-        s = np.zeros(3)
-        st = np.asarray(stage_mm, float).reshape(-1)[:3]
-        s[: st.size] = st
-        self.workpiece_frame.position = s * M
+        self.workpiece_frame.position = stage_xyz(stage_mm) * M
 
     # -- the live session -------------------------------------------------------------
     def reset(self) -> None:

@@ -1,4 +1,6 @@
-"""Writing files and folders so that readers never see them half-written."""
+"""Writing files and folders so that readers never see them half-written, and that a
+power cut after the call returns keeps them: the data is fsynced before the rename, the
+folder after it (the rename itself is then on disk)."""
 
 from __future__ import annotations
 
@@ -10,8 +12,24 @@ from collections.abc import Iterator
 from pathlib import Path
 
 
+def fsync_directory(folder: str | Path) -> None:
+    """Make a rename or creation in ``folder`` durable (POSIX: fsync the directory; a no-op
+    where directories cannot be opened, e.g. Windows)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems refuse fsync on a directory: nothing more to do
+        pass
+    finally:
+        os.close(fd)
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, fsync, then rename over it."""
+    """Write ``data`` to a temporary file beside ``path``, fsync, rename over it, fsync
+    the folder."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
@@ -21,6 +39,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+        fsync_directory(path.parent)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
@@ -30,6 +49,16 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 def atomic_write_text(path: str | Path, text: str) -> None:
     """UTF-8 text version of :func:`atomic_write_bytes`."""
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_copy(source: str | Path, target: str | Path) -> None:
+    """Copy ``source`` to ``target`` as :func:`atomic_write_bytes` writes (a backup is
+    either the whole old file or the previous backup, never half of one); the copy keeps
+    the source's modification time."""
+    source, target = Path(source), Path(target)
+    atomic_write_bytes(target, source.read_bytes())
+    st = source.stat()
+    os.utime(target, ns=(st.st_atime_ns, st.st_mtime_ns))
 
 
 @contextlib.contextmanager
@@ -55,6 +84,7 @@ def atomic_directory(final: str | Path, overwrite: bool = False) -> Iterator[Pat
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp, final)
+        fsync_directory(final.parent)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

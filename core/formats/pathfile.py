@@ -24,8 +24,9 @@ class RawPoints:
     """Fused seam points in travel order (workpiece frame, mm): ``p`` N×3, ``n`` N×3 unit
     normals, ``t`` N exposure times (s) and ``frame`` N LED frame indices they came from,
     ``width`` N gap widths (mm, NaN unmeasured), ``weight`` N (fusion support),
-    ``confidence`` N (the groove's, 0..1; 0 where the point was bridged; default 1) and
-    ``step`` N (high-low step between the plates, mm; NaN unmeasured, the default)."""
+    ``confidence`` N (the groove's, 0..1; 0 where the point was bridged; default, or
+    given empty: 1) and ``step`` N (high-low step between the plates, mm; NaN unmeasured,
+    the default)."""
 
     p: NDArray[np.float64]
     n: NDArray[np.float64]
@@ -33,14 +34,14 @@ class RawPoints:
     frame: NDArray[np.int64]
     width: NDArray[np.float64]
     weight: NDArray[np.float64]
-    confidence: NDArray[np.float64] | None = None
-    step: NDArray[np.float64] | None = None
+    confidence: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    step: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
         k = len(self.p)
-        if self.confidence is None:
+        if k and len(self.confidence) == 0:
             object.__setattr__(self, "confidence", np.ones(k))
-        if self.step is None:
+        if k and len(self.step) == 0:
             object.__setattr__(self, "step", np.full(k, np.nan))
 
     @staticmethod
@@ -145,6 +146,38 @@ class PathFile:
     frame: NDArray[np.int64]
     detections: list[Detection]
     document: dict[str, Any]
+
+    def processed(self) -> ProcessedPath:
+        """The document's points as a processed path (workpiece frame, mm): tangent,
+        gap width, confidence and step from the document's extra keys where it has them
+        (another tool's file may not: then the tangent along the polyline, width and
+        step unmeasured, confidence 1)."""
+        pts = self.document.get("points", [])
+        m = len(self.p)
+
+        def column(key: str, size: int | None, fill: float) -> NDArray[np.float64]:
+            values = [e.get(key) if isinstance(e, dict) else None for e in pts[:m]]
+            out = np.full((m, size) if size else m, fill, dtype=np.float64)
+            for i, v in enumerate(values):
+                try:  # extra keys are not validated: a malformed one counts as absent
+                    x = np.asarray(v, dtype=np.float64)
+                except (TypeError, ValueError):
+                    continue
+                if x.shape == out[i].shape and np.all(np.isfinite(x)):
+                    out[i] = x
+            return out
+
+        tangent = column("tangent", 3, np.nan)
+        missing = ~np.all(np.isfinite(tangent), axis=1)
+        if np.any(missing) and m > 1:
+            d = np.gradient(self.p, axis=0)
+            tangent[missing] = d[missing] / np.maximum(
+                np.linalg.norm(d[missing], axis=1, keepdims=True), 1e-12)
+        elif np.any(missing):
+            tangent[missing] = (0.0, 1.0, 0.0)
+        return ProcessedPath(self.p, tangent, self.n, column("width_mm", 0, np.nan), self.t,
+                             self.frame, np.ones(m, bool), column("confidence", 0, 1.0),
+                             column("step_mm", 0, np.nan))
 
 
 #: the most points a path document may hold (200 m at the default 1 mm spacing)

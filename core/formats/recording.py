@@ -15,7 +15,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from types import TracebackType
-from typing import Any, Literal
+from typing import Any, Literal, TypeGuard
 
 import cv2
 import numpy as np
@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from core.errors import FormatError, check_format_version, read_json_file
 from core.formats.atomic import atomic_directory
 from core.formats.calibfile import Calibration, load_calibration
+from core.geometry.stage import StagePosition, stage_xyz
 
 RECORDING_FORMAT = "seamteach-recording/1"
 Light = Literal["led", "laser"]
@@ -49,9 +50,7 @@ class FrameInfo:
     @property
     def stage_xyz(self) -> NDArray[np.float64]:
         """Stage position as 3 components (sz = 0 when absent), mm."""
-        s = np.zeros(3)
-        s[: self.stage.size] = self.stage
-        return s
+        return stage_xyz(self.stage)
 
     def to_dict(self) -> dict[str, Any]:
         doc = dict(self.extras)
@@ -60,7 +59,7 @@ class FrameInfo:
         return doc
 
 
-def _number(value: Any) -> bool:
+def _number(value: Any) -> TypeGuard[int | float]:
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
@@ -216,7 +215,7 @@ class Recording:
     def __len__(self) -> int:
         return len(self.frames)
 
-    def image(self, i: int) -> NDArray[np.uint8] | NDArray[np.uint16]:
+    def image(self, i: int) -> np.ndarray:
         """Decode the image of ``frames[i]`` (H×W uint8 or uint16)."""
         info = self.frames[i]
         where = f"{self.path}: frame {info.index} ({info.file})"
@@ -276,7 +275,7 @@ class RecordingWriter:
         self._frames_file = (self._tmp / "frames.jsonl").open("w", encoding="utf-8")
         return self
 
-    def add_frame(self, image: np.ndarray, light: Light, t: float, stage: Sequence[float],
+    def add_frame(self, image: np.ndarray, light: Light, t: float, stage: StagePosition,
                   **extras: Any) -> FrameInfo:
         """Append one frame (H×W uint8/uint16 image of the calibration's size)."""
         assert self._tmp is not None, "use RecordingWriter as a context manager"

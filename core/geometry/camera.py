@@ -110,7 +110,7 @@ class CameraModel:
         if d.size > 5:
             p = np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)
             uv, _ = cv2.projectPoints(p.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.K, d)
-            return uv.reshape(-1, 2)
+            return np.asarray(uv.reshape(-1, 2), dtype=np.float64)
         k1, k2, p1, p2 = d[:4]
         k3 = d[4] if d.size == 5 else 0.0
         x, y = xy[:, 0], xy[:, 1]

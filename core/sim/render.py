@@ -76,7 +76,7 @@ def _inside_runs(uv: NDArray[np.float64], size: tuple[int, int]) -> list[NDArray
     w, h = size
     ok = (np.all(np.isfinite(uv), axis=1) & (uv[:, 0] >= -0.5) & (uv[:, 0] <= w - 0.5)
           & (uv[:, 1] >= -0.5) & (uv[:, 1] <= h - 0.5))
-    runs = []
+    runs: list[NDArray[np.float64]] = []
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return runs

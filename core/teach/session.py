@@ -21,7 +21,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from core.formats.calibfile import Calibration
 from core.formats.pathfile import Detection, ProcessedPath, RawPoints
+from core.geometry.stage import stage_xyz
 from core.teach.path import PathParams, process
 from core.teach.sources import Frame, FrameSource
 from core.teach.tracking import PIController, TrackingParams, seam_offset
@@ -251,7 +253,9 @@ class _Worker:
     def __init__(self, session: TeachingSession) -> None:
         self.s = session
         self.cfg = session.config
-        self.cal = session.calibration
+        if session.calibration is None:
+            raise RuntimeError("the source has no calibration")
+        self.cal: Calibration = session.calibration
         self.pid = PIController(self.cfg.tracking)
         self.window = self.cfg.pair_window_frames / session.source.fps
         self.pending: deque[_PendingLed] = deque()
@@ -332,9 +336,9 @@ class _Worker:
         self.last_index = frame.index
         finish = ""
         if frame.light == "led":
-            finish = self._led(frame)
+            finish = self._led(frame, frame.image)
         elif frame.light == "laser":
-            self._laser(frame)
+            self._laser(frame, frame.image)
         else:
             self._drop(f"frame {frame.index}: unknown light {frame.light!r}")
         self._fuse_ready(frame.t)
@@ -342,9 +346,9 @@ class _Worker:
         self.s._publish(stage=np.asarray(frame.stage, float)[:2].copy(), **self.counters())
         return finish
 
-    def _led(self, frame: Frame) -> str:
+    def _led(self, frame: Frame, image: np.ndarray) -> str:
         t0 = time.perf_counter()
-        g = detect_groove(frame.image, self.cfg.groove)
+        g = detect_groove(image, self.cfg.groove)
         self._time("groove", t0)
         self.led += 1
         self.s.detections.append(Detection(frame.index, g.valid, g.pixels if g.valid
@@ -368,7 +372,7 @@ class _Worker:
             self.end_seen = any(g.ends)  # the seam ends in view (a plate's edge)
         elif self.lost_since is None:
             self.lost_since = y
-        self.s._publish(led_image=frame.image, groove=g, tracking_error_mm=off.error_mm,
+        self.s._publish(led_image=image, groove=g, tracking_error_mm=off.error_mm,
                         tracking=tuple(self.history))
         if g.valid:
             self.pending.append(_PendingLed(frame, g))
@@ -381,9 +385,9 @@ class _Worker:
             return f"the groove was lost for {limit:g} mm"
         return ""
 
-    def _laser(self, frame: Frame) -> None:
+    def _laser(self, frame: Frame, image: np.ndarray) -> None:
         t0 = time.perf_counter()
-        stripes = extract_stripes(frame.image, self.cal, self.cfg.stripes)
+        stripes = extract_stripes(image, self.cal, self.cfg.stripes)
         pts = triangulate(stripes, self.cal)
         self._time("laser", t0)
         self.laser += 1
@@ -392,7 +396,7 @@ class _Worker:
             self.lasers.popleft()
         work, _ = to_workpiece(pts.points_cam, pts.points_cam, self.cal, frame.stage)
         self.laser_recent.append((frame.index, work))
-        self.s._publish(laser_image=frame.image, stripes=stripes, laser_work=work,
+        self.s._publish(laser_image=image, stripes=stripes, laser_work=work,
                         laser_recent=tuple(self.laser_recent))
 
     def _surface_in_camera(self, stage: NDArray) -> tuple[NDArray, NDArray]:
@@ -400,8 +404,7 @@ class _Worker:
         T = self.cal.T_world_camera
         R, t = T[:3, :3], T[:3, 3]
         p_work, n_work = self.surface_work
-        s = np.zeros(3)
-        s[:2] = np.asarray(stage, float)[:2]
+        s = stage_xyz(stage)
         if not self.surface_known:  # the working plane, fixed to the world, not the part
             return R.T @ (p_work - t), R.T @ n_work
         return R.T @ (p_work + s - t), R.T @ n_work
@@ -454,6 +457,8 @@ def result_document(session: TeachingSession, state: SessionState | None = None,
              "fps": round(st.fps, 2),
              "timings_ms": {k: round(v, 3) for k, v in st.timings_ms.items()},
              "end": st.reason}
+    if session.calibration is None:
+        raise ValueError("the session has not opened its source: no calibration yet")
     doc = {"source": st.source, "calibration": session.calibration.to_dict(),
            "statistics": stats, "smoothing": {
                "spacing_mm": session.config.path.spacing_mm,

@@ -68,7 +68,9 @@ class FrameSource(Protocol):
 
     def read(self) -> Frame | None: ...
 
-    def command_velocity(self, vx_mm_s: float, vy_mm_s: float) -> None: ...
+    def command_velocity(self, vx_mm_s: float, vy_mm_s: float | None = None) -> None:
+        """Velocity (mm/s, world axes); ``vy_mm_s`` None keeps the travel speed."""
+        ...
 
     def at_limit(self) -> bool: ...
 
@@ -102,7 +104,7 @@ class RecordingSource:
             image, error = None, str(exc)
         return Frame(info.index, info.t, info.light, info.stage[:2].copy(), image, error)
 
-    def command_velocity(self, vx_mm_s: float, vy_mm_s: float) -> None:
+    def command_velocity(self, vx_mm_s: float, vy_mm_s: float | None = None) -> None:
         """A replay cannot move the stage: ignored."""
 
     def at_limit(self) -> bool:

@@ -17,7 +17,7 @@ _jit = numba.njit(cache=True, nogil=True)
 
 @_jit
 def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, sep: int,
-                    probe: int, min_lit: float) -> np.ndarray:
+                    probe: int, min_lit: float) -> tuple[np.ndarray, np.ndarray]:
     """Per column ``cols[j]``: rows of up to ``k`` darkest spots at least ``sep`` rows
     apart, among every ``row_step``-th row (−1 for an unused slot), of those on lit
     metal: the brighter of the pixels ``probe`` rows above and below reaches

@@ -21,13 +21,15 @@ out of the material, toward the camera.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from core.formats.calibfile import Calibration
 from core.geometry import transforms
+from core.geometry.stage import StagePosition, stage_xyz
 from core.vision import _planefit
 from core.vision.groove import GrooveDetection
 from core.vision.laser import LaserPoints
@@ -109,17 +111,15 @@ class SeamPoints:
                           z1.copy(), z1.copy())
 
 
-def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser: ArrayLike,
-                      stage_led: ArrayLike) -> LaserPoints:
+def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser: StagePosition,
+                      stage_led: StagePosition) -> LaserPoints:
     """Move laser points seen at stage position ``stage_laser`` into the camera frame of
     a frame taken at ``stage_led`` (the workpiece moved by the stage difference).
 
     ``P_work = T_world_camera · P_C − s`` holds for both frames, so
     ``P_C' = T_world_camera⁻¹ · (T_world_camera · P_C + s_led − s_laser)``.
     """
-    ds = np.zeros(3)
-    diff = np.asarray(stage_led, dtype=np.float64) - np.asarray(stage_laser, dtype=np.float64)
-    ds[: diff.size] = diff
+    ds = stage_xyz(stage_led) - stage_xyz(stage_laser)
     R = calibration.T_world_camera[:3, :3]
     shift_cam = R.T @ ds  # a pure translation, expressed in the camera frame
     return LaserPoints(points.points_cam + shift_cam, points.plane, points.uv)
@@ -147,10 +147,10 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     px = groove.pixels
     n_px = len(px)
     spacing = (px[-1, 0] - px[0, 0]) / (n_px - 1) if n_px > 1 else 1.0
-    step = max(int(round(p.pixel_step / max(spacing, 1e-9))), 1)
+    every = max(int(round(p.pixel_step / max(spacing, 1e-9))), 1)
     centre_idx = int(np.argmin(np.abs(px[:, 0] - cam.cx)))
-    pick = np.arange(0, n_px, step)
-    if centre_idx % step:
+    pick = np.arange(0, n_px, every)
+    if centre_idx % every:
         pick = np.sort(np.r_[pick, centre_idx])
     # one undistortion for the picked pixels and the ends of their gap widths (z = 1 rays)
     end0, end1 = _gap_ends(groove, pick)
@@ -167,8 +167,8 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     z = P[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         x, y = P[:, 0] / z, P[:, 1] / z
-    slope = np.diff(gy) / np.diff(gx) if len(gx) > 1 else np.zeros(1)
-    slope = np.interp(x, 0.5 * (gx[1:] + gx[:-1]), slope) if len(gx) > 1 else 0.0
+    slope = np.interp(x, 0.5 * (gx[1:] + gx[:-1]), np.diff(gy) / np.diff(gx)) \
+        if len(gx) > 1 else np.zeros_like(x)
     signed = (y - np.interp(x, gx, gy, left=np.nan, right=np.nan)) / np.sqrt(1.0 + slope**2)
     across = np.abs(signed)
     width = groove.median_width_px
@@ -385,8 +385,8 @@ def _gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals
     return np.where(np.isfinite(width_px), np.linalg.norm(q1 - q0, axis=1), np.nan)
 
 
-def laser_near(frames: list[tuple[LaserPoints, ArrayLike]], calibration: Calibration,
-               stage_led: ArrayLike) -> LaserPoints:
+def laser_near(frames: Sequence[tuple[LaserPoints, StagePosition]],
+               calibration: Calibration, stage_led: StagePosition) -> LaserPoints:
     """The laser points of several laser frames, each given with its stage position,
     moved into the camera frame of an LED frame at ``stage_led`` and merged."""
     return LaserPoints.concat([motion_compensate(points, calibration, stage, stage_led)
@@ -394,11 +394,9 @@ def laser_near(frames: list[tuple[LaserPoints, ArrayLike]], calibration: Calibra
 
 
 def to_workpiece(points_cam: NDArray, normals_cam: NDArray, calibration: Calibration,
-                 stage: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                 stage: StagePosition) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Map camera-frame points and normals of a frame at ``stage`` into the workpiece
     frame: ``P_work = T_world_camera · P_C − s``."""
-    s = np.zeros(3)
-    st = np.asarray(stage, dtype=np.float64).reshape(-1)
-    s[: st.size] = st
+    s = stage_xyz(stage)
     T = calibration.T_world_camera
     return transforms.apply(T, points_cam) - s, transforms.rotate(T, normals_cam)

@@ -6,6 +6,7 @@ import numpy as np
 from typer.testing import CliRunner
 
 from backend.cli import app
+from backend.schemas import StartTeaching
 from core.formats.pathfile import load_path
 from core.formats.recording import Recording
 from core.geometry.polyline import polyline_distance
@@ -42,7 +43,13 @@ def test_replay_writes_one_detection_per_led_frame(sample_dir, tmp_path):
 
 def test_bad_arguments(tmp_path):
     r = runner.invoke(app, ["teach", "--workpiece", "cube", "--out", str(tmp_path / "p")])
-    assert r.exit_code == 2 and "unknown workpiece" in r.output
+    assert r.exit_code == 2 and "--workpiece" in r.output and "'s_curve'" in r.output
+    # the ranges are the REST start model's: its bounds, read from its JSON schema
+    speed = StartTeaching.model_json_schema()["properties"]["speed_mm_min"]
+    for value in (speed["minimum"] - 1, speed["maximum"] + 1):
+        r = runner.invoke(app, ["teach", "--speed", str(value), "--out", str(tmp_path / "p")])
+        assert r.exit_code == 2 and "--speed" in r.output, r.output
+        assert not (tmp_path / "p").exists()
     r = runner.invoke(app, ["replay", str(tmp_path), "--out", str(tmp_path / "p.json")])
     assert r.exit_code == 1 and "recording.json" in r.output
 
