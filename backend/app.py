@@ -19,7 +19,7 @@ from backend import api_cell, api_paths, api_teach, console_proxy, operations
 from backend.console_bridge import ConsoleBridge
 from backend.db import open_database, session_factory
 from backend.deps import Auth, ServiceDep, SettingsDep
-from backend.schemas import RecordingInfo
+from backend.schemas import CalibrationDocument, RecordingInfo
 from backend.service import TeachingService
 from backend.settings import Settings
 from core.errors import FormatError
@@ -264,7 +264,7 @@ def _system_routes(app: FastAPI) -> None:
         return Response(png.tobytes(), media_type="image/png",
                         headers={"X-Frame-Index": str(index)})
 
-    @app.get("/api/calibration", tags=["calibration"])
+    @app.get("/api/calibration", tags=["calibration"], response_model=CalibrationDocument)
     def get_calibration(settings: SettingsDep) -> dict[str, Any]:
         """The calibration in use (the file in the data folder, else the simulator's)."""
         try:
@@ -272,8 +272,10 @@ def _system_routes(app: FastAPI) -> None:
         except operations.Conflict as exc:
             raise HTTPException(409, str(exc)) from None
 
-    @app.put("/api/calibration", tags=["calibration"], dependencies=[Auth])
-    def put_calibration(document: dict[str, Any], settings: SettingsDep) -> dict[str, Any]:
+    @app.put("/api/calibration", tags=["calibration"], dependencies=[Auth],
+             response_model=CalibrationDocument)
+    def put_calibration(document: CalibrationDocument, settings: SettingsDep
+                        ) -> dict[str, Any]:
         """Replace the calibration (validated against the format; the previous file is
         kept as calibration.previous.json). Validated and serialized before anything is
         written: a refused PUT changes nothing."""

@@ -12,6 +12,7 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    WithJsonSchema,
     field_validator,
 )
 from scipy.spatial.transform import Rotation
@@ -33,6 +34,95 @@ def _storable(v: str) -> str:
 
 #: a string the database can store and give back (valid UTF-8, no NUL)
 StoredStr = Annotated[str, AfterValidator(_storable)]
+
+
+# -- the file formats' documents (docs/formats.md) ----------------------------------
+# Their schemas, for OpenAPI; they are validated by the core's readers, the one
+# validator of each format (its errors name the entry and field, and other tools'
+# extra keys are kept).
+def _inline(schema: dict[str, Any]) -> dict[str, Any]:
+    """A JSON schema with its ``$defs`` references replaced by the definitions."""
+    defs = schema.pop("$defs", {})
+
+    def walk(node: Any) -> Any:
+        if isinstance(node, dict):
+            ref = node.get("$ref")
+            if isinstance(ref, str) and ref.startswith("#/$defs/"):
+                return walk(defs[ref.rsplit("/", 1)[1]])
+            return {k: walk(v) for k, v in node.items()}
+        if isinstance(node, list):
+            return [walk(v) for v in node]
+        return node
+
+    return walk(schema)
+
+
+_Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+
+
+class _PathPoint(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    p: _Vec3 = Field(..., description="position (workpiece frame, mm)")
+    n: _Vec3 = Field(..., description="unit surface normal, out of the material")
+    t: float = Field(0.0, description="exposure time of its LED frame (s)")
+    frame: int = Field(-1, description="index of the LED frame it came from")
+    tangent: _Vec3 | None = Field(None, description="unit direction of travel (extra key)")
+    width_mm: float | None = Field(None, description="gap width (extra key)")
+    confidence: float | None = Field(None, ge=0, le=1, description="groove confidence "
+                                                                    "(extra key)")
+    step_mm: float | None = Field(None, description="high-low step (extra key)")
+
+
+class _Detection(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    frame: int
+    valid: bool = True
+    seam_px: list[Annotated[list[float], Field(min_length=2, max_length=2)]] = Field(
+        default_factory=list, description="the groove in the image, [u, v] by u (px)")
+
+
+class _PathDocument(BaseModel):
+    """A taught path, ``seamteach-path/1`` (docs/formats.md)."""
+
+    model_config = ConfigDict(extra="allow", title="PathDocument")
+
+    format: str = Field(..., examples=["seamteach-path/1"])
+    units: Literal["mm"] = "mm"
+    frame: Literal["workpiece"] = "workpiece"
+    points: list[_PathPoint] = Field(..., max_length=MAX_PATH_POINTS)
+    detections: list[_Detection] = Field(default_factory=list)
+
+
+class _LaserPlane(BaseModel):
+    normal: _Vec3 = Field(..., description="unit normal (camera frame)")
+    d: float = Field(..., description="normal · X = d (mm)")
+
+
+_Matrix = list[list[float]]
+
+
+class _CalibrationDocument(BaseModel):
+    """The sensor calibration, ``seamteach-calibration/1`` (docs/formats.md)."""
+
+    model_config = ConfigDict(extra="allow", title="CalibrationDocument")
+
+    format: str = Field(..., examples=["seamteach-calibration/1"])
+    image_size: Annotated[list[int], Field(min_length=2, max_length=2)] = Field(
+        ..., description="[width, height] (px)")
+    camera_matrix: _Matrix = Field(..., description="3×3 OpenCV camera matrix")
+    dist_coeffs: list[float] = Field(..., description="OpenCV distortion, k1 k2 p1 p2 k3 …")
+    laser_planes: list[_LaserPlane] = Field(default_factory=list)
+    T_world_camera: _Matrix = Field(..., description="4×4 hand-eye: camera into world (mm)")
+
+
+#: a ``seamteach-path/1`` document: its schema in OpenAPI, validated by the core's reader
+PathDocument = Annotated[dict[str, Any], WithJsonSchema(
+    _inline(_PathDocument.model_json_schema()))]
+#: a ``seamteach-calibration/1`` document, likewise
+CalibrationDocument = Annotated[dict[str, Any], WithJsonSchema(
+    _inline(_CalibrationDocument.model_json_schema()))]
 
 
 class SimulatedSourceSpec(BaseModel):
@@ -120,7 +210,7 @@ class SavePath(BaseModel):
     name: StoredStr = Field(..., min_length=1, max_length=200, pattern=r"\S",
                             description="at least one character that is not a space")
     notes: StoredStr = Field("", max_length=10000)
-    document: dict[str, Any] | None = Field(
+    document: PathDocument | None = Field(
         None, description="a seamteach-path/1 document; omitted: the current session's path")
     replace: bool = Field(False, description="a path of this name exists: give it this "
                           "document (same id, export history kept); without it a name "
@@ -151,7 +241,7 @@ class PathSummary(BaseModel):
 
 
 class PathDetail(PathSummary):
-    document: dict[str, Any]
+    document: PathDocument
     exports: list[dict[str, Any]]
 
 

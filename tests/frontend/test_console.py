@@ -219,3 +219,48 @@ def test_cell_setup_and_program_preview_in_the_console(app_client) -> None:
     z = Rotation.from_quat(frames.batched_wxyzs, scalar_first=True).as_matrix()[:, :, 2]
     assert np.all(z[:, 2] < -0.95)  # the torch points down into the plate
     assert client.get(f"/api/paths/{pid}").json()["exports"] == []  # a preview only
+
+
+def test_the_panel_edits_with_the_rest_models_ranges_and_its_start_is_validated_as_rest(
+        app_client) -> None:
+    """One model per concept: the panel's number fields take their default and range
+    from the REST request models (read here from the models' own field constraints), and
+    a start from the panel is refused with the field REST names for the same body."""
+    from backend.schemas import CellSetupModel, ExportRequest, StartTeaching, ToolModel
+
+    client, console = app_client
+    panel, browser = open_test_panel(console)
+
+    def bounds(model, name):
+        info = model.model_fields[name]
+        lo = next((m.ge for m in info.metadata if getattr(m, "ge", None) is not None), None)
+        gt = next((m.gt for m in info.metadata if getattr(m, "gt", None) is not None), None)
+        hi = next((m.le for m in info.metadata if getattr(m, "le", None) is not None), None)
+        return info.default, lo, gt, hi
+
+    default, lo, _, speed_max = bounds(StartTeaching, "speed_mm_min")
+    assert (panel.speed.value, panel.speed.min, panel.speed.max) == (default, lo, speed_max)
+    default, _, gt, hi = bounds(ExportRequest, "speed_mm_s")
+    step = panel.tcp_speed.step
+    assert panel.tcp_speed.value == default and panel.tcp_speed.max == hi
+    assert panel.tcp_speed.min == pytest.approx(gt + step)  # exclusive bound: one step in
+    default, lo, _, hi = bounds(ExportRequest, "travel_deg")
+    assert (panel.travel.value, panel.travel.min, panel.travel.max) == (default, lo, hi)
+    _, lo, _, hi = bounds(ToolModel, "number")
+    assert (panel.tool_number.min, panel.tool_number.max) == (lo, hi)
+    _, lo, _, hi = bounds(CellSetupModel, "approach_speed_mm_s")
+    assert (panel.approach_speed.min, panel.approach_speed.max) == (lo, hi)
+
+    # a speed beyond the model's range (a client can send any value; viser clamps the
+    # field, so the console's action is called as a forged message would call it):
+    # refused by the same model, naming the same field as REST, and nothing starts
+    from backend.operations import Invalid
+
+    with pytest.raises(Invalid, match="speed_mm_min"):
+        console.actions.start({"source": {"kind": "simulated"},
+                               "speed_mm_min": speed_max + 1.0})
+    rest = client.post("/api/teach/start", json={"speed_mm_min": speed_max + 1.0})
+    assert rest.status_code == 422 and "speed_mm_min" in str(rest.json()["detail"])
+    with pytest.raises(Invalid, match="source.recording.path"):
+        console.actions.start({"source": {"kind": "recording", "path": ""}})
+    assert client.get("/api/status").json()["state"] == "idle"
