@@ -89,7 +89,7 @@ class SimStage:
         r = self.encoder_resolution
         return np.round(self.true_position / r) * r if r > 0 else self.true_position
 
-    # -- the Stage protocol of core.sources ----------------------------------------
+    # -- the Stage protocol of core.teach.sources---------------------------------------
     def read_position(self) -> NDArray[np.float64]:
         """Encoder readout [sx, sy] (mm)."""
         return self.read_encoders()

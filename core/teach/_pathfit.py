@@ -1,4 +1,4 @@
-"""Compiled edge-preserving local linear fits for the path (private to core.path)."""
+"""Compiled edge-preserving local linear fits for the path (private to core.teach.path)."""
 
 from __future__ import annotations
 

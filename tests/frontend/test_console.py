@@ -229,7 +229,7 @@ def test_the_panel_edits_with_the_rest_models_ranges_and_its_start_is_validated_
     from backend.schemas import CellSetupModel, ExportRequest, StartTeaching, ToolModel
 
     client, console = app_client
-    panel, browser = open_test_panel(console)
+    panel, _browser = open_test_panel(console)
 
     def bounds(model, name):
         info = model.model_fields[name]
