@@ -59,7 +59,7 @@ class ConsoleBridge:
         if self.service.session is not None:  # the scene keeps the session's part
             return self.service.true_part
         if self.live is not None and self.settings.preview:
-            return self.live.true_part
+            return self.live.workpiece.true_part
         return None
 
     def calibration(self) -> Calibration:

@@ -75,7 +75,6 @@ class TeachingService:
         self.kind: str | None = None
         #: the simulated workpiece of the newest session (None for recordings, cameras)
         self.workpiece: Workpiece | None = None
-        self._true_part: TruePart | None = None
         self._spare: SensorProcess | None = None  # a simulated sensor process spawned ahead of use
         self._spare_lock = threading.Lock()
         self.warm = False  # keep a spare sensor process (warm_up)
@@ -111,11 +110,7 @@ class TeachingService:
     @property
     def true_part(self) -> TruePart | None:
         """The true shape of the newest session's part, where known (simulated)."""
-        if self.workpiece is None:
-            return None
-        if self._true_part is None:
-            self._true_part = self.workpiece.true_part()
-        return self._true_part
+        return None if self.workpiece is None else self.workpiece.true_part
 
     def _simulated(self, src: SimulatedSourceSpec, req: StartTeaching
                    ) -> tuple[Callable[[], FrameSource], Workpiece]:
@@ -174,7 +169,7 @@ class TeachingService:
                 session, workpiece = TeachingSession(self._source(req), config), None
             if self.preview is not None:  # the answer never waits for the preview
                 self.preview.stop(timeout=0.0)
-            self.workpiece, self._true_part = workpiece, None
+            self.workpiece = workpiece
             self.kind = req.source.kind
             session.on_end = self._session_ended
             self.session = session

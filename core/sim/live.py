@@ -15,7 +15,6 @@ from core.sim.openloop import open_loop_run
 from core.sim.workpieces import Workpiece
 from core.teach.preview import LatestFrames
 from core.teach.sources import Frame
-from core.teach.truth import TruePart
 
 
 class LiveSimulation:
@@ -35,19 +34,11 @@ class LiveSimulation:
         self._wake = threading.Event()
         self._watched_until = 0.0
         self._thread: threading.Thread | None = None
-        self._true_part: TruePart | None = None
 
     def watch(self, seconds: float = 5.0) -> None:
         """Someone looks at the preview: render for the next ``seconds``."""
         self._watched_until = max(self._watched_until, time.monotonic() + seconds)
         self._wake.set()
-
-    @property
-    def true_part(self) -> TruePart:
-        """The part's true shape as data for displays (computed once)."""
-        if self._true_part is None:
-            self._true_part = self.workpiece.true_part()
-        return self._true_part
 
     @property
     def watched(self) -> bool:

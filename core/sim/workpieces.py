@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -137,9 +138,10 @@ class Workpiece:
         return (transforms.apply(self.T_work_part, p_part),
                 transforms.rotate(self.T_work_part, n_part))
 
+    @cached_property
     def true_part(self) -> TruePart:
         """The part's true surface (grid of 1 mm, 12 mm either side of the seam) and seam
-        (vertices 0.5 mm apart) as data for displays."""
+        (vertices 0.5 mm apart) as data for displays (computed once per workpiece)."""
         verts, _ = self.surface_mesh(half_width=12.0, step=1.0)
         seam, _ = self.seam_truth(spacing=0.5)
         key = f"{self.name}/{self.seed}/{hashlib.sha1(self.T_work_part.tobytes()).hexdigest()}"

@@ -39,13 +39,13 @@ def test_sensor_frustum_at_the_calibrated_pose(server) -> None:
 def test_workpiece_surface_and_truth_follow_the_part(server) -> None:
     scene = SceneView(server)
     wp = make_workpiece("s_curve")
-    scene.set_workpiece(wp.true_part())
+    scene.set_workpiece(wp.true_part)
     mesh, truth = scene._surface
     seam, _ = wp.seam_truth(0.5)
     np.testing.assert_allclose(_mm(truth), seam, atol=1e-3)
-    scene.set_workpiece(wp.true_part())
+    scene.set_workpiece(wp.true_part)
     assert scene._surface[0] is mesh  # unchanged part: not re-sent
-    scene.set_workpiece(make_workpiece("flat").true_part())
+    scene.set_workpiece(make_workpiece("flat").true_part)
     assert scene._surface[0] is not mesh and mesh._impl.removed
     scene.set_workpiece(None)
     assert scene._surface == []
