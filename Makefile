@@ -1,10 +1,12 @@
 # make serve: create .venv, install, start the console on the simulated sensor
-# make test:  create .venv, install with the dev extra, run every test
+# make test:  create .venv, install with the dev and basler extras, run every test
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP_RUN := $(VENV)/.installed-run
 STAMP_DEV := $(VENV)/.installed-dev
+# the tests' extras: dev tools, and pylon (its camera emulation runs the camera tests)
+TEST_EXTRAS ?= dev,basler
 
 .PHONY: serve test lint bench clean
 
@@ -17,7 +19,7 @@ $(STAMP_RUN): pyproject.toml | $(PY)
 	touch $@
 
 $(STAMP_DEV): pyproject.toml | $(PY)
-	$(PY) -m pip install -e '.[dev]'
+	$(PY) -m pip install -e '.[$(TEST_EXTRAS)]'
 	touch $@ $(STAMP_RUN)
 
 serve: $(STAMP_RUN)

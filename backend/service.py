@@ -138,7 +138,8 @@ class TeachingService:
             return RecordingSource(folder)
         if isinstance(src, CameraSourceSpec):
             from core.formats.calibfile import load_calibration
-            from core.teach.camera_source import CameraSource, HarvestersGrabber
+            from core.camera.harvesters import HarvestersGrabber
+            from core.camera.source import CameraSource
 
             cal_path = self.calibration_file
             if not cal_path.is_file():

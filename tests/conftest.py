@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from functools import cache
 from pathlib import Path
 
@@ -10,6 +11,11 @@ import pytest
 from core.sim.render import RenderConfig, Renderer
 from core.sim.rig import SimRig, default_rig
 from core.sim.workpieces import make_workpiece
+from tests.needs import missing
+
+# pylon enumerates its camera emulation when this is set before its first enumeration (the
+# camera tests run a recording through the real SDK: core/camera/emulation.py)
+os.environ.setdefault("PYLON_CAMEMU", "1")
 
 #: test files kept in the repository (a clone in an empty folder passes its tests)
 DATA = Path(__file__).resolve().parent / "data"
@@ -54,3 +60,23 @@ def closed_loop_run(name: str, seed: int = 0):
     session = TeachingSession(SimulatedSource(wp, seed=seed))
     state = session.run()
     return wp, state, session
+
+
+@pytest.fixture(scope="session")
+def pylon():
+    """pypylon (the ``basler`` extra), with pylon's camera emulation enumerated."""
+    try:
+        from pypylon import pylon as sdk
+    except ImportError:
+        missing("pypylon is not installed (pip install -e '.[basler]')")
+    return sdk
+
+
+@pytest.fixture(scope="session")
+def camera_recording(tmp_path_factory) -> Path:
+    """A simulated recording long enough to track and fuse (96 frames of the S-curve)."""
+    from core.sim.record import record
+
+    out = tmp_path_factory.mktemp("camera") / "s_curve"
+    record(make_workpiece("s_curve"), out, frames=96, seed=3)
+    return out

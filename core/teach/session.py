@@ -25,7 +25,7 @@ from core.formats.calibfile import Calibration
 from core.formats.pathfile import Detection, ProcessedPath, RawPoints
 from core.geometry.stage import stage_xyz
 from core.teach.path import PathParams, process
-from core.teach.sources import Frame, FrameSource
+from core.teach.sources import Frame, FrameSource, SourceFailed
 from core.teach.tracking import PIController, TrackingParams, seam_offset
 from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
 from core.vision.groove import GrooveDetection, GrooveParams, detect_groove
@@ -117,7 +117,7 @@ class SessionState:
         return self.path.length_mm if self.path is not None else 0.0
 
 
-class SourceStalled(RuntimeError):
+class SourceStalled(SourceFailed):
     """The frame source stopped delivering images."""
 
 
@@ -223,10 +223,13 @@ class TeachingSession:
         try:
             if self.recorder is not None:
                 self.recorder.__enter__()
-            reason = w.loop()
+            try:
+                reason, state = w.loop(), "done"
+            except SourceFailed as exc:  # an error, but the path so far is kept
+                reason, state = str(exc), "error"
             self._publish(state="finishing", reason=reason)
             w.finish()
-            final = {"state": "done", "path": w.path, "reason": reason}
+            final = {"state": state, "path": w.path, "reason": reason}
         except Exception as exc:  # reported, never lost: the thread ends here
             where = f" (frame {w.current})" if w.current is not None else ""
             tb = traceback.extract_tb(exc.__traceback__)[-1]
@@ -325,6 +328,10 @@ class _Worker:
         self.frames += 1
         elapsed = time.monotonic() - self.t_start
         self.fps = self.frames / elapsed if elapsed > 0 else 0.0
+        if frame.lost:
+            self.dropped += frame.lost
+            self.problem = (f"{frame.lost} frame(s) lost before frame {frame.index} (the "
+                            "camera's frame counter jumped)")
         if frame.image is None:
             self._drop(f"frame {frame.index}: {frame.error or 'no image'}")
             self.s._publish(**self.counters())

@@ -1,11 +1,13 @@
 """Frame sources for the teaching engine: one interface for a recording replayed, a real
-camera (:mod:`core.teach.camera_source`) or the simulated sensor and stage
+camera (:mod:`core.camera.source`) or the simulated sensor and stage
 (:mod:`core.sim.source`, closed loop).
 
 A source delivers frames in capture order with the light that was on and the stage
 position at the exposure; a source that moves a stage takes velocity commands. A frame
 whose image could not be decoded arrives with ``image=None`` and an ``error`` (the
-session counts it and goes on); ``read()`` returns None at the end of the source.
+session counts it and goes on); ``read()`` returns None at the end of the source, and
+raises :class:`SourceFailed` when it cannot go on (a camera unplugged or silent): the
+session then ends in ``error`` with that reason and keeps the path taught so far.
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ from core.formats.recording import Recording
 class Frame:
     """One frame: ``index`` (capture order), ``t`` exposure instant (s), ``light`` "led"
     or "laser", ``stage`` [sx, sy] (mm, world frame) at ``t``, ``image`` H×W uint8/uint16
-    (None with ``error`` when it could not be read). Ground truth, where a simulator has
-    it, stays with the simulator (:class:`core.sim.source.SimulatedSource`)."""
+    (None with ``error`` when it could not be read); ``lost``: frames the source knows
+    were lost just before this one (a jump of a camera's frame counter). Ground truth,
+    where a simulator has it, stays with the simulator
+    (:class:`core.sim.source.SimulatedSource`)."""
 
     index: int
     t: float
@@ -35,6 +39,12 @@ class Frame:
     stage: NDArray[np.float64]
     image: np.ndarray | None
     error: str = ""
+    lost: int = 0
+
+
+class SourceFailed(RuntimeError):
+    """The source cannot go on; the message is the session's reason, for an operator
+    (what happened and what to check)."""
 
 
 class Stage(Protocol):
@@ -53,6 +63,16 @@ class Stage(Protocol):
 
     def stop(self) -> None:
         """Command zero velocity on every axis."""
+        ...
+
+
+class LatchingStage(Stage, Protocol):
+    """A stage whose controller latches its encoders on the camera's exposure signal: the
+    position of a frame is looked up by the camera's frame counter, not read after the
+    frame arrived (no transfer latency in the position)."""
+
+    def latched_position(self, frame_counter: int) -> NDArray[np.float64] | None:
+        """[sx, sy] (mm) latched at exposure number ``frame_counter``; None if unknown."""
         ...
 
 

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import core.teach.session as session_module
+from core.camera.source import CameraSource, Grabbed
 from core.formats.recording import Recording, RecordingWriter
 from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
-from core.teach.camera_source import CameraSource, Grabbed
 from core.teach.session import TeachConfig, TeachingSession
 from core.teach.sources import Frame, RecordingSource
 
@@ -129,22 +129,59 @@ def test_an_exception_in_the_vision_code_ends_the_session_with_the_reason(sample
         t.name == "seamteach-teach" for t in threading.enumerate())
 
 
-def test_a_source_that_stops_delivering_is_an_error(sample_dir):
-    _, cal = _sample_frames(sample_dir)
+def test_a_camera_that_stops_delivering_ends_the_session_with_the_reason(sample_dir):
+    frames, cal = _sample_frames(sample_dir)
 
-    class Silent:
+    class FewThenSilent:
+        name = "scripted camera"
+
+        def __init__(self):
+            self.items = [Grabbed(f.image, k, 10.0 + f.t, f.light, f.stage) for k, f in
+                          enumerate(frames)]
+            self.closed = False
+
         def grab(self, timeout_s):
+            if self.items:
+                return self.items.pop(0)
             time.sleep(min(timeout_s, 0.05))
             return None
 
         def close(self):
             self.closed = True
 
-    grabber = Silent()
-    src = CameraSource(grabber, cal, timeout_s=0.05)
-    st = TeachingSession(src, TeachConfig(source_timeout_s=0.5)).run()
-    assert st.state == "error" and "no image for" in st.reason
-    assert grabber.closed
+    grabber = FewThenSilent()
+    src = CameraSource(grabber, cal, timeout_s=0.05, waiting_for="a trigger on Line1")
+    st = TeachingSession(src).run()
+    assert st.state == "error" and grabber.closed
+    assert st.reason == ("no frame from scripted camera within 0.05 s (waiting for a trigger "
+                         "on Line1): is the camera streaming and its trigger wired?")
+    # the path taught before the camera fell silent is kept
+    replayed = TeachingSession(ListSource(frames, cal)).run()
+    assert st.raw_count == replayed.raw_count > 0
+    assert np.allclose(st.path.p, replayed.path.p)
+
+
+def test_a_source_that_delivers_only_broken_frames_is_an_error(sample_dir):
+    _, cal = _sample_frames(sample_dir)
+
+    class Broken:
+        name = "broken camera"
+
+        def __init__(self):
+            self.n = 0
+
+        def grab(self, timeout_s):
+            time.sleep(0.02)
+            self.n += 1
+            return Grabbed(None, self.n, None, error=f"frame {self.n} incomplete")
+
+        def close(self):
+            self.closed = True
+
+    grabber = Broken()
+    st = TeachingSession(CameraSource(grabber, cal), TeachConfig(source_timeout_s=0.3)).run()
+    assert st.state == "error" and "no image for" in st.reason and "incomplete" in st.reason
+    assert grabber.closed and st.dropped >= 10
 
 
 def test_out_of_order_frames_are_skipped_and_lights_come_from_the_frames(sample_dir):
@@ -182,30 +219,59 @@ def test_camera_source_frame_handling_without_hardware(sample_dir):
     frames, cal = _sample_frames(sample_dir)
 
     class Scripted:
+        name = "scripted"
+
         def __init__(self):
-            self.items = [Grabbed(f.image, 10.0 + f.t, 0x1 if f.light == "led" else 0x0,
-                                  f.stage) for f in frames]
-            self.items.insert(3, None)  # a timeout
-            self.items.insert(6, Grabbed(frames[0].image, 0.0, None))  # no line status
+            # counters start at 100; the camera lost counters 103 and 104 (frames 3, 4)
+            self.items = [Grabbed(f.image, 100 + k, 10.0 + f.t, f.light, f.stage)
+                          for k, f in enumerate(frames) if k not in (3, 4)]
+            self.items[4] = Grabbed(None, 100 + 6, 10.0 + frames[6].t,
+                                    error="frame 106 incomplete")
+            self.items[5] = Grabbed(frames[7].image, 107, 10.0 + frames[7].t, None)
             self.closed = False
 
         def grab(self, timeout_s):
-            return self.items.pop(0) if self.items else None
+            return self.items.pop(0)
 
         def close(self):
             self.closed = True
 
     grabber = Scripted()
     src = CameraSource(grabber, cal)
-    got = [src.read() for _ in range(len(frames) + 2)]
-    assert got[3].image is None and "no image within" in got[3].error
-    assert got[6].image is None and "line status" in got[6].error
+    got = [src.read() for _ in range(len(frames) - 2)]
+    assert [f.index for f in got] == [k for k in range(len(frames)) if k not in (3, 4)]
+    assert [f.lost for f in got] == [0, 0, 0, 2] + [0] * (len(got) - 4)
+    assert got[4].image is None and got[4].error == "frame 106 incomplete"
+    assert got[5].image is None and "no light signal" in got[5].error
     good = [f for f in got if f.image is not None]
-    assert [f.light for f in good] == [f.light for f in frames]
-    assert good[0].t == pytest.approx(0.0) and good[-1].t == pytest.approx(frames[-1].t)
-    assert np.allclose(good[4].stage, frames[4].stage)
+    # each frame keeps its own light across the gap: from the frame, not the parity
+    assert [f.light for f in good] == [frames[f.index].light for f in good]
+    assert all(f.t == pytest.approx(frames[f.index].t) for f in good)
+    assert np.allclose(good[3].stage, frames[good[3].index].stage)
     src.close()
     assert grabber.closed and src.read() is None
+
+
+def test_lost_frames_are_counted_by_the_session(sample_dir):
+    frames, cal = _sample_frames(sample_dir)
+    keep = [k for k in range(len(frames)) if k not in (5, 6, 7)]
+
+    class Gappy:
+        name = "gappy"
+
+        def __init__(self):
+            self.items = [Grabbed(frames[k].image, k, frames[k].t, frames[k].light,
+                                  frames[k].stage) for k in keep]
+
+        def grab(self, timeout_s):
+            return self.items.pop(0) if self.items else None
+
+        def close(self):
+            pass
+
+    st = TeachingSession(CameraSource(Gappy(), cal, timeout_s=0.01)).run()
+    assert st.frames == len(keep) and st.dropped == 3
+    assert st.led_frames == sum(frames[k].light == "led" for k in keep)
 
 
 def test_a_2000_frame_replay_runs_in_constant_memory(sample_dir, tmp_path):
@@ -254,8 +320,10 @@ def test_a_camera_source_steers_a_stage_through_the_stage_protocol(sample_dir):
     frames, cal = _sample_frames(sample_dir)
 
     class OneFrame:
+        name = "one frame"
+
         def grab(self, timeout_s):
-            return Grabbed(frames[0].image, 1.0, 0x1)
+            return Grabbed(frames[0].image, None, 1.0, "led")
 
         def close(self):
             pass

@@ -1,10 +1,10 @@
-"""The rule for a missing browser: skip on a developer's machine, fail under CI."""
+"""The rule for a missing browser or SDK: skip on a developer's machine, fail under CI."""
 
 from __future__ import annotations
 
 import pytest
 
-from tests.e2e.conftest import _missing
+from tests.needs import missing as _missing
 
 
 def test_missing_browser_fails_under_ci(monkeypatch) -> None:
