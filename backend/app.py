@@ -15,10 +15,12 @@ from fastapi import FastAPI, HTTPException, Request, Response
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
 
-from backend import api_cell, api_paths, api_teach, console_proxy, operations
+from backend import api_camera, api_cell, api_paths, api_teach, console_proxy, operations
+from backend.cameras import enable_emulation
 from backend.console_bridge import ConsoleBridge
 from backend.db import open_database, session_factory
 from backend.deps import Auth, ServiceDep, SettingsDep
+from backend.idle import IdleSensor
 from backend.schemas import CalibrationDocument, RecordingInfo
 from backend.service import TeachingService
 from backend.settings import Settings
@@ -69,13 +71,15 @@ def create_app(settings: Settings | None = None, *,
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         engine = open_database(settings.database)
         app.state.sessions = session_factory(engine)
-        live = LiveSimulation(make_workpiece(settings.workpiece, seed=settings.seed),
-                              fps=settings.fps, seed=settings.seed)
-        if settings.preview:
-            live.start()
+        enable_emulation(settings.camera_emulation)
+        live = IdleSensor(LiveSimulation(make_workpiece(settings.workpiece, seed=settings.seed),
+                                         fps=settings.fps, seed=settings.seed),
+                          enabled=settings.preview)
+        live.start()
         app.state.live = live
-        service = TeachingService(settings.data_dir, live if settings.preview else None,
-                                  settings.calibration_file)
+        service = TeachingService(settings.data_dir, live, settings.calibration_file,
+                                  camera_emulation=settings.camera_emulation,
+                                  gentl_producer=settings.gentl_producer)
         app.state.service = service
         if settings.warm_sensor:
             service.warm_up()
@@ -108,6 +112,7 @@ def create_app(settings: Settings | None = None, *,
     app.include_router(api_paths.router)
     app.include_router(api_paths.formats_router)
     app.include_router(api_cell.router)
+    app.include_router(api_camera.router)
     app.include_router(console_proxy.router)
     _system_routes(app)
     _error_handlers(app)
@@ -217,7 +222,7 @@ def _system_routes(app: FastAPI) -> None:
         live = request.app.state.live
         preview = live.latest.get()
         sensor = service.kind if st is not None and not st.finished else \
-            "simulated" if live.running else "none"
+            live.kind if live.running else "none"
         return {"status": "ok", "sensor": sensor,
                 "session_error": st.reason if st is not None and st.state == "error" else None,
                 "error": preview.error}
@@ -235,7 +240,9 @@ def _system_routes(app: FastAPI) -> None:
         state = live.latest.get()
         newest = max((f for f in (state.led, state.laser) if f is not None),
                      key=lambda f: f.index, default=None)
-        return {"workpiece": live.workpiece.name, "frames": state.frames,
+        return {"sensor": live.kind,
+                "workpiece": None if live.workpiece is None else live.workpiece.name,
+                "frames": state.frames,
                 "passes": state.passes, "error": state.error,
                 "session": None if st is None else {"state": st.state, "frames": st.frames},
                 "frame": None if newest is None else {

@@ -12,8 +12,11 @@ from typing import Any, Literal
 from pydantic import BaseModel, ValidationError
 from sqlalchemy.orm import sessionmaker
 
-from backend import operations, repository
+from backend import cameras, operations, repository
+from backend.idle import IdleSensor
 from backend.schemas import (
+    BaslerSourceSpec,
+    CameraList,
     CellSetupModel,
     CellSetupVersion,
     ExportPreview,
@@ -22,12 +25,11 @@ from backend.schemas import (
     StartTeaching,
     first_error,
 )
-from backend.service import TeachingService
+from backend.service import Busy, TeachingService, Unavailable
 from backend.settings import Settings
 from core.export import FORMATS, ExportResult
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import ProcessedPath
-from core.sim.live import LiveSimulation
 from core.sim.workpieces import WORKPIECES
 from core.teach.compare import Comparison
 from core.teach.preview import PreviewState
@@ -35,12 +37,12 @@ from core.teach.session import SessionState
 from core.teach.truth import TruePart
 
 _MODELS: dict[str, type[BaseModel]] = {"start": StartTeaching, "export": ExportRequest,
-                                       "cell": CellSetupModel}
+                                       "cell": CellSetupModel, "camera": BaslerSourceSpec}
 
 
 class ConsoleBridge:
     def __init__(self, settings: Settings, service: TeachingService, sessions: sessionmaker,
-                 live: LiveSimulation | None) -> None:
+                 live: IdleSensor | None) -> None:
         self.settings, self.service, self.sessions, self.live = settings, service, sessions, live
 
     # -- the engine ---------------------------------------------------------------
@@ -58,7 +60,7 @@ class ConsoleBridge:
     def workpiece(self) -> TruePart | None:
         if self.service.session is not None:  # the scene keeps the session's part
             return self.service.true_part
-        if self.live is not None and self.settings.preview:
+        if self.live is not None and self.settings.preview and self.live.workpiece is not None:
             return self.live.workpiece.true_part
         return None
 
@@ -68,7 +70,7 @@ class ConsoleBridge:
             return session.calibration
         return operations.calibration(self.settings.calibration_file)
 
-    def schema(self, model: Literal["start", "export", "cell"]) -> dict[str, Any]:
+    def schema(self, model: Literal["start", "export", "cell", "camera"]) -> dict[str, Any]:
         return _MODELS[model].model_json_schema()
 
     def start(self, request: Mapping[str, Any]) -> None:
@@ -88,6 +90,25 @@ class ConsoleBridge:
         """Ask the engine to stop and return at once (the worker ends the run; the
         console's thread is never held while it does)."""
         self.service.stop(timeout=0.0)
+
+    # -- cameras ------------------------------------------------------------------
+    def cameras(self) -> CameraList:
+        """The cameras pylon enumerates and the one selected (``GET /api/cameras``)."""
+        return cameras.cameras(self.service.selected_camera)
+
+    def select_camera(self, settings: Mapping[str, Any] | None) -> None:
+        """The idle preview's camera and its settings, validated as ``PUT /api/camera``
+        validates them (None: the simulated twin again)."""
+        spec = None
+        if settings is not None:
+            try:
+                spec = BaslerSourceSpec.model_validate({"kind": "basler", **settings})
+            except ValidationError as exc:
+                raise operations.Invalid(first_error(exc)) from None
+        try:
+            self.service.select_camera(spec, self.settings.fps)
+        except (Busy, Unavailable) as exc:
+            raise operations.Invalid(f"camera: {exc}") from None
 
     # -- choices ------------------------------------------------------------------
     def workpieces(self) -> list[str]:

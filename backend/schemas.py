@@ -140,18 +140,75 @@ class RecordingSourceSpec(BaseModel):
 
 
 class CameraSourceSpec(BaseModel):
+    """A GenICam camera through harvesters (experimental: never run against a camera);
+    the GenTL producer is the server's (``SEAMTEACH_GENTL_PRODUCER``), never a path a
+    client names (a producer is a library the server would load)."""
+
+    model_config = ConfigDict(extra="forbid")
+
     kind: Literal["camera"]
-    cti_file: str = Field(..., min_length=1, max_length=500,
-                          description="the GenTL producer (.cti) of the camera")
-    device: int = Field(0, ge=0, le=64)
+    device: int = Field(0, ge=0, le=64, description="index among the producer's devices")
+
+
+class BaslerSourceSpec(BaseModel):
+    """A Basler camera through pylon (``seamteach[basler]``); its exposures and gain are
+    also the idle preview's (``PUT /api/camera``)."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"kind": "basler", "serial": "0815-0000", "exposure_led_us": 2000,
+         "exposure_laser_us": 500, "gain_db": 0}]})
+
+    kind: Literal["basler"] = "basler"
+    serial: str | None = Field(None, pattern=r"^[A-Za-z0-9._-]{1,64}$",
+                               description="the camera's serial number (GET /api/cameras);"
+                                           " omitted: the first camera")
+    pixel_format: Literal["Mono8", "Mono12", "Mono16"] = "Mono8"
+    exposure_led_us: float = Field(2000.0, ge=10.0, le=1_000_000.0,
+                                   description="exposure of the LED frames (µs)")
+    exposure_laser_us: float = Field(500.0, ge=10.0, le=1_000_000.0,
+                                     description="exposure of the laser frames (µs)")
+    gain_db: float = Field(0.0, ge=0.0, le=48.0)
+    trigger: Literal["free_run", "hardware"] = Field(
+        "free_run", description="free run at the session's fps, or a frame per rising edge "
+        "on trigger_line (e.g. from the stage's encoder)")
+    trigger_line: Literal["Line1", "Line3", "Line4"] = "Line1"
+    lights: Literal["sequencer", "line_status"] = Field(
+        "sequencer", description="how each frame names its light: the camera's sequencer "
+        "set (LED on Line2, laser on Line3), or the LED's on signal wired into led_line")
+    led_line: int = Field(3, ge=1, le=4, description="line_status: the input line that is "
+                          "high while the LED is on")
+    timeout_s: float = Field(2.0, ge=0.1, le=60.0,
+                             description="a grab that waits longer ends the session")
+
+
+class CameraInfoModel(BaseModel):
+    """A camera pylon enumerates."""
+
+    model_config = ConfigDict(from_attributes=True, title="CameraInfo")
+
+    serial: str
+    model: str
+    vendor: str
+    name: str
+    device_class: str
+    emulated: bool = Field(..., description="pylon's camera emulation, not a camera")
+
+
+class CameraList(BaseModel):
+    available: bool = Field(..., description="the camera SDK (pypylon) can be used here")
+    reason: str = Field("", description="why not, when it cannot")
+    cameras: list[CameraInfoModel] = Field(default_factory=list)
+    selected: BaslerSourceSpec | None = Field(
+        None, description="the camera the idle preview shows (PUT /api/camera)")
 
 
 class StartTeaching(BaseModel):
     model_config = ConfigDict(json_schema_extra={"examples": [
         {"source": {"kind": "simulated", "workpiece": "s_curve"}, "speed_mm_min": 2300}]})
 
-    source: Annotated[SimulatedSourceSpec | RecordingSourceSpec | CameraSourceSpec,
-                      Field(discriminator="kind")] = Field(default_factory=SimulatedSourceSpec)
+    source: Annotated[
+        SimulatedSourceSpec | RecordingSourceSpec | BaslerSourceSpec | CameraSourceSpec,
+        Field(discriminator="kind")] = Field(default_factory=SimulatedSourceSpec)
     speed_mm_min: float = Field(2300.0, ge=100.0, le=20000.0)
     fps: float = Field(30.0, ge=1.0, le=200.0)
     kp: float = Field(100.0, ge=0.0, le=10000.0, description="(mm/min) per mm")

@@ -8,7 +8,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from backend import cameras
 from backend.schemas import (
+    BaslerSourceSpec,
     CameraSourceSpec,
     RecordingSourceSpec,
     SimulatedSourceSpec,
@@ -64,14 +66,18 @@ def relative_message(message: str, root: Path) -> str:
 
 class TeachingService:
     def __init__(self, data_dir: Path, preview: Any = None,
-                 calibration_file: Path | None = None) -> None:
+                 calibration_file: Path | None = None, *, camera_emulation: Path | None = None,
+                 gentl_producer: Path | None = None) -> None:
         self.data_dir = data_dir
         self.calibration_file = calibration_file or data_dir / "calibration.json"
         self.preview = preview  # the idle live view, paused while a session runs
+        #: the recording pylon's camera emulation plays (None: the emulation is refused)
+        self.camera_emulation = camera_emulation
+        self.gentl_producer = gentl_producer
         self._lock = threading.Lock()
         self.session: TeachingSession | None = None
         self.generation = 0  # counts sessions (clients notice a new one)
-        #: the source kind of the newest session ("simulated", "recording", "camera")
+        #: the source kind of the newest session ("simulated", "recording", "basler", …)
         self.kind: str | None = None
         #: the simulated workpiece of the newest session (None for recordings, cameras)
         self.workpiece: Workpiece | None = None
@@ -128,6 +134,52 @@ class TeachingService:
 
         return open_sensor, workpiece
 
+    def _basler(self, src: BaslerSourceSpec, req: StartTeaching) -> Callable[[], FrameSource]:
+        """An opener of a Basler camera the session calls in its worker thread, once the
+        idle preview has released the camera; what can be checked at once is checked
+        here (the answer names it)."""
+        try:
+            cameras.check(src, emulation=self.camera_emulation,
+                          calibration_file=self.calibration_file)
+        except cameras.CameraUnavailable as exc:
+            raise Unavailable(str(exc)) from None
+
+        def open_camera() -> FrameSource:
+            if self.preview is not None:
+                self.preview.stop(timeout=5.0)  # the preview's worker closes the camera
+            return cameras.open_camera(src, fps=req.fps, speed_mm_min=req.speed_mm_min,
+                                       emulation=self.camera_emulation,
+                                       calibration_file=self.calibration_file)
+
+        return open_camera
+
+    def select_camera(self, spec: BaslerSourceSpec | None, fps: float) -> None:
+        """The camera the idle preview shows, with its exposures and gain (None: the
+        simulated twin); refused while a session runs (its camera is in use)."""
+        session = self.session
+        if session is not None and not session.snapshot().finished:
+            raise Busy("a teaching session is running: camera settings change while idle")
+        if self.preview is None:
+            raise Unavailable("this server has no idle preview")
+        self.preview.select(spec, lambda s: self.camera_preview(s, fps))
+
+    @property
+    def selected_camera(self) -> BaslerSourceSpec | None:
+        return getattr(self.preview, "selected", None)
+
+    def camera_preview(self, spec: BaslerSourceSpec, fps: float) -> Any:
+        """The idle live picture of ``spec``'s camera (checked at once)."""
+        from core.camera.preview import CameraPreview
+
+        try:
+            info = cameras.check(spec, emulation=self.camera_emulation,
+                                 calibration_file=self.calibration_file)
+        except cameras.CameraUnavailable as exc:
+            raise Unavailable(str(exc)) from None
+        return CameraPreview(lambda: cameras.open_camera(
+            spec, fps=fps, speed_mm_min=0.0, emulation=self.camera_emulation,
+            calibration_file=self.calibration_file, loop=True), f"{info.model} ({info.serial})")
+
     def _source(self, req: StartTeaching) -> FrameSource:
         """A recording or camera source, opened here."""
         src = req.source
@@ -137,16 +189,19 @@ class TeachingService:
                 raise NotFound(f"no recording at {src.path!r}")
             return RecordingSource(folder)
         if isinstance(src, CameraSourceSpec):
-            from core.formats.calibfile import load_calibration
             from core.camera.harvesters import HarvestersGrabber
             from core.camera.source import CameraSource
+            from core.formats.calibfile import load_calibration
 
             cal_path = self.calibration_file
             if not cal_path.is_file():
                 raise Unavailable("a camera needs the sensor's calibration.json in the data "
                                   "folder (PUT /api/calibration)")
+            if self.gentl_producer is None:
+                raise Unavailable("a GenICam camera needs the server's GenTL producer: set "
+                                  "SEAMTEACH_GENTL_PRODUCER to its .cti file")
             try:
-                grabber = HarvestersGrabber(src.cti_file, src.device)
+                grabber = HarvestersGrabber(str(self.gentl_producer), src.device)
             except Exception as exc:  # no harvesters, no producer, no camera
                 raise Unavailable(f"camera: {exc}") from None
             return CameraSource(grabber, load_calibration(cal_path), fps=req.fps,
@@ -166,6 +221,10 @@ class TeachingService:
                 opener, workpiece = self._simulated(req.source, req)
                 session = TeachingSession(config=config, opener=opener,
                                           name=f"simulated {workpiece.name}")
+            elif isinstance(req.source, BaslerSourceSpec):
+                session = TeachingSession(config=config, opener=self._basler(req.source, req),
+                                          name="Basler camera")
+                workpiece = None
             else:
                 session, workpiece = TeachingSession(self._source(req), config), None
             if self.preview is not None:  # the answer never waits for the preview

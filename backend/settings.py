@@ -29,6 +29,12 @@ class Settings(BaseSettings):
     #: keep a simulated sensor process spawned ahead of use (a start answers at once
     #: and runs within about a second)
     warm_sensor: bool = True
+    #: a recording folder pylon's camera emulation plays (tests and demos): the emulated
+    #: Basler camera then streams its frames, their lights and stage positions from its
+    #: frames.jsonl (core/camera/emulation.py); unset, the emulation is not enumerated
+    camera_emulation: Path | None = None
+    #: the GenTL producer (.cti) of a GenICam camera (the experimental "camera" source)
+    gentl_producer: Path | None = None
     #: browser origins besides the server's own that may use the console and mutate
     allowed_origins: list[str] = Field(default_factory=list)
 

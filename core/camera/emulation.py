@@ -63,22 +63,27 @@ class PlaybackStage:
 
 class PlaybackGrabber:
     """An emulated camera's grabber with each frame's light and time stamp from the
-    recording (by the frame counter); frames past the recording's end carry no image."""
+    recording (by the frame counter); frames past the recording's end carry no image, or,
+    with ``loop`` (a preview), the recording starts over (as the emulation does)."""
 
-    def __init__(self, inner: BaslerGrabber, recording: Recording, folder: Path) -> None:
-        self.inner, self.recording, self._folder = inner, recording, folder
+    def __init__(self, inner: BaslerGrabber, recording: Recording, folder: Path,
+                 loop: bool = False) -> None:
+        self.inner, self.recording, self._folder, self.loop = inner, recording, folder, loop
         self.name = f"{inner.name} playing {recording.path.name}"
+        frames = recording.frames
+        self._period = frames[-1].t - frames[0].t + 1.0 / recording.fps
 
     def grab(self, timeout_s: float) -> Grabbed | None:
         g = self.inner.grab(timeout_s)
         if g is None or g.frame_counter is None:
             return g
         n = len(self.recording)
-        if g.frame_counter >= n:
+        passes, k = divmod(g.frame_counter, n)
+        if passes and not self.loop:
             return replace(g, image=None, error=f"frame {g.frame_counter}: past the end of "
                            f"the recording ({n} frames)")
-        info = self.recording.frames[g.frame_counter]
-        return replace(g, light=info.light, timestamp_s=info.t)
+        info = self.recording.frames[k]
+        return replace(g, light=info.light, timestamp_s=info.t + passes * self._period)
 
     def close(self) -> None:
         try:
@@ -96,12 +101,13 @@ def image_folder(recording: Recording) -> Path:
     return folder
 
 
-def playback(recording: Recording, options: BaslerOptions, *, live: bool = False
-             ) -> tuple[PlaybackGrabber, PlaybackStage]:
+def playback(recording: Recording, options: BaslerOptions, *, live: bool = False,
+             loop: bool = False) -> tuple[PlaybackGrabber, PlaybackStage]:
     """Open the emulated camera ``options.serial`` (or the first emulated one) playing
     ``recording``: the grabber and the stage that replays the recorded positions.
     ``live``: the emulation paces frames at ``options.frame_rate`` (else as fast as it
-    decodes). Refuses a device that is not pylon's emulation."""
+    decodes); ``loop``: play it over and over (a preview). Refuses a device that is not
+    pylon's emulation."""
     folder = image_folder(recording)
 
     def prepare(camera: Any) -> None:
@@ -120,7 +126,7 @@ def playback(recording: Recording, options: BaslerOptions, *, live: bool = False
     except BaseException:
         shutil.rmtree(folder, ignore_errors=True)
         raise
-    return PlaybackGrabber(grabber, recording, folder), PlaybackStage(recording)
+    return PlaybackGrabber(grabber, recording, folder, loop), PlaybackStage(recording)
 
 
 def _first_emulated() -> str | None:

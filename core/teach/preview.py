@@ -4,6 +4,7 @@ never block the writer (a slow viewer skips frames, it never builds a backlog)."
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass
 
 from core.teach.sources import Frame
@@ -43,3 +44,70 @@ class LatestFrames:
     def get(self) -> PreviewState:
         with self._lock:
             return self._state
+
+
+class WatchedPreview:
+    """A worker thread that runs only while someone watches: :meth:`watch` keeps it
+    capturing for a few seconds; unwatched it sleeps (an idle server costs nothing, and a
+    camera is released). Subclasses implement :meth:`_run`, calling
+    :meth:`_wait_for_watchers` between frames and ending when ``_stop`` is set."""
+
+    #: what the preview shows, for status displays ("simulated", "basler")
+    kind = "none"
+
+    def __init__(self) -> None:
+        self.latest = LatestFrames()
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._watched_until = 0.0
+        self._thread: threading.Thread | None = None
+
+    def watch(self, seconds: float = 5.0) -> None:
+        """Someone looks at the preview: capture for the next ``seconds``."""
+        self._watched_until = max(self._watched_until, time.monotonic() + seconds)
+        self._wake.set()
+
+    @property
+    def watched(self) -> bool:
+        return time.monotonic() < self._watched_until
+
+    def _wait_for_watchers(self) -> float:
+        """Sleep while nobody watches; the seconds slept."""
+        slept = 0.0
+        while not self.watched and not self._stop.is_set():
+            self._idle()
+            self._wake.clear()
+            t0 = time.monotonic()
+            self._wake.wait(0.5)
+            slept += time.monotonic() - t0
+        return slept
+
+    def _idle(self) -> None:
+        """Called while nobody watches (a camera preview releases its camera)."""
+
+    def start(self) -> None:
+        if self._thread is not None and self._thread.is_alive():
+            if not self._stop.is_set():
+                return  # running
+            self._thread.join(5.0)  # asked to stop without waiting: let it end first
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=f"seamteach-{self.kind}",
+                                        daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Ask the worker to stop and wait up to ``timeout`` s for it (0: return at once;
+        :meth:`start` waits for a worker still ending)."""
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            if not self._thread.is_alive():
+                self._thread = None
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def _run(self) -> None:
+        raise NotImplementedError
