@@ -193,13 +193,13 @@ class TeachingService:
             from core.camera.source import CameraSource
             from core.formats.calibfile import load_calibration
 
+            if self.gentl_producer is None:
+                raise Unavailable("a GenICam camera needs the server's GenTL producer: set "
+                                  "SEAMTEACH_GENTL_PRODUCER to its .cti file")
             cal_path = self.calibration_file
             if not cal_path.is_file():
                 raise Unavailable("a camera needs the sensor's calibration.json in the data "
                                   "folder (PUT /api/calibration)")
-            if self.gentl_producer is None:
-                raise Unavailable("a GenICam camera needs the server's GenTL producer: set "
-                                  "SEAMTEACH_GENTL_PRODUCER to its .cti file")
             try:
                 grabber = HarvestersGrabber(str(self.gentl_producer), src.device)
             except Exception as exc:  # no harvesters, no producer, no camera

@@ -19,7 +19,7 @@ from core.teach.truth import TruePart
 
 #: the request models whose fields the console edits (their JSON schemas give the
 #: defaults and ranges: ``POST /api/teach/start``, the export options, ``PUT /api/cell``)
-Model = Literal["start", "export", "cell"]
+Model = Literal["start", "export", "cell", "camera"]
 
 
 class SavedPath(Protocol):
@@ -80,6 +80,16 @@ class ConsoleActions(Protocol):
     def stop(self) -> None: ...
 
     # -- choices ------------------------------------------------------------------
+    def cameras(self) -> Any:
+        """The cameras found (``.cameras``: serial, model, emulated), ``.reason`` when
+        none can be, and the ``.selected`` camera's settings (``GET /api/cameras``)."""
+        ...
+
+    def select_camera(self, settings: Mapping[str, Any] | None) -> None:
+        """Show this camera (serial, exposures, gain) in the idle preview; None: the
+        simulated twin. Refused while a session runs."""
+        ...
+
     def workpieces(self) -> list[str]: ...
 
     def recordings(self) -> list[str]: ...

@@ -333,7 +333,7 @@ class Console:
         panel.sync(st)
         panel.set_text(panel.headline, "headline", headline(st, generation))
         preview = not live and self.previewing
-        note = "  \n*images: the idle sensor (simulated preview)*" if preview else \
+        note = "  \n*images: the idle sensor (live preview)*" if preview else \
             "  \n*images: the session's last frames*" if st is not None and st.finished \
             else ""
         chunks = self.scene.live.ordered()

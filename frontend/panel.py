@@ -28,7 +28,9 @@ from frontend.fields import number_field
 from frontend.scene import LAYERS, SceneView, legend_html
 
 NONE = "(none)"
-SOURCES = ("simulated", "recording", "camera")
+SOURCES = ("simulated", "recording", "basler", "camera")
+#: the camera settings the panel edits (the fields of ``PUT /api/camera``)
+CAMERA_FIELDS = ("exposure_led_us", "exposure_laser_us", "gain_db")
 _UPLOT_SCALES: dict[str, Any] = {"x": {"time": False, "auto": True}, "y": {"auto": True}}
 #: the fastest each live element of a panel is sent (s): the state, the hint and the
 #: buttons go at once; the LED image ~6/s, the figures, the laser image and the plot less
@@ -107,9 +109,17 @@ class Panel:
                 if current is not None and current.name in pieces else pieces[0])
             self.recording = gui.add_dropdown("Recording", self._recording_options(),
                                               visible=False)
-            self.cti = gui.add_text("GenTL producer (.cti)", "", visible=False)
-            self.device = number_field(gui, "Camera index", start, "source.device", 1,
-                                       visible=False)
+            camera = actions.schema("camera")
+            self.camera = gui.add_dropdown("Camera", (NONE,), visible=False)
+            self.exposure_led = number_field(gui, "LED exposure (µs)", camera,
+                                             "exposure_led_us", 10.0, visible=False)
+            self.exposure_laser = number_field(gui, "Laser exposure (µs)", camera,
+                                               "exposure_laser_us", 10.0, visible=False)
+            self.gain = number_field(gui, "Gain (dB)", camera, "gain_db", 0.1, visible=False)
+            self.camera_note = gui.add_markdown("", visible=False)
+            self._cameras: dict[str, str] = {}  # dropdown label → serial
+            self.device = number_field(gui, "GenICam device (experimental)", start,
+                                       "source.device", 1, visible=False)
             self.speed = number_field(gui, "Speed (mm/min)", start, "speed_mm_min", 10.0)
             self.start = gui.add_button("Start teaching", color="green", icon="player-play")
             self.stop = gui.add_button("Stop", color="red", icon="player-stop", disabled=True)
@@ -177,6 +187,8 @@ class Panel:
 
         self.source.on_update(self._guard(self.on_source))
         self.workpiece.on_update(self._guard(self.on_source))
+        for widget in (self.camera, self.exposure_led, self.exposure_laser, self.gain):
+            widget.on_update(self._guard(self.on_camera))
         self.start.on_click(self._guard(self.on_start))
         self.stop.on_click(self._guard(self.on_stop))
         self.save.on_click(self._guard(self.on_save))
@@ -321,10 +333,48 @@ class Panel:
         kind = self.source.value
         self.workpiece.visible = kind == "simulated"
         self.recording.visible = kind == "recording"
-        self.cti.visible = self.device.visible = kind == "camera"
+        self.device.visible = kind == "camera"
+        basler = kind == "basler"
+        for widget in (self.camera, self.exposure_led, self.exposure_laser, self.gain,
+                       self.camera_note):
+            widget.visible = basler
         if kind == "recording":
             self.recording.options = self._recording_options()
+        if basler:
+            self._list_cameras()
+            if self._cameras:
+                self.actions.select_camera(self.camera_settings())
+        elif self.actions.cameras().selected is not None:
+            self.actions.select_camera(None)  # the simulated twin again
         self.released = True  # setting up the next job: the idle sensor again
+
+    def _list_cameras(self) -> None:
+        """The camera dropdown from what the server enumerates now (serial and model)."""
+        found = self.actions.cameras()
+        self._cameras = {f"{c.model} {c.serial}" + (" (emulation)" if c.emulated else ""):
+                         c.serial for c in found.cameras}
+        options = tuple(self._cameras) or (NONE,)
+        self.camera.options = options
+        selected = found.selected.serial if found.selected is not None else None
+        self.camera.value = next((label for label, serial in self._cameras.items()
+                                  if serial == selected), options[0])
+        self.camera_note.content = "" if self._cameras else \
+            f"*no camera: {found.reason or 'pylon enumerates none'}*"
+
+    def camera_settings(self) -> dict[str, Any]:
+        """The camera and its exposures and gain as ``PUT /api/camera`` takes them."""
+        serial = self._cameras.get(self.camera.value)
+        if serial is None:
+            raise ValueError("camera: no Basler camera found")
+        return {"serial": serial, "exposure_led_us": float(self.exposure_led.value),
+                "exposure_laser_us": float(self.exposure_laser.value),
+                "gain_db": float(self.gain.value)}
+
+    def on_camera(self, _: viser.GuiEvent) -> None:
+        """A camera setting changed (idle only): the preview shows it at once."""
+        if self.source.value == "basler" and self._cameras:
+            self.actions.select_camera(self.camera_settings())
+            self.released = True
 
     def source_request(self, kind: str) -> dict[str, Any]:
         """The source as ``POST /api/teach/start`` takes it."""
@@ -332,7 +382,9 @@ class Panel:
             return {"kind": kind, "workpiece": self.workpiece.value}
         if kind == "recording":
             return {"kind": kind, "path": self.recording.value}
-        return {"kind": kind, "cti_file": self.cti.value, "device": int(self.device.value)}
+        if kind == "basler":
+            return {"kind": kind, **self.camera_settings()}
+        return {"kind": kind, "device": int(self.device.value)}
 
     def on_start(self, event: viser.GuiEvent) -> None:
         kind = self.source.value
@@ -528,8 +580,8 @@ class Panel:
         running = st is not None and not st.finished
         self.start.disabled = running
         self.stop.disabled = not running
-        for widget in (self.source, self.workpiece, self.recording, self.cti, self.device,
-                       self.speed):
+        for widget in (self.source, self.workpiece, self.recording, self.device, self.speed,
+                       self.camera, self.exposure_led, self.exposure_laser, self.gain):
             widget.disabled = running
         # (disabled again once these points are saved; new points enable it)
         self._last_raw = st.raw if st is not None else None

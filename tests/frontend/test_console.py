@@ -153,8 +153,8 @@ def test_panel_errors_become_notifications(app_client) -> None:
     assert not panel.start.disabled  # a failed start leaves the button usable
     panel.source.value = "camera"
     panel.on_source(event)
-    assert not panel.run(panel.on_start, event)  # no camera on this machine
-    assert "camera" in event.client.errors[-1]
+    assert not panel.run(panel.on_start, event)  # no GenTL producer on this server
+    assert "GENTL_PRODUCER" in event.client.errors[-1]
     panel.source.value = "simulated"
     panel.on_source(event)
     panel.speed.value = 2300.0
@@ -264,3 +264,47 @@ def test_the_panel_edits_with_the_rest_models_ranges_and_its_start_is_validated_
     with pytest.raises(Invalid, match="source.recording.path"):
         console.actions.start({"source": {"kind": "recording", "path": ""}})
     assert client.get("/api/status").json()["state"] == "idle"
+
+
+def test_the_console_teaches_on_the_emulated_basler_camera_as_the_replay_does(
+        pylon, camera_recording, tmp_path) -> None:
+    from backend.cli import app as cli
+    from typer.testing import CliRunner
+
+    settings = make_settings(tmp_path, viser_enabled=True, viser_port=free_port(),
+                             camera_emulation=camera_recording, preview=True)
+    with TestClient(create_app(settings)) as client:
+        console = client.app.state.console
+        panel, browser = open_test_panel(console)
+        event = FakeEvent(client=browser)
+        panel.source.value = "basler"
+        assert panel.run(panel.on_source, event), browser.errors
+        assert panel.camera.visible and panel.gain.visible
+        assert panel.camera.value == "Emulation 0815-0000 (emulation)"
+        # the exposures and gain edited while idle go to the camera the preview shows
+        panel.gain.value = 4.0
+        assert panel.run(panel.on_camera, event), browser.errors
+        selected = client.get("/api/cameras").json()["selected"]
+        assert selected["serial"] == "0815-0000" and selected["gain_db"] == 4.0
+        _refresh_until(console, lambda: console.previewing and
+                       client.get("/api/live").json()["frames"] >= 2)
+        assert client.get("/api/live").json()["sensor"] == "basler"
+        panel.gain.value = 99.0  # out of the model's range: refused, naming the field
+        assert not panel.run(panel.on_camera, event)
+        assert "gain_db" in browser.errors[-1]
+        panel.gain.value = 4.0
+        assert panel.run(panel.on_start, event), browser.errors
+        console.refresh()
+        assert panel.gain.disabled and panel.camera.disabled  # editable while idle only
+        st = wait_state(client, ("done", "error"))
+        assert st["state"] == "done", st
+        assert st["source"].startswith("Basler Emulation (0815-0000) playing")
+        doc = client.get("/api/teach/current").json()
+    out = tmp_path / "replayed.json"
+    assert CliRunner().invoke(cli, ["replay", str(camera_recording), "--out",
+                                    str(out)]).exit_code == 0
+    import json
+
+    ref = np.array([p["p"] for p in json.loads(out.read_text())["points"]])
+    got = np.array([p["p"] for p in doc["points"]])
+    assert got.shape == ref.shape and float(np.linalg.norm(got - ref, axis=1).max()) < 0.001
