@@ -45,6 +45,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/console.py
 	$(PY) bench/export.py
 	$(PY) bench/api_heavy.py
+	$(PY) bench/camera.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

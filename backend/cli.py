@@ -107,6 +107,34 @@ def check(recording: Annotated[Path, typer.Argument(help="Recording folder.")]) 
 
 
 @app.command()
+def cameras(
+    emulation: Annotated[bool, typer.Option(help="Also list pylon's camera emulation.")]
+    = False,
+) -> None:
+    """The Basler cameras pylon enumerates (serial, model), as GET /api/cameras lists them."""
+    import os
+
+    from rich.table import Table
+
+    from backend.cameras import cameras as camera_list
+
+    if emulation:
+        os.environ.setdefault("PYLON_CAMEMU", "1")
+    found = camera_list()
+    if not found.available:
+        console.print(f"[red]no camera SDK:[/] {found.reason}")
+        raise typer.Exit(1)
+    table = Table(title="Basler cameras")
+    for column in ("serial", "model", "name", "interface"):
+        table.add_column(column)
+    for c in found.cameras:
+        table.add_row(c.serial, c.model, c.name, c.device_class)
+    Console().print(table)
+    if not found.cameras:
+        console.print("no camera found (connected, powered, not open in another program?)")
+
+
+@app.command()
 def serve(
     host: Annotated[str | None, typer.Option(help="Address to bind (default 127.0.0.1).")]
     = None,

@@ -18,6 +18,10 @@ active set is sent as the ``SequencerSetActive`` chunk of each frame. A camera w
 sequencer sets do not hold the line source refuses at open (the reason names the
 parameter): wire the lights with an external toggle instead and use the ``line_status``
 scheme (the LED's *on* signal back into an input line, sent as ``LineStatusAll``).
+
+pylon arms its grab timeouts with POSIX timers and signals: a process that installs its own
+``SIGALRM`` handler (pytest-timeout's signal method did) was seen to make a grab wait
+forever instead of timing out. The server installs none.
 """
 
 from __future__ import annotations

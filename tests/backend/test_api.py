@@ -126,7 +126,9 @@ def test_a_session_error_leaves_the_server_healthy(client, tmp_path, sample_dir)
     ({"speed_mm_min": 5}, "speed_mm_min"),
     ({"fps": 0}, "fps"),
     ({"source": {"kind": "simulated", "workpiece": "cube"}}, "workpiece"),
-    ({"source": {"kind": "camera"}}, "source"),
+    ({"source": {"kind": "camera", "cti_file": "x.cti"}}, "cti_file"),
+    ({"source": {"kind": "basler", "exposure_led_us": 1}}, "exposure_led_us"),
+    ({"source": {"kind": "basler", "trigger": "sometimes"}}, "trigger"),
     ({"kp": -1}, "kp"),
 ])
 def test_bad_start_requests_name_the_field(client, body, field):

@@ -142,3 +142,24 @@ def test_camera_changes_need_the_token(pylon, camera_recording, tmp_path) -> Non
         assert c.put("/api/camera", json={"gain_db": 2}).status_code == 401
         assert c.delete("/api/camera").status_code == 401
         assert c.get("/api/cameras").status_code == 200
+
+
+def test_without_the_sdk_the_list_says_why_and_a_start_is_refused(monkeypatch, tmp_path):
+    import backend.cameras
+
+    monkeypatch.setattr(backend.cameras, "sdk_problem",
+                        lambda: "pypylon is not installed: pip install 'seamteach[basler]'")
+    with TestClient(create_app(make_settings(tmp_path))) as c:
+        body = c.get("/api/cameras").json()
+        assert body == {"available": False, "cameras": [], "selected": None,
+                        "reason": "pypylon is not installed: pip install 'seamteach[basler]'"}
+        r = c.post("/api/teach/start", json={"source": {"kind": "basler"}})
+        assert r.status_code == 409 and "pip install 'seamteach[basler]'" in r.json()["detail"]
+        r = c.put("/api/camera", json={})
+        assert r.status_code == 409 and r.json()["detail"].startswith("camera: pypylon")
+
+
+def test_the_cli_lists_the_cameras(pylon) -> None:
+    result = CliRunner().invoke(cli, ["cameras", "--emulation"])
+    assert result.exit_code == 0, result.output
+    assert "0815-0000" in result.output and "Emulation" in result.output

@@ -268,8 +268,9 @@ def test_the_panel_edits_with_the_rest_models_ranges_and_its_start_is_validated_
 
 def test_the_console_teaches_on_the_emulated_basler_camera_as_the_replay_does(
         pylon, camera_recording, tmp_path) -> None:
-    from backend.cli import app as cli
     from typer.testing import CliRunner
+
+    from backend.cli import app as cli
 
     settings = make_settings(tmp_path, viser_enabled=True, viser_port=free_port(),
                              camera_emulation=camera_recording, preview=True)

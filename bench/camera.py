@@ -1,0 +1,129 @@
+"""A session through a real camera SDK: pylon's camera emulation playing a recording
+(``core/camera/emulation.py``) against the replay of the same recording in the same run,
+as frames per second and latency (medians of 3 runs each).
+
+Latency: from the moment the source hands a frame to the session (the grab result
+returned by pylon; the frame read from disk for the replay) to the moment the session
+publishes the fused seam points of that LED frame. It includes the pairing window (an LED
+frame waits for the laser frames of the next 3.5 frame periods), so it is bounded below by
+that wait in wall-clock time: unpaced runs go as fast as frames decode, the paced run
+streams at the recording's frame rate as a camera does.
+
+    python bench/camera.py [--recording DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from core.camera.basler import BaslerOptions
+from core.camera.emulation import playback
+from core.camera.source import CameraSource
+from core.formats.recording import Recording
+from core.sim.record import record
+from core.sim.workpieces import make_workpiece
+from core.teach.session import TeachingSession
+from core.teach.sources import RecordingSource
+
+
+class Timed:
+    """A frame source that notes when it handed each frame over (host clock)."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner, self.handed = inner, {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def read(self):
+        frame = self.inner.read()
+        if frame is not None:
+            self.handed[frame.index] = time.perf_counter()
+        return frame
+
+
+def _run(source: Any) -> tuple[float, list[float], int]:
+    """(frames/s, latencies in ms, frames) of one session over ``source``."""
+    timed = Timed(source)
+    session = TeachingSession(timed)
+    published: dict[int, float] = {}
+
+    done = threading.Event()
+
+    def watch() -> None:
+        seen = 0
+        while True:
+            ended = done.is_set()
+            raw = session.snapshot().raw
+            now = time.perf_counter()
+            for chunk in raw[seen:]:
+                published.setdefault(int(chunk.frame[0]), now)
+            seen = len(raw)
+            if ended:
+                return
+            time.sleep(0.0005)
+
+    t0 = time.perf_counter()
+    session.start()
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    session.join()
+    elapsed = time.perf_counter() - t0
+    done.set()
+    watcher.join()
+    st = session.snapshot()
+    assert st.state == "done", st.reason
+    lat = [1e3 * (published[k] - timed.handed[k]) for k in published if k in timed.handed]
+    return st.frames / elapsed, lat, st.frames
+
+
+def _camera(rec: Recording, live: bool) -> CameraSource:
+    grabber, stage = playback(rec, BaslerOptions(frame_rate=rec.fps), live=live)
+    return CameraSource(grabber, rec.calibration, stage=stage, fps=rec.fps)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--recording", type=Path, default=None,
+                    help="recording to play (default: one recorded here, the S-curve)")
+    ap.add_argument("--runs", type=int, default=3)
+    args = ap.parse_args()
+    os.environ.setdefault("PYLON_CAMEMU", "1")  # (before pylon's first enumeration)
+    cv2.setNumThreads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        rec_dir = args.recording
+        if rec_dir is None:
+            rec_dir = Path(tmp) / "rec"
+            record(make_workpiece("s_curve"), rec_dir, frames=150, seed=1)
+        rec = Recording.open(rec_dir)
+        print(f"recording: {len(rec)} frames of {rec.image_size[0]}×{rec.image_size[1]} "
+              f"at {rec.fps:g} fps; {args.runs} runs each, medians")
+        rows = []
+        for name, make in (("replay (frames from disk)", lambda: RecordingSource(rec_dir)),
+                           ("emulated Basler, unpaced", lambda: _camera(rec, live=False)),
+                           (f"emulated Basler, paced {rec.fps:g} fps",
+                            lambda: _camera(rec, live=True))):
+            runs = [_run(make()) for _ in range(args.runs)]
+            fps = float(np.median([r[0] for r in runs]))
+            lat = np.concatenate([r[1] for r in runs])
+            rows.append((name, fps, float(np.median(lat)), float(np.percentile(lat, 90)),
+                         runs[0][2]))
+        print(f"{'source':34s} {'frames/s':>9s} {'latency median':>15s} {'p90':>8s} "
+              f"{'frames':>7s}")
+        for name, fps, med, p90, n in rows:
+            print(f"{name:34s} {fps:9.1f} {med:12.1f} ms {p90:5.1f} ms {n:7d}")
+        base = rows[0][1]
+        print(f"ratio emulated unpaced / replay (frames/s): {rows[1][1] / base:.2f}")
+
+
+if __name__ == "__main__":
+    main()
