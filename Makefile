@@ -5,8 +5,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP_RUN := $(VENV)/.installed-run
 STAMP_DEV := $(VENV)/.installed-dev
-# the tests' extras: dev tools, and pylon (its camera emulation runs the camera tests)
-TEST_EXTRAS ?= dev,basler
+# the tests' extras: dev tools, pylon (its camera emulation runs the camera tests), dask
+TEST_EXTRAS ?= dev,basler,batch
 
 .PHONY: serve test lint bench clean
 

@@ -188,11 +188,13 @@ def serve(
 GRACEFUL_S = 2
 
 
+from backend.cli_batch import app as _batch_app  # noqa: E402
 from backend.cli_calibrate import app as _calibrate_app  # noqa: E402
 from backend.cli_export import export  # noqa: E402
 from backend.cli_teach import replay, teach  # noqa: E402
 
 app.add_typer(_calibrate_app, name="calibrate")
+app.add_typer(_batch_app, name="batch")
 app.command()(teach)
 app.command()(replay)
 app.command()(export)

@@ -1,0 +1,107 @@
+"""Archive re-evaluation on Dask distributed (``pip install 'seamteach[batch]'``): one task
+per recording, run where the frames are decoded (a worker reads the recording from the
+archive folder and writes its path into the results folder: only the summary row travels
+back through Dask), on a ``LocalCluster`` of this machine (one single-threaded process per
+core) or an existing cluster by its scheduler's address (its workers must see the archive and
+results folders at the same paths, e.g. a shared volume)."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from core.archive.results import ResultsFolder, reteach_into
+from core.archive.reteach import find_recordings, settings_key
+
+
+@dataclass
+class BatchRun:
+    """What a batch did: recordings found, re-taught now, skipped (done before with the
+    same settings), failed, frames decoded now, wall time, the dashboard's address."""
+
+    recordings: int = 0
+    taught: int = 0
+    skipped: int = 0
+    failed: int = 0
+    frames: int = 0
+    seconds: float = 0.0
+    dashboard: str | None = None
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+
+def dask_problem() -> str | None:
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return "the batch needs Dask: pip install 'seamteach[batch]'"
+    return None
+
+
+def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = None,
+              scheduler: str | None = None, workers: int | None = None,
+              on_start: Callable[[BatchRun, int], None] | None = None,
+              on_row: Callable[[dict[str, Any], BatchRun], None] | None = None) -> BatchRun:
+    """Re-teach every recording under ``archive`` into ``out`` (see the module).
+    ``on_start(run, todo)`` once the cluster is up; ``on_row(row, run)`` per finished task."""
+    problem = dask_problem()
+    if problem is not None:
+        raise RuntimeError(problem)
+    from distributed import Client, LocalCluster, as_completed
+
+    overrides = dict(overrides or {})
+    archive, out = archive.resolve(), out.resolve()
+    results = ResultsFolder(out)
+    run = BatchRun()
+    relatives = find_recordings(archive)
+    run.recordings = len(relatives)
+    todo = []
+    for rel in relatives:
+        if results.done(rel, settings_key(overrides, archive / rel)) is not None:
+            run.skipped += 1
+        else:
+            todo.append(rel)
+    t0 = time.perf_counter()
+    cluster = None
+    if todo:
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address="127.0.0.1:0", silence_logs=40)
+            client = Client(cluster)
+        else:
+            client = Client(scheduler)
+        try:
+            run.dashboard = client.dashboard_link
+            if on_start is not None:
+                on_start(run, len(todo))
+            futures = [client.submit(reteach_into, str(out), str(archive), rel, overrides,
+                                     key=f"reteach-{settings_key(overrides, archive / rel)}"
+                                         f"-{i}", pure=False)
+                       for i, rel in enumerate(todo)]
+            for future in as_completed(futures):
+                try:
+                    row = future.result()
+                except Exception as exc:  # a worker died: the row says so, the batch goes on
+                    i = futures.index(future)
+                    row = {"recording": todo[i], "status": "error",
+                           "reason": f"the task failed: {type(exc).__name__}: {exc}"}
+                    results.store_row(row)
+                run.taught += row.get("status") == "ok"
+                run.failed += row.get("status") != "ok"
+                run.frames += int(row.get("frames") or 0)
+                if on_row is not None:
+                    on_row(row, run)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    elif on_start is not None:
+        on_start(run, 0)
+    run.seconds = time.perf_counter() - t0
+    run.rows = results.rows()
+    results.write_summary(run.rows, overrides)
+    return run
