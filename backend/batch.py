@@ -14,8 +14,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from core.archive.results import ResultsFolder, reteach_into
+from core.archive.results import ResultsFolder, prepare_worker, reteach_into
 from core.archive.reteach import find_recordings, settings_key
+
+#: a worker process's allocator, set before it starts (glibc reads it once): glibc's own
+#: adaptive behaviour kept. Dask's nanny sets a 64 kB trim threshold, which turns off glibc's
+#: adaptive mmap threshold: every 1.9 MB frame is then mapped and faulted in afresh (20× the
+#: page faults, 10–20 % slower here). These are glibc's dynamic maxima on 64-bit.
+WORKER_ENV = {"MALLOC_MMAP_THRESHOLD_": str(32 << 20), "MALLOC_TRIM_THRESHOLD_": str(64 << 20),
+              "OMP_NUM_THREADS": "1"}
+
+
+def local_cluster(workers: int | None = None, *, dashboard: bool = True) -> Any:
+    """A ``LocalCluster`` of single-threaded worker processes (default one per core), with
+    :data:`WORKER_ENV`; its dashboard on a free loopback port."""
+    import dask
+    from distributed import LocalCluster
+
+    environ = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_ENV.items()}
+    with dask.config.set(environ):
+        return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                            processes=True, silence_logs=40,
+                            dashboard_address="127.0.0.1:0" if dashboard else None)
 
 
 @dataclass
@@ -50,7 +70,7 @@ def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = No
     problem = dask_problem()
     if problem is not None:
         raise RuntimeError(problem)
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     overrides = dict(overrides or {})
     archive, out = archive.resolve(), out.resolve()
@@ -68,14 +88,13 @@ def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = No
     cluster = None
     if todo:
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
-                                   threads_per_worker=1, processes=True,
-                                   dashboard_address="127.0.0.1:0", silence_logs=40)
+            cluster = local_cluster(workers)
             client = Client(cluster)
         else:
             client = Client(scheduler)
         try:
             run.dashboard = client.dashboard_link
+            client.run(prepare_worker)
             if on_start is not None:
                 on_start(run, len(todo))
             futures = [client.submit(reteach_into, str(out), str(archive), rel, overrides,

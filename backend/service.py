@@ -23,6 +23,7 @@ from core.teach.session import SessionState, TeachConfig, TeachingSession, resul
 from core.teach.sources import FrameSource, RecordingSource
 from core.teach.tracking import TrackingParams
 from core.teach.truth import TruePart
+from core.vision.warm import warm_kernels
 
 
 class Busy(RuntimeError):
@@ -92,7 +93,7 @@ class TeachingService:
         background thread)."""
         self.warm = True
         self._spawn_spare()
-        threading.Thread(target=_warm_kernels, name="seamteach-warm", daemon=True).start()
+        threading.Thread(target=warm_kernels, name="seamteach-warm", daemon=True).start()
 
     def _spawn_spare(self) -> None:
         with self._spare_lock:
@@ -276,18 +277,3 @@ class TeachingService:
         if session is not None:
             session.stop(2.0)
         self.close()
-
-
-def _warm_kernels() -> None:
-    """Run the vision pipeline once on a synthetic frame, so that the compiled kernels
-    are loaded (or compiled) before the first session needs them."""
-    import numpy as np
-
-    from core.vision.groove import detect_groove
-
-    img = np.full((1200, 1600), 200, np.uint8)
-    img[598:603] = 20
-    try:
-        detect_groove(img)
-    except Exception:  # warming only
-        pass

@@ -164,3 +164,14 @@ def reteach_into(results: str, archive: str, relative: str,
     result = reteach(Path(archive), relative, overrides)
     ResultsFolder(Path(results)).store(result)
     return result.row
+
+
+def prepare_worker() -> None:
+    """Ready a batch worker process: one OpenCV thread (the cluster has a process per
+    core), the pipeline imported and its kernels loaded."""
+    import cv2
+
+    from core.vision.warm import warm_kernels
+
+    cv2.setNumThreads(1)
+    warm_kernels()

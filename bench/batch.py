@@ -1,0 +1,93 @@
+"""Archive re-evaluation throughput: a serial loop (one recording after the other, in this
+process, as ``seamteach replay`` in a shell loop would) against ``seamteach batch`` on a
+Dask ``LocalCluster`` with 1 and 2 worker processes, on the same generated archive in one
+run: recordings/s, frames/s, the ratio to the serial loop (median of 3 runs each).
+
+The scheduler's overhead per recording: the 1-worker cluster's time over the serial loop's
+(the same work, one core), minus 1 — cluster start-up excluded (a batch pays it once).
+
+    python bench/batch.py [--recordings 20] [--frames 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from backend.batch import local_cluster
+from core.archive.results import ResultsFolder, prepare_worker, reteach_into
+from core.archive.reteach import find_recordings
+from core.sim.record import record
+from core.sim.workpieces import make_workpiece
+
+
+def _serial(archive: Path, out: Path) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    frames = 0
+    for rel in find_recordings(archive):
+        frames += int(reteach_into(str(out), str(archive), rel, {})["frames"] or 0)
+    return time.perf_counter() - t0, frames
+
+
+def _cluster(archive: Path, out: Path, workers: int) -> tuple[float, int]:
+    from distributed import Client, wait
+
+    with local_cluster(workers, dashboard=False) as cluster, Client(cluster) as client:
+        client.run(prepare_worker)  # as seamteach batch does, before the first task
+        rels = find_recordings(archive)
+        t0 = time.perf_counter()
+        futures = [client.submit(reteach_into, str(out), str(archive), rel, {}, pure=False)
+                   for rel in rels]
+        wait(futures)
+        elapsed = time.perf_counter() - t0
+        frames = sum(int(f.result()["frames"] or 0) for f in futures)
+    return elapsed, frames
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--recordings", type=int, default=20)
+    ap.add_argument("--frames", type=int, default=60, help="frames per recording")
+    ap.add_argument("--runs", type=int, default=3)
+    args = ap.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with tempfile.TemporaryDirectory() as tmp:
+        archive = Path(tmp) / "archive"
+        pieces = ("flat", "s_curve", "corner", "saddle")
+        for k in range(args.recordings):
+            name = pieces[k % len(pieces)]
+            record(make_workpiece(name, seed=k), archive / f"cell-{k % 4}" / f"{name}-{k:03d}",
+                   frames=args.frames, seed=k)
+        n = len(find_recordings(archive))
+        print(f"archive: {n} recordings × {args.frames} frames (1600×1200 PNG); "
+              f"{args.runs} runs each, medians; {os.cpu_count()} cores")
+        rows = []
+        for label, fn in (("serial loop", lambda out: _serial(archive, out)),
+                          ("LocalCluster, 1 worker", lambda out: _cluster(archive, out, 1)),
+                          ("LocalCluster, 2 workers", lambda out: _cluster(archive, out, 2))):
+            times, frames = [], 0
+            for run in range(args.runs):
+                out = Path(tmp) / f"out-{len(rows)}-{run}"
+                t, frames = fn(out)
+                times.append(t)
+                assert len(ResultsFolder(out).rows()) == n
+                shutil.rmtree(out)
+            rows.append((label, float(np.median(times)), frames))
+        base = rows[0][1]
+        print(f"{'':26s} {'seconds':>8s} {'recordings/s':>13s} {'frames/s':>9s} "
+              f"{'× serial':>9s}")
+        for label, t, frames in rows:
+            print(f"{label:26s} {t:8.2f} {n / t:13.2f} {frames / t:9.1f} {base / t:9.2f}")
+        overhead = rows[1][1] / base - 1.0
+        print(f"scheduler overhead per recording (1 worker vs serial): {100 * overhead:+.1f} %"
+              f" ({1e3 * (rows[1][1] - base) / n:+.0f} ms a recording)")
+
+
+if __name__ == "__main__":
+    main()
