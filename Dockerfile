@@ -6,7 +6,7 @@ COPY core ./core
 COPY calibration ./calibration
 COPY backend ./backend
 COPY frontend ./frontend
-RUN pip install --no-cache-dir .
+RUN pip install --no-cache-dir ".[basler,batch,postgres]"
 VOLUME ["/data"]
 # 8000: the REST API and the console (/console/); bound beyond the loopback, the server
 # refuses to start without SEAMTEACH_API_TOKEN (docker run -e SEAMTEACH_API_TOKEN=...)

@@ -1,12 +1,14 @@
 # make serve: create .venv, install, start the console on the simulated sensor
-# make test:  create .venv, install with the dev and basler extras, run every test
+# make test:  create .venv, install with the tests' extras, run every test (the backend's
+#             on SQLite and on PostgreSQL)
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP_RUN := $(VENV)/.installed-run
 STAMP_DEV := $(VENV)/.installed-dev
-# the tests' extras: dev tools, pylon (its camera emulation runs the camera tests), dask
-TEST_EXTRAS ?= dev,basler,batch
+# the tests' extras: dev tools, pylon (its camera emulation runs the camera tests), dask,
+# psycopg (the PostgreSQL pass)
+TEST_EXTRAS ?= dev,basler,batch,postgres
 
 .PHONY: serve test lint bench clean
 
@@ -25,9 +27,15 @@ $(STAMP_DEV): pyproject.toml | $(PY)
 serve: $(STAMP_RUN)
 	$(VENV)/bin/seamteach serve
 
-# pytest exits 5 when it collected no test: that is not a failure of the suite
+# every test on SQLite, then the backend's again on a real PostgreSQL server that the tests
+# start (Debian's postgresql: tests/pg.py); pytest exits 5 when it collected no test: that
+# is not a failure of the suite
 test: $(STAMP_DEV)
-	$(PY) -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; rc=0; fi; exit $$rc
+	$(PY) -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; rc=0; fi; \
+	echo "== the backend tests again, on PostgreSQL =="; \
+	SEAMTEACH_TEST_DATABASE=postgresql $(PY) -m pytest tests/backend \
+		-m "not sqlite_only and not database_free"; pg=$$?; \
+	if [ $$pg -eq 5 ]; then pg=0; fi; [ $$rc -eq 0 ] && [ $$pg -eq 0 ]
 
 # style, the import contracts of the design card (pyproject.toml), the type check
 lint: $(STAMP_DEV)
@@ -46,6 +54,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/export.py
 	$(PY) bench/api_heavy.py
 	$(PY) bench/camera.py
+	$(PY) bench/batch.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

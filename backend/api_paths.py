@@ -18,6 +18,7 @@ from backend import operations, repository
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep, authorized
 from backend.heavy import loads, quiet_gc
 from backend.schemas import (
+    MAX_ID,
     CompareRequest,
     Comparison,
     ExportPreview,
@@ -33,7 +34,7 @@ from core.export import FORMATS
 from core.export.motion import ExportCancelled
 
 router = APIRouter(prefix="/api/paths", tags=["paths"])
-PathId = Annotated[int, Path(ge=1, le=2**62, description="id of a saved path")]
+PathId = Annotated[int, Path(ge=1, le=MAX_ID, description="id of a saved path")]
 
 
 def _row(db, path_id: PathId):

@@ -60,6 +60,10 @@ def _inline(schema: dict[str, Any]) -> dict[str, Any]:
 _Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
+#: the largest row id: ids are the database's INTEGER (32-bit on PostgreSQL), so a larger
+#: one is a 422, never a query the database refuses
+MAX_ID = 2**31 - 1
+
 class _PathPoint(BaseModel):
     model_config = ConfigDict(extra="allow")
 
@@ -310,8 +314,8 @@ class PathPage(BaseModel):
 
 
 class CompareRequest(BaseModel):
-    reference: int = Field(..., ge=1, le=2**62, description="id of the reference path")
-    other: int = Field(..., ge=1, le=2**62, description="id of the path compared with it")
+    reference: int = Field(..., ge=1, le=MAX_ID, description="id of the reference path")
+    other: int = Field(..., ge=1, le=MAX_ID, description="id of the path compared with it")
 
 
 class Comparison(BaseModel):

@@ -82,3 +82,36 @@ def test_the_readme_accuracy_figures_are_generated_from_the_harness_results() ->
     text = (ROOT / "README.md").read_text()
     start = text.index(module.BEGIN) + len(module.BEGIN)
     assert text[start:text.index(module.END)].strip() == module.paragraph(doc).strip()
+
+
+def test_the_cluster_profile_adds_postgres_dask_and_a_console_on_them() -> None:
+    """``docker compose --profile cluster up`` (no Docker here: the file is checked, and the
+    commands its services run are run here with --help)."""
+    import subprocess
+    import sys
+
+    compose = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+    services = compose["services"]
+    cluster = {name for name, s in services.items() if "cluster" in s.get("profiles", ())}
+    assert cluster == {"postgres", "dask-scheduler", "dask-worker", "seamteach-cluster",
+                       "batch"}
+    assert "profiles" not in services["seamteach"]  # plain `up`: the console alone
+    console = services["seamteach-cluster"]
+    url = console["environment"]["SEAMTEACH_DATABASE_URL"]
+    assert url.startswith("postgresql+psycopg://seamteach:") and "@postgres:5432/" in url
+    assert console["depends_on"]["postgres"]["condition"] == "service_healthy"
+    worker = services["dask-worker"]
+    assert worker["command"][:3] == ["dask", "worker", "tcp://dask-scheduler:8786"]
+    assert {"seamteach-archive:/archive:ro", "seamteach-results:/results"} <= \
+        set(worker["volumes"]) and set(worker["volumes"]) == set(services["batch"]["volumes"])
+    # the image has the extras these services need, and their commands exist
+    assert '".[basler,batch,postgres]"' in (ROOT / "Dockerfile").read_text()
+    bin_dir = Path(sys.executable).parent
+    for argv in (services["dask-scheduler"]["command"], worker["command"],
+                 services["batch"]["command"]):
+        exe = bin_dir / argv[0]
+        flags = [a for a in argv[1:] if a.startswith("--")]
+        r = subprocess.run([str(exe), *[a for a in argv[1:2] if not a.startswith("-")],
+                            "--help"], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        assert all(flag in r.stdout for flag in flags), (argv, r.stdout[:400])

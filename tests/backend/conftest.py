@@ -1,4 +1,7 @@
-"""An app on a temporary data folder (no console, no idle preview) for API tests."""
+"""An app on a temporary data folder (no console, no idle preview) for API tests, on
+SQLite in that folder or, in the PostgreSQL pass (``SEAMTEACH_TEST_DATABASE=postgresql``,
+``make test`` runs both), on a database of its own on a real PostgreSQL server
+(``tests/pg.py``)."""
 
 from __future__ import annotations
 
@@ -32,9 +35,26 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def database_url(folder) -> str | None:
+    """The database of a test's server whose data folder is ``folder``: None (SQLite in the
+    folder) or, in the PostgreSQL pass, the folder's own database on the test server (the
+    same one again for the same folder: a restarted server finds its data)."""
+    from tests.pg import backend_database, server
+
+    if backend_database() == "postgresql":
+        return server().database_for(str(folder))
+    return None
+
+
+def database_env(folder) -> dict[str, str]:
+    """``SEAMTEACH_DATABASE_URL`` for a server started as a process, in the PostgreSQL pass."""
+    url = database_url(folder)
+    return {} if url is None else {"SEAMTEACH_DATABASE_URL": url}
+
+
 def make_settings(tmp_path, **overrides) -> Settings:
     base = {"data_dir": tmp_path, "viser_enabled": False, "preview": False,
-            "warm_sensor": False}
+            "warm_sensor": False, "database_url": database_url(tmp_path)}
     base.update(overrides)
     return Settings(**base)
 

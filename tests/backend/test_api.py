@@ -296,3 +296,15 @@ def test_a_name_already_used_is_refused_with_a_free_one_proposed_or_replaced(cli
     assert r.status_code == 409 and "already used" in r.json()["detail"]
     assert client.patch(f"/api/paths/{other}", json={"name": "seam 2"}).status_code == 200
     assert client.patch(f"/api/paths/{other}", json={"name": "weld"}).json()["name"] == "weld"
+
+
+def test_ids_beyond_the_databases_integer_are_refused_naming_them(client):
+    """Row ids are the database's INTEGER (32-bit on PostgreSQL): a larger id is a 422,
+    never a query the database refuses (found by the fuzzer on PostgreSQL)."""
+    assert client.get("/api/paths/2147483647").status_code == 404
+    r = client.get("/api/paths/2147483648")
+    assert r.status_code == 422 and "path_id" in r.text
+    r = client.patch("/api/paths/4611686018427387904", json={"notes": "x"})
+    assert r.status_code == 422
+    r = client.post("/api/paths/compare", json={"reference": 1, "other": 2**31})
+    assert r.status_code == 422 and "other" in r.text

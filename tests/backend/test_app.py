@@ -10,6 +10,7 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.settings import Settings
+from tests.backend.conftest import database_url
 
 
 def _free_port() -> int:
@@ -30,7 +31,8 @@ def _wait(client: TestClient, frames: int, timeout: float = 30.0) -> dict:
 
 def test_live_simulated_sensor_over_rest_and_console(tmp_path) -> None:
     port = _free_port()
-    settings = Settings(workpiece="flat", viser_port=port, host="127.0.0.1", data_dir=tmp_path)
+    settings = Settings(workpiece="flat", viser_port=port, host="127.0.0.1", data_dir=tmp_path,
+                        database_url=database_url(tmp_path))
     with TestClient(create_app(settings)) as client:
         assert client.get("/api/health").json()["status"] == "ok"
         assert client.get("/api/version").json()["version"]

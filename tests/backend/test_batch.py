@@ -22,6 +22,7 @@ from core.teach.session import TeachConfig, TeachingSession
 from core.teach.sources import RecordingSource
 
 runner = CliRunner()
+pytestmark = pytest.mark.database_free
 
 
 @pytest.fixture(scope="module")

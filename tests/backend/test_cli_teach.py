@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from backend.cli import app
@@ -13,6 +14,7 @@ from core.geometry.polyline import polyline_distance
 from core.sim.workpieces import make_workpiece
 
 runner = CliRunner()
+pytestmark = pytest.mark.database_free
 
 
 def test_teach_writes_a_path_and_a_recording(tmp_path):

@@ -1,4 +1,5 @@
-"""Persistence: migrations, SQLite settings, and a crash in the middle of a write."""
+"""Persistence: migrations, SQLite settings, and a crash in the middle of a write — on
+SQLite and, in the PostgreSQL pass, on a real PostgreSQL server (``tests/pg.py``)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,16 @@ from sqlalchemy import inspect, text
 
 from backend import repository
 from backend.db import make_engine, migrate, session_factory
+from tests.backend.conftest import database_url
+
+
+def _url(folder) -> str:
+    """The database of this folder: SQLite in it, or its own PostgreSQL database."""
+    return database_url(folder) or f"sqlite:///{folder / 'db.sqlite'}"
+
+
+def _postgres(url: str) -> bool:
+    return url.startswith("postgresql")
 
 
 def _doc(n: int = 5) -> dict:
@@ -18,26 +29,30 @@ def _doc(n: int = 5) -> dict:
                                                      for y in range(n)]}
 
 
-def test_migrations_create_the_schema_and_sqlite_is_in_wal_mode(tmp_path):
-    engine = make_engine(f"sqlite:///{tmp_path / 'db.sqlite'}")
+def test_migrations_create_the_schema(tmp_path):
+    url = _url(tmp_path)
+    engine = make_engine(url)
     migrate(engine)
     migrate(engine)  # idempotent
     names = set(inspect(engine).get_table_names())
     assert {"taught_paths", "exports", "cell_setups", "alembic_version"} <= names
     with engine.connect() as c:
-        assert c.execute(text("PRAGMA journal_mode")).scalar() == "wal"
-        assert c.execute(text("PRAGMA foreign_keys")).scalar() == 1
         assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0003"
+        if _postgres(url):
+            assert c.execute(text("SELECT version()")).scalar().startswith("PostgreSQL")
+        else:
+            assert c.execute(text("PRAGMA journal_mode")).scalar() == "wal"
+            assert c.execute(text("PRAGMA foreign_keys")).scalar() == 1
 
 
 def _database_at(tmp_path, revision: str):
-    """An SQLite database migrated to ``revision`` only (an older installation's)."""
+    """A database migrated to ``revision`` only (an older installation's)."""
     from alembic import command
     from alembic.config import Config
 
     from backend.db import MIGRATIONS
 
-    engine = make_engine(f"sqlite:///{tmp_path / 'old.sqlite'}")
+    engine = make_engine(_url(tmp_path))
     cfg = Config()
     cfg.set_main_option("script_location", str(MIGRATIONS))
     with engine.begin() as conn:
@@ -77,7 +92,7 @@ def test_upgrading_to_unique_names_keeps_every_duplicate(tmp_path):
 
 
 def test_deleting_a_path_deletes_its_export_history(tmp_path):
-    engine = make_engine(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    engine = make_engine(_url(tmp_path))
     migrate(engine)
     with session_factory(engine)() as db:
         row = repository.save(db, "a", "", _doc())
@@ -88,7 +103,7 @@ def test_deleting_a_path_deletes_its_export_history(tmp_path):
 
 
 def test_a_crash_in_the_middle_of_a_write_leaves_no_trace(tmp_path):
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    url = _url(tmp_path)
     engine = make_engine(url)
     migrate(engine)
     with session_factory(engine)() as db:
@@ -111,7 +126,8 @@ def test_a_crash_in_the_middle_of_a_write_leaves_no_trace(tmp_path):
     assert r.returncode == -9, r.stderr.decode()
     engine = make_engine(url)
     with engine.connect() as c:
-        assert c.execute(text("PRAGMA integrity_check")).scalar() == "ok"
+        if not _postgres(url):
+            assert c.execute(text("PRAGMA integrity_check")).scalar() == "ok"
         names = [n for (n,) in c.execute(text("SELECT name FROM taught_paths"))]
     assert names == ["kept"]
 
@@ -124,6 +140,7 @@ def _serve(tmp_path):
                           timeout=120, env=env)
 
 
+@pytest.mark.sqlite_only
 def test_a_corrupt_or_empty_database_is_one_line_naming_the_file(tmp_path):
     from backend.db import DatabaseFileError, open_database
 

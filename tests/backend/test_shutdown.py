@@ -12,12 +12,12 @@ import time
 
 import httpx
 
-from tests.backend.conftest import free_port
+from tests.backend.conftest import database_env, free_port
 
 
 def test_sigterm_ends_the_server_with_event_clients_open(tmp_path):
     port, viser = free_port(), free_port()
-    env = {**os.environ, "SEAMTEACH_PREVIEW": "false"}
+    env = {**os.environ, "SEAMTEACH_PREVIEW": "false", **database_env(tmp_path)}
     proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(port),
                              "--viser-port", str(viser), "--data", str(tmp_path)],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
