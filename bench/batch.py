@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from backend.batch import local_cluster
+from backend.batch import local_cluster, run_batch
 from core.archive.results import ResultsFolder, prepare_worker, reteach_into
 from core.archive.reteach import find_recordings
 from core.sim.record import record
@@ -87,6 +87,17 @@ def main() -> None:
         overhead = rows[1][1] / base - 1.0
         print(f"scheduler overhead per recording (1 worker vs serial): {100 * overhead:+.1f} %"
               f" ({1e3 * (rows[1][1] - base) / n:+.0f} ms a recording)")
+        # the whole entry point (what `seamteach batch replay` runs), then resumed
+        out = Path(tmp) / "results"
+        first = run_batch(archive, out)
+        again = run_batch(archive, out)
+        scored = [r for r in first.rows if r.get("rms_mm") is not None]
+        print(f"seamteach batch replay: {first.taught} re-taught, {first.failed} failed in "
+              f"{first.seconds:.1f} s (cluster start included); rerun: {again.skipped} "
+              f"skipped, {again.taught} re-taught in {again.seconds:.1f} s; RMS vs ground "
+              f"truth over {len(scored)} recordings: median "
+              f"{np.median([r['rms_mm'] for r in scored]):.4f} mm, worst "
+              f"{max(r['worst_mm'] for r in scored):.4f} mm")
 
 
 if __name__ == "__main__":
