@@ -63,6 +63,7 @@ def dask_problem() -> str | None:
 
 def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = None,
               scheduler: str | None = None, workers: int | None = None,
+              connect_timeout_s: float = 30.0,
               on_start: Callable[[BatchRun, int], None] | None = None,
               on_row: Callable[[dict[str, Any], BatchRun], None] | None = None) -> BatchRun:
     """Re-teach every recording under ``archive`` into ``out`` (see the module).
@@ -91,7 +92,10 @@ def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = No
             cluster = local_cluster(workers)
             client = Client(cluster)
         else:
-            client = Client(scheduler)
+            try:
+                client = Client(scheduler, timeout=connect_timeout_s)
+            except OSError as exc:  # no scheduler there
+                raise OSError(f"no Dask scheduler at {scheduler}: {exc}") from None
         try:
             run.dashboard = client.dashboard_link
             client.run(prepare_worker)

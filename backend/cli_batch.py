@@ -48,6 +48,8 @@ def replay(
     workers: Annotated[int | None, typer.Option(min=1, max=256, help="Worker processes of "
                                                 "the local cluster (default: one per "
                                                 "core).")] = None,
+    connect_timeout: Annotated[float, typer.Option(min=0.1, max=600.0, help="Seconds to "
+                                                   "reach --scheduler.")] = 30.0,
     settings: Annotated[list[str] | None, typer.Option(
         "--set", help="A teaching setting, e.g. groove.window=6 (repeatable).")] = None,
 ) -> None:
@@ -86,9 +88,10 @@ def replay(
 
     try:
         run = run_batch(archive, out, overrides=overrides, scheduler=scheduler,
-                        workers=workers, on_start=started, on_row=finished)
-    except OSError as exc:
-        console.print(f"[red]error:[/] {exc}")
+                        workers=workers, connect_timeout_s=connect_timeout,
+                        on_start=started, on_row=finished)
+    except OSError as exc:  # no scheduler there, or the results folder cannot be written
+        console.print(f"[red]error:[/] {escape(str(exc))}")
         raise typer.Exit(1) from None
     finally:
         progress.stop()

@@ -140,6 +140,9 @@ def test_bad_settings_are_refused_naming_them(archive, tmp_path) -> None:
                             "--set", "novalue"])
     assert r.exit_code == 2 and "NAME=VALUE" in r.output
     assert not (tmp_path / "x").exists()
+    r = runner.invoke(app, ["batch", "replay", str(archive), "-o", str(tmp_path / "x"),
+                            "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "1"])
+    assert r.exit_code == 1 and "no Dask scheduler at tcp://127.0.0.1:1" in r.output
 
 
 def test_overrides_reach_nested_settings_with_their_types() -> None:
