@@ -7,7 +7,7 @@ import errno
 import json
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from importlib.metadata import entry_points, version
+from importlib.metadata import entry_points
 from typing import Any, ClassVar, Protocol
 
 import cv2
@@ -29,6 +29,7 @@ from core.formats.atomic import atomic_copy
 from core.formats.calibfile import calibration_from_dict, save_calibration
 from core.sim.live import LiveSimulation
 from core.sim.workpieces import make_workpiece
+from core.version import package_version
 
 
 class ConsoleHandle(Protocol):
@@ -100,7 +101,7 @@ def create_app(settings: Settings | None = None, *,
             live.stop()
             engine.dispose()
 
-    app = FastAPI(title="seamteach", version=_version(), lifespan=lifespan,
+    app = FastAPI(title="seamteach", version=package_version(), lifespan=lifespan,
                   description="Vision-aided 3D path teaching for narrow butt joints: "
                               "teaching control, taught paths, robot program export, "
                               "calibration.")
@@ -207,13 +208,6 @@ class BodyLimit:
         await response(scope, receive, send)
 
 
-def _version() -> str:
-    try:
-        return version("seamteach")
-    except Exception:
-        return "0+unknown"
-
-
 def _system_routes(app: FastAPI) -> None:
     @app.get("/api/health", tags=["system"])
     async def health(request: Request, service: ServiceDep) -> dict[str, Any]:
@@ -229,7 +223,7 @@ def _system_routes(app: FastAPI) -> None:
 
     @app.get("/api/version", tags=["system"])
     async def get_version() -> dict[str, str]:
-        return {"version": _version()}
+        return {"version": package_version()}
 
     @app.get("/api/live", tags=["live"])
     async def live_status(request: Request, service: ServiceDep) -> dict[str, Any]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -11,22 +10,16 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from core.errors import FormatError
+from core.version import package_version
 
 app = typer.Typer(help="seamteach: vision-aided 3D path teaching for narrow butt joints.",
                   no_args_is_help=True, add_completion=False)
 console = Console(stderr=True, soft_wrap=True)
 
 
-def _version() -> str:
-    try:
-        return version("seamteach")
-    except PackageNotFoundError:  # running from a source tree without installing
-        return "0+unknown"
-
-
 def _version_callback(value: bool) -> None:
     if value:
-        typer.echo(f"seamteach {_version()}")
+        typer.echo(f"seamteach {package_version()}")
         raise typer.Exit()
 
 
@@ -175,7 +168,8 @@ def serve(
     except DatabaseFileError as exc:
         console.print(f"[red]error:[/] {exc}")
         raise typer.Exit(1) from None
-    console.print(f"seamteach {_version()}: API on http://{settings.host}:{settings.api_port}, "
+    console.print(f"seamteach {package_version()}: API on "
+                  f"http://{settings.host}:{settings.api_port}, "
                   f"console on http://{settings.host}:{settings.api_port}/console/ "
                   f"(simulated sensor, workpiece '{settings.workpiece}')")
     # SIGTERM: open streams (server-sent events) are cut after GRACEFUL_S, so the server

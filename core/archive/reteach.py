@@ -22,6 +22,7 @@ from core.errors import FormatError
 from core.geometry.polyline import polyline_distance
 from core.teach.session import TeachConfig, TeachingSession, result_document
 from core.teach.sources import RecordingSource
+from core.version import package_version
 
 #: the summary's columns, in order (``docs``: README, *Archive re-evaluation*)
 COLUMNS = ("recording", "status", "reason", "frames", "dropped", "length_mm", "points",
@@ -89,9 +90,9 @@ def _parse(text: str, current: Any, hint: Any, dotted: str) -> Any:
 
 
 def settings_key(overrides: Mapping[str, str], recording: Path) -> str:
-    """What a result was made from: the settings and the recording's own documents (a
-    re-recorded folder is taught again); 16 hex digits."""
-    h = hashlib.sha256(json.dumps(sorted(overrides.items())).encode())
+    """What a result was made from: seamteach's version, the settings and the recording's
+    own documents (a new release or a re-recorded folder is taught again); 16 hex digits."""
+    h = hashlib.sha256(json.dumps([package_version(), sorted(overrides.items())]).encode())
     for name in ("recording.json", "frames.jsonl"):
         try:
             h.update((recording / name).read_bytes())
