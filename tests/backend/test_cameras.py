@@ -16,6 +16,10 @@ from backend.app import create_app
 from backend.cli import app as cli
 from tests.backend.conftest import make_settings, wait_state
 
+# cameras and sessions: nothing is stored in or read from the database (the PostgreSQL pass
+# of the backend tests leaves these out: they would only repeat the camera's minute)
+pytestmark = pytest.mark.database_free
+
 
 @pytest.fixture
 def emulated(pylon, camera_recording, tmp_path):
