@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import threading
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 from core.teach.sources import Frame
@@ -46,7 +47,7 @@ class LatestFrames:
             return self._state
 
 
-class WatchedPreview:
+class WatchedPreview(ABC):
     """A worker thread that runs only while someone watches: :meth:`watch` keeps it
     capturing for a few seconds; unwatched it sleeps (an idle server costs nothing, and a
     camera is released). Subclasses implement :meth:`_run`, calling
@@ -82,7 +83,7 @@ class WatchedPreview:
             slept += time.monotonic() - t0
         return slept
 
-    def _idle(self) -> None:
+    def _idle(self) -> None:  # noqa: B027 (a hook: most previews hold nothing)
         """Called while nobody watches (a camera preview releases its camera)."""
 
     def start(self) -> None:
@@ -109,5 +110,6 @@ class WatchedPreview:
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
+    @abstractmethod
     def _run(self) -> None:
-        raise NotImplementedError
+        """The worker: capture into :attr:`latest` until ``_stop`` is set."""
