@@ -8,11 +8,13 @@ import json
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib.metadata import entry_points
-from typing import Any, ClassVar, Protocol
+from pathlib import Path
+from typing import Any, Protocol
 
 import cv2
 from fastapi import FastAPI, HTTPException, Request, Response
 from fastapi.responses import JSONResponse
+from fastapi_offline import FastAPIOffline
 from sqlalchemy.exc import OperationalError
 
 from backend import api_camera, api_cell, api_paths, api_teach, console_proxy, operations
@@ -21,6 +23,7 @@ from backend.console_bridge import ConsoleBridge
 from backend.db import open_database, session_factory
 from backend.deps import Auth, ServiceDep, SettingsDep
 from backend.idle import IdleSensor
+from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
 from backend.schemas import CalibrationDocument, RecordingInfo
 from backend.service import TeachingService
 from backend.settings import Settings
@@ -33,7 +36,17 @@ from core.version import package_version
 
 
 class ConsoleHandle(Protocol):
-    """A running console (the viser scene and GUI)."""
+    """A running console (the viser scene and GUI) on a loopback ``port``, whose browser
+    client lies in ``client_root``; it lets in only websockets that carry
+    ``relay_headers(browser address)`` (the relay at /console/ sends them)."""
+
+    @property
+    def port(self) -> int: ...
+
+    @property
+    def client_root(self) -> Path: ...
+
+    def relay_headers(self, address: str) -> dict[str, str]: ...
 
     def stop(self) -> None: ...
 
@@ -101,14 +114,19 @@ def create_app(settings: Settings | None = None, *,
             live.stop()
             engine.dispose()
 
-    app = FastAPI(title="seamteach", version=package_version(), lifespan=lifespan,
+    # the API's pages (/docs, /redoc) from the installed package: shop-floor networks
+    # have no internet, and a CDN is code from elsewhere in the console's origin
+    app = FastAPIOffline(title="seamteach", version=package_version(), lifespan=lifespan,
                   description="Vision-aided 3D path teaching for narrow butt joints: "
                               "teaching control, taught paths, robot program export, "
                               "calibration.")
     app.state.settings = settings
 
+    trusted = trusted_hosts(settings)
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)
-    app.add_middleware(CrossSiteGuard, allowed=settings.allowed_origins)
+    app.add_middleware(CrossSiteGuard, trusted=trusted, allowed=settings.allowed_origins)
+    app.add_middleware(SecurityHeaders)
+    app.add_middleware(HostGuard, trusted=trusted)  # outermost: before anything else
     app.include_router(api_teach.router)
     app.include_router(api_paths.router)
     app.include_router(api_paths.formats_router)
@@ -135,77 +153,6 @@ def _error_handlers(app: FastAPI) -> None:
             return JSONResponse({"detail": "insufficient storage: the database is full"}, 507)
         return JSONResponse({"detail": "database error: the database cannot be used now"},
                             503)
-
-
-class CrossSiteGuard:
-    """403 for a mutating request (POST, PUT, PATCH, DELETE) that a browser sends from a
-    foreign page (its ``Origin`` is neither the server's own nor allowed): no other web
-    site can stop a session or delete a path through the operator's browser."""
-
-    MUTATING: ClassVar[set[str]] = {"POST", "PUT", "PATCH", "DELETE"}
-
-    def __init__(self, app: Any, allowed: list[str]) -> None:
-        self.app, self.allowed = app, allowed
-
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
-        if scope["type"] == "http" and scope["method"] in self.MUTATING:
-            headers = dict(scope.get("headers") or [])
-            origin = headers.get(b"origin")
-            host = headers.get(b"host")
-            if origin is not None and not console_proxy.origin_allowed(
-                    origin.decode("latin-1"), host.decode("latin-1") if host else None,
-                    self.allowed):
-                response = JSONResponse({"detail": "cross-site request refused (Origin "
-                                                   "not allowed)"}, status_code=403)
-                await response(scope, receive, send)
-                return
-        await self.app(scope, receive, send)
-
-
-class BodyLimit:
-    """413 for request bodies over ``limit`` bytes: by Content-Length up front, and by
-    counting the bytes of bodies sent without one (chunked)."""
-
-    def __init__(self, app: Any, limit: int) -> None:
-        self.app, self.limit = app, limit
-
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        length = dict(scope.get("headers") or []).get(b"content-length")
-        if length is not None and (not length.isdigit() or int(length) > self.limit):
-            await self._refuse(scope, receive, send)
-            return
-        if length is not None:
-            await self.app(scope, receive, send)
-            return
-        # no Content-Length (chunked): read the body here, up to the limit, then replay it
-        body, more = b"", True
-        while more:
-            message = await receive()
-            if message["type"] != "http.request":
-                break
-            body += message.get("body", b"")
-            more = message.get("more_body", False)
-            if len(body) > self.limit:
-                await self._refuse(scope, receive, send)
-                return
-        sent = False
-
-        async def replay() -> dict:
-            nonlocal sent
-            if not sent:
-                sent = True
-                return {"type": "http.request", "body": body, "more_body": False}
-            return await receive()
-
-        await self.app(scope, replay, send)
-
-    async def _refuse(self, scope: dict, receive: Any, send: Any) -> None:
-        response = JSONResponse({"detail": f"request body over {self.limit} bytes"},
-                                status_code=413)
-        await response(scope, receive, send)
 
 
 def _system_routes(app: FastAPI) -> None:

@@ -1,35 +1,48 @@
 """The operator console served through the REST app, on one port: ``/console/`` serves the
 viser client's page, and its websocket is relayed to the viser server, which listens on
-the loopback only. The relay refuses a websocket whose ``Origin`` is foreign (not the
-page's own host and not in ``Settings.allowed_origins``), so that no other web page open
-in the operator's browser can drive the console; with a token configured, each browser
-also logs in (the console's login modal) before any control acts."""
+the loopback only and lets in nothing but this relay (the per-process secret of
+:mod:`frontend.gate`, sent in its header). The relay refuses a websocket whose ``Origin``
+is foreign (see :mod:`backend.middleware`), so that no other web page open in the
+operator's browser can drive the console; it forwards only well-formed viser messages
+and never the share tunnel's; with a token configured, each browser also logs in (the
+console's login modal) before any control acts."""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import websockets
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import FileResponse, RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
 from websockets.typing import Subprotocol
 
+from backend.middleware import origin_allowed, trusted_hosts
+
 router = APIRouter(include_in_schema=False)
+log = logging.getLogger("seamteach.console")
+#: message types never forwarded (the share tunnel would publish the console)
+DROPPED = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
+#: the largest message a browser sends (camera, GUI updates, file uploads of the GUI)
+MAX_MESSAGE = 8 * 1024 * 1024
 
 
-def origin_allowed(origin: str | None, host: str | None, allowed: list[str]) -> bool:
-    """A browser's ``Origin`` is allowed when it is the server's own (same host and port
-    as the request's ``Host``) or listed; no Origin (not a browser) is allowed."""
-    if origin is None:
-        return True
-    if origin in allowed:
-        return True
-    scheme, _, rest = origin.partition("://")
-    return scheme in ("http", "https") and host is not None and rest == host
+def forwardable(data: bytes | None) -> bool:
+    """Is ``data`` a viser client message the console may handle: binary msgpack, a map
+    with a string ``type`` that is not in :data:`DROPPED`?"""
+    if data is None:
+        return False
+    try:
+        doc = msgspec.msgpack.decode(data)
+    except (msgspec.DecodeError, ValueError, TypeError, RecursionError):
+        return False
+    return isinstance(doc, dict) and isinstance(doc.get("type"), str) and \
+        doc["type"] not in DROPPED
 
 
 @router.get("/")
@@ -67,16 +80,19 @@ async def console_socket(websocket: WebSocket, path: str = "") -> None:
     settings = app.state.settings
     if console is None or not origin_allowed(websocket.headers.get("origin"),
                                              websocket.headers.get("host"),
+                                             trusted_hosts(settings),
                                              settings.allowed_origins):
         await websocket.close(code=1008, reason="origin not allowed")
         return
     offered = [p.strip() for p in websocket.headers.get("sec-websocket-protocol", "")
                .split(",") if p.strip()]
     protocol = next((p for p in offered if p.startswith("viser-v")), None)
+    address = websocket.client.host if websocket.client else "unknown"
     try:
         upstream = await websockets.connect(
             f"ws://127.0.0.1:{console.port}/",
             subprotocols=[Subprotocol(protocol)] if protocol else None,
+            additional_headers=console.relay_headers(address),
             max_size=50 * 1024 * 1024, compression=None, open_timeout=10)
     except (OSError, websockets.WebSocketException, TimeoutError):
         await websocket.close(code=1011, reason="console unavailable")
@@ -84,12 +100,19 @@ async def console_socket(websocket: WebSocket, path: str = "") -> None:
     await websocket.accept(subprotocol=protocol)
 
     async def to_viser() -> None:
+        dropped = 0
         while True:
             message = await websocket.receive()
             if message["type"] == "websocket.disconnect":
                 return
             data: Any = message.get("bytes")
-            await upstream.send(data if data is not None else message.get("text", ""))
+            if data is not None and len(data) <= MAX_MESSAGE and forwardable(data):
+                await upstream.send(data)
+                continue
+            dropped += 1
+            if dropped == 1:  # one line per connection, not one per message
+                log.warning("console relay: dropped a message from %s that is not a "
+                            "console message (further ones silently)", address)
 
     async def to_browser() -> None:
         async for data in upstream:

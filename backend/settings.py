@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 from pydantic import Field, field_validator, model_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
@@ -37,6 +38,16 @@ class Settings(BaseSettings):
     gentl_producer: Path | None = None
     #: browser origins besides the server's own that may use the console and mutate
     allowed_origins: list[str] = Field(default_factory=list)
+    #: host names besides the loopback's (and ``host``) that requests may name in their
+    #: Host header, e.g. ``cell7.plant.example,10.0.0.7`` (``*``: any; DNS rebinding)
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(default_factory=list)
+
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _comma_separated(cls, v: object) -> object:
+        if isinstance(v, str):
+            return [h.strip() for h in v.split(",") if h.strip()]
+        return v
 
     @field_validator("api_token")
     @classmethod

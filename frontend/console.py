@@ -18,6 +18,7 @@ import secrets
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,9 @@ import viser
 
 from core.teach.session import SessionState
 from frontend.actions import ConsoleActions
+from frontend.gate import CLIENT_HEADER, RELAY_HEADER, RelayGate
 from frontend.images import laser_view, led_view, preview_rgb
+from frontend.login import LoginGuard, LoginResult
 from frontend.panel import Panel
 from frontend.scene import SceneView, camera_view
 from frontend.status import headline, status_markdown
@@ -42,7 +45,8 @@ class Console:
     def __init__(self, actions: ConsoleActions, host: str = "127.0.0.1", port: int = 0,
                  refresh_hz: float = 12.0, image_width: int = 640,
                  chunk_mm: float = 20.0, start: bool = True, token: str | None = None,
-                 max_login_attempts: int = 5) -> None:
+                 max_login_attempts: int = 5, relay_secret: str | None = None,
+                 login_clock: Callable[[], float] = time.monotonic) -> None:
         self.actions = actions
         self.image_width = image_width
         self.server = viser.ViserServer(host=host, port=port, label="seamteach",
@@ -50,10 +54,13 @@ class Console:
         if port and self.server.get_port() != port:  # viser moves on when it is taken
             self.server.stop()
             raise OSError(f"console port {port} is taken")
+        #: what the relay sends to be let in (frontend.gate): per process, never stored
+        self.relay_secret = relay_secret or secrets.token_urlsafe(32)
+        self.gate = RelayGate(self.server, self.relay_secret)
         self.token = token
-        self.max_login_attempts = max_login_attempts
+        self.logins = None if token is None else LoginGuard(
+            token, max_attempts=max_login_attempts, clock=login_clock)
         self.logged_in: set[int] = set()
-        self._attempts: dict[int, int] = {}
         self.lock = threading.RLock()
         self.scene = SceneView(self.server, chunk_mm=chunk_mm)
         #: client id → that browser's panel
@@ -92,6 +99,11 @@ class Console:
     def port(self) -> int:
         return self.server.get_port()
 
+    def relay_headers(self, address: str) -> dict[str, str]:
+        """What the relay sends with a browser's websocket (at ``address``) to be let in
+        (:class:`frontend.gate.RelayGate`)."""
+        return {RELAY_HEADER: self.relay_secret, CLIENT_HEADER: address}
+
     @property
     def client_root(self) -> Path:
         """The folder of viser's browser client (served by the REST app at /console/)."""
@@ -101,18 +113,14 @@ class Console:
     def admitted(self, client: Any) -> bool:
         return self.token is None or getattr(client, "client_id", None) in self.logged_in
 
-    def login(self, client_id: int, given: str) -> bool:
-        """Check a client's token (bytes compared, any Unicode); too many wrong tries lock
-        the client out."""
-        assert self.token is not None
-        tries = self._attempts.get(client_id, 0)
-        if tries >= self.max_login_attempts:
-            return False
-        if secrets.compare_digest(given.encode("utf-8"), self.token.encode("utf-8")):
+    def login(self, client_id: int, given: str) -> LoginResult:
+        """Check a client's token (bytes compared, any Unicode) within the limits of
+        :class:`frontend.login.LoginGuard`, counted by the browser's address."""
+        assert self.logins is not None
+        result = self.logins.check(self.gate.address.get(client_id, "local"), given)
+        if result.ok:
             self.logged_in.add(client_id)
-            return True
-        self._attempts[client_id] = tries + 1
-        return False
+        return result
 
     # -- panels, one per browser --------------------------------------------------------
     def open_panel(self, client: Any, gui: viser.GuiApi | None = None) -> Panel:
@@ -160,6 +168,8 @@ class Console:
             camera.look_at = tuple(look_at)
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        if client.client_id in self.gate.refused:  # (the gate handles none of its messages)
+            return
         try:
             self.refresh()  # the scene as of now (the refresh thread idles without clients)
         except Exception:
@@ -192,19 +202,21 @@ class Console:
 
         @button.on_click
         def _(_event: viser.GuiEvent) -> None:
-            if self.login(client.client_id, field.value):
+            result = self.login(client.client_id, field.value)
+            if result.ok:
                 modal.close()
                 client.add_notification("Logged in", "the controls act now", color="green",
                                         auto_close_seconds=4.0)
+            elif result.retry_after_s > 0:
+                client.add_notification("Login refused", f"{result.reason}: try again in "
+                                        f"{result.retry_after_s:.0f} s", color="red",
+                                        auto_close_seconds=6.0)
             else:
-                left = self.max_login_attempts - self._attempts.get(client.client_id, 0)
-                client.add_notification("Wrong token", f"{max(left, 0)} tries left"
-                                        if left > 0 else "locked out: reload the page",
+                client.add_notification("Wrong token", f"{result.tries_left} tries left",
                                         color="red", auto_close_seconds=6.0)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         self.logged_in.discard(client.client_id)
-        self._attempts.pop(client.client_id, None)
         with self.lock:
             panel = self.panels.pop(client.client_id, None)
         if panel is not None:

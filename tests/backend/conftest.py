@@ -53,8 +53,10 @@ def database_env(folder) -> dict[str, str]:
 
 
 def make_settings(tmp_path, **overrides) -> Settings:
+    # (TestClient's requests name the host "testserver")
     base = {"data_dir": tmp_path, "viser_enabled": False, "preview": False,
-            "warm_sensor": False, "database_url": database_url(tmp_path)}
+            "warm_sensor": False, "database_url": database_url(tmp_path),
+            "allowed_hosts": ["testserver"]}
     base.update(overrides)
     return Settings(**base)
 

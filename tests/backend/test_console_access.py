@@ -115,10 +115,10 @@ def test_a_taken_console_port_fails_instead_of_moving(tmp_path):
             Console(None, port=port, start=False)  # type: ignore[arg-type]
 
 
-def _attack(console, port: int, path: str = "/") -> None:
+def _attack(console, port: int, path: str = "/") -> bool:
     """A raw websocket client presses the buttons of its own panel the way the browser
     does (the attack of the issue: GuiUpdateMessages for Delete, then for the modal's
-    Delete), straight to viser, past the relay."""
+    Delete), at ``port`` (the relay's, or viser's own); whether it got a panel."""
     import time
 
     import msgspec
@@ -143,16 +143,18 @@ def _attack(console, port: int, path: str = "/") -> None:
             except TimeoutError:
                 return
 
-    async def go() -> None:
+    async def go() -> bool:
         before = set(console.panels)
         async with websockets.connect(f"ws://127.0.0.1:{port}{path}",
                                       subprotocols=["viser-v1.1.1"], open_timeout=10,
                                       max_size=None) as ws:
             await ws.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
-            for _ in range(100):
+            for _ in range(30):
                 await settle(ws, 0.1)
                 if set(console.panels) - before:
                     break
+            else:
+                return False
             panel = console.panels[(set(console.panels) - before).pop()]
             await ws.send(click(panel.delete._impl.uuid))
             await settle(ws, 1.0)
@@ -160,8 +162,9 @@ def _attack(console, port: int, path: str = "/") -> None:
             if confirm is not None:
                 await ws.send(click(confirm._impl.uuid))
                 await settle(ws, 1.0)
+        return True
 
-    asyncio.run(go())
+    return asyncio.run(go())
 
 
 @pytest.mark.parametrize("token", [None, "s3cret"])
@@ -176,8 +179,12 @@ def test_a_raw_websocket_client_cannot_delete_without_the_token(tmp_path, token)
         pid = api.post("/api/paths", json={"name": "kept", "document": doc},
                        headers=headers).json()["id"]
         console = srv.app.state.console
-        _attack(console, console.port)  # straight to viser, past the relay
-        if token is None:  # the unprotected default: the loopback port acts (documented)
+        # straight to viser, past the relay: refused before any message acts
+        with pytest.raises(websockets.exceptions.ConnectionClosed):
+            _attack(console, console.port)
+        assert api.get(f"/api/paths/{pid}").status_code == 200
+        assert _attack(console, srv.port, "/console/")  # through the relay: a panel
+        if token is None:  # the unprotected default: the loopback acts (documented)
             assert api.get(f"/api/paths/{pid}").status_code == 404
         else:  # not logged in: refused (already the first click), the path stays
             assert api.get(f"/api/paths/{pid}").status_code == 200
