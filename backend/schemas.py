@@ -18,7 +18,8 @@ from pydantic import (
 from scipy.spatial.transform import Rotation
 
 from core.errors import FormatError
-from core.export import CellSetup, ExportOptions, Tool, WeldEquipment, WorkObject
+from core.export import CellSetup, ExportError, ExportOptions, Tool, WeldEquipment, WorkObject
+from core.export.cell import RAPID_IDENTIFIER, rapid_identifier
 from core.formats.jsonvalues import text
 from core.formats.pathfile import MAX_POINTS as MAX_PATH_POINTS
 
@@ -377,11 +378,22 @@ class WorkObjectModel(BaseModel):
     number: int = Field(1, ge=1, le=64, description="FANUC UF, KUKA BASE_DATA, Yaskawa USER")
 
 
+def _rapid(value: str) -> str:
+    try:
+        return rapid_identifier(value, "a RAPID name")
+    except ExportError as exc:
+        raise ValueError(str(exc)) from None
+
+
+#: a name written into an ABB program as code (core.export.cell.rapid_identifier)
+RapidName = Annotated[str, Field(pattern=f"^{RAPID_IDENTIFIER}$"), AfterValidator(_rapid)]
+
+
 class WeldModel(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    abb_seamdata: str = Field("seam1", pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
-    abb_welddata: str = Field("weld1", pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
+    abb_seamdata: RapidName = "seam1"
+    abb_welddata: RapidName = "weld1"
     fanuc_schedule: int = Field(1, ge=1, le=99)
     yaskawa_condition: int = Field(1, ge=1, le=999)
     digital_output: int = Field(1, ge=0, le=4096, description="KUKA $OUT / UR digital out")

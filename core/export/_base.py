@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import unicodedata
 from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
@@ -13,7 +14,7 @@ from numpy.typing import NDArray
 from core.export._errors import ExportError
 from core.export.cell import CellSetup
 
-__all__ = ["ExportError", "ExportOptions", "ExportResult", "safe_name"]
+__all__ = ["ExportError", "ExportOptions", "ExportResult", "comment_text", "safe_name"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,34 @@ class ExportResult:
     notes: tuple[str, ...] = ()
     #: the motion written (None for formats without motion: json, csv)
     plan: Any = None
+
+
+#: characters a comment never carries, per controller, besides line breaks and control
+#: characters, and what is written instead: G-code's comment ends at ")" (and may not
+#: nest "("), a FANUC TP statement at ";"
+COMMENT_FORBIDDEN: dict[str, dict[str, str]] = {
+    "gcode": {"(": "[", ")": "]"}, "gcode5": {"(": "[", ")": "]"}, "fanuc": {";": ","}}
+
+
+def comment_text(text: str, fmt: str = "") -> str:
+    """``text`` made safe to write inside one comment line of format ``fmt``: every line
+    break and control or format character (``\n``, ``\r``, ``\v``, ``\f``, NEL,
+    U+2028/2029, bidi controls…) becomes a space, a character outside printable ASCII
+    becomes ``?`` (controllers read their programs as ASCII or a national code page), and
+    the format's :data:`COMMENT_FORBIDDEN` characters are replaced: whatever it says, it
+    ends where the comment ends and commands nothing."""
+    forbidden = COMMENT_FORBIDDEN.get(fmt, {})
+    out = []
+    for ch in text:
+        if ch in forbidden:
+            out.append(forbidden[ch])
+        elif unicodedata.category(ch)[0] in ("C", "Z") and ch != " ":
+            out.append(" ")
+        elif not " " <= ch <= "~":
+            out.append("?")
+        else:
+            out.append(ch)
+    return "".join(out)
 
 
 def safe_name(name: str, max_len: int = 64, upper: bool = False, default: str = "seam") -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core.export._base import ExportOptions
+from core.export._base import ExportOptions, comment_text
 from core.export.motion import Interpolation, MotionPlan, plan_motion
 from core.export.poses import torch_frames
 from core.formats.pathfile import PathFile
@@ -31,7 +31,9 @@ def _pose_text(T: np.ndarray) -> str:
 
 
 def header(o: ExportOptions, plan: MotionPlan, name: str, fmt: str) -> list[str]:
-    """The program's summary and cell setup, as comment lines (without the marker)."""
+    """The program's summary and cell setup, as comment lines (without the marker), each
+    safe inside one comment of ``fmt`` (:func:`core.export._base.comment_text`: free text
+    such as the controller's name never becomes code)."""
     s = plan.summary(o.speed_mm_s, o.cell.reorient_speed_deg_s)
     c = o.cell
     version = "(not stored)" if o.cell_version is None else f"version {o.cell_version}"
@@ -52,7 +54,7 @@ def header(o: ExportOptions, plan: MotionPlan, name: str, fmt: str) -> list[str]
              f"home {home}"]
     if controller:
         lines.append(f"controller: {controller}")
-    return lines
+    return [comment_text(line, fmt) for line in lines]
 
 
 def wrap180(deg: np.ndarray) -> np.ndarray:

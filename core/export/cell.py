@@ -9,6 +9,7 @@ Poses are 4×4 rigid transforms in mm, ``T_a_b`` maps b into a.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -72,6 +73,27 @@ class WorkObject:
             raise ExportError("work_object.number: must be within 1..64")
 
 
+#: a RAPID identifier (what ABB's seamdata and welddata names are written as, as code)
+RAPID_IDENTIFIER = r"[A-Za-z][A-Za-z0-9_]{0,31}"
+#: RAPID's reserved words (case-insensitive): never a data name
+RAPID_RESERVED = frozenset("""
+    ALIAS AND BACKWARD CASE CONNECT CONST DEFAULT DIV DO ELSE ELSEIF ENDFOR ENDFUNC ENDIF
+    ENDMODULE ENDPROC ENDRECORD ENDTEST ENDTRAP ENDWHILE ERROR EXIT FALSE FOR FROM FUNC GOTO
+    IF INOUT LOCAL MOD MODULE NOSTEPIN NOT NOVIEW OR PERS PROC RAISE READONLY RECORD RETRY
+    RETURN STEP SYSMODULE TEST THEN TO TRAP TRUE TRYNEXT UNDO VAR VIEWONLY WHILE WITH XOR
+    """.split())
+
+
+def rapid_identifier(value: str, where: str) -> str:
+    """``value`` if it is a RAPID identifier that is no reserved word; ExportError naming
+    ``where`` otherwise (it is written into the program as code)."""
+    if not isinstance(value, str) or not re.fullmatch(RAPID_IDENTIFIER, value) or \
+            value.upper() in RAPID_RESERVED:
+        raise ExportError(f"{where}: must be a RAPID name (a letter, then up to 31 letters, "
+                          "digits or _; no reserved word)")
+    return value
+
+
 @dataclass(frozen=True)
 class WeldEquipment:
     """Names of the weld data the controller holds (the program refers to them, never
@@ -84,6 +106,10 @@ class WeldEquipment:
     fanuc_schedule: int = 1
     yaskawa_condition: int = 1
     digital_output: int = 1
+
+    def __post_init__(self) -> None:
+        rapid_identifier(self.abb_seamdata, "weld.abb_seamdata")
+        rapid_identifier(self.abb_welddata, "weld.abb_welddata")
 
 
 @dataclass(frozen=True)

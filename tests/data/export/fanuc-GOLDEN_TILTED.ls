@@ -20,11 +20,11 @@ DEFAULT_GROUP	= 1,*,*,*,*;
 CONTROL_CODE	= 00000000 00000000;
 /MN
    1:  ! seamteach program GOLDEN_TILTED: 7 targets, 2 exact stops, 5 blends, 0 corner turns ;
-   2:  ! weld 40.0 mm at 10 mm/s: 4.0 s; tolerance 0.05 mm, 0.5 deg ;
-   3:  ! torch: work -8 deg, travel 10 deg (push > 0); dry run (arc off) ;
+   2:  ! weld 40.0 mm at 10 mm/s: 4.0 s, tolerance 0.05 mm, 0.5 deg ;
+   3:  ! torch: work -8 deg, travel 10 deg (push > 0), dry run (arc off) ;
    4:  ! approach/retract 20 mm along the tool axis at 50 mm/s ;
    5:  ! cell setup (not stored): tool 3 TCP [12.000, 0.000, 380.000] mm, quaternion wxyz [0.984808, 0.000000, 0.173648, 0.000000], 4.2 kg ;
-   6:  ! work object 2: [800.000, -150.000, 420.000] mm, quaternion wxyz [0.952826, -0.011830, 0.049450, 0.299228]; home [0, -30, 60, 0, 60, 0] deg ;
+   6:  ! work object 2: [800.000, -150.000, 420.000] mm, quaternion wxyz [0.952826, -0.011830, 0.049450, 0.299228], home [0, -30, 60, 0, 60, 0] deg ;
    7:  ! CNT50 rounding must stay within 1 mm ;
    8:  ! UFRAME[2] = X 800.000 Y -150.000 Z 420.000 W 0.4061 P 5.8149 R 34.8896 ;
    9:  ! UTOOL[3] = X 12.000 Y 0.000 Z 380.000 W 0.0000 P 20.0000 R 0.0000 ;
