@@ -13,6 +13,8 @@ from typing import Any, Protocol
 
 import cv2
 from fastapi import FastAPI, HTTPException, Request, Response
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi_offline import FastAPIOffline
 from sqlalchemy.exc import OperationalError
@@ -139,6 +141,13 @@ def create_app(settings: Settings | None = None, *,
 
 
 def _error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(RequestValidationError)
+    async def invalid(_request: Request, exc: RequestValidationError) -> Response:
+        """422 naming the field; the echoed input escaped to ASCII (a lone surrogate
+        cannot be written as UTF-8: the default handler failed with a 500)."""
+        body = json.dumps({"detail": jsonable_encoder(exc.errors())}, ensure_ascii=True)
+        return Response(body, 422, media_type="application/json")
+
     @app.exception_handler(OSError)
     async def os_error(_request: Request, exc: OSError) -> JSONResponse:
         """Disk full: 507 with the reason (a 500 says nothing); other I/O errors name

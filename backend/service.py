@@ -48,6 +48,13 @@ def resolve_inside(root: Path, relative: str) -> Path:
     if "\x00" in relative or len(relative) > 255 or Path(relative).is_absolute():
         raise OutsideDataFolder("is outside the data folder: give a relative path inside "
                                 "it (at most 255 characters, no NUL)")
+    try:  # what the file system takes: 255 bytes a name (UTF-8), no lone surrogates
+        too_long = any(len(part.encode("utf-8")) > 255 for part in Path(relative).parts)
+    except UnicodeEncodeError:
+        too_long = True
+    if too_long:
+        raise OutsideDataFolder("has a name the file system cannot hold (at most 255 "
+                                "bytes of UTF-8 a name)")
     base = root.resolve()
     try:
         target = (base / relative).resolve()

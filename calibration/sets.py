@@ -23,7 +23,8 @@ from numpy.typing import NDArray
 from calibration.board import Chessboard
 from calibration.errors import CalibrationError
 from calibration.laser_planes import LaserPose
-from core.errors import FormatError, check_format_version, read_json_file
+from core.errors import FormatError, check_format_version
+from core.formats.untrusted import read_json_file
 
 LASER_SET = ("seamteach-laser-set", 1)
 HANDEYE_SET = ("seamteach-handeye-set", 1)

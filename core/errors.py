@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-from typing import Any
-
 
 class FormatError(ValueError):
     """A file does not follow its format (``docs/formats.md``).
@@ -34,19 +30,3 @@ def check_format_version(value: object, family: str, supported_major: int, where
             f"{where}: format {value!r} has major version {major}, this reader understands "
             f"only version {supported_major}"
         )
-
-
-def read_json_file(path: Path) -> Any:
-    """Parse a JSON file; a missing, unreadable or malformed file is a FormatError that
-    names the file (and the line and column of a syntax error)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FormatError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FormatError(f"{path}: cannot read: {exc}") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{path}: invalid JSON at line {exc.lineno} column {exc.colno}: "
-                          f"{exc.msg}") from None

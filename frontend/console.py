@@ -271,12 +271,10 @@ class Console:
         self.refresh_s.append(time.perf_counter() - t0)
 
     def _show_calibration(self) -> None:
-        try:
-            cal = self.actions.calibration()
-        except Exception as exc:  # e.g. an invalid calibration.json: keep the last one
+        try:  # e.g. an invalid calibration.json: keep the last one, the console runs
+            self.scene.set_calibration(self.actions.calibration())
+        except Exception as exc:
             log.warning("calibration not shown: %s", exc)
-            return
-        self.scene.set_calibration(cal)
 
     def _changed(self, key: str, value: object) -> bool:
         if value is None or self._shown.get(key) is value:

@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from core.errors import FormatError
+from core.formats.untrusted import MAX_JSONL_BYTES, read_regular
 from core.geometry.polyline import polyline_distance
 from core.teach.session import TeachConfig, TeachingSession, result_document
 from core.teach.sources import RecordingSource
@@ -95,9 +96,9 @@ def settings_key(overrides: Mapping[str, str], recording: Path) -> str:
     h = hashlib.sha256(json.dumps([package_version(), sorted(overrides.items())]).encode())
     for name in ("recording.json", "frames.jsonl"):
         try:
-            h.update((recording / name).read_bytes())
-        except OSError:
-            h.update(b"missing")
+            h.update(read_regular(recording / name, MAX_JSONL_BYTES))
+        except FormatError:  # missing, not a file, too large: the row will say why
+            h.update(b"unreadable")
     return h.hexdigest()[:16]
 
 

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core.errors import FormatError, check_format_version, read_json_file
+from core.errors import FormatError, check_format_version
+from core.formats.untrusted import check_image_size, read_json_file
 from core.formats.atomic import atomic_write_text
 from core.formats.jsonvalues import check_depth, number
 from core.geometry.camera import CameraModel
@@ -149,6 +150,7 @@ def calibration_from_dict(doc: Any, where: str = "calibration") -> Calibration:
     if (not isinstance(size, Sequence) or len(size) != 2
             or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
         raise FormatError(f"{where}: field 'image_size' must be [width, height], positive integers")
+    check_image_size(size[0], size[1], f"{where}: field 'image_size'")
     K = _matrix(doc, "camera_matrix", (3, 3), where)
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
         raise FormatError(f"{where}: field 'camera_matrix' must be [[fx,s,cx],[0,fy,cy],[0,0,1]] "

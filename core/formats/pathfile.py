@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from core.errors import FormatError, check_format_version, read_json_file
+from core.errors import FormatError, check_format_version
+from core.formats.untrusted import read_json_file
 from core.formats.atomic import atomic_write_text
 from core.formats.jsonvalues import check_depth, integer, number, numbers
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -21,7 +22,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.errors import FormatError, check_format_version, read_json_file
+from core.errors import FormatError, check_format_version
+from core.formats.untrusted import (
+    MAX_IMAGE_BYTES,
+    MAX_JSONL_BYTES,
+    check_image_size,
+    open_regular,
+    read_json_file,
+    read_regular,
+)
 from core.formats.atomic import atomic_directory
 from core.formats.calibfile import Calibration, load_calibration
 from core.geometry.stage import StagePosition, stage_xyz
@@ -115,9 +124,17 @@ def inside(folder: Path, name: Any, where: str) -> Path:
 
 
 def png_header(path: Path) -> tuple[int, int, int, int]:
-    """(width, height, bit depth, colour type) from a PNG file's IHDR chunk."""
-    with path.open("rb") as f:
-        head = f.read(29)
+    """(width, height, bit depth, colour type) from a PNG file's IHDR chunk (a regular
+    file: FormatError otherwise; ValueError for a file that is no PNG)."""
+    fd = open_regular(path)
+    try:
+        head = os.read(fd, 29)
+    finally:
+        os.close(fd)
+    return _ihdr(head)
+
+
+def _ihdr(head: bytes) -> tuple[int, int, int, int]:
     if len(head) < 29 or head[:8] != _PNG_SIGNATURE or head[12:16] != b"IHDR":
         raise ValueError("not a PNG file")
     width, height, depth, colour = struct.unpack(">IIBB", head[16:26])
@@ -142,7 +159,7 @@ class Recording:
         if not path.is_dir():
             raise FormatError(f"{path}: recording folder not found")
         meta_path = path / "recording.json"
-        meta = read_json_file(meta_path)
+        meta = read_json_file(inside(path, "recording.json", str(meta_path)))
         if not isinstance(meta, dict):
             raise FormatError(f"{meta_path}: must be a JSON object")
         check_format_version(meta.get("format"), "seamteach-recording", 1, str(meta_path))
@@ -151,6 +168,7 @@ class Recording:
                 or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
             raise FormatError(f"{meta_path}: 'image_size' must be [width, height], "
                               "positive integers")
+        check_image_size(size[0], size[1], f"{meta_path}: 'image_size'")
         fps = meta.get("fps")
         if not _number(fps) or fps <= 0:
             raise FormatError(f"{meta_path}: 'fps' must be a positive number")
@@ -171,10 +189,7 @@ class Recording:
 
     @staticmethod
     def _read_frames(frames_path: Path) -> tuple[FrameInfo, ...]:
-        try:
-            raw = frames_path.read_bytes()
-        except FileNotFoundError:
-            raise FormatError(f"{frames_path}: file not found") from None
+        raw = read_regular(frames_path, MAX_JSONL_BYTES)
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
@@ -205,6 +220,8 @@ class Recording:
                 raise FormatError(f"{where}: image file missing")
             try:
                 fw, fh, depth, colour = png_header(file)
+            except FormatError as exc:
+                raise FormatError(f"{where}: {str(exc).rpartition(': ')[2]}") from None
             except (OSError, ValueError):
                 raise FormatError(f"{where}: not a readable PNG file") from None
             if (fw, fh) != (w, h):
@@ -219,15 +236,19 @@ class Recording:
         """Decode the image of ``frames[i]`` (H×W uint8 or uint16)."""
         info = self.frames[i]
         where = f"{self.path}: frame {info.index} ({info.file})"
-        try:
-            data = np.fromfile(inside(self.path, info.file, f"frame {info.index}: 'file'"),
-                               dtype=np.uint8)
-        except OSError as exc:
-            raise FormatError(f"{where}: cannot read image: {exc}") from None
+        raw = read_regular(inside(self.path, info.file, f"frame {info.index}: 'file'"),
+                           MAX_IMAGE_BYTES, where)
+        w, h = self.image_size
+        try:  # the size the PNG declares, before it is decoded (no decompression bomb)
+            fw, fh, _, _ = _ihdr(raw[:29])
+        except ValueError:
+            raise FormatError(f"{where}: not a PNG file") from None
+        if (fw, fh) != (w, h):
+            raise FormatError(f"{where}: image is {fw}×{fh}, the recording says {w}×{h}")
+        data = np.frombuffer(raw, dtype=np.uint8)
         img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
         if img is None:
             raise FormatError(f"{where}: cannot decode PNG (corrupt or truncated file)")
-        w, h = self.image_size
         if img.ndim != 2 or img.shape != (h, w) or img.dtype not in (np.uint8, np.uint16):
             raise FormatError(f"{where}: decoded image has shape {img.shape} {img.dtype}, "
                               f"expected {h}×{w} single-channel 8/16-bit")
@@ -240,7 +261,9 @@ class Recording:
     def ground_truth(self) -> dict[str, Any] | None:
         """The optional ``ground_truth.json`` beside the recording, parsed, or None."""
         gt = self.path / "ground_truth.json"
-        return read_json_file(gt) if gt.exists() else None
+        if not gt.exists() and not gt.is_symlink():
+            return None
+        return read_json_file(inside(self.path, "ground_truth.json", "ground_truth.json"))
 
 
 class RecordingWriter:
