@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from backend import operations, repository
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep, authorized
 from backend.heavy import loads, quiet_gc
+from backend.offload import OFFLOAD_POINTS, Busy, Cancelled, HeavyLimits, run_apart
 from backend.schemas import (
     MAX_ID,
     CompareRequest,
@@ -30,8 +31,10 @@ from backend.schemas import (
     SavePath,
 )
 from backend.service import NotFound, TeachingService
+from backend.settings import Settings
 from core.export import FORMATS
 from core.export.motion import ExportCancelled
+from core.teach.compare import Comparison as CoreComparison
 
 router = APIRouter(prefix="/api/paths", tags=["paths"])
 PathId = Annotated[int, Path(ge=1, le=MAX_ID, description="id of a saved path")]
@@ -180,14 +183,41 @@ async def _until_disconnected(request: Request, work: Callable[[Callable[[], boo
         watcher.cancel()
 
 
-@router.post("/compare", response_model=Comparison)
-def compare(body: CompareRequest, db: DbDep) -> Comparison:
-    """Deviation of one saved path from another, per point and summarized."""
-    with quiet_gc(), _http_errors():
-        c = operations.compare(db, body.reference, body.other)
+@router.post("/compare", response_model=Comparison,
+             responses={429: {"description": "too many heavy requests at once"}})
+async def compare(body: CompareRequest, request: Request, settings: SettingsDep
+                  ) -> Comparison:
+    """Deviation of one saved path from another, per point and summarized. Large paths
+    are compared in a low-priority process of their own (a live session keeps its frame
+    rate), at most one at a time per client and two in all (429 beyond), and stopped when
+    the client goes away."""
+    client = request.client.host if request.client else "unknown"
+    limits: HeavyLimits = request.app.state.heavy
+    try:
+        with limits.admit(client):
+            c = await _until_disconnected(request, lambda cancel: _compare(
+                request, settings, body, cancel))
+    except Busy as exc:
+        raise HTTPException(429, str(exc), headers={"Retry-After": "2"}) from None
     return Comparison(deviation_mm=c.deviation_mm.round(5).tolist(), max_mm=c.max_mm,
                       rms_mm=c.rms_mm, mean_offset_mm=c.mean_offset_mm.tolist(),
                       rotation_deg=c.rotation_deg, rotation_axis=c.rotation_axis.tolist())
+
+
+def _compare(request: Request, settings: Settings, body: CompareRequest,
+             cancel: Callable[[], bool]) -> CoreComparison:
+    with request.app.state.sessions() as db, _http_errors():
+        size = operations.compare_size(db, body.reference, body.other)
+        if size <= OFFLOAD_POINTS:
+            with quiet_gc():
+                return operations.compare(db, body.reference, body.other)
+    with _http_errors():
+        try:
+            result: CoreComparison = run_apart(operations.compare_apart, settings.database,
+                                               body.reference, body.other, cancel=cancel)
+        except Cancelled:
+            raise HTTPException(499, "the client went away: comparison stopped") from None
+        return result
 
 
 formats_router = APIRouter(prefix="/api", tags=["paths"])

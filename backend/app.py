@@ -25,6 +25,7 @@ from backend.console_bridge import ConsoleBridge
 from backend.db import open_database, session_factory
 from backend.deps import Auth, ServiceDep, SettingsDep
 from backend.idle import IdleSensor
+from backend.offload import HeavyLimits
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
 from backend.schemas import CalibrationDocument, RecordingInfo
 from backend.service import TeachingService
@@ -123,6 +124,7 @@ def create_app(settings: Settings | None = None, *,
                               "teaching control, taught paths, robot program export, "
                               "calibration.")
     app.state.settings = settings
+    app.state.heavy = HeavyLimits()
 
     trusted = trusted_hosts(settings)
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)

@@ -196,6 +196,24 @@ def processed(db: Session, path_id: int) -> ProcessedPath:
     return path_from_document(row(db, path_id).document).processed()
 
 
+def compare_size(db: Session, reference: int, other: int) -> int:
+    """The points of the two paths together (404 for a missing one)."""
+    return row(db, reference).points + row(db, other).points
+
+
+def compare_apart(database_url: str, reference: int, other: int) -> Comparison:
+    """:func:`compare` in a process of its own (backend.offload): its own connection."""
+    from sqlalchemy import create_engine
+    from sqlalchemy.orm import Session as DbSession
+
+    engine = create_engine(database_url)
+    try:
+        with DbSession(engine) as db:
+            return compare(db, reference, other)
+    finally:
+        engine.dispose()
+
+
 def compare(db: Session, reference: int, other: int) -> Comparison:
     ref, oth = processed(db, reference), processed(db, other)
     if len(ref.p) < 2 or len(oth.p) < 1:

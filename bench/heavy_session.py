@@ -1,0 +1,112 @@
+"""A live session's frame rate while anonymous clients compare large paths.
+
+A real uvicorn server in this process; a closed-loop session paced at 30 fps on 'flat',
+run three times: alone, while two client processes compare two 100 000-point paths back
+to back (the server runs them apart, backend/offload.py), and the same with the
+comparisons computed in the server's process as before (the baseline, same run). Prints
+the frame rates, their ratios to the session alone, and writes
+``bench/results/heavy_session.json``.
+
+    python bench/heavy_session.py [--points 100000] [--runs 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+from _server import serve, session
+
+import backend.api_paths
+from backend.settings import Settings
+
+RESULTS = Path(__file__).parent / "results" / "heavy_session.json"
+
+
+def _wavy(n: int, dx: float = 0.0) -> dict:
+    y = np.arange(n) * 0.5
+    return {"format": "seamteach-path/1", "points": [
+        {"p": [float(5 * np.sin(v / 50) + dx), float(v), 0.0], "n": [0.0, 0.0, 1.0]}
+        for v in y]}
+
+
+def _comparer(url: str, body: dict, stop, counts) -> None:
+    with httpx.Client(base_url=url, timeout=600) as c:
+        while not stop.is_set():
+            r = c.post("/api/paths/compare", json=body)
+            counts.put(r.status_code)
+            if r.status_code == 429:
+                time.sleep(float(r.headers.get("Retry-After", "1")))
+
+
+def _run(url: str, body: dict | None, clients: int) -> tuple[float, dict[int, int]]:
+    ctx = multiprocessing.get_context("spawn")
+    stop, counts = ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=_comparer, args=(url, body, stop, counts))
+             for _ in range(clients if body else 0)]
+    for p in procs:
+        p.start()
+    if procs:
+        time.sleep(3.0)  # the comparisons are under way
+    fps = session(url, "flat")["fps"]
+    stop.set()
+    for p in procs:
+        p.join(600)
+    seen: dict[int, int] = {}
+    while not counts.empty():
+        code = counts.get()
+        seen[code] = seen.get(code, 0) + 1
+    return float(fps), seen
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--points", type=int, default=100_000)
+    ap.add_argument("--runs", type=int, default=2)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        server, thread, url = serve(Settings(data_dir=Path(tmp), viser_enabled=False,
+                                             preview=False))
+        with httpx.Client(base_url=url, timeout=600) as api:
+            a = api.post("/api/paths", json={"name": "a", "document": _wavy(args.points)})
+            b = api.post("/api/paths", json={"name": "b",
+                                             "document": _wavy(args.points, dx=0.2)})
+        body = {"reference": a.json()["id"], "other": b.json()["id"]}
+        rates: dict[str, list[float]] = {"alone": [], "apart": [], "in the server": []}
+        codes: dict[str, dict[int, int]] = {"apart": {}, "in the server": {}}
+        offload = backend.api_paths.OFFLOAD_POINTS
+        for _ in range(args.runs):
+            rates["alone"].append(_run(url, None, 0)[0])
+            for name, limit in (("apart", offload), ("in the server", 10**12)):
+                backend.api_paths.OFFLOAD_POINTS = limit
+                fps, seen = _run(url, body, 2)
+                rates[name].append(fps)
+                for k, v in seen.items():
+                    codes[name][k] = codes[name].get(k, 0) + v
+        backend.api_paths.OFFLOAD_POINTS = offload
+        server.should_exit = True
+        thread.join(10)
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    print(f"closed-loop session on 'flat' (paced at 30 fps), 2 clients comparing two "
+          f"{args.points}-point paths back to back; median of {args.runs} runs")
+    print(f"{'':<16} {'frames/s':>9} {'ratio':>6}  responses")
+    for k in rates:
+        print(f"{k:<16} {med[k]:>9.1f} {med[k] / med['alone']:>6.2f}  {codes.get(k, '')}")
+    RESULTS.parent.mkdir(exist_ok=True)
+    RESULTS.write_text(json.dumps({
+        "points": args.points, "runs": args.runs, "fps": rates,
+        "median_fps": med, "ratio_apart": med["apart"] / med["alone"],
+        "ratio_in_server": med["in the server"] / med["alone"],
+        "responses": {k: {str(c): n for c, n in v.items()} for k, v in codes.items()}},
+        indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
