@@ -53,6 +53,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/console.py
 	$(PY) bench/export.py
 	$(PY) bench/api_heavy.py
+	$(PY) bench/heavy_session.py
 	$(PY) bench/camera.py
 	$(PY) bench/batch.py
 

@@ -14,6 +14,8 @@ services:
       SEAMTEACH_DATA_DIR: /data
       # required: reachable from other machines, every control needs the token
       SEAMTEACH_API_TOKEN: ${SEAMTEACH_API_TOKEN:?set SEAMTEACH_API_TOKEN (a long random string)}
+      # the names browsers reach this machine by (other Host headers are refused)
+      SEAMTEACH_ALLOWED_HOSTS: ${SEAMTEACH_ALLOWED_HOSTS:?set SEAMTEACH_ALLOWED_HOSTS (e.g. cell7.plant.example,10.0.0.7)}
     volumes:
       - seamteach-data:/data
     restart: unless-stopped
@@ -39,7 +41,9 @@ services:
     image: seamteach:latest
     command: ["dask", "scheduler", "--port", "8786", "--dashboard-address", ":8787"]
     ports:
-      - "8787:8787"  # the Dask dashboard
+      # the Dask dashboard has no authentication: published on this machine's loopback
+      # only (reach it from elsewhere through an SSH tunnel)
+      - "127.0.0.1:8787:8787"
     restart: unless-stopped
 
   dask-worker:
@@ -71,6 +75,7 @@ services:
     environment:
       SEAMTEACH_DATA_DIR: /data
       SEAMTEACH_API_TOKEN: ${SEAMTEACH_API_TOKEN:?set SEAMTEACH_API_TOKEN (a long random string)}
+      SEAMTEACH_ALLOWED_HOSTS: ${SEAMTEACH_ALLOWED_HOSTS:?set SEAMTEACH_ALLOWED_HOSTS (e.g. cell7.plant.example,10.0.0.7)}
       SEAMTEACH_DATABASE_URL: postgresql+psycopg://seamteach:${SEAMTEACH_DB_PASSWORD}@postgres:5432/seamteach
     volumes:
       - seamteach-cluster-data:/data

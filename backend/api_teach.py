@@ -82,12 +82,14 @@ async def events(request: Request, service: ServiceDep, interval_s: float = 0.2
     """Server-sent events: ``state`` on every change of state or frame count (at most
     every ``interval_s``), ``points`` with the new fused points (workpiece frame, mm)."""
     interval = min(max(interval_s, 0.05), 5.0)
+    steps = max(1, round(interval / 0.05))  # the wait in steps: a stop ends it at once
 
     async def stream():
         last_status: dict[str, Any] | None = None
         sent_chunks, generation = 0, -1
         yield "retry: 2000\n\n"
-        while not await request.is_disconnected():
+        stopping = request.app.state.stopping
+        while not stopping.is_set() and not await request.is_disconnected():
             st = service.snapshot()
             if service.generation != generation:
                 generation, sent_chunks = service.generation, 0
@@ -100,7 +102,10 @@ async def events(request: Request, service: ServiceDep, interval_s: float = 0.2
                 sent_chunks = len(st.raw)
                 pts = np.vstack([c.p for c in new]).round(4).tolist()
                 yield f"event: points\ndata: {json.dumps({'session': generation, 'p': pts})}\n\n"
-            await asyncio.sleep(interval)
+            for _ in range(steps):
+                if stopping.is_set():
+                    return
+                await asyncio.sleep(interval / steps)
 
     return StreamingResponse(stream(), media_type="text/event-stream",
                              headers={"Cache-Control": "no-cache"})

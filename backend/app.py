@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import errno
 import json
+import threading
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib.metadata import entry_points
@@ -125,6 +126,8 @@ def create_app(settings: Settings | None = None, *,
                               "calibration.")
     app.state.settings = settings
     app.state.heavy = HeavyLimits()
+    #: set when the server is asked to stop (SIGTERM): open event streams end at once
+    app.state.stopping = threading.Event()
 
     trusted = trusted_hosts(settings)
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)

@@ -162,11 +162,14 @@ def serve(
         raise typer.BadParameter(str(exc)) from None
     from backend.db import DatabaseFileError, open_database
 
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
-    try:  # before the server: a bad database is one line, not a traceback
+    try:  # before the server: a bad database or a full disk is one line, not a traceback
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
         open_database(settings.database).dispose()
     except DatabaseFileError as exc:
         console.print(f"[red]error:[/] {exc}")
+        raise typer.Exit(1) from None
+    except OSError as exc:
+        console.print(f"[red]error:[/] {settings.data_dir}: {exc.strerror or exc}")
         raise typer.Exit(1) from None
     console.print(f"seamteach {package_version()}: API on "
                   f"http://{settings.host}:{settings.api_port}, "
@@ -174,8 +177,15 @@ def serve(
                   f"(simulated sensor, workpiece '{settings.workpiece}')")
     # SIGTERM: open streams (server-sent events) are cut after GRACEFUL_S, so the server
     # always ends within a few seconds
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.api_port,
-                log_level="info", timeout_graceful_shutdown=GRACEFUL_S)
+    web = create_app(settings)
+
+    class Server(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: Any) -> None:
+            web.state.stopping.set()  # the event streams end now, not at the timeout
+            super().handle_exit(sig, frame)
+
+    Server(uvicorn.Config(web, host=settings.host, port=settings.api_port, log_level="info",
+                          timeout_graceful_shutdown=GRACEFUL_S)).run()
 
 
 #: seconds that open requests get to finish after SIGTERM

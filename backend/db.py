@@ -4,6 +4,8 @@ schema migrations (Alembic, run to head at start-up)."""
 
 from __future__ import annotations
 
+import errno
+import logging
 import os
 import sqlite3
 from datetime import UTC, datetime
@@ -27,6 +29,8 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship,
 
 from backend.heavy import loads
 from core.formats.atomic import fsync_directory
+
+log = logging.getLogger("seamteach.db")
 
 MIGRATIONS = Path(__file__).with_name("migrations")
 
@@ -164,7 +168,13 @@ def open_database(url: str) -> Engine:
     try:
         migrate(engine)
         if path is not None and backup is not None:
-            _backup(path, backup)
+            try:
+                _backup(path, backup)
+            except OSError as exc:  # a full disk: the database is intact, start without
+                if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+                    raise
+                log.warning("%s: no backup made, the disk is full (%s); the server starts, "
+                            "saving answers 507 until there is room", path, exc.strerror)
     except DatabaseError as exc:
         engine.dispose()
         reason = str(exc.orig).splitlines()[0] if exc.orig is not None else str(exc)

@@ -5,7 +5,7 @@ run three times: alone, while two client processes compare two 100 000-point pat
 to back (the server runs them apart, backend/offload.py), and the same with the
 comparisons computed in the server's process as before (the baseline, same run). Prints
 the frame rates, their ratios to the session alone, and writes
-``bench/results/heavy_session.json``.
+``bench/results/heavy_session.json`` and the README's sentence on it.
 
     python bench/heavy_session.py [--points 100000] [--runs 2]
 """
@@ -28,6 +28,26 @@ import backend.api_paths
 from backend.settings import Settings
 
 RESULTS = Path(__file__).parent / "results" / "heavy_session.json"
+README = Path(__file__).resolve().parents[1] / "README.md"
+BEGIN, END = "<!-- heavy-session:begin -->", "<!-- heavy-session:end -->"
+
+
+def paragraph(doc: dict) -> str:
+    """The README's sentence on it, from the results (generated, never typed)."""
+    m = doc["median_fps"]
+    return (f"A live session (paced at 30 fps) ran at {m['alone']:.1f} frames/s alone, "
+            f"{m['apart']:.1f} ({doc['ratio_apart']:.0%}) while two clients compared two "
+            f"{doc['points']:,}-point paths back to back, and {m['in the server']:.1f} "
+            f"({doc['ratio_in_server']:.0%}) with the comparisons computed in the server's "
+            f"process as before (median of {doc['runs']} runs each, "
+            "`bench/heavy_session.py`, `bench/results/heavy_session.json`).")
+
+
+def write_readme(doc: dict) -> None:
+    text = README.read_text()
+    start, end = text.index(BEGIN) + len(BEGIN), text.index(END)
+    # (inside a list item of the Security section: indented as its continuation)
+    README.write_text(text[:start] + "\n  " + paragraph(doc) + "\n  " + text[end:])
 
 
 def _wavy(n: int, dx: float = 0.0) -> dict:
@@ -99,13 +119,13 @@ def main() -> None:
     print(f"{'':<16} {'frames/s':>9} {'ratio':>6}  responses")
     for k in rates:
         print(f"{k:<16} {med[k]:>9.1f} {med[k] / med['alone']:>6.2f}  {codes.get(k, '')}")
+    doc = {"points": args.points, "runs": args.runs, "fps": rates,
+           "median_fps": med, "ratio_apart": med["apart"] / med["alone"],
+           "ratio_in_server": med["in the server"] / med["alone"],
+           "responses": {k: {str(c): n for c, n in v.items()} for k, v in codes.items()}}
     RESULTS.parent.mkdir(exist_ok=True)
-    RESULTS.write_text(json.dumps({
-        "points": args.points, "runs": args.runs, "fps": rates,
-        "median_fps": med, "ratio_apart": med["apart"] / med["alone"],
-        "ratio_in_server": med["in the server"] / med["alone"],
-        "responses": {k: {str(c): n for c, n in v.items()} for k, v in codes.items()}},
-        indent=1) + "\n")
+    RESULTS.write_text(json.dumps(doc, indent=1) + "\n")
+    write_readme(doc)
 
 
 if __name__ == "__main__":

@@ -115,3 +115,59 @@ def test_the_cluster_profile_adds_postgres_dask_and_a_console_on_them() -> None:
                             "--help"], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
         assert all(flag in r.stdout for flag in flags), (argv, r.stdout[:400])
+
+
+def test_the_image_runs_unprivileged_with_a_healthcheck_and_no_open_dashboard() -> None:
+    """No Docker engine here: the files are read, and the health check's command run
+    against a real server."""
+    import json
+    import subprocess
+    import sys
+
+    text = (ROOT / "Dockerfile").read_text()
+    users = [line.split()[1] for line in text.splitlines() if line.startswith("USER ")]
+    assert users and users[-1] not in ("root", "0")
+    assert text.index("USER ") > text.index("pip install")  # installed as root, run as not
+    joined = text.replace("\\\n", " ")
+    check = next(line for line in joined.splitlines() if line.startswith("HEALTHCHECK"))
+    argv = json.loads(check[check.index("CMD") + 3:].strip())
+    compose = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+    for name, service in compose["services"].items():
+        for port in service.get("ports", ()):
+            if port.endswith(":8787"):  # the Dask dashboard: no authentication
+                assert port.startswith("127.0.0.1:"), (name, port)
+        env = service.get("environment", {})
+        if "serve" in service.get("command", ()):
+            assert env["SEAMTEACH_ALLOWED_HOSTS"].startswith("${SEAMTEACH_ALLOWED_HOSTS:?")
+    # the health check's command, against a server on the port it names
+    from tests.backend.conftest import LiveServer, make_settings
+
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        srv = LiveServer(make_settings(Path(tmp)))
+        code = argv[-1].replace("127.0.0.1:8000", f"127.0.0.1:{srv.port}")
+        with srv:
+            assert subprocess.run([sys.executable, "-c", code], timeout=30).returncode == 0
+        assert subprocess.run([sys.executable, "-c", code], timeout=30,
+                              capture_output=True).returncode != 0  # and fails when down
+
+
+def test_the_readme_heavy_request_figures_are_generated_from_the_bench_results(
+        monkeypatch) -> None:
+    """The Security section's frame rates are what bench/heavy_session.py writes from
+    bench/results/heavy_session.json, and that run shows what the section claims: a live
+    session keeps at least 90 % of its frame rate under two large comparisons."""
+    import importlib.util
+    import json
+
+    monkeypatch.syspath_prepend(str(ROOT / "bench"))  # (its _server helper)
+    spec = importlib.util.spec_from_file_location("heavy_session",
+                                                  ROOT / "bench" / "heavy_session.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    doc = json.loads((ROOT / "bench" / "results" / "heavy_session.json").read_text())
+    text = (ROOT / "README.md").read_text()
+    start = text.index(module.BEGIN) + len(module.BEGIN)
+    assert text[start:text.index(module.END)].strip() == module.paragraph(doc).strip()
+    assert doc["runs"] >= 2 and doc["ratio_apart"] >= 0.9

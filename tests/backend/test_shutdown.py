@@ -53,6 +53,12 @@ def test_sigterm_ends_the_server_with_event_clients_open(tmp_path):
         took = time.monotonic() - t0
         print(f"SIGTERM to exit with 50 event clients: {took:.2f} s")
         assert proc.returncode in (0, -signal.SIGTERM)  # uvicorn re-raises the signal
+        log = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
+        # the streams ended when asked, not when uvicorn's graceful timeout cut them
+        # (what the clock allowed is not the check: what the server did is)
+        assert "timeout graceful shutdown exceeded" not in log, log[-2000:]
+        assert "Traceback" not in log, log[-3000:]
+        assert "Application shutdown complete" in log
     finally:
         if proc.poll() is None:
             proc.kill()
