@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import logging
 import os
+import shutil
 import sqlite3
 from datetime import UTC, datetime
 from pathlib import Path
@@ -150,6 +151,14 @@ def _backup(path: Path, backup: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
+def _disk_full(path: Path) -> bool:
+    """Is the file system holding ``path`` out of space (less than a SQLite page left)?"""
+    try:
+        return shutil.disk_usage(path.parent).free < 65536
+    except OSError:
+        return False
+
+
 def open_database(url: str) -> Engine:
     """The engine for ``url`` with the schema migrated; a SQLite file is checked first (a
     zero-length file is refused, not taken as an empty database) and, once it opened,
@@ -177,6 +186,10 @@ def open_database(url: str) -> Engine:
                             "saving answers 507 until there is room", path, exc.strerror)
     except DatabaseError as exc:
         engine.dispose()
+        if path is not None and _disk_full(path):
+            raise DatabaseFileError(f"{path}: the disk holding it is full: free some space "
+                                    "and start again (the database was not changed)"
+                                    ) from None
         reason = str(exc.orig).splitlines()[0] if exc.orig is not None else str(exc)
         raise DatabaseFileError(f"{path or url}: not a usable database ({reason}){restore}"
                                 ) from None
