@@ -20,6 +20,7 @@ import websockets
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import FileResponse, RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
+from viser._messages import Message as ViserMessage
 from websockets.typing import Subprotocol
 
 from backend.middleware import origin_allowed, trusted_hosts
@@ -33,16 +34,19 @@ MAX_MESSAGE = 8 * 1024 * 1024
 
 
 def forwardable(data: bytes | None) -> bool:
-    """Is ``data`` a viser client message the console may handle: binary msgpack, a map
-    with a string ``type`` that is not in :data:`DROPPED`?"""
+    """Is ``data`` a viser client message the console may handle: one viser can decode
+    (``viser._messages.Message``: a malformed one would end the connection with a
+    traceback), of a type not in :data:`DROPPED`?"""
     if data is None:
         return False
     try:
         doc = msgspec.msgpack.decode(data)
-    except (msgspec.DecodeError, ValueError, TypeError, RecursionError):
+        if not isinstance(doc, dict) or doc.get("type") in DROPPED:
+            return False
+        ViserMessage.deserialize(data)
+    except Exception:  # whatever viser's decoder refuses
         return False
-    return isinstance(doc, dict) and isinstance(doc.get("type"), str) and \
-        doc["type"] not in DROPPED
+    return True
 
 
 @router.get("/")

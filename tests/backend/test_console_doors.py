@@ -137,3 +137,42 @@ def test_wrong_tokens_are_limited_per_address_across_reconnects(tmp_path, caplog
 
         assert asyncio.run(right()) == "Login refused"  # still locked out
         assert not console.logged_in
+
+
+def test_malformed_messages_do_not_flood_the_log(tmp_path, caplog):
+    """Garbage, foreign types, text frames and well-formed messages with wrong values:
+    none ends the operator's connection with a traceback or logs one per message."""
+    caplog.set_level("DEBUG")
+    with LiveServer(make_settings(tmp_path, viser_enabled=True)) as srv:
+        relay = srv.url.replace("http://", "ws://") + "/console/"
+        import msgspec
+
+        async def go() -> RawClient:
+            async with RawClient(relay) as c:
+                await c.send(CAMERA)
+                assert await c.until(lambda c: c.widget("Start teaching") is not None)
+                start = str(c.widget("Start teaching"))
+                bad: list[bytes | str] = [
+                    b"\x00garbage", "a text frame", msgspec.msgpack.encode([1, 2, 3]),
+                    msgspec.msgpack.encode({"type": "NoSuchMessage"}),
+                    msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": 5,
+                                            "updates": "x"}),
+                    msgspec.msgpack.encode({"type": "ViewerCameraMessage"}),
+                    msgspec.msgpack.encode(_messages.GuiUpdateMessage(
+                        uuid=start, updates={"no_such_prop": 1}).as_serializable_dict()),
+                ]
+                for _ in range(20):
+                    for message in bad:
+                        await c.send(message)
+                await c.pump(2.0)
+                assert not c.closed  # the operator's console goes on
+                await c.send(CAMERA)
+                await c.pump(0.5)
+                return c
+
+        asyncio.run(go())
+    tracebacks = [r for r in caplog.records if r.exc_info or "Traceback" in r.getMessage()
+                  or "never retrieved" in r.getMessage()]
+    assert not tracebacks, [r.getMessage() for r in tracebacks][:3]
+    noted = [r for r in caplog.records if r.name == "seamteach.console"]
+    assert 1 <= len(noted) <= 3, [r.getMessage() for r in noted]
