@@ -26,8 +26,8 @@ from backend.console_bridge import ConsoleBridge
 from backend.db import open_database, session_factory
 from backend.deps import Auth, ServiceDep, SettingsDep
 from backend.idle import IdleSensor
-from backend.offload import HeavyLimits
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
+from backend.offload import HeavyLimits
 from backend.schemas import CalibrationDocument, RecordingInfo
 from backend.service import TeachingService
 from backend.settings import Settings

@@ -64,7 +64,7 @@ def origin_allowed(origin: str | None, host: str | None, trusted: frozenset[str]
     if not sep or scheme not in ("http", "https") or host is None:
         return False
     own, theirs = split_host(host), split_host(rest)
-    if own is None or theirs is None or theirs[0] not in trusted and "*" not in trusted:
+    if own is None or theirs is None or (theirs[0] not in trusted and "*" not in trusted):
         return False
     default = 443 if scheme == "https" else 80
     return own[0] == theirs[0] and (own[1] or default) == (theirs[1] or default)

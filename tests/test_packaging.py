@@ -140,9 +140,9 @@ def test_the_image_runs_unprivileged_with_a_healthcheck_and_no_open_dashboard() 
         if "serve" in service.get("command", ()):
             assert env["SEAMTEACH_ALLOWED_HOSTS"].startswith("${SEAMTEACH_ALLOWED_HOSTS:?")
     # the health check's command, against a server on the port it names
-    from tests.backend.conftest import LiveServer, make_settings
-
     import tempfile
+
+    from tests.backend.conftest import LiveServer, make_settings
 
     with tempfile.TemporaryDirectory() as tmp:
         srv = LiveServer(make_settings(Path(tmp)))

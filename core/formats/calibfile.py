@@ -17,9 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.errors import FormatError, check_format_version
-from core.formats.untrusted import check_image_size, read_json_file
 from core.formats.atomic import atomic_write_text
 from core.formats.jsonvalues import check_depth, number
+from core.formats.untrusted import check_image_size, read_json_file
 from core.geometry.camera import CameraModel
 from core.geometry.transforms import is_rigid
 

@@ -13,9 +13,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.errors import FormatError, check_format_version
-from core.formats.untrusted import read_json_file
 from core.formats.atomic import atomic_write_text
 from core.formats.jsonvalues import check_depth, integer, number, numbers
+from core.formats.untrusted import read_json_file
 
 PATH_FORMAT = "seamteach-path/1"
 

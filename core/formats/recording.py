@@ -23,6 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.errors import FormatError, check_format_version
+from core.formats.atomic import atomic_directory
+from core.formats.calibfile import Calibration, load_calibration
 from core.formats.untrusted import (
     MAX_IMAGE_BYTES,
     MAX_JSONL_BYTES,
@@ -31,8 +33,6 @@ from core.formats.untrusted import (
     read_json_file,
     read_regular,
 )
-from core.formats.atomic import atomic_directory
-from core.formats.calibfile import Calibration, load_calibration
 from core.geometry.stage import StagePosition, stage_xyz
 
 RECORDING_FORMAT = "seamteach-recording/1"
