@@ -20,7 +20,15 @@ from fastapi.responses import JSONResponse
 from fastapi_offline import FastAPIOffline
 from sqlalchemy.exc import OperationalError
 
-from backend import api_camera, api_cell, api_paths, api_teach, console_proxy, operations
+from backend import (
+    api_camera,
+    api_cell,
+    api_paths,
+    api_teach,
+    console_proxy,
+    memory,
+    operations,
+)
 from backend.cameras import enable_emulation
 from backend.console_bridge import ConsoleBridge
 from backend.db import open_database, session_factory
@@ -86,6 +94,8 @@ def create_app(settings: Settings | None = None, *,
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        memory.limit_arenas()  # before the worker threads: see backend/memory.py
+        trimmer = memory.Trimmer().start()
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         engine = open_database(settings.database)
         app.state.sessions = session_factory(engine)
@@ -117,6 +127,7 @@ def create_app(settings: Settings | None = None, *,
             service.shutdown()
             live.stop()
             engine.dispose()
+            trimmer.stop()
 
     # the API's pages (/docs, /redoc) from the installed package: shop-floor networks
     # have no internet, and a CDN is code from elsewhere in the console's origin

@@ -162,9 +162,13 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rounds", type=int, default=60)
     ap.add_argument("--requests", type=int, default=300)
+    ap.add_argument("--env", action="append", default=[],
+                    help="NAME=VALUE for the server's environment (e.g. MALLOC_ARENA_MAX=2)")
+    ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
+    extra = dict(e.split("=", 1) for e in args.env)
     with tempfile.TemporaryDirectory() as tmp:
-        proc, url = start_server(Path(tmp))
+        proc, url = start_server(Path(tmp), extra)
         try:
             result = soak(url, proc.pid, args.rounds, args.requests)
         finally:
@@ -175,8 +179,8 @@ def main() -> None:
           f"{result['rss_mb'][-1]:.0f} at the end: "
           f"{result['growth_mb_per_round_after_first_quarter']:+.2f} MB a round; "
           f"{result['error_count']} errors")
-    RESULTS.parent.mkdir(exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=1) + "\n")
+    args.out.parent.mkdir(exist_ok=True)
+    args.out.write_text(json.dumps({**result, "env": extra}, indent=1) + "\n")
 
 
 if __name__ == "__main__":
