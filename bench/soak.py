@@ -4,9 +4,11 @@ requests from 4 clients — status, live image, save, read, export preview and d
 compare, delete, bad input — with the server's resident memory after each round.
 
 Prints the RSS per round, the growth from the first quarter to the end (MB per round)
-and the threads and open files; writes ``bench/results/soak.json``.
+and the threads and open files — of the server as it runs, and of the same server with
+glibc's allocator left alone (``bench/_untuned_serve.py``: the baseline, same run, same
+load) — and writes ``bench/results/soak.json`` and the README's sentence on it.
 
-    python bench/soak.py [--rounds 60] [--requests 300]
+    python bench/soak.py [--rounds 40] [--requests 300]
 """
 
 from __future__ import annotations
@@ -28,6 +30,30 @@ import psutil
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results" / "soak.json"
+README = ROOT / "README.md"
+BEGIN, END = "<!-- soak:begin -->", "<!-- soak:end -->"
+
+
+def paragraph(doc: dict) -> str:
+    """The README's sentence on the soak, from its results (generated, never typed)."""
+    def run(r: dict) -> str:
+        q = max(1, r["rounds"] // 4)
+        return (f"{r['rss_mb'][q - 1]:.0f} MB after the first quarter, "
+                f"{r['rss_mb'][-1]:.0f} MB at the end, at most {max(r['rss_mb']):.0f} MB "
+                f"({r['growth_mb_per_round_after_first_quarter']:+.1f} MB a round)")
+
+    t, b = doc["tuned"], doc["baseline"]
+    return (f"A shift of {t['rounds']} rounds (each a teaching session and "
+            f"{t['requests_per_round']} mixed requests from 4 clients; `bench/soak.py`, "
+            f"`bench/results/soak.json`): the server's memory {run(t)}, "
+            f"{t['error_count']} errors; with glibc's allocator left alone (the baseline, "
+            f"same run) {run(b)}.")
+
+
+def write_readme(doc: dict) -> None:
+    text = README.read_text()
+    start, end = text.index(BEGIN) + len(BEGIN), text.index(END)
+    README.write_text(text[:start] + "\n  " + paragraph(doc) + "\n  " + text[end:])
 
 
 def free_port() -> int:
@@ -45,11 +71,14 @@ def _doc(n: int, dx: float) -> dict:
         for v in y]}
 
 
-def start_server(data: Path, extra_env: dict[str, str] | None = None
-                 ) -> tuple[subprocess.Popen, str]:
+def start_server(data: Path, extra_env: dict[str, str] | None = None, *,
+                 untuned: bool = False) -> tuple[subprocess.Popen, str]:
     port = free_port()
-    env = {**os.environ, "SEAMTEACH_PREVIEW": "true", **(extra_env or {})}
-    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port",
+    env = {**os.environ, "SEAMTEACH_PREVIEW": "true", "PYTHONPATH": str(ROOT),
+           **(extra_env or {})}
+    entry = [str(Path(__file__).with_name("_untuned_serve.py"))] if untuned else \
+        ["-m", "backend.cli"]
+    proc = subprocess.Popen([sys.executable, *entry, "serve", "--port",
                              str(port), "--data", str(data)], env=env, cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
@@ -160,27 +189,36 @@ def soak(url: str, pid: int, rounds: int, requests: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--rounds", type=int, default=60)
+    ap.add_argument("--rounds", type=int, default=40)
     ap.add_argument("--requests", type=int, default=300)
     ap.add_argument("--env", action="append", default=[],
                     help="NAME=VALUE for the server's environment (e.g. MALLOC_ARENA_MAX=2)")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
     extra = dict(e.split("=", 1) for e in args.env)
-    with tempfile.TemporaryDirectory() as tmp:
-        proc, url = start_server(Path(tmp), extra)
-        try:
-            result = soak(url, proc.pid, args.rounds, args.requests)
-        finally:
-            proc.terminate()
-            proc.wait(30)
-    print(f"RSS {result['rss_mb'][0]:.0f} MB after round 1, "
-          f"{result['rss_mb'][max(1, args.rounds // 4) - 1]:.0f} after the first quarter, "
-          f"{result['rss_mb'][-1]:.0f} at the end: "
-          f"{result['growth_mb_per_round_after_first_quarter']:+.2f} MB a round; "
-          f"{result['error_count']} errors")
+    doc: dict = {"env": extra}
+    for name, untuned in (("tuned", False), ("baseline", True)):
+        print(f"-- {name}", flush=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            proc, url = start_server(Path(tmp), extra, untuned=untuned)
+            try:
+                doc[name] = soak(url, proc.pid, args.rounds, args.requests)
+            finally:
+                proc.terminate()
+                proc.wait(30)
+    for name in ("tuned", "baseline"):
+        r = doc[name]
+        q = max(1, args.rounds // 4)
+        print(f"{name:<9} RSS {r['rss_mb'][0]:.0f} MB after round 1, {r['rss_mb'][q - 1]:.0f} "
+              f"after the first quarter, {r['rss_mb'][-1]:.0f} at the end, max "
+              f"{max(r['rss_mb']):.0f}: {r['growth_mb_per_round_after_first_quarter']:+.2f} "
+              f"MB a round; {r['error_count']} errors")
+    print(f"end-of-shift RSS ratio tuned/baseline: "
+          f"{doc['tuned']['rss_mb'][-1] / doc['baseline']['rss_mb'][-1]:.2f}")
     args.out.parent.mkdir(exist_ok=True)
-    args.out.write_text(json.dumps({**result, "env": extra}, indent=1) + "\n")
+    args.out.write_text(json.dumps(doc, indent=1) + "\n")
+    if args.out == RESULTS:
+        write_readme(doc)
 
 
 if __name__ == "__main__":

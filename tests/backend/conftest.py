@@ -35,6 +35,23 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def wait_healthy(url: str, proc=None, timeout: float = 60.0) -> bool:
+    """Poll ``url``/api/health until it answers 200 (True), ``timeout`` passes or the
+    server process ``proc`` ends (False)."""
+    import time
+
+    import httpx
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and (proc is None or proc.poll() is None):
+        try:
+            if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
+                return True
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    return False
+
+
 def database_url(folder) -> str | None:
     """The database of a test's server whose data folder is ``folder``: None (SQLite in the
     folder) or, in the PostgreSQL pass, the folder's own database on the test server (the

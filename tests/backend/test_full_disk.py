@@ -9,12 +9,11 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 
 import httpx
 import pytest
 
-from tests.backend.conftest import free_port
+from tests.backend.conftest import free_port, wait_healthy
 from tests.needs import missing
 
 pytestmark = pytest.mark.sqlite_only  # (the full disk is the SQLite file's)
@@ -45,16 +44,6 @@ def _serve(data, port: int) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
-def _up(url: str, proc: subprocess.Popen) -> bool:
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            return httpx.get(f"{url}/api/health", timeout=1).status_code == 200
-        except httpx.HTTPError:
-            time.sleep(0.2)
-    return False
-
-
 def _stop(proc: subprocess.Popen) -> str:
     if proc.poll() is None:
         proc.terminate()
@@ -74,7 +63,7 @@ def test_a_full_disk_at_start_up_is_one_line_not_a_traceback(small_disk):
         {"p": [0.0, float(y), 0.0], "n": [0.0, 0.0, 1.0]} for y in range(5)]}
     proc = _serve(data, port)  # a first start: the database and its backup
     try:
-        assert _up(url, proc), _stop(proc)
+        assert wait_healthy(url, proc), _stop(proc)
         assert httpx.post(f"{url}/api/paths", json={"name": "kept", "document": doc},
                           timeout=30).status_code == 201
     finally:
@@ -100,7 +89,7 @@ def test_a_full_disk_at_start_up_is_one_line_not_a_traceback(small_disk):
     (small_disk / "filler").unlink()  # room again: it starts, nothing was lost
     proc = _serve(data, port)
     try:
-        assert _up(url, proc), _stop(proc)
+        assert wait_healthy(url, proc), _stop(proc)
         paths = httpx.get(f"{url}/api/paths", timeout=30).json()
         assert [p["name"] for p in paths["items"]] == ["kept"]
     finally:

@@ -26,6 +26,13 @@ def _wavy(n: int, dx: float = 0.0, step: float = 0.5) -> dict:
         for v in y]}
 
 
+def _two_paths(api: httpx.Client, n_a: int, n_b: int, dx: float) -> tuple[int, int]:
+    """Save path a (``n_a`` points) and b (``n_b``, ``dx`` mm beside it); their ids."""
+    a = api.post("/api/paths", json={"name": "a", "document": _wavy(n_a)}).json()["id"]
+    b = api.post("/api/paths", json={"name": "b", "document": _wavy(n_b, dx=dx)}).json()
+    return a, b["id"]
+
+
 def _heavy_children() -> list:
     return [p for p in multiprocessing.active_children() if p.name == "seamteach-heavy"]
 
@@ -33,9 +40,7 @@ def _heavy_children() -> list:
 def test_a_large_comparison_runs_apart_and_answers_the_same(tmp_path, monkeypatch):
     with LiveServer(make_settings(tmp_path)) as srv, \
             httpx.Client(base_url=srv.url, timeout=120) as api:
-        a = api.post("/api/paths", json={"name": "a", "document": _wavy(400)}).json()["id"]
-        b = api.post("/api/paths", json={"name": "b", "document": _wavy(300, dx=0.25)}
-                     ).json()["id"]
+        a, b = _two_paths(api, 400, 300, 0.25)
         inline = api.post("/api/paths/compare", json={"reference": a, "other": b}).json()
         monkeypatch.setattr(backend.api_paths, "OFFLOAD_POINTS", 0)  # now: apart
         spawned: list[int] = []
@@ -56,9 +61,7 @@ def test_a_large_comparison_runs_apart_and_answers_the_same(tmp_path, monkeypatc
 def test_one_heavy_request_per_client_and_killed_when_it_leaves(tmp_path, monkeypatch):
     with LiveServer(make_settings(tmp_path)) as srv, \
             httpx.Client(base_url=srv.url, timeout=120) as api:
-        a = api.post("/api/paths", json={"name": "a", "document": _wavy(60_000)}).json()["id"]
-        b = api.post("/api/paths", json={"name": "b", "document": _wavy(60_000, dx=0.2)}
-                     ).json()["id"]
+        a, b = _two_paths(api, 60_000, 60_000, 0.2)
         body = {"reference": a, "other": b}
         first: dict = {}
 

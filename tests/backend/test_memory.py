@@ -8,13 +8,11 @@ import os
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
-import httpx
 import pytest
 
-from tests.backend.conftest import database_env, free_port
+from tests.backend.conftest import database_env, free_port, wait_healthy
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.timeout(300)
@@ -60,13 +58,7 @@ def test_worker_threads_share_a_bounded_number_of_arenas(tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
+        assert wait_healthy(url, proc), "the server did not start"
         errors: list[str] = []
         for round_ in range(2):  # 6 clients at once: many worker threads allocate
             clients = [threading.Thread(target=_load, args=(url, 100 * round_ + k, errors))

@@ -12,7 +12,7 @@ import time
 
 import httpx
 
-from tests.backend.conftest import database_env, free_port
+from tests.backend.conftest import database_env, free_port, wait_healthy
 
 
 def test_sigterm_ends_the_server_with_event_clients_open(tmp_path):
@@ -23,15 +23,7 @@ def test_sigterm_ends_the_server_with_event_clients_open(tmp_path):
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         url = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        else:
-            raise AssertionError("the server did not start")
+        assert wait_healthy(url, proc), "the server did not start"
         received: list[str] = []
 
         def listen() -> None:
