@@ -22,6 +22,7 @@ from core.export import CellSetup, ExportError, ExportOptions, Tool, WeldEquipme
 from core.export.cell import RAPID_IDENTIFIER, rapid_identifier
 from core.formats.jsonvalues import text
 from core.formats.pathfile import MAX_POINTS as MAX_PATH_POINTS
+from core.sim.workpieces import WORKPIECES, canonical_name
 
 __all__ = ["MAX_PATH_POINTS"]
 
@@ -130,9 +131,18 @@ CalibrationDocument = Annotated[dict[str, Any], WithJsonSchema(
     _inline(_CalibrationDocument.model_json_schema()))]
 
 
+def _workpiece(name: str) -> str:
+    return canonical_name(name)  # ValueError (a 422 naming the field) for another name
+
+
+#: a built-in workpiece of the simulator: the one list, core.sim.workpieces.WORKPIECES
+WorkpieceName = Annotated[str, AfterValidator(_workpiece),
+                          WithJsonSchema({"type": "string", "enum": list(WORKPIECES)})]
+
+
 class SimulatedSourceSpec(BaseModel):
     kind: Literal["simulated"] = "simulated"
-    workpiece: Literal["flat", "s_curve", "corner", "saddle", "lifted"] = "saddle"
+    workpiece: WorkpieceName = "saddle"
     seed: int = Field(0, ge=0, le=2**31 - 1)
     realtime: bool = Field(True, description="pace frames at the frame rate")
 
