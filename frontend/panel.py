@@ -29,8 +29,6 @@ from frontend.scene import LAYERS, SceneView, legend_html
 
 NONE = "(none)"
 SOURCES = ("simulated", "recording", "basler", "camera")
-#: the camera settings the panel edits (the fields of ``PUT /api/camera``)
-CAMERA_FIELDS = ("exposure_led_us", "exposure_laser_us", "gain_db")
 _UPLOT_SCALES: dict[str, Any] = {"x": {"time": False, "auto": True}, "y": {"auto": True}}
 #: the fastest each live element of a panel is sent (s): the state, the hint and the
 #: buttons go at once; the LED image ~6/s, the figures, the laser image and the plot less

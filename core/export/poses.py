@@ -162,12 +162,3 @@ def torch_frames(points: NDArray, normals: NDArray, *, work_deg: float = 0.0,
     tilt = Rotation.from_euler("YX", [travel_deg, work_deg], degrees=True)
     return TorchFrames(p, Rotation.from_matrix(m_in) * tilt,
                        Rotation.from_matrix(m_out) * tilt, corner)
-
-
-def continuous_quaternions(R: Rotation) -> NDArray[np.float64]:
-    """N×4 scalar-first quaternions of ``R`` with no sign flip between neighbours."""
-    q = np.atleast_2d(R.as_quat(scalar_first=True))
-    for i in range(1, len(q)):
-        if q[i] @ q[i - 1] < 0:
-            q[i] = -q[i]
-    return q

@@ -9,7 +9,6 @@ the ``seamteach calibrate`` commands read them.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -85,17 +84,6 @@ def stage_board_pose(rig: SimRig, board: BoardSpec) -> NDArray[np.float64]:
     # board x along the travel (image u), z into the board = down
     R = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     return transforms.make_transform(R, hit - R @ _board_centre(board))
-
-
-@dataclass(frozen=True)
-class ToolPoint:
-    """The tool-point step: the torch tip touched the board point ``board_point`` (board
-    frame, mm) at stage position ``touch_stage``; the camera then saw the board at
-    ``view_stage``."""
-
-    board_point: NDArray[np.float64]
-    touch_stage: NDArray[np.float64]
-    view_stage: NDArray[np.float64]
 
 
 def write_calibration_set(out: str | Path, rig: SimRig | None = None,

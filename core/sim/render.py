@@ -202,17 +202,6 @@ class Renderer:
         dirs = self._rays_cam @ T_part_cam[:3, :3].T
         return self.intersect(T_part_cam[:3, 3], dirs, offset)
 
-    def visible_point(self, origin: NDArray, dirs: NDArray) -> NDArray[np.float64]:
-        """Where rays first meet the material (…×3, part frame): the raised plate of a
-        high-low step where its point lies on its own side of the seam, else the low
-        one (a ray into the gap between them meets the low plate's plane)."""
-        p_low = self.intersect(origin, dirs)
-        if not self.wp.step:
-            return p_low
-        p_high = self.intersect(origin, dirs, self.wp.step)
-        high = self.wp.part.seam_distance(p_high[..., 0], p_high[..., 1]) > 0
-        return np.where(high[..., None], p_high, p_low)
-
     def _upsample(self, coarse: NDArray) -> NDArray[np.float32]:
         """Bilinear full-resolution field (H×W float32) from a padded coarse grid."""
         g = self.cfg.grid_step

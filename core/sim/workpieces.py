@@ -323,19 +323,6 @@ WORKPIECES: tuple[str, ...] = tuple(_BUILDERS)
 HARD: tuple[str, ...] = ("scratched", "high_low", "narrowing", "glare", "ends")
 #: the paper's geometries
 BASIC: tuple[str, ...] = tuple(k for k in WORKPIECES if k not in HARD)
-DESCRIPTIONS = {
-    "flat": "flat plate, straight seam",
-    "s_curve": "flat plate, S-curve seam (amplitude 3 mm, wavelength 60 mm)",
-    "corner": "flat plate, polyline seam with two 25° corners",
-    "saddle": "cylindrical surface (R 80 mm, 22° tilt, 5.8 mm sag), seam on a second cylinder",
-    "lifted": "the flat plate with its far end raised 5 mm and turned 2° about z",
-    "scratched": "rough speckled aluminium (Ra 6.3 µm), long dark scratches crossing the "
-                 "seam at 15°–90°, dark-rimmed tack welds",
-    "high_low": "flat plates with a 0.3 mm high-low step at the seam",
-    "narrowing": "flat plate, the gap narrows to 0.01 mm twice and widens again",
-    "glare": "flat plate with saturated glare bands crossing the seam",
-    "ends": "flat plates that end inside the teaching range: the seam starts and ends in view",
-}
 
 
 def canonical_name(name: str) -> str:

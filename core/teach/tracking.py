@@ -40,7 +40,6 @@ class PIController:
 
     params: TrackingParams = field(default_factory=TrackingParams)
     integral: float = 0.0
-    last_error: float = float("nan")
 
     def update(self, error_mm: float, feed_forward_mm_min: float = 0.0) -> float:
         """New x speed (mm/min) for the error ``error_mm``; NaN error (no seam) holds
@@ -49,7 +48,6 @@ class PIController:
         ff = feed_forward_mm_min if p.feed_forward and np.isfinite(feed_forward_mm_min) else 0.0
         if not np.isfinite(error_mm):
             return float(np.clip(ff, -p.speed_limit_mm_min, p.speed_limit_mm_min))
-        self.last_error = float(error_mm)
         out = ff - (p.kp * error_mm + p.ki * (self.integral + error_mm))
         if abs(out) < p.speed_limit_mm_min:  # anti-windup: integrate only when unsaturated
             self.integral = float(np.clip(self.integral + error_mm, -p.integral_limit_mm,
@@ -58,7 +56,6 @@ class PIController:
 
     def reset(self) -> None:
         self.integral = 0.0
-        self.last_error = float("nan")
 
 
 @dataclass(frozen=True)
