@@ -9,6 +9,7 @@ stopped.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from core.sim.openloop import open_loop_run
 from core.sim.workpieces import Workpiece
@@ -24,8 +25,9 @@ class LiveSimulation(WatchedPreview):
     kind = "simulated"
 
     def __init__(self, workpiece: Workpiece, fps: float = 30.0, seed: int = 0,
-                 speed_mm_min: float = 2300.0) -> None:
-        super().__init__()
+                 speed_mm_min: float = 2300.0, *,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__(clock=clock)
         self.workpiece = workpiece
         self.fps = fps
         self.seed = seed

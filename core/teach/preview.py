@@ -6,6 +6,7 @@ from __future__ import annotations
 import threading
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from core.teach.sources import Frame
@@ -56,8 +57,12 @@ class WatchedPreview(ABC):
     #: what the preview shows, for status displays ("simulated", "basler")
     kind = "none"
 
-    def __init__(self) -> None:
+    def __init__(self, *, clock: Callable[[], float] = time.monotonic) -> None:
         self.latest = LatestFrames()
+        #: what a watch's seconds are counted on (tests drive their own)
+        self.clock = clock
+        #: times the worker went to sleep for want of watchers
+        self.pauses = 0
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._watched_until = 0.0
@@ -65,16 +70,18 @@ class WatchedPreview(ABC):
 
     def watch(self, seconds: float = 5.0) -> None:
         """Someone looks at the preview: capture for the next ``seconds``."""
-        self._watched_until = max(self._watched_until, time.monotonic() + seconds)
+        self._watched_until = max(self._watched_until, self.clock() + seconds)
         self._wake.set()
 
     @property
     def watched(self) -> bool:
-        return time.monotonic() < self._watched_until
+        return self.clock() < self._watched_until
 
     def _wait_for_watchers(self) -> float:
         """Sleep while nobody watches; the seconds slept."""
         slept = 0.0
+        if not self.watched and not self._stop.is_set():
+            self.pauses += 1
         while not self.watched and not self._stop.is_set():
             self._idle()
             self._wake.clear()

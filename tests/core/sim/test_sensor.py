@@ -49,25 +49,32 @@ def test_deterministic_from_the_seed() -> None:
 
 
 def test_the_live_twin_renders_only_while_watched():
+    """On a clock the test drives (how fast the machine renders is not the question):
+    watched, it renders; once the watch has run out it pauses and renders nothing."""
     import time
 
     from core.sim.live import LiveSimulation
     from core.sim.workpieces import make_workpiece
 
-    live = LiveSimulation(make_workpiece("flat"), fps=30.0)
+    now = [100.0]
+    live = LiveSimulation(make_workpiece("flat"), fps=30.0, clock=lambda: now[0])
     live.start()
     try:
-        time.sleep(1.0)
+        deadline = time.monotonic() + 60
+        while live.pauses == 0 and time.monotonic() < deadline:  # nobody watches: it sleeps
+            time.sleep(0.02)
         idle = live.latest.get().frames
-        assert idle <= 1  # at most the frame rendered ahead
-        live.watch(2.0)
-        deadline = time.monotonic() + 30
+        assert live.pauses == 1 and idle <= 1  # at most the frame rendered ahead
+        live.watch(2.0)  # (the clock stands still: watched until the test moves it)
         while live.latest.get().frames < idle + 5 and time.monotonic() < deadline:
             time.sleep(0.05)
         assert live.latest.get().frames >= idle + 5
-        time.sleep(3.0)  # the watch has run out
+        now[0] += 3.0  # the watch has run out
+        while live.pauses < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert live.pauses == 2
         paused = live.latest.get().frames
-        time.sleep(1.0)
-        assert live.latest.get().frames <= paused + 1
+        time.sleep(0.5)
+        assert live.latest.get().frames == paused  # asleep: nothing rendered
     finally:
         live.stop()
