@@ -169,6 +169,15 @@ def test_odd_image_sizes() -> None:
     assert np.abs(d.pixels[:, 1] - v_true).max() < 0.5
 
 
+def _signed_offset(pixels: np.ndarray, truth_px: np.ndarray) -> np.ndarray:
+    """v of each detected point (N×2 [u, v], px) minus the true seam's v at its u, over
+    the points within the true seam's span of u (the groove runs along the image's u)."""
+    order = np.argsort(truth_px[:, 0])
+    tu, tv = truth_px[order, 0], truth_px[order, 1]
+    inside = (pixels[:, 0] >= tu[0]) & (pixels[:, 0] <= tu[-1])
+    return pixels[inside, 1] - np.interp(pixels[inside, 0], tu, tv)
+
+
 #: seeds no parameter was ever tuned on (the harness and the tuning use 0, 1, 2)
 HELD_OUT = {"flat": 17, "s_curve": 23, "corner": 31, "saddle": 41, "lifted": 53,
             "scratched": 61, "high_low": 67, "narrowing": 71, "glare": 79, "ends": 83}
@@ -190,6 +199,7 @@ def test_on_a_held_out_seed_the_improved_detector_meets_targets_the_paper_misses
     assert len(frames) >= 20
 
     ends: list[float] = []
+    signed: list[np.ndarray] = []
 
     def errors(params: GrooveParams) -> np.ndarray:
         out = []
@@ -200,6 +210,7 @@ def test_on_a_held_out_seed_the_improved_detector_meets_targets_the_paper_misses
             e = polyline_distance(d.pixels[measured], f.truth.seam_px)
             out.append(e)
             if params.mode == "improved":
+                signed.append(_signed_offset(d.pixels[measured], f.truth.seam_px))
                 assert e.max() <= 1.5, (f.index, e.max())  # no frame with a point off
                 t = f.truth.seam_px
                 if t[0, 0] > 8:  # the seam starts inside the image
@@ -216,5 +227,9 @@ def test_on_a_held_out_seed_the_improved_detector_meets_targets_the_paper_misses
     assert rms(paper) > 0.15, rms(paper)
     assert rms(improved) <= rms(paper) and improved.max() <= paper.max()
     assert max(ends, default=0.0) <= 2.0, ends  # the seam's end within 2 px
+    # no bias across the groove: its distance is unsigned, a shifted centre would pass
+    # the RMS for a long way (measured: |mean| ≤ 0.013 px on every held-out seed)
+    bias = float(np.mean(np.concatenate(signed)))
+    assert abs(bias) <= 0.03, bias
     if name == "ends":
         assert len(ends) >= 8
