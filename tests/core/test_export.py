@@ -656,3 +656,26 @@ def test_an_export_stops_when_cancelled():
         export_path(seam("helix").doc, "abb", dense, cancel=cancel)
     r = export_path(seam("helix").doc, "abb", OPTIONS["helix"], cancel=lambda: False)
     assert r.filename.endswith(".mod")
+
+
+@pytest.mark.parametrize("radius", [15.0, 40.0])
+def test_the_end_tangents_follow_a_curving_seam(radius):
+    """On an arc sampled every 2 mm the torch's travel direction at the first and last
+    point is the arc's own (analytic) tangent within 0.3°: the ends are extrapolated to
+    second order (the first segment's direction alone is half a segment's turn off: 3.8°
+    at R 15 mm, 1.4° at R 40 mm)."""
+    from core.export.poses import torch_frames
+
+    step = 2.0 / radius  # rad between samples
+    a = np.arange(0.0, 1.2, step)
+    p = np.stack([radius * np.sin(a), radius * (1 - np.cos(a)), np.zeros_like(a)], axis=1)
+    n = np.tile([0.0, 0.0, 1.0], (len(a), 1))
+    frames = torch_frames(p, n, travel_deg=0.0, work_deg=0.0, kink_deg=None)
+    truth = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
+    for k, R in ((0, frames.R_out[0]), (-1, frames.R_in[-1])):
+        x = R.as_matrix()[:, 0]  # the tool's x: the travel direction
+        err = np.degrees(np.arccos(np.clip(x @ truth[k], -1.0, 1.0)))
+        assert err <= 0.3, (k, err)
+        # (the test tells them apart: first order is off by more than the tolerance)
+        first_order = _unit(p[1] - p[0]) if k == 0 else _unit(p[-1] - p[-2])
+        assert np.degrees(np.arccos(np.clip(first_order @ truth[k], -1, 1))) > 1.0
