@@ -15,7 +15,8 @@ import pytest
 from tests.backend.conftest import database_env, free_port, wait_healthy
 
 ROOT = Path(__file__).resolve().parents[2]
-pytestmark = pytest.mark.timeout(300)
+# (the allocator is the question, not the database: once, on SQLite)
+pytestmark = [pytest.mark.timeout(300), pytest.mark.sqlite_only]
 
 
 def malloc_arenas(pid: int) -> int:
