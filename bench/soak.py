@@ -34,13 +34,25 @@ README = ROOT / "README.md"
 BEGIN, END = "<!-- soak:begin -->", "<!-- soak:end -->"
 
 
+def summary(rss_mb: list[float]) -> dict[str, float]:
+    """The medians of the first and the last quarter of the rounds (MB: one round's RSS
+    is noisy, ±100 MB), the most, and the growth after the first quarter as the slope of
+    a least-squares line (MB a round)."""
+    q = max(1, len(rss_mb) // 4)
+    later = np.asarray(rss_mb[q:], float)
+    slope = float(np.polyfit(np.arange(len(later)), later, 1)[0]) if len(later) > 1 else 0.0
+    return {"first_quarter_mb": float(np.median(rss_mb[:q])),
+            "last_quarter_mb": float(np.median(rss_mb[-q:])), "max_mb": float(max(rss_mb)),
+            "slope_mb_per_round": slope}
+
+
 def paragraph(doc: dict) -> str:
     """The README's sentence on the soak, from its results (generated, never typed)."""
     def run(r: dict) -> str:
-        q = max(1, r["rounds"] // 4)
-        return (f"{r['rss_mb'][q - 1]:.0f} MB after the first quarter, "
-                f"{r['rss_mb'][-1]:.0f} MB at the end, at most {max(r['rss_mb']):.0f} MB "
-                f"({r['growth_mb_per_round_after_first_quarter']:+.1f} MB a round)")
+        s = summary(r["rss_mb"])
+        return (f"{s['first_quarter_mb']:.0f} MB in the first quarter of the rounds, "
+                f"{s['last_quarter_mb']:.0f} MB in the last (medians), at most "
+                f"{s['max_mb']:.0f} MB, {s['slope_mb_per_round']:+.1f} MB a round")
 
     t, b = doc["tuned"], doc["baseline"]
     return (f"A shift of {t['rounds']} rounds (each a teaching session and "
@@ -180,11 +192,9 @@ def soak(url: str, pid: int, rounds: int, requests: int) -> dict:
         fds.append(proc.num_fds())
         print(f"round {round_ + 1:>3}: RSS {rss[-1]:7.1f} MB, threads {threads[-1]}, "
               f"fds {fds[-1]}, errors {len(errors)}", flush=True)
-    q = max(1, rounds // 4)
-    growth = (rss[-1] - rss[q - 1]) / max(1, rounds - q)
     return {"rounds": rounds, "requests_per_round": requests, "rss_mb": rss,
             "threads": threads, "fds": fds, "errors": errors[:20],
-            "error_count": len(errors), "growth_mb_per_round_after_first_quarter": growth}
+            "error_count": len(errors), **summary(rss)}
 
 
 def main() -> None:
@@ -208,13 +218,13 @@ def main() -> None:
                 proc.wait(30)
     for name in ("tuned", "baseline"):
         r = doc[name]
-        q = max(1, args.rounds // 4)
-        print(f"{name:<9} RSS {r['rss_mb'][0]:.0f} MB after round 1, {r['rss_mb'][q - 1]:.0f} "
-              f"after the first quarter, {r['rss_mb'][-1]:.0f} at the end, max "
-              f"{max(r['rss_mb']):.0f}: {r['growth_mb_per_round_after_first_quarter']:+.2f} "
-              f"MB a round; {r['error_count']} errors")
-    print(f"end-of-shift RSS ratio tuned/baseline: "
-          f"{doc['tuned']['rss_mb'][-1] / doc['baseline']['rss_mb'][-1]:.2f}")
+        print(f"{name:<9} RSS median {r['first_quarter_mb']:.0f} MB in the first quarter, "
+              f"{r['last_quarter_mb']:.0f} in the last, max {r['max_mb']:.0f}: "
+              f"{r['slope_mb_per_round']:+.2f} MB a round; {r['error_count']} errors, "
+              f"threads {min(r['threads'])}-{max(r['threads'])}, fds "
+              f"{min(r['fds'])}-{max(r['fds'])}")
+    print(f"last-quarter RSS ratio tuned/baseline: "
+          f"{doc['tuned']['last_quarter_mb'] / doc['baseline']['last_quarter_mb']:.2f}")
     args.out.parent.mkdir(exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=1) + "\n")
     if args.out == RESULTS:

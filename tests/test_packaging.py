@@ -171,3 +171,25 @@ def test_the_readme_heavy_request_figures_are_generated_from_the_bench_results(
     start = text.index(module.BEGIN) + len(module.BEGIN)
     assert text[start:text.index(module.END)].strip() == module.paragraph(doc).strip()
     assert doc["runs"] >= 2 and doc["ratio_apart"] >= 0.9
+
+
+def test_the_readme_soak_figures_are_generated_from_the_bench_results(monkeypatch) -> None:
+    """The Security section's memory figures are what bench/soak.py writes from
+    bench/results/soak.json, and that run shows what it claims: flat memory over the shift
+    (within 1.5× of the measured slope's bound), the baseline growing."""
+    import importlib.util
+    import json
+
+    monkeypatch.syspath_prepend(str(ROOT / "bench"))
+    spec = importlib.util.spec_from_file_location("soak", ROOT / "bench" / "soak.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    doc = json.loads((ROOT / "bench" / "results" / "soak.json").read_text())
+    text = (ROOT / "README.md").read_text()
+    start = text.index(module.BEGIN) + len(module.BEGIN)
+    assert text[start:text.index(module.END)].strip() == module.paragraph(doc).strip()
+    tuned, baseline = doc["tuned"], doc["baseline"]
+    assert tuned["rounds"] >= 40 and tuned["error_count"] == 0
+    assert tuned["slope_mb_per_round"] <= 1.5  # a shift needs no restart
+    assert tuned["last_quarter_mb"] <= 1.1 * tuned["first_quarter_mb"]
+    assert baseline["slope_mb_per_round"] > 3 * max(tuned["slope_mb_per_round"], 0.5)
