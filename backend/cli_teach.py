@@ -15,6 +15,7 @@ from rich.table import Table
 
 from backend.schemas import StartTeaching, option_error
 from core.errors import FormatError
+from core.sim.workpieces import WORKPIECES
 
 console = Console(stderr=True, soft_wrap=True)
 
@@ -78,7 +79,7 @@ _OPTIONS = {"source.workpiece": "--workpiece", "source.seed": "--seed", "speed_m
 
 def teach(
     out: Annotated[Path, typer.Option("--out", "-o", help="Path file to write.")],
-    workpiece: Annotated[str, typer.Option(help="flat, s_curve, corner, saddle or lifted.")]
+    workpiece: Annotated[str, typer.Option(help=f"One of {', '.join(WORKPIECES)}.")]
     = "saddle",
     speed: Annotated[float, typer.Option(help="Travel speed, mm/min.")] = 2300.0,
     fps: Annotated[float, typer.Option(help="Frame rate, 1/s.")] = 30.0,

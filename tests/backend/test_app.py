@@ -32,7 +32,8 @@ def _wait(client: TestClient, frames: int, timeout: float = 30.0) -> dict:
 def test_live_simulated_sensor_over_rest_and_console(tmp_path) -> None:
     port = _free_port()
     settings = Settings(workpiece="flat", viser_port=port, host="127.0.0.1", data_dir=tmp_path,
-                        database_url=database_url(tmp_path))
+                        database_url=database_url(tmp_path),
+                        allowed_hosts=["testserver"])  # (TestClient's host)
     with TestClient(create_app(settings)) as client:
         assert client.get("/api/health").json()["status"] == "ok"
         assert client.get("/api/version").json()["version"]

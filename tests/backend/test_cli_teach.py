@@ -11,7 +11,7 @@ from backend.schemas import StartTeaching
 from core.formats.pathfile import load_path
 from core.formats.recording import Recording
 from core.geometry.polyline import polyline_distance
-from core.sim.workpieces import make_workpiece
+from core.sim.workpieces import WORKPIECES, make_workpiece
 
 runner = CliRunner()
 pytestmark = pytest.mark.database_free
@@ -45,7 +45,9 @@ def test_replay_writes_one_detection_per_led_frame(sample_dir, tmp_path):
 
 def test_bad_arguments(tmp_path):
     r = runner.invoke(app, ["teach", "--workpiece", "cube", "--out", str(tmp_path / "p")])
-    assert r.exit_code == 2 and "--workpiece" in r.output and "'s_curve'" in r.output
+    assert r.exit_code == 2 and "--workpiece" in r.output and "cube" in r.output
+    text = " ".join(r.output.replace("│", " ").split())
+    assert all(name in text for name in WORKPIECES)  # every one it may be
     # the ranges are the REST start model's: its bounds, read from its JSON schema
     speed = StartTeaching.model_json_schema()["properties"]["speed_mm_min"]
     for value in (speed["minimum"] - 1, speed["maximum"] + 1):
