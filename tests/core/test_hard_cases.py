@@ -154,9 +154,19 @@ def test_teaching_on_hard_surfaces_follows_the_seam(name: str) -> None:
         assert np.abs(errors[0]) < 2.0
         errors = errors[10:]  # then converged
     assert np.abs(errors).max() < 1.0
-    seam, _ = wp.seam_truth()
+    seam, normals = wp.seam_truth()
     dist = polyline_distance(st.path.p, seam)
     assert _rms(dist) <= 0.005 and dist.max() <= 0.015, (_rms(dist), dist.max())
+    # normals (the README's ≤ 0.25° RMS; measured 0.09–0.20°) and gap width (p95 error
+    # measured 0.004–0.017 mm; guard at 1.5×) against the truth at each point
+    _, k = cKDTree(seam).query(st.path.p)
+    angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", st.path.n, normals[k]),
+                                         -1.0, 1.0)))
+    assert _rms(angle) <= 0.25, _rms(angle)
+    measured = np.isfinite(st.path.width)
+    assert measured.mean() > 0.9
+    gap_error = st.path.width[measured] - wp.gap_at(st.path.p[measured, 1])
+    assert np.percentile(np.abs(gap_error), 95) <= 0.025, np.percentile(np.abs(gap_error), 95)
     doc = path_document(st.path, [], st.raw_points)
     conf = np.array([p["confidence"] for p in doc["points"]])
     assert np.all((conf >= 0) & (conf <= 1)) and conf.mean() > 0.5

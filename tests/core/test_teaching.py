@@ -83,6 +83,8 @@ def test_replay_of_the_shared_sample_against_its_ground_truth(sample_dir):
     st = session.run()
     assert st.state == "done" and st.dropped == 0
     dist = polyline_distance(st.path.p, np.array(gt["seam"]))
-    assert _root_mean_square(dist) <= 0.03
+    # the README's 0.005 mm: measured 0.0038 RMS, 0.0071 worst; guards at 1.5×
+    assert _root_mean_square(dist) <= 0.0057 and dist.max() <= 0.011, \
+        (_root_mean_square(dist), dist.max())
     led = [f.index for f in src.recording.frames if f.light == "led"]
     assert [d.frame for d in session.detections] == led  # one detection per LED frame
