@@ -98,17 +98,22 @@ def _fused_errors(name: str, params: FusionParams, compensate: bool):
 
 @pytest.mark.parametrize("name", WORKPIECES)
 def test_fused_seam_position_and_width(name: str) -> None:
+    """Guards at ~1.5× the measured figures (over these parts: position RMS 0.0013–0.0027
+    mm, worst 0.0081; the seam point's RMS ≤ 0.0025; width p95 ≤ 0.0064 mm)."""
     pos, ang, width, centre = _fused_errors(name, FusionParams(), compensate=True)
-    assert np.sqrt(np.mean(pos**2)) <= 0.02 and pos.max() <= 0.06, (pos.max())
-    assert np.sqrt(np.mean(centre**2)) <= 0.01
+    assert np.sqrt(np.mean(pos**2)) <= 0.004 and pos.max() <= 0.012, \
+        (np.sqrt(np.mean(pos**2)), pos.max())
+    assert np.sqrt(np.mean(centre**2)) <= 0.004, np.sqrt(np.mean(centre**2))
     assert np.percentile(np.abs(width), 95) <= 0.01
     assert np.all(np.isfinite(ang))
 
 
 @pytest.mark.parametrize("name", WORKPIECES)
 def test_fused_normals(name: str) -> None:
+    """Measured: RMS 0.085–0.163°, worst 0.69°; guards at ~1.5×."""
     _, ang, _, _ = _fused_errors(name, FusionParams(), compensate=True)
-    assert np.sqrt(np.mean(ang**2)) <= 0.3 and ang.max() <= 1.0, (ang.max())
+    assert np.sqrt(np.mean(ang**2)) <= 0.25 and ang.max() <= 1.0, \
+        (np.sqrt(np.mean(ang**2)), ang.max())
 
 
 @pytest.mark.parametrize("name", ["saddle", "lifted"])
