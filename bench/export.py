@@ -12,13 +12,18 @@ surface, 10° push). Prints targets, worst position (mm) and orientation (°) er
 median planning time of 5 runs and its ratio to the baseline's, per seam.
 
     python bench/export.py
+
+Writes ``bench/results/export.json`` and the README's table from it.
 """
 
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 
 import numpy as np
+from _readme import write_block
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -27,6 +32,24 @@ from core.export.poses import torch_frames
 from core.sim.workpieces import WORKPIECES, make_workpiece
 
 TRAVEL_DEG = 10.0
+RESULTS = Path(__file__).parent / "results" / "export.json"
+BEGIN, END = "<!-- export:begin -->", "<!-- export:end -->"
+HEADER = (f"{'seam':14s} {'pts':>5s} | {'baseline: targets':>17s} {'pos mm':>8s} "
+          f"{'ori °':>7s} {'ms':>6s} | {'planned: targets':>16s} {'pos mm':>8s} {'ori °':>7s} "
+          f"{'ms':>6s} {'time ×':>6s}")
+
+
+def line(r: dict) -> str:
+    """One seam's row of the table."""
+    b, m = r["baseline"], r["planned"]
+    return (f"{r['seam']:14s} {r['points']:5d} | {b['targets']:17d} {b['pos_mm']:8.4f} "
+            f"{b['ori_deg']:7.3f} {b['ms']:6.1f} | {m['targets']:16d} {m['pos_mm']:8.4f} "
+            f"{m['ori_deg']:7.3f} {m['ms']:6.1f} {m['ms'] / b['ms']:6.1f}")
+
+
+def table(doc: dict) -> str:
+    """The README's table (a fenced block), from the results."""
+    return "\n".join(["```", HEADER, *(line(r) for r in doc["rows"]), "```"])
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -144,9 +167,8 @@ def median_time(fn, runs: int = 5) -> float:
 
 
 def main() -> None:
-    print(f"{'seam':14s} {'pts':>5s} | {'baseline: targets':>17s} {'pos mm':>8s} {'ori °':>7s} "
-          f"{'ms':>6s} | {'planned: targets':>16s} {'pos mm':>8s} {'ori °':>7s} {'ms':>6s} "
-          f"{'time ×':>6s}")
+    print(HEADER)
+    rows = []
     for name, (p, t, n) in seams().items():
         truth_R = frames_of(p, t, n)
         pts, nrm = taught(p, n, count=1000 if name == "helix" else None)
@@ -160,9 +182,16 @@ def main() -> None:
         tm = median_time(plan)
         eb = evaluate(*b, p, truth_R)
         em = evaluate(m.p, m.R, m.blend_mm, p, truth_R)
-        print(f"{name:14s} {len(pts):5d} | {len(b[0]):17d} {eb[0]:8.4f} {eb[1]:7.3f} "
-              f"{tb * 1e3:6.1f} | {len(m):16d} {em[0]:8.4f} {em[1]:7.3f} {tm * 1e3:6.1f} "
-              f"{tm / tb:6.1f}")
+        rows.append({"seam": name, "points": len(pts),
+                     "baseline": {"targets": len(b[0]), "pos_mm": float(eb[0]),
+                                  "ori_deg": float(eb[1]), "ms": tb * 1e3},
+                     "planned": {"targets": len(m), "pos_mm": float(em[0]),
+                                 "ori_deg": float(em[1]), "ms": tm * 1e3}})
+        print(line(rows[-1]), flush=True)
+    doc = {"rows": rows}
+    RESULTS.parent.mkdir(exist_ok=True)
+    RESULTS.write_text(json.dumps(doc, indent=1) + "\n")
+    write_block(BEGIN, END, table(doc))
 
 
 if __name__ == "__main__":

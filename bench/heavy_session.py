@@ -22,13 +22,13 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+from _readme import write_block
 from _server import serve, session
 
 import backend.api_paths
 from backend.settings import Settings
 
 RESULTS = Path(__file__).parent / "results" / "heavy_session.json"
-README = Path(__file__).resolve().parents[1] / "README.md"
 BEGIN, END = "<!-- heavy-session:begin -->", "<!-- heavy-session:end -->"
 
 
@@ -44,10 +44,7 @@ def paragraph(doc: dict) -> str:
 
 
 def write_readme(doc: dict) -> None:
-    text = README.read_text()
-    start, end = text.index(BEGIN) + len(BEGIN), text.index(END)
-    # (inside a list item of the Security section: indented as its continuation)
-    README.write_text(text[:start] + "\n  " + paragraph(doc) + "\n  " + text[end:])
+    write_block(BEGIN, END, paragraph(doc), indent="  ")  # (in a list item)
 
 
 def _wavy(n: int, dx: float = 0.0) -> dict:

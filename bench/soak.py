@@ -27,10 +27,10 @@ from pathlib import Path
 import httpx
 import numpy as np
 import psutil
+from _readme import write_block
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results" / "soak.json"
-README = ROOT / "README.md"
 BEGIN, END = "<!-- soak:begin -->", "<!-- soak:end -->"
 
 
@@ -63,9 +63,7 @@ def paragraph(doc: dict) -> str:
 
 
 def write_readme(doc: dict) -> None:
-    text = README.read_text()
-    start, end = text.index(BEGIN) + len(BEGIN), text.index(END)
-    README.write_text(text[:start] + "\n  " + paragraph(doc) + "\n  " + text[end:])
+    write_block(BEGIN, END, paragraph(doc), indent="  ")  # (in a list item)
 
 
 def free_port() -> int:

@@ -4,6 +4,7 @@ import tomllib
 from importlib.metadata import version
 from pathlib import Path
 
+import pytest
 import yaml
 from typer.testing import CliRunner
 
@@ -153,43 +154,50 @@ def test_the_image_runs_unprivileged_with_a_healthcheck_and_no_open_dashboard() 
                               capture_output=True).returncode != 0  # and fails when down
 
 
-def test_the_readme_heavy_request_figures_are_generated_from_the_bench_results(
-        monkeypatch) -> None:
-    """The Security section's frame rates are what bench/heavy_session.py writes from
-    bench/results/heavy_session.json, and that run shows what the section claims: a live
-    session keeps at least 90 % of its frame rate under two large comparisons."""
+def _bench(name: str, monkeypatch):
+    """A bench script as a module (its own helpers on the path)."""
     import importlib.util
-    import json
-
-    monkeypatch.syspath_prepend(str(ROOT / "bench"))  # (its _server helper)
-    spec = importlib.util.spec_from_file_location("heavy_session",
-                                                  ROOT / "bench" / "heavy_session.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    doc = json.loads((ROOT / "bench" / "results" / "heavy_session.json").read_text())
-    text = (ROOT / "README.md").read_text()
-    start = text.index(module.BEGIN) + len(module.BEGIN)
-    assert text[start:text.index(module.END)].strip() == module.paragraph(doc).strip()
-    assert doc["runs"] >= 2 and doc["ratio_apart"] >= 0.9
-
-
-def test_the_readme_soak_figures_are_generated_from_the_bench_results(monkeypatch) -> None:
-    """The Security section's memory figures are what bench/soak.py writes from
-    bench/results/soak.json, and that run shows what it claims: flat memory over the shift
-    (within 1.5× of the measured slope's bound), the baseline growing."""
-    import importlib.util
-    import json
 
     monkeypatch.syspath_prepend(str(ROOT / "bench"))
-    spec = importlib.util.spec_from_file_location("soak", ROOT / "bench" / "soak.py")
+    spec = importlib.util.spec_from_file_location(name, ROOT / "bench" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    doc = json.loads((ROOT / "bench" / "results" / "soak.json").read_text())
+    return module
+
+
+#: bench → how it renders its results into the README
+GENERATED = {"heavy_session": "paragraph", "soak": "paragraph", "export": "table"}
+
+
+@pytest.mark.parametrize("name", sorted(GENERATED))
+def test_the_readme_blocks_are_generated_from_the_bench_results(name, monkeypatch) -> None:
+    """Each generated README block is exactly what its bench writes from its results in
+    bench/results/ (figures are generated, never typed)."""
+    import json
+
+    module = _bench(name, monkeypatch)
+    doc = json.loads((ROOT / "bench" / "results" / f"{name}.json").read_text())
     text = (ROOT / "README.md").read_text()
     start = text.index(module.BEGIN) + len(module.BEGIN)
-    assert text[start:text.index(module.END)].strip() == module.paragraph(doc).strip()
-    tuned, baseline = doc["tuned"], doc["baseline"]
+    rendered = getattr(module, GENERATED[name])(doc)
+    assert " ".join(text[start:text.index(module.END)].split()) == " ".join(rendered.split())
+
+
+def test_the_benches_show_what_the_readme_claims() -> None:
+    """The results behind the Security section: a live session keeps ≥ 90 % of its frame
+    rate under two large comparisons; memory is flat over a shift while the untuned
+    allocator's grows; every exported seam within 0.05 mm of the truth."""
+    import json
+
+    results = ROOT / "bench" / "results"
+    heavy = json.loads((results / "heavy_session.json").read_text())
+    assert heavy["runs"] >= 2 and heavy["ratio_apart"] >= 0.9
+    soak = json.loads((results / "soak.json").read_text())
+    tuned, baseline = soak["tuned"], soak["baseline"]
     assert tuned["rounds"] >= 40 and tuned["error_count"] == 0
     assert tuned["slope_mb_per_round"] <= 1.5  # a shift needs no restart
     assert tuned["last_quarter_mb"] <= 1.1 * tuned["first_quarter_mb"]
     assert baseline["slope_mb_per_round"] > 3 * max(tuned["slope_mb_per_round"], 0.5)
+    export = json.loads((results / "export.json").read_text())
+    assert len(export["rows"]) == 13
+    assert all(r["planned"]["pos_mm"] <= 0.05 for r in export["rows"])
