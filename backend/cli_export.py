@@ -14,6 +14,7 @@ from rich.console import Console
 from backend.schemas import CellSetupModel, ExportRequest, first_error
 from core.errors import FormatError
 from core.export import ExportError, export_path
+from core.export.motion import summary_sentence
 
 console = Console(stderr=True, soft_wrap=True)
 
@@ -62,9 +63,8 @@ def export(
     target.write_bytes(result.content)
     if result.plan is not None:
         s = result.plan.summary(req.speed_mm_s, setup.reorient_speed_deg_s)
-        console.print(f"{s['targets']} targets, {s['exact_stops']} exact stops, "
-                      f"{s['blends']} blends, {s['corner_turns']} corner turns; "
-                      f"{s['length_mm']:.1f} mm in {s['duration_s']:.1f} s")
+        console.print(f"{summary_sentence(s)}; {s['length_mm']:.1f} mm in "
+                      f"{s['duration_s']:.1f} s")
     for note in result.notes:
         console.print(f"[yellow]note:[/] {note}")
     console.print(f"wrote {target}")

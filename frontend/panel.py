@@ -22,6 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 import viser
 
+from core.export.motion import summary_sentence
 from core.teach.session import SessionState
 from frontend.actions import ConsoleActions, SavedPath, path_label
 from frontend.fields import number_field
@@ -469,8 +470,7 @@ class Panel:
         s = pv.summary
         lines = [f"**{pv.filename}** · {path_label(chosen)}"]
         if s:
-            lines.append(f"{int(s['targets'])} targets · {int(s['exact_stops'])} exact stops · "
-                         f"{int(s['blends'])} blends · {int(s['corner_turns'])} corner turns  \n"
+            lines.append(f"{summary_sentence(s)}  \n"
                          f"{s['length_mm']:.1f} mm · {s['duration_s']:.1f} s at "
                          f"{float(self.tcp_speed.value):g} mm/s · "
                          + ("**weld on**" if self.weld.value else "dry run"))

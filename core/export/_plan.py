@@ -6,7 +6,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from core.export._base import ExportOptions, comment_text
-from core.export.motion import Interpolation, MotionPlan, plan_motion
+from core.export.motion import Interpolation, MotionPlan, plan_motion, summary_sentence
 from core.export.poses import torch_frames
 from core.formats.pathfile import PathFile
 
@@ -40,8 +40,7 @@ def header(o: ExportOptions, plan: MotionPlan, name: str, fmt: str) -> list[str]
     home = "none" if c.home_joints_deg is None else \
         "[" + ", ".join(f"{v:g}" for v in c.home_joints_deg) + "] deg"
     controller = c.controllers.get(fmt)
-    lines = [f"seamteach program {name}: {s['targets']} targets, {s['exact_stops']} exact "
-             f"stops, {s['blends']} blends, {s['corner_turns']} corner turns",
+    lines = [f"seamteach program {name}: {summary_sentence(s)}",
              f"weld {s['length_mm']:.1f} mm at {o.speed_mm_s:g} mm/s: {s['duration_s']:.1f} s;"
              f" tolerance {plan.tolerance_mm:g} mm, {plan.orientation_tolerance_deg:g} deg",
              f"torch: work {o.work_deg:g} deg, travel {o.travel_deg:g} deg (push > 0); "

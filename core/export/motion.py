@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Literal
@@ -127,6 +127,12 @@ class MotionPlan:
                 "length_mm": round(self.length_mm, 3),
                 "duration_s": round(self.length_mm / speed_mm_s
                                     + sum(turns) / reorient_speed_deg_s, 2)}
+
+
+def summary_sentence(s: Mapping[str, float]) -> str:
+    """``MotionPlan.summary``'s counts as the one sentence every entry point shows."""
+    return (f"{int(s['targets'])} targets, {int(s['exact_stops'])} exact stops, "
+            f"{int(s['blends'])} blends, {int(s['corner_turns'])} corner turns")
 
 
 def _dot(a: NDArray, b: NDArray) -> float:
