@@ -19,6 +19,12 @@ from core.export.motion import summary_sentence
 console = Console(stderr=True, soft_wrap=True)
 
 
+#: the options' defaults: ExportRequest's (from core.export.ExportOptions); the ranges are
+#: checked by ExportRequest (BadParameter naming the option)
+_DEFAULTS: dict[str, float] = {k: f.default for k, f in ExportRequest.model_fields.items()
+                               if isinstance(f.default, float)}
+
+
 def export(
     path: Annotated[Path, typer.Argument(help="A seamteach-path/1 file.", exists=True,
                                          dir_okay=False)],
@@ -31,15 +37,18 @@ def export(
                                               exists=True, dir_okay=False)] = None,
     name: Annotated[str | None, typer.Option(help="Program name (default: the file's).")]
     = None,
-    speed: Annotated[float, typer.Option(help="Weld speed, mm/s.")] = 10.0,
-    work: Annotated[float, typer.Option(help="Work angle, degrees.")] = 0.0,
-    travel: Annotated[float, typer.Option(help="Travel angle, degrees (push > 0).")] = 10.0,
+    speed: Annotated[float, typer.Option(help="Weld speed, mm/s.")]
+    = _DEFAULTS["speed_mm_s"],
+    work: Annotated[float, typer.Option(help="Work angle, degrees.")] = _DEFAULTS["work_deg"],
+    travel: Annotated[float, typer.Option(help="Travel angle, degrees (push > 0).")]
+    = _DEFAULTS["travel_deg"],
     approach: Annotated[float, typer.Option(help="Approach/retract along the tool axis, "
-                                            "mm.")] = 20.0,
+                                            "mm.")] = _DEFAULTS["approach_mm"],
     tolerance: Annotated[float, typer.Option(help="Position tolerance of the motion, mm.")]
-    = 0.05,
+    = _DEFAULTS["chord_tolerance_mm"],
     orientation_tolerance: Annotated[float, typer.Option(help="Orientation tolerance, "
-                                                         "degrees.")] = 0.5,
+                                                         "degrees.")]
+    = _DEFAULTS["orientation_tolerance_deg"],
     weld: Annotated[bool, typer.Option(help="Switch the arc on (default: a dry run).")]
     = False,
 ) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
@@ -18,7 +19,15 @@ from pydantic import (
 from scipy.spatial.transform import Rotation
 
 from core.errors import FormatError
-from core.export import CellSetup, ExportError, ExportOptions, Tool, WeldEquipment, WorkObject
+from core.export import (
+    Bounds,
+    CellSetup,
+    ExportError,
+    ExportOptions,
+    Tool,
+    WeldEquipment,
+    WorkObject,
+)
 from core.export.cell import RAPID_IDENTIFIER, rapid_identifier
 from core.formats.jsonvalues import text
 from core.formats.pathfile import MAX_POINTS as MAX_PATH_POINTS
@@ -129,6 +138,17 @@ PathDocument = Annotated[dict[str, Any], WithJsonSchema(
 #: a ``seamteach-calibration/1`` document, likewise
 CalibrationDocument = Annotated[dict[str, Any], WithJsonSchema(
     _inline(_CalibrationDocument.model_json_schema()))]
+
+
+def core_field(cls: type, name: str, **extra: Any) -> Any:
+    """A pydantic ``Field`` with the default and :class:`core.export.Bounds` of the core
+    dataclass field ``cls.name`` (the one declaration of that parameter)."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    b: Bounds = f.metadata["bounds"]
+    default: Any = f.default
+    if b.lo_open:
+        return Field(default, gt=b.lo, le=b.hi, allow_inf_nan=False, **extra)
+    return Field(default, ge=b.lo, le=b.hi, allow_inf_nan=False, **extra)
 
 
 def _workpiece(name: str) -> str:
@@ -473,14 +493,14 @@ class ExportRequest(BaseModel):
 
     format: ExportFormat = Field("json", description="see GET /api/export-formats")
     name: StoredStr | None = Field(None, max_length=100)
-    speed_mm_s: float = Field(10.0, gt=0, le=10000, allow_inf_nan=False)
-    work_deg: float = Field(0.0, ge=-60, le=60, allow_inf_nan=False)
-    travel_deg: float = Field(10.0, ge=-60, le=60, allow_inf_nan=False,
-                              description="push > 0")
-    approach_mm: float = Field(20.0, ge=0, le=1000, allow_inf_nan=False)
-    chord_tolerance_mm: float = Field(0.05, ge=0, le=10, allow_inf_nan=False,
-                                      description="position tolerance of the motion")
-    orientation_tolerance_deg: float = Field(0.5, ge=0.01, le=10, allow_inf_nan=False)
+    # defaults and ranges: declared once, in core.export.ExportOptions
+    speed_mm_s: float = core_field(ExportOptions, "speed_mm_s", description="weld speed")
+    work_deg: float = core_field(ExportOptions, "work_deg")
+    travel_deg: float = core_field(ExportOptions, "travel_deg", description="push > 0")
+    approach_mm: float = core_field(ExportOptions, "approach_mm")
+    chord_tolerance_mm: float = core_field(ExportOptions, "chord_tolerance_mm",
+                                           description="position tolerance of the motion")
+    orientation_tolerance_deg: float = core_field(ExportOptions, "orientation_tolerance_deg")
     weld: bool = Field(False, description="switch the arc on (default: a dry run)")
 
     def options(self, default_name: str, cell: CellSetup, cell_version: int | None = None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 import unicodedata
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from datetime import datetime
 from typing import Any
 
@@ -14,7 +14,32 @@ from numpy.typing import NDArray
 from core.export._errors import ExportError
 from core.export.cell import CellSetup
 
-__all__ = ["ExportError", "ExportOptions", "ExportResult", "comment_text", "safe_name"]
+__all__ = ["Bounds", "ExportError", "ExportOptions", "ExportResult", "bounded", "comment_text",
+           "safe_name"]
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """A number's allowed range, declared once beside the field that has it: ``lo`` (open
+    when ``lo_open``) to ``hi``, inclusive; REST's model, the console's fields and the
+    CLI's defaults are derived from it (``backend.schemas.core_field``)."""
+
+    lo: float
+    hi: float
+    lo_open: bool = False
+
+    def check(self, value: float, name: str) -> None:
+        """ExportError naming ``name`` unless ``value`` is finite and within."""
+        low_ok = value > self.lo if self.lo_open else value >= self.lo
+        if not (np.isfinite(value) and low_ok and value <= self.hi):
+            low = "(" if self.lo_open else "["
+            raise ExportError(f"{name}: must be within {low}{self.lo:g}, {self.hi:g}], "
+                              f"got {value:g}")
+
+
+def bounded(default: float, lo: float, hi: float, *, lo_open: bool = False) -> Any:
+    """A dataclass field with its default and :class:`Bounds` (in its metadata)."""
+    return field(default=default, metadata={"bounds": Bounds(lo, hi, lo_open)})
 
 
 @dataclass(frozen=True)
@@ -28,12 +53,12 @@ class ExportOptions:
     CellSetup`); ``cell_version``: written into the header (the stored setup's version)."""
 
     name: str = "seam"
-    speed_mm_s: float = 10.0
-    work_deg: float = 0.0
-    travel_deg: float = 10.0
-    approach_mm: float = 20.0
-    chord_tolerance_mm: float = 0.05
-    orientation_tolerance_deg: float = 0.5
+    speed_mm_s: float = bounded(10.0, 0.0, 10000.0, lo_open=True)
+    work_deg: float = bounded(0.0, -60.0, 60.0)
+    travel_deg: float = bounded(10.0, -60.0, 60.0)
+    approach_mm: float = bounded(20.0, 0.0, 1000.0)
+    chord_tolerance_mm: float = bounded(0.05, 0.0, 10.0)
+    orientation_tolerance_deg: float = bounded(0.5, 0.01, 10.0)
     weld: bool = False
     cell: CellSetup = field(default_factory=CellSetup)
     cell_version: int | None = None
@@ -42,19 +67,9 @@ class ExportOptions:
     def __post_init__(self) -> None:
         if not isinstance(self.cell, CellSetup):
             raise ExportError("cell: must be a CellSetup")
-        if not (np.isfinite(self.speed_mm_s) and 0 < self.speed_mm_s <= 10000):
-            raise ExportError(f"speed_mm_s: must be within (0, 10000], got {self.speed_mm_s}")
-        for key in ("work_deg", "travel_deg"):
-            v = getattr(self, key)
-            if not (np.isfinite(v) and -60.0 <= v <= 60.0):
-                raise ExportError(f"{key}: must be within ±60°")
-        if not (np.isfinite(self.approach_mm) and 0 <= self.approach_mm <= 1000):
-            raise ExportError("approach_mm: must be within 0..1000")
-        if not (np.isfinite(self.chord_tolerance_mm) and 0 <= self.chord_tolerance_mm <= 10):
-            raise ExportError("chord_tolerance_mm: must be within 0..10")
-        if not (np.isfinite(self.orientation_tolerance_deg)
-                and 0.01 <= self.orientation_tolerance_deg <= 10):
-            raise ExportError("orientation_tolerance_deg: must be within 0.01..10")
+        for f in fields(self):
+            if "bounds" in f.metadata:
+                f.metadata["bounds"].check(getattr(self, f.name), f.name)
 
     @property
     def T_base_workpiece(self) -> NDArray[np.float64]:
