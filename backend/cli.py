@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from core.errors import FormatError
+from core.teach.sources import TRAVEL_SPEED_BOUNDS, TRAVEL_SPEED_MM_MIN
 from core.version import package_version
 
 app = typer.Typer(help="seamteach: vision-aided 3D path teaching for narrow butt joints.",
@@ -45,8 +46,9 @@ def record(
     frames: Annotated[int | None, typer.Option(min=1, help="Frames to record "
                                                "(default: the whole seam).")] = None,
     seed: Annotated[int, typer.Option(help="Seed of defects, texture and noise.")] = 0,
-    speed: Annotated[float, typer.Option(min=1.0, max=20000.0, help="Travel speed, mm/min.")]
-    = 2300.0,
+    speed: Annotated[float, typer.Option(min=TRAVEL_SPEED_BOUNDS.lo, max=TRAVEL_SPEED_BOUNDS.hi,
+                                         help="Travel speed, mm/min.")]
+    = TRAVEL_SPEED_MM_MIN,
     fps: Annotated[float, typer.Option(min=1.0, max=1000.0, help="Frame rate, 1/s.")] = 30.0,
     gap: Annotated[float, typer.Option(min=0.01, max=0.5, help="Gap width, mm.")] = 0.06,
     material: Annotated[str | None, typer.Option(help="stainless or aluminium "

@@ -16,6 +16,7 @@ from rich.table import Table
 from backend.schemas import StartTeaching, option_error
 from core.errors import FormatError
 from core.sim.workpieces import WORKPIECES
+from core.teach.sources import TRAVEL_SPEED_MM_MIN
 
 console = Console(stderr=True, soft_wrap=True)
 
@@ -81,7 +82,7 @@ def teach(
     out: Annotated[Path, typer.Option("--out", "-o", help="Path file to write.")],
     workpiece: Annotated[str, typer.Option(help=f"One of {', '.join(WORKPIECES)}.")]
     = "saddle",
-    speed: Annotated[float, typer.Option(help="Travel speed, mm/min.")] = 2300.0,
+    speed: Annotated[float, typer.Option(help="Travel speed, mm/min.")] = TRAVEL_SPEED_MM_MIN,
     fps: Annotated[float, typer.Option(help="Frame rate, 1/s.")] = 30.0,
     seed: Annotated[int, typer.Option(help="Seed of defects, texture and noise.")] = 0,
     kp: Annotated[float, typer.Option(help="PI gain, (mm/min)/mm.")] = 100.0,

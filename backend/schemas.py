@@ -32,6 +32,7 @@ from core.export.cell import RAPID_IDENTIFIER, rapid_identifier
 from core.formats.jsonvalues import text
 from core.formats.pathfile import MAX_POINTS as MAX_PATH_POINTS
 from core.sim.workpieces import WORKPIECES, canonical_name
+from core.teach.sources import TRAVEL_SPEED_BOUNDS, TRAVEL_SPEED_MM_MIN
 
 __all__ = ["MAX_PATH_POINTS"]
 
@@ -140,15 +141,20 @@ CalibrationDocument = Annotated[dict[str, Any], WithJsonSchema(
     _inline(_CalibrationDocument.model_json_schema()))]
 
 
-def core_field(cls: type, name: str, **extra: Any) -> Any:
-    """A pydantic ``Field`` with the default and :class:`core.export.Bounds` of the core
-    dataclass field ``cls.name`` (the one declaration of that parameter)."""
-    f = next(f for f in dataclasses.fields(cls) if f.name == name)
-    b: Bounds = f.metadata["bounds"]
-    default: Any = f.default
+def bounds_field(default: float, b: Bounds, **extra: Any) -> Any:
+    """A pydantic ``Field`` with ``default`` and the range ``b`` (:mod:`core.bounds`)."""
+    value: Any = default
     if b.lo_open:
-        return Field(default, gt=b.lo, le=b.hi, allow_inf_nan=False, **extra)
-    return Field(default, ge=b.lo, le=b.hi, allow_inf_nan=False, **extra)
+        return Field(value, gt=b.lo, le=b.hi, allow_inf_nan=False, **extra)
+    return Field(value, ge=b.lo, le=b.hi, allow_inf_nan=False, **extra)
+
+
+def core_field(cls: type, name: str, **extra: Any) -> Any:
+    """:func:`bounds_field` of the core dataclass field ``cls.name`` (its default and
+    :class:`core.bounds.Bounds`: the one declaration of that parameter)."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    default: Any = f.default
+    return bounds_field(default, f.metadata["bounds"], **extra)
 
 
 def _workpiece(name: str) -> str:
@@ -239,12 +245,14 @@ class CameraList(BaseModel):
 
 class StartTeaching(BaseModel):
     model_config = ConfigDict(json_schema_extra={"examples": [
-        {"source": {"kind": "simulated", "workpiece": "s_curve"}, "speed_mm_min": 2300}]})
+        {"source": {"kind": "simulated", "workpiece": "s_curve"},
+         "speed_mm_min": TRAVEL_SPEED_MM_MIN}]})
 
     source: Annotated[
         SimulatedSourceSpec | RecordingSourceSpec | BaslerSourceSpec | CameraSourceSpec,
         Field(discriminator="kind")] = Field(default_factory=SimulatedSourceSpec)
-    speed_mm_min: float = Field(2300.0, ge=100.0, le=20000.0)
+    speed_mm_min: float = bounds_field(TRAVEL_SPEED_MM_MIN, TRAVEL_SPEED_BOUNDS,
+                                       description="the stage's travel speed")
     fps: float = Field(30.0, ge=1.0, le=200.0)
     kp: float = Field(100.0, ge=0.0, le=10000.0, description="(mm/min) per mm")
     ki: float = Field(0.01, ge=0.0, le=1000.0, description="(mm/min) per mm·update")

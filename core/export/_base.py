@@ -11,35 +11,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from core.bounds import Bounds, bounded
 from core.export._errors import ExportError
 from core.export.cell import CellSetup
 
-__all__ = ["Bounds", "ExportError", "ExportOptions", "ExportResult", "bounded", "comment_text",
-           "safe_name"]
-
-
-@dataclass(frozen=True)
-class Bounds:
-    """A number's allowed range, declared once beside the field that has it: ``lo`` (open
-    when ``lo_open``) to ``hi``, inclusive; REST's model, the console's fields and the
-    CLI's defaults are derived from it (``backend.schemas.core_field``)."""
-
-    lo: float
-    hi: float
-    lo_open: bool = False
-
-    def check(self, value: float, name: str) -> None:
-        """ExportError naming ``name`` unless ``value`` is finite and within."""
-        low_ok = value > self.lo if self.lo_open else value >= self.lo
-        if not (np.isfinite(value) and low_ok and value <= self.hi):
-            low = "(" if self.lo_open else "["
-            raise ExportError(f"{name}: must be within {low}{self.lo:g}, {self.hi:g}], "
-                              f"got {value:g}")
-
-
-def bounded(default: float, lo: float, hi: float, *, lo_open: bool = False) -> Any:
-    """A dataclass field with its default and :class:`Bounds` (in its metadata)."""
-    return field(default=default, metadata={"bounds": Bounds(lo, hi, lo_open)})
+__all__ = ["Bounds", "ExportError", "ExportOptions", "ExportResult", "comment_text", "safe_name"]
 
 
 @dataclass(frozen=True)
@@ -69,7 +45,7 @@ class ExportOptions:
             raise ExportError("cell: must be a CellSetup")
         for f in fields(self):
             if "bounds" in f.metadata:
-                f.metadata["bounds"].check(getattr(self, f.name), f.name)
+                f.metadata["bounds"].check(getattr(self, f.name), f.name, ExportError)
 
     @property
     def T_base_workpiece(self) -> NDArray[np.float64]:

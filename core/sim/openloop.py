@@ -18,6 +18,7 @@ from core.sim.rig import SimRig
 from core.sim.sensor import SimFrame, SimSensor
 from core.sim.stage import SimStage
 from core.sim.workpieces import Workpiece
+from core.teach.sources import TRAVEL_SPEED_MM_MIN
 
 
 def centring_sx(renderer: Renderer, stage: NDArray[np.float64], iterations: int = 3) -> float:
@@ -63,8 +64,9 @@ def frames_for_range(workpiece: Workpiece, speed_mm_min: float, fps: float) -> i
     return int(np.ceil((y1 - y0) / step)) + 1
 
 
-def open_loop_run(workpiece: Workpiece, frames: int | None = None, speed_mm_min: float = 2300.0,
-                  fps: float = 30.0, seed: int = 0, tracking_error: float = 0.08,
+def open_loop_run(workpiece: Workpiece, frames: int | None = None,
+                  speed_mm_min: float = TRAVEL_SPEED_MM_MIN, fps: float = 30.0, seed: int = 0,
+                  tracking_error: float = 0.08,
                   config: RenderConfig | None = None, phase: int = 0,
                   rig: SimRig | None = None) -> Iterator[SimFrame]:
     """Yield ``frames`` frames (default: the whole teaching range) of an open-loop run.

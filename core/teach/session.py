@@ -363,7 +363,7 @@ class _Worker:
         t0 = time.perf_counter()
         p_cam, n_cam = self._surface_in_camera(frame.stage)
         src = self.s.source
-        vy = getattr(src, "vy", 0.0)  # mm/s, the stage's travel speed
+        vy = src.vy  # mm/s, the stage's travel speed
         # the command acts from the next frame until the next LED frame: ~2 periods on
         lead = -vy * 2.0 / src.fps
         off = seam_offset(g, self.cal, p_cam, n_cam, lead_mm=lead)

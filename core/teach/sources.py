@@ -19,6 +19,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from core.bounds import Bounds
 from core.errors import FormatError
 from core.formats.calibfile import Calibration
 from core.formats.recording import Recording
@@ -76,11 +77,19 @@ class LatchingStage(Stage, Protocol):
         ...
 
 
+#: the stage's travel speed while teaching (mm/min; the paper's 2300) and its range:
+#: declared once (the sources, REST, the console and the command line take these)
+TRAVEL_SPEED_MM_MIN = 2300.0
+TRAVEL_SPEED_BOUNDS = Bounds(100.0, 20000.0)
+
+
 class FrameSource(Protocol):
     """What a teaching session reads frames from."""
 
     calibration: Calibration
     fps: float
+    #: the stage's travel speed along y (mm/s, world frame; 0: no stage moves)
+    vy: float
     #: the source moves a stage that follows :meth:`command_velocity`
     closed_loop: bool
     #: a description for status displays
@@ -101,6 +110,7 @@ class RecordingSource:
     """Replay of a recording folder, as fast as the reader asks (no stage)."""
 
     closed_loop = False
+    vy = 0.0
 
     def __init__(self, path: str | Path) -> None:
         self.recording = Recording.open(path)

@@ -26,6 +26,7 @@ class ListSource:
 
     closed_loop = False
     name = "list"
+    vy = 0.0
 
     def __init__(self, frames, calibration, fps=30.0, delay=0.0):
         self.frames = list(frames)
