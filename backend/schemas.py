@@ -29,7 +29,7 @@ from core.export import (
     WorkObject,
 )
 from core.export.cell import RAPID_IDENTIFIER, rapid_identifier
-from core.formats.jsonvalues import text
+from core.formats.jsonvalues import inline_refs, text
 from core.formats.pathfile import MAX_POINTS as MAX_PATH_POINTS
 from core.sim.workpieces import WORKPIECES, canonical_name
 from core.teach.sources import TRAVEL_SPEED_BOUNDS, TRAVEL_SPEED_MM_MIN
@@ -52,23 +52,6 @@ StoredStr = Annotated[str, AfterValidator(_storable)]
 # Their schemas, for OpenAPI; they are validated by the core's readers, the one
 # validator of each format (its errors name the entry and field, and other tools'
 # extra keys are kept).
-def _inline(schema: dict[str, Any]) -> dict[str, Any]:
-    """A JSON schema with its ``$defs`` references replaced by the definitions."""
-    defs = schema.pop("$defs", {})
-
-    def walk(node: Any) -> Any:
-        if isinstance(node, dict):
-            ref = node.get("$ref")
-            if isinstance(ref, str) and ref.startswith("#/$defs/"):
-                return walk(defs[ref.rsplit("/", 1)[1]])
-            return {k: walk(v) for k, v in node.items()}
-        if isinstance(node, list):
-            return [walk(v) for v in node]
-        return node
-
-    return walk(schema)
-
-
 _Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
@@ -135,10 +118,10 @@ class _CalibrationDocument(BaseModel):
 
 #: a ``seamteach-path/1`` document: its schema in OpenAPI, validated by the core's reader
 PathDocument = Annotated[dict[str, Any], WithJsonSchema(
-    _inline(_PathDocument.model_json_schema()))]
+    inline_refs(_PathDocument.model_json_schema()))]
 #: a ``seamteach-calibration/1`` document, likewise
 CalibrationDocument = Annotated[dict[str, Any], WithJsonSchema(
-    _inline(_CalibrationDocument.model_json_schema()))]
+    inline_refs(_CalibrationDocument.model_json_schema()))]
 
 
 def bounds_field(default: float, b: Bounds, **extra: Any) -> Any:

@@ -7,6 +7,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from core.formats.jsonvalues import inline_refs
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -18,31 +20,24 @@ class Limits:
     hi: float | None
 
 
-def _resolve(root: Mapping[str, Any], node: Mapping[str, Any]) -> Mapping[str, Any]:
-    ref = node.get("$ref")
-    if isinstance(ref, str) and ref.startswith("#/$defs/"):
-        return root["$defs"][ref.rsplit("/", 1)[1]]
-    return node
-
-
-def _property(root: Mapping[str, Any], node: Mapping[str, Any], name: str
-              ) -> Mapping[str, Any] | None:
-    node = _resolve(root, node)
+def _property(node: Mapping[str, Any], name: str) -> Mapping[str, Any] | None:
+    """Property ``name`` of a schema node (without references), or of one of its options."""
     if name in node.get("properties", {}):
-        return _resolve(root, node["properties"][name])
+        found: Mapping[str, Any] = node["properties"][name]
+        return found
     for option in node.get("oneOf", node.get("anyOf", node.get("allOf", []))):
-        found = _property(root, option, name)
-        if found is not None:
-            return found
+        found_in = _property(option, name)
+        if found_in is not None:
+            return found_in
     return None
 
 
 def limits(schema: Mapping[str, Any], dotted: str, step: float = 0.0) -> Limits:
     """The default and range of the field ``dotted`` (e.g. ``"source.device"``) of a
     pydantic model's JSON schema; KeyError naming it if the schema has no such number."""
-    node: Mapping[str, Any] | None = schema
+    node: Mapping[str, Any] | None = inline_refs(schema)
     for name in dotted.split("."):
-        node = None if node is None else _property(schema, node, name)
+        node = None if node is None else _property(node, name)
     if node is None or "default" not in node:
         raise KeyError(f"the request model has no number field {dotted!r} with a default")
     lo = node.get("minimum")

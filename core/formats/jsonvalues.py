@@ -6,6 +6,7 @@ nesting depth. Each raises :class:`core.errors.FormatError` naming the field."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from core.errors import FormatError
@@ -76,3 +77,21 @@ def check_depth(doc: Any, where: str, max_depth: int = MAX_DEPTH) -> None:
             stack.extend((v, depth + 1, f"{at}[{i}]") for i, v in enumerate(value))
         elif isinstance(value, str):
             text(value, f"{where}{at} (text)", max_len=10 ** 7)
+
+
+def inline_refs(schema: Mapping[str, Any]) -> dict[str, Any]:
+    """A JSON schema with its ``$defs`` references replaced by the definitions (and no
+    ``$defs``); the schema given is not changed."""
+    defs = schema.get("$defs", {})
+
+    def walk(node: Any) -> Any:
+        if isinstance(node, dict):
+            ref = node.get("$ref")
+            if isinstance(ref, str) and ref.startswith("#/$defs/"):
+                return walk(defs[ref.rsplit("/", 1)[1]])
+            return {k: walk(v) for k, v in node.items()}
+        if isinstance(node, list):
+            return [walk(v) for v in node]
+        return node
+
+    return {k: walk(v) for k, v in schema.items() if k != "$defs"}
