@@ -15,20 +15,20 @@ import logging
 from pathlib import Path
 from typing import Any
 
-import msgspec
 import websockets
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import FileResponse, RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
 from viser._messages import Message as ViserMessage
+from viser._messages import ShareUrlDisconnect, ShareUrlRequest
 from websockets.typing import Subprotocol
 
 from backend.middleware import origin_allowed, trusted_hosts
 
 router = APIRouter(include_in_schema=False)
 log = logging.getLogger("seamteach.console")
-#: message types never forwarded (the share tunnel would publish the console)
-DROPPED = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
+#: messages never forwarded (the share tunnel would publish the console)
+DROPPED = (ShareUrlRequest, ShareUrlDisconnect)
 #: the largest message a browser sends (camera, GUI updates, file uploads of the GUI)
 MAX_MESSAGE = 8 * 1024 * 1024
 
@@ -40,13 +40,10 @@ def forwardable(data: bytes | None) -> bool:
     if data is None:
         return False
     try:
-        doc = msgspec.msgpack.decode(data)
-        if not isinstance(doc, dict) or doc.get("type") in DROPPED:
-            return False
-        ViserMessage.deserialize(data)
+        message = ViserMessage.deserialize(data)
     except Exception:  # whatever viser's decoder refuses
         return False
-    return True
+    return not isinstance(message, DROPPED)
 
 
 @router.get("/")

@@ -13,6 +13,7 @@ nothing."""
 from __future__ import annotations
 
 import ctypes
+import functools
 import logging
 import threading
 
@@ -20,6 +21,7 @@ log = logging.getLogger("seamteach.memory")
 _M_ARENA_MAX = -8  # glibc's mallopt parameter
 
 
+@functools.cache
 def _libc() -> ctypes.CDLL | None:
     try:
         libc = ctypes.CDLL("libc.so.6")

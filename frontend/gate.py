@@ -21,6 +21,7 @@ test_console_doors.py`` checks it against the installed viser with raw websocket
 
 from __future__ import annotations
 
+import functools
 import logging
 import secrets
 from typing import Any
@@ -91,13 +92,9 @@ class RelayGate:
         if secrets.compare_digest(given.encode("utf-8", "replace"),
                                   self.secret.encode("utf-8")):
             self.address[conn.client_id] = headers.get(CLIENT_HEADER) or "relay"
-            own = conn._handle_incoming_message
-
-            async def handle(client_id: int, message: Any) -> None:
-                if not isinstance(message, DENIED_MESSAGES):
-                    await self._guarded(own, client_id, message)
-
-            conn._handle_incoming_message = handle
+            # (the share messages have server-level handlers only: dropped there)
+            conn._handle_incoming_message = functools.partial(
+                self._guarded, conn._handle_incoming_message)
             return
         self.refused.add(conn.client_id)
         self.refusals += 1

@@ -123,10 +123,10 @@ def inside(folder: Path, name: Any, where: str) -> Path:
     return target
 
 
-def png_header(path: Path) -> tuple[int, int, int, int]:
+def png_header(path: Path, where: str | None = None) -> tuple[int, int, int, int]:
     """(width, height, bit depth, colour type) from a PNG file's IHDR chunk (a regular
-    file: FormatError otherwise; ValueError for a file that is no PNG)."""
-    fd = open_regular(path)
+    file: FormatError naming ``where`` otherwise; ValueError for a file that is no PNG)."""
+    fd = open_regular(path, where)
     try:
         head = os.read(fd, 29)
     finally:
@@ -219,9 +219,9 @@ class Recording:
             if not file.is_file():
                 raise FormatError(f"{where}: image file missing")
             try:
-                fw, fh, depth, colour = png_header(file)
-            except FormatError as exc:
-                raise FormatError(f"{where}: {str(exc).rpartition(': ')[2]}") from None
+                fw, fh, depth, colour = png_header(file, where)
+            except FormatError:
+                raise
             except (OSError, ValueError):
                 raise FormatError(f"{where}: not a readable PNG file") from None
             if (fw, fh) != (w, h):

@@ -6,6 +6,7 @@ Each refusal is a :class:`core.errors.FormatError` naming the file."""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import stat
@@ -35,7 +36,7 @@ def open_regular(path: Path, where: str | None = None) -> int:
     except FileNotFoundError:
         raise FormatError(f"{name}: file not found") from None
     except OSError as exc:
-        if exc.errno == 40:  # ELOOP: the last component is a link
+        if exc.errno == errno.ELOOP:  # the last component is a link
             raise FormatError(f"{name}: is a link, not a file") from None
         raise FormatError(f"{name}: cannot open: {exc.strerror}") from None
     try:

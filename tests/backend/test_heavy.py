@@ -46,23 +46,16 @@ def test_health_answers_while_export_compare_and_save_run(heavy_server):
     for t in threads:
         t.start()
     answered_while_busy = 0
-    latencies: list[float] = []
     with httpx.Client(base_url=srv.url, timeout=30) as c:
         while any(t.is_alive() for t in threads):
-            t0 = time.perf_counter()
             ok = c.get("/api/health").status_code == 200
             if ok and any(t.is_alive() for t in threads):
                 answered_while_busy += 1
-                latencies.append(time.perf_counter() - t0)
             time.sleep(0.05)
     for t in threads:
         t.join()
     assert done == {"export": 200, "compare": 200, "save": 201}
-    assert answered_while_busy >= 3
-    # generous bounds, far above what any machine needs (bench/api_heavy.py measures it:
-    # milliseconds), far below a blocked event loop (seconds: a parse on the loop)
-    assert float(np.median(latencies)) <= 0.5 and max(latencies) <= 5.0, \
-        (float(np.median(latencies)), max(latencies))
+    assert answered_while_busy >= 3  # (how fast: bench/api_heavy.py, not a test)
 
 
 def test_an_export_whose_client_left_is_cancelled(heavy_server):

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from tests.backend.conftest import database_env, free_port, wait_healthy
+from tests.needs import missing
 
 ROOT = Path(__file__).resolve().parents[2]
 # (the allocator is the question, not the database: once, on SQLite)
@@ -51,7 +52,7 @@ def _load(url: str, seed: int, errors: list[str]) -> None:
 
 def test_worker_threads_share_a_bounded_number_of_arenas(tmp_path):
     if not Path("/proc/self/maps").exists():
-        pytest.skip("needs /proc (Linux)")
+        missing("/proc (Linux), to read the server's memory map")
     port = free_port()
     env = {**os.environ, "SEAMTEACH_PREVIEW": "true", **database_env(tmp_path)}
     proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port",

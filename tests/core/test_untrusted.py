@@ -8,7 +8,6 @@ import json
 import os
 import shutil
 import struct
-import time
 import zlib
 from pathlib import Path
 
@@ -63,11 +62,9 @@ def test_a_fifo_is_refused_without_waiting(good, tmp_path):
     rec = _copy(good, tmp_path / "fifo")
     (rec / "frames.jsonl").unlink()
     os.mkfifo(rec / "frames.jsonl")
-    t0 = time.monotonic()
-    with pytest.raises(FormatError, match="not a regular file"):
+    with pytest.raises(FormatError, match="not a regular file"):  # (a wait: the timeout)
         Recording.open(rec)
     assert settings_key({}, rec)  # the batch's key does not wait either
-    assert time.monotonic() - t0 < 30  # (the timeout above catches a hang)
 
 
 @pytest.mark.parametrize("target", ["/dev/zero", "big", "inside-dir"])
