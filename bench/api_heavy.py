@@ -5,11 +5,14 @@ of a 100 000-point document and a KUKA export of a 20 000-point path, while a fo
 /api/health. Prints the median and worst health latency (ms) idle and under load, their
 ratio, and how long each heavy request took.
 
+Writes ``bench/results/api_heavy.json`` and the docs' table from it.
+
     python bench/api_heavy.py
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import threading
@@ -18,6 +21,7 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+from _readme import publish
 from _server import serve
 
 from backend.settings import Settings
@@ -37,6 +41,25 @@ def _poll(url: str, stop: threading.Event, out: list[float]) -> None:
             c.get("/api/health")
             out.append((time.perf_counter() - t0) * 1e3)
             time.sleep(0.02)
+
+
+BEGIN, END = "<!-- api-heavy:begin -->", "<!-- api-heavy:end -->"
+
+
+def table(doc: dict) -> str:
+    """The docs' table, from the results (generated, never typed)."""
+    lines = [f"`bench/api_heavy.py`: `/api/health` every 20 ms on a real uvicorn server "
+             f"({doc['cores']} cores), idle and while three clients at once compare two "
+             "20 000-point paths, save a 100 000-point document and export a 20 000-point "
+             "path to KUKA (`bench/results/api_heavy.json`).", "",
+             "| health latency | median ms | worst ms | samples |", "|---|---|---|---|"]
+    for key, title in (("idle", "idle (baseline)"), ("loaded", "under the heavy requests")):
+        h = doc[key]
+        lines.append(f"| {title} | {h['median_ms']:.1f} | {h['worst_ms']:.1f} | "
+                     f"{h['samples']} |")
+    lines += ["", f"Ratio under load / idle (median): {doc['ratio']:.1f}; the heavy requests "
+              "took " + ", ".join(f"{k} {v:.2f} s" for k, v in doc["took_s"].items()) + "."]
+    return "\n".join(lines)
 
 
 def main() -> None:
@@ -90,6 +113,10 @@ def main() -> None:
     print(f"ratio under load / idle (median): {ratio:.1f}")
     for name, s in took.items():
         print(f"{name:24s} took {s:6.2f} s")
+    doc = {"cores": os.cpu_count(), "ratio": ratio, "took_s": took,
+           **{key: {"median_ms": statistics.median(v), "worst_ms": max(v),
+                    "samples": len(v)} for key, v in (("idle", idle), ("loaded", loaded))}}
+    publish("api_heavy", doc, table(doc))
 
 
 if __name__ == "__main__":

@@ -6,6 +6,8 @@ run: recordings/s, frames/s, the ratio to the serial loop (median of 3 runs each
 The scheduler's overhead per recording: the 1-worker cluster's time over the serial loop's
 (the same work, one core), minus 1 — cluster start-up excluded (a batch pays it once).
 
+Writes ``bench/results/batch.json`` and the docs' table from it.
+
     python bench/batch.py [--recordings 20] [--frames 60]
 """
 
@@ -19,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _readme import publish
 
 from backend.batch import local_cluster, run_batch
 from core.archive.results import ResultsFolder, prepare_worker, reteach_into
@@ -98,6 +101,38 @@ def main() -> None:
               f"truth over {len(scored)} recordings: median "
               f"{np.median([r['rms_mm'] for r in scored]):.4f} mm, worst "
               f"{max(r['worst_mm'] for r in scored):.4f} mm")
+        doc = {"recordings": n, "frames": args.frames, "runs": args.runs,
+               "cores": os.cpu_count(),
+               "rows": [{"label": label, "seconds": t, "frames": fr} for label, t, fr in rows],
+               "batch": {"taught": first.taught, "failed": first.failed,
+                         "seconds": first.seconds, "rerun_skipped": again.skipped,
+                         "rerun_taught": again.taught, "rerun_seconds": again.seconds,
+                         "scored": len(scored),
+                         "median_rms_mm": float(np.median([r["rms_mm"] for r in scored])),
+                         "worst_mm": float(max(r["worst_mm"] for r in scored))}}
+        publish("batch", doc, table(doc))
+
+
+def table(doc: dict) -> str:
+    """The docs' table, from the results (generated, never typed)."""
+    n, base = doc["recordings"], doc["rows"][0]["seconds"]
+    lines = [f"`bench/batch.py` on {doc['cores']} cores: {n} recordings × {doc['frames']} "
+             f"frames (1600×1200 PNG), medians of {doc['runs']} runs, against a serial loop "
+             "in one process (the baseline, same run; `bench/results/batch.json`).", "",
+             "| | seconds | recordings/s | frames/s | × serial |", "|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        t = r["seconds"]
+        lines.append(f"| {r['label']} | {t:.2f} | {n / t:.2f} | {r['frames'] / t:.1f} | "
+                     f"{base / t:.2f} |")
+    b = doc["batch"]
+    over = doc["rows"][1]["seconds"] / base - 1.0
+    lines += ["", f"Scheduler overhead per recording (1 worker vs serial): {100 * over:+.1f} %. "
+              f"`seamteach batch replay`: {b['taught']} re-taught, {b['failed']} failed in "
+              f"{b['seconds']:.1f} s (cluster start included); rerun: {b['rerun_skipped']} "
+              f"skipped, {b['rerun_taught']} re-taught in {b['rerun_seconds']:.1f} s; RMS "
+              f"against the ground truth over {b['scored']} recordings: median "
+              f"{b['median_rms_mm']:.4f} mm, worst {b['worst_mm']:.4f} mm."]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

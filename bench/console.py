@@ -16,17 +16,21 @@ right after the reload → the engine stops.
 
     python bench/console.py [--workpiece flat] [--clients 1,3] [--kinds chromium,socket]
                             [--repeat 5] [--skip-load]
+
+Writes ``bench/results/console.json`` and the docs' tables from it.
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from _readme import publish
 from _server import serve, session
 
 from backend.settings import Settings
@@ -226,6 +230,8 @@ def main() -> None:
     if args.skip_load:
         _print_latencies(latencies(args.repeat, "saddle"), args.repeat)
         return
+    doc: dict = {"workpiece": args.workpiece, "cores": os.cpu_count(),
+                 "repeat": args.repeat}
     counts = [int(c) for c in args.clients.split(",")]
     kinds = args.kinds.split(",")
     rows: list[tuple[str, int, dict]] = []
@@ -292,7 +298,37 @@ def main() -> None:
     print("vision ms: the worker's processing per frame (moving average at the end); the "
           "simulated sensor renders in its own process and needs most of a core")
     print()
-    _print_latencies(latencies(args.repeat, "saddle"), args.repeat)
+    found = latencies(args.repeat, "saddle")
+    _print_latencies(found, args.repeat)
+    doc.update(base_fps=float(base), rows=[{"clients": name, "n": n, **r} for name, n, r in rows],
+               latencies_s=found)
+    publish("console", doc, table(doc))
+
+
+def table(doc: dict) -> str:
+    """The docs' tables, from the results (generated, never typed)."""
+    base = doc["base_fps"]
+    lines = [f"`bench/console.py` on {doc['cores']} cores: closed-loop sessions on "
+             f"`{doc['workpiece']}` paced at 30 fps; worker frames/s from the session's "
+             f"status against the same session with no client (the baseline, before and "
+             f"after, mean {base:.1f}); Chromium pages render with software WebGL on the "
+             "same two cores (`bench/results/console.json`).", "",
+             "| clients | n | worker fps | × baseline | dropped | vision ms | refresh/s | "
+             "refresh ms p50 / p95 | kB/s per client |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        kb = f"{r['kB_s']:.0f}" if "kB_s" in r else ""
+        refresh = (f"{r['refresh_hz']:.1f} | {r['refresh_ms']:.1f} / {r['refresh_p95']:.1f}"
+                   if r["n"] else " | ")
+        lines.append(f"| {r['clients']} | {r['n']} | {r['fps']:.1f} | {r['fps'] / base:.2f} "
+                     f"| {r['dropped']} | {r['vision_ms']:.2f} | {refresh} | {kb} |")
+    lines += ["", f"The operator's latencies in Chromium at 1440×900 on the simulated saddle "
+              f"at 600 mm/min (s, from the mouse pressed at the button to the state in the "
+              f"engine; median, min … max of {doc['repeat']}):", "",
+              "| | median | min … max |", "|---|---|---|"]
+    for what, values in doc["latencies_s"].items():
+        v = np.array(values)
+        lines.append(f"| {what} | {np.median(v):.2f} | {v.min():.2f} … {v.max():.2f} |")
+    return "\n".join(lines)
 
 
 def _print_latencies(found: dict[str, list[float]], repeat: int) -> None:

@@ -3,18 +3,22 @@
 sensor process spawned ahead of use (the default) against a server that spawns it per
 session (``warm_sensor=False``, the baseline, measured in the same run).
 
+Writes ``bench/results/start.json`` and the docs' table from it.
+
     python bench/start.py [--runs 5] [--workpiece flat]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
 
 import httpx
 import numpy as np
+from _readme import publish
 from _server import serve
 
 from backend.settings import Settings
@@ -63,20 +67,41 @@ def measure(warm: bool, runs: int, workpiece: str) -> dict[str, float]:
     return {k: 1e3 * float(np.median(v)) for k, v in out.items()}
 
 
+ROWS = (("request", "POST /api/teach/start answers"), ("running", "start → running"),
+        ("stopped", "stop → done"))
+BEGIN, END = "<!-- start:begin -->", "<!-- start:end -->"
+
+
+def table(doc: dict) -> str:
+    """The docs' table, from the results (generated, never typed)."""
+    lines = [f"`bench/start.py`: simulated `{doc['workpiece']}`, medians of {doc['runs']} "
+             f"sessions over REST on {doc['cores']} cores, ms (`bench/results/start.json`); "
+             "the baseline spawns the sensor process per session, measured in the same run.",
+             "", "| | spawned per session (baseline) | spawned ahead | ratio |",
+             "|---|---|---|---|"]
+    for key, title in ROWS:
+        cold, warm = doc["cold"][key], doc["warm"][key]
+        lines.append(f"| {title} | {cold:.0f} | {warm:.0f} | {cold / max(warm, 1e-9):.1f} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--workpiece", default="flat")
+    ap.add_argument("--no-write", action="store_true", help="print only")
     args = ap.parse_args()
     cold = measure(False, args.runs, args.workpiece)
     warm = measure(True, args.runs, args.workpiece)
     print(f"simulated {args.workpiece}, medians of {args.runs} sessions over REST (ms)")
     print(f"{'':<34} {'per-session spawn':>18} {'spawned ahead':>14} {'ratio':>6}")
-    for key, title in (("request", "POST /api/teach/start answers"),
-                       ("running", "start → running"),
-                       ("stopped", "stop → done")):
+    for key, title in ROWS:
         print(f"{title:<34} {cold[key]:>18.0f} {warm[key]:>14.0f} "
               f"{cold[key] / max(warm[key], 1e-9):>6.1f}")
+    doc = {"workpiece": args.workpiece, "runs": args.runs, "cores": os.cpu_count(),
+           "cold": cold, "warm": warm}
+    if not args.no_write:
+        publish("start", doc, table(doc))
 
 
 if __name__ == "__main__":

@@ -8,16 +8,20 @@ over the image (``image.min(axis=0)``), with each stage's ratio to it. Every sta
 timings jump by 2× from one second to the next; the fastest pass drops those jumps, and
 a frame is never timed twice in a row, so it is not measured from a warm cache).
 
-    python bench/vision.py [--frames 100] [--workpiece saddle]
+Writes ``bench/results/vision.json`` and the figures' table in the docs from it.
+
+    python bench/vision.py [--frames 100] [--workpieces saddle,flat,scratched]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import cv2
 import numpy as np
+from _readme import publish
 
 from core.sim.openloop import open_loop_run
 from core.sim.rig import default_rig
@@ -25,6 +29,14 @@ from core.sim.workpieces import make_workpiece
 from core.vision.fusion import FusionParams, fuse, laser_near
 from core.vision.groove import GrooveParams, detect_groove
 from core.vision.laser import extract_stripes, triangulate
+
+BEGIN, END = "<!-- vision:begin -->", "<!-- vision:end -->"
+STAGES = (("read", "read pass: image.min(axis=0)"),
+          ("groove_fresh", "LED: groove detection, fresh frame"),
+          ("groove", "LED: groove detection (improved)"),
+          ("paper", "LED: groove detection (paper mode)"),
+          ("stripes", "laser: stripes + triangulation"),
+          ("fusion", "fusion (4 motion-compensated frames)"))
 
 
 def _median_ms(fn, items, rounds: int) -> float:
@@ -39,23 +51,17 @@ def _median_ms(fn, items, rounds: int) -> float:
     return 1e3 * float(np.median(best))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=100, help="LED and laser frames each")
-    ap.add_argument("--workpiece", default="saddle")
-    ap.add_argument("--rounds", type=int, default=3,
-                    help="passes over the frames; a frame counts its fastest pass")
-    args = ap.parse_args()
-    cv2.setNumThreads(1)
+def measure(workpiece: str, frames_wanted: int, rounds: int) -> dict[str, float]:
+    """Median ms per frame of every stage on ``workpiece`` (keys of ``STAGES``)."""
     cal = default_rig().calibration()
     frames = []
     seed = 0
-    while sum(f.light == "led" for f in frames) < args.frames:
-        frames += list(open_loop_run(make_workpiece(args.workpiece), seed=seed))
+    while sum(f.light == "led" for f in frames) < frames_wanted:
+        frames += list(open_loop_run(make_workpiece(workpiece), seed=seed))
         seed += 1
-    led = [f for f in frames if f.light == "led"][: args.frames]
-    laser = [f for f in frames if f.light == "laser"][: args.frames]
-    read = _median_ms(lambda f: f.image.min(axis=0), led, args.rounds)
+    led = [f for f in frames if f.light == "led"][:frames_wanted]
+    laser = [f for f in frames if f.light == "laser"][:frames_wanted]
+    read = _median_ms(lambda f: f.image.min(axis=0), led, rounds)
     # a fresh frame, as in teaching: one call per frame, each frame new to the cache (a
     # 2 MB write in between evicts the previous one from L2)
     scratch = np.zeros(1 << 21, np.uint8)
@@ -67,29 +73,67 @@ def main() -> None:
         return time.perf_counter() - t
 
     groove_fresh = 1e3 * float(np.median([fresh(f) for f in led]))
-    groove = _median_ms(lambda f: detect_groove(f.image), led, args.rounds)
-    paper = _median_ms(lambda f: detect_groove(f.image, GrooveParams.paper()), led, args.rounds)
+    groove = _median_ms(lambda f: detect_groove(f.image), led, rounds)
+    paper = _median_ms(lambda f: detect_groove(f.image, GrooveParams.paper()), led, rounds)
     stripes = _median_ms(lambda f: triangulate(extract_stripes(f.image, cal), cal), laser,
-                         args.rounds)
+                         rounds)
     # fusion inputs prepared outside the timed call
     pts = [triangulate(extract_stripes(f.image, cal), cal) for f in laser]
     inputs = []
     for i, f in enumerate(led[: len(pts) - 3]):
         near = [(pts[j], laser[j].stage) for j in range(max(i - 1, 0), i + 3)]
         inputs.append((detect_groove(f.image), laser_near(near, cal, f.stage)))
-    fusion = _median_ms(lambda gp: fuse(gp[0], gp[1], cal, FusionParams()), inputs, args.rounds)
-    print(f"workpiece {args.workpiece}, {len(led)} LED and {len(laser)} laser frames, "
-          f"1600×1200, OpenCV threads 1; per frame the fastest of {args.rounds} rounds, "
-          "medians over frames")
-    print(f"{'stage':<40} {'median ms':>10} {'× read pass':>12}")
-    for name, ms in (("read pass: image.min(axis=0)", read),
-                     ("LED: groove detection, fresh frame", groove_fresh),
-                     ("LED: groove detection (improved)", groove),
-                     ("LED: groove detection (paper mode)", paper),
-                     ("laser: stripes + triangulation", stripes),
-                     ("fusion (4 motion-compensated frames)", fusion)):
-        print(f"{name:<40} {ms:>10.3f} {ms / read:>12.1f}")
-    print(f"improved groove vs paper mode: {paper / groove:.1f}× faster")
+    fusion = _median_ms(lambda gp: fuse(gp[0], gp[1], cal, FusionParams()), inputs, rounds)
+    return {"read": read, "groove_fresh": groove_fresh, "groove": groove, "paper": paper,
+            "stripes": stripes, "fusion": fusion, "led_frames": len(led),
+            "laser_frames": len(laser)}
+
+
+def table(doc: dict) -> str:
+    """The docs' table, from the results (generated, never typed)."""
+    names = list(doc["workpieces"])
+    lines = [f"`bench/vision.py` on {doc['cores']} cores, OpenCV threads 1, 1600×1200 "
+             f"frames, {doc['frames']} LED and laser frames per workpiece, per frame the "
+             f"fastest of {doc['rounds']} rounds, medians over frames "
+             "(`bench/results/vision.json`): ms per frame (× one read pass of the image, "
+             "measured in the same run).", "",
+             "| stage | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for key, title in STAGES:
+        cells = []
+        for n in names:
+            m = doc["workpieces"][n]
+            cells.append(f"{m[key]:.3f}" if key == "read"
+                         else f"{m[key]:.2f} ({m[key] / m['read']:.1f}×)")
+        lines.append(f"| {title} | " + " | ".join(cells) + " |")
+    lines.append("| paper mode / improved | " + " | ".join(
+        f"{doc['workpieces'][n]['paper'] / doc['workpieces'][n]['groove']:.1f}× slower"
+        for n in names) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=100, help="LED and laser frames each")
+    ap.add_argument("--workpieces", default="saddle,flat,scratched")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="passes over the frames; a frame counts its fastest pass")
+    ap.add_argument("--no-write", action="store_true", help="print only")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    doc: dict = {"frames": args.frames, "rounds": args.rounds, "cores": os.cpu_count(),
+                 "workpieces": {}}
+    for name in args.workpieces.split(","):
+        m = measure(name, args.frames, args.rounds)
+        doc["workpieces"][name] = m
+        print(f"workpiece {name}, {m['led_frames']} LED and {m['laser_frames']} laser "
+              f"frames, 1600×1200, OpenCV threads 1; per frame the fastest of "
+              f"{args.rounds} rounds, medians over frames")
+        print(f"{'stage':<40} {'median ms':>10} {'× read pass':>12}")
+        for key, title in STAGES:
+            print(f"{title:<40} {m[key]:>10.3f} {m[key] / m['read']:>12.1f}")
+        print(f"improved groove vs paper mode: {m['paper'] / m['groove']:.1f}× faster")
+    if not args.no_write:
+        publish("vision", doc, table(doc))
 
 
 if __name__ == "__main__":
