@@ -57,6 +57,11 @@ def options(spec: BaslerSourceSpec, fps: float, serial: str) -> BaslerOptions:
                          timeout_s=spec.timeout_s)
 
 
+#: why a camera cannot teach without the sensor's calibration file
+CALIBRATION_MISSING = ("a camera needs the sensor's calibration.json in the data folder "
+                       "(PUT /api/calibration)")
+
+
 def check(spec: BaslerSourceSpec, *, emulation: Path | None, calibration_file: Path
           ) -> CameraInfo:
     """What can be checked before opening (at once, for a clear 409): the camera exists,
@@ -67,8 +72,7 @@ def check(spec: BaslerSourceSpec, *, emulation: Path | None, calibration_file: P
             raise CameraUnavailable(f"{info.name} is pylon's camera emulation: it plays a "
                                     "recording (set SEAMTEACH_CAMERA_EMULATION to one)")
     elif not calibration_file.is_file():
-        raise CameraUnavailable("a camera needs the sensor's calibration.json in the data "
-                                "folder (PUT /api/calibration)")
+        raise CameraUnavailable(CALIBRATION_MISSING)
     return info
 
 

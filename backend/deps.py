@@ -8,8 +8,8 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request
 from sqlalchemy.orm import Session, sessionmaker
 
-from backend.service import TeachingService
 from backend.settings import Settings
+from backend.teaching.service import TeachingService
 
 
 async def get_settings(request: Request) -> Settings:

@@ -154,7 +154,7 @@ def latencies(repeat: int, workpiece: str) -> dict[str, list[float]]:
             page.get_by_role("combobox", name="Workpiece", exact=True).click()
             page.get_by_role("option", name=workpiece, exact=True).click()
             deadline = time.monotonic() + 30
-            while console.panel.speed.value != 600.0 or console.panel.workpiece.value \
+            while console.panel.teach.speed.value != 600.0 or console.panel.teach.workpiece.value \
                     != workpiece:
                 if time.monotonic() > deadline:
                     raise RuntimeError("the fields did not arrive")

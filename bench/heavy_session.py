@@ -25,7 +25,7 @@ import numpy as np
 from _readme import write_block
 from _server import serve, session
 
-import backend.api_paths
+import backend.api.paths
 from backend.settings import Settings
 
 RESULTS = Path(__file__).parent / "results" / "heavy_session.json"
@@ -98,16 +98,16 @@ def main() -> None:
         body = {"reference": a.json()["id"], "other": b.json()["id"]}
         rates: dict[str, list[float]] = {"alone": [], "apart": [], "in the server": []}
         codes: dict[str, dict[int, int]] = {"apart": {}, "in the server": {}}
-        offload = backend.api_paths.OFFLOAD_POINTS
+        offload = backend.api.paths.OFFLOAD_POINTS
         for _ in range(args.runs):
             rates["alone"].append(_run(url, None, 0)[0])
             for name, limit in (("apart", offload), ("in the server", 10**12)):
-                backend.api_paths.OFFLOAD_POINTS = limit
+                backend.api.paths.OFFLOAD_POINTS = limit
                 fps, seen = _run(url, body, 2)
                 rates[name].append(fps)
                 for k, v in seen.items():
                     codes[name][k] = codes[name].get(k, 0) + v
-        backend.api_paths.OFFLOAD_POINTS = offload
+        backend.api.paths.OFFLOAD_POINTS = offload
         server.should_exit = True
         thread.join(10)
     med = {k: statistics.median(v) for k, v in rates.items()}

@@ -43,7 +43,7 @@ def measure(warm: bool, runs: int, workpiece: str) -> dict[str, float]:
                 for k in range(runs + 1):  # the first one warms this process up
                     if warm:  # the spare process of the previous session is ready
                         spare = server.app.state.service
-                        while spare._spare is None:
+                        while spare.spare.process is None:
                             time.sleep(0.05)
                         time.sleep(2.0)  # (its imports done)
                     t0 = time.perf_counter()

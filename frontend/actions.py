@@ -1,5 +1,5 @@
 """What the console asks of the server: the engine's state and the operations on saved
-paths. The backend implements it (``backend.console_bridge``) over the same engine,
+paths. The backend implements it (``backend.console.bridge``) over the same engine,
 request models and database as the REST API; tests implement it with fakes. The console
 imports neither the backend nor the simulator: what it gets back are the core's data
 types or the shapes below. Errors are exceptions whose message is shown to the operator

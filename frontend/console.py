@@ -33,6 +33,7 @@ from frontend.login import LoginGuard, LoginResult
 from frontend.panel import Panel
 from frontend.scene import SceneView, camera_view
 from frontend.status import headline, status_markdown
+from frontend.throttle import Throttle
 
 log = logging.getLogger("seamteach.console")
 #: while teaching, the fastest the scene's layers are re-sent (s): the stage position ~6
@@ -81,7 +82,10 @@ class Console:
         #: wall time of the latest refreshes (s), for benchmarks
         self.refresh_s: deque[float] = deque(maxlen=2000)
         self._shown: dict[str, object] = {}  # what was last sent, by identity
-        self._scene_sent: dict[str, float] = {}
+        #: while teaching, the scene's heavier layers go at most every
+        #: :data:`SCENE_INTERVAL_S` (the browser rebuilds their buffers each time); the
+        #: stage position and the end go at once
+        self.scene_throttle = Throttle(SCENE_INTERVAL_S)
         #: the images on screen are the idle sensor's (set by each refresh)
         self.previewing = False
         self._notified_end = -1
@@ -198,7 +202,7 @@ class Console:
         with client.gui.add_modal("seamteach: log in") as modal:
             client.gui.add_markdown("The console needs its token before any control acts.")
             field = client.gui.add_text("Token", "")
-            button = client.gui.add_button("Log in", icon="login")
+            button = client.gui.add_button("Log in", icon=viser.Icon.LOGIN)
 
         @button.on_click
         def _(_event: viser.GuiEvent) -> None:
@@ -282,19 +286,9 @@ class Console:
         self._shown[key] = value
         return True
 
-    def _due(self, key: str, live: bool) -> bool:
-        """While teaching, the scene's heavier layers go at most every
-        :data:`SCENE_INTERVAL_S` (the browser rebuilds their buffers each time); the stage
-        position and the end go at once."""
-        now = time.monotonic()
-        if live and now - self._scene_sent.get(key, -1e9) < SCENE_INTERVAL_S[key]:
-            return False
-        self._scene_sent[key] = now
-        return True
-
     def _session(self, st: SessionState) -> None:
         live = not st.finished
-        if self._due("path", live):
+        if self.scene_throttle.due("path", urgent=not live):
             self.scene.update_path(st.raw)
         if st.state == "done" and st.path is not None:
             self.scene.show_final(st.path)
@@ -302,16 +296,17 @@ class Console:
             if index > self._laser_index:
                 self.scene.accumulate(points, send=False)
                 self._laser_index = index
-        if self._due("cloud", live):
+        if self.scene_throttle.due("cloud", urgent=not live):
             self.scene.flush_cloud()
-        if self._due("laser", live) and self._changed("laser_work", st.laser_work):
+        due = self.scene_throttle.due
+        if due("laser", urgent=not live) and self._changed("laser_work", st.laser_work):
             self.scene.show_laser(st.laser_work)
-        if st.frames and self._due("stage", live) and self._changed("stage", st.stage):
+        if st.frames and due("stage", urgent=not live) and self._changed("stage", st.stage):
             self.scene.move_stage(st.stage)
         # the live images, encoded once for every panel; they stay after the end
-        if self._changed("led", st.led_image):
+        if st.led_image is not None and self._changed("led", st.led_image):
             self.images["led"] = led_view(st.led_image, st.groove, self.image_width)
-        if self._changed("laser", st.laser_image):
+        if st.laser_image is not None and self._changed("laser", st.laser_image):
             self.images["laser"] = laser_view(st.laser_image, st.stripes, self.image_width)
 
     def _wants_preview(self, st: SessionState | None) -> bool:
@@ -335,7 +330,7 @@ class Console:
             frame = getattr(state, light)
             if frame is not None and self._changed(f"preview_{light}", frame):
                 self.images[light] = preview_rgb(frame.image, self.image_width)[0]
-                if st is None and self._due("stage", True):
+                if st is None and self.scene_throttle.due("stage"):
                     self.scene.move_stage(frame.stage)
 
     def _show_panel(self, panel: Panel, generation: int, st: SessionState | None) -> None:
@@ -357,7 +352,7 @@ class Console:
             points, length = self.scene.live.points, self.scene.live.length_mm
         # the end at once; live and the idle sensor's images at the panel's rates
         finished = st is not None and st.finished
-        panel.set_text(panel.status, "status", status_markdown(st, points, length, gap, note),
+        panel.set_text(panel.teach.status, "status", status_markdown(st, points, length, gap, note),
                        finished)
         panel.set_image(panel.led, "led", self.images["led"], finished and not preview)
         panel.set_image(panel.laser, "laser", self.images["laser"], finished and not preview)

@@ -57,3 +57,11 @@ def number_field(gui: Any, label: str, schema: Mapping[str, Any], dotted: str, s
     default: float | int = int(lim.default) if float(step).is_integer() and \
         lim.default.is_integer() else lim.default
     return gui.add_number(label, default, min=lim.lo, max=lim.hi, step=step, **kwargs)
+
+
+def set_value(handle: Any, value: Any) -> None:
+    """Assign a GUI input's value from the server (viser sends it to the browser).
+
+    (viser declares ``value``'s setter apart from its getter, which mypy reads as a
+    read-only property: assignments go through here, typed once.)"""
+    handle.value = value

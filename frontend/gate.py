@@ -4,7 +4,7 @@ The viser server listens on a loopback port, and any page in any browser on this
 could open a websocket to it. :class:`RelayGate` sits in front of viser's own connection
 handling (the first of its connect callbacks, before any of the client's messages is
 handled): a connection must carry the per-process secret that only the REST app's relay
-(``backend/console_proxy.py``) knows, in :data:`RELAY_HEADER`; any other is closed and none
+(``backend/console/relay.py``) knows, in :data:`RELAY_HEADER`; any other is closed and none
 of its messages reaches a handler. The relay names the browser's address in
 :data:`CLIENT_HEADER` (trusted only beside the secret), which the login limits count by.
 

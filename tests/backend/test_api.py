@@ -241,7 +241,10 @@ def test_a_session_that_fails_at_run_time_leaves_the_server_healthy(client, tmp_
 def test_a_genicam_camera_without_a_producer_is_unavailable(client):
     r = client.post("/api/teach/start", json={"source": {"kind": "camera"}})
     assert r.status_code == 409 and "SEAMTEACH_GENTL_PRODUCER" in r.json()["detail"]
-    client.app.state.service.gentl_producer = client.app.state.settings.data_dir / "x.cti"
+    from dataclasses import replace
+
+    service = client.app.state.service
+    service.place = replace(service.place, gentl_producer=service.data_dir / "x.cti")
     r = client.post("/api/teach/start", json={"source": {"kind": "camera"}})
     assert r.status_code == 409 and "calibration" in r.json()["detail"]
     client.put("/api/calibration", json=client.get("/api/calibration").json())

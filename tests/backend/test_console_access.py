@@ -63,21 +63,21 @@ def test_with_a_token_no_control_acts_before_the_browser_logs_in(console_with_to
                       headers=headers).json()["id"]
     console.paths_every = 1
     console.refresh()
-    assert not panel.run(panel.on_delete, FakeEvent(client=browser))
+    assert not panel.run(panel.paths.on_delete, FakeEvent(client=browser))
     assert "log in" in browser.errors[-1]
     assert client.get(f"/api/paths/{pid}").status_code == 200  # not deleted
-    assert not panel.run(panel.on_start, FakeEvent(client=browser))
+    assert not panel.run(panel.teach.on_start, FakeEvent(client=browser))
     assert client.get("/api/status").json()["state"] == "idle"
     assert not console.login(7, "wrong")
     assert console.login(7, "s3cret \u2603")
-    assert panel.run(panel.on_delete, FakeEvent(client=browser))  # asks first
+    assert panel.run(panel.paths.on_delete, FakeEvent(client=browser))  # asks first
     other = FakeClient(client_id=8)  # per browser: another one is still out
     assert not panel.answer("Delete", FakeEvent(client=other))  # its answer is refused
     assert client.get(f"/api/paths/{pid}").status_code == 200
-    assert panel.run(panel.on_delete, FakeEvent(client=browser))
+    assert panel.run(panel.paths.on_delete, FakeEvent(client=browser))
     assert panel.answer("Delete", FakeEvent(client=browser))
     assert client.get(f"/api/paths/{pid}").status_code == 404
-    assert not panel.run(panel.on_start, FakeEvent(client=other))
+    assert not panel.run(panel.teach.on_start, FakeEvent(client=other))
     for _ in range(5):
         console.login(9, "guess")
     assert not console.login(9, "s3cret \u2603")  # locked out after 5 wrong tries
@@ -89,12 +89,13 @@ def test_a_disabled_control_is_refused_on_the_server(tmp_path):
         console = client.app.state.console
         panel, _ = open_test_panel(console)
         console.refresh()
-        assert panel.stop.disabled  # nothing runs
+        assert panel.teach.stop.disabled  # nothing runs
         stopped = []
         original = panel.actions.stop
         panel.actions.stop = lambda: stopped.append(1) or original()
         browser = FakeClient()
-        assert not panel.run(panel.on_stop, FakeEvent(client=browser, target=panel.stop))
+        stop = panel.teach.stop
+        assert not panel.run(panel.teach.on_stop, FakeEvent(client=browser, target=stop))
         assert stopped == [] and "disabled" in browser.errors[-1]
 
 
@@ -156,7 +157,7 @@ def _attack(console, port: int, path: str = "/") -> bool:
             else:
                 return False
             panel = console.panels[(set(console.panels) - before).pop()]
-            await ws.send(click(panel.delete._impl.uuid))
+            await ws.send(click(panel.paths.delete._impl.uuid))
             await settle(ws, 1.0)
             confirm = panel.modal_buttons.get("Delete")
             if confirm is not None:

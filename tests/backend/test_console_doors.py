@@ -91,7 +91,7 @@ def test_the_internal_port_lets_in_only_the_relay(tmp_path, tunnel_spy):
                 await operator.send(CAMERA)
                 assert await operator.until(lambda c: c.widget("Start teaching") is not None)
                 panel_id, panel = next(iter(console.panels.items()))
-                uuids = [panel.start._impl.uuid, panel.delete._impl.uuid]
+                uuids = [panel.teach.start._impl.uuid, panel.paths.delete._impl.uuid]
                 attackers = [await attack(None, uuids), await attack(forged, uuids)]
                 assert list(console.panels) == [panel_id]  # none built for them
                 return attackers

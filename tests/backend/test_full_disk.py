@@ -103,14 +103,14 @@ def test_no_room_for_the_backup_still_starts_and_says_so(small_disk, monkeypatch
 
     from fastapi.testclient import TestClient
 
-    import backend.db
+    import backend.db.engine
     from backend.app import create_app
     from tests.backend.conftest import make_settings
 
     def full(*_args: object) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(backend.db, "_backup", full)
+    monkeypatch.setattr(backend.db.engine, "_backup", full)
     caplog.set_level("WARNING", logger="seamteach.db")
     with TestClient(create_app(make_settings(small_disk))) as client:
         assert client.get("/api/paths").status_code == 200

@@ -12,7 +12,7 @@ import httpx
 import numpy as np
 import pytest
 
-import backend.api_paths
+import backend.api.paths
 from backend.offload import Busy, HeavyLimits
 from tests.backend.conftest import LiveServer, make_settings
 
@@ -42,10 +42,10 @@ def test_a_large_comparison_runs_apart_and_answers_the_same(tmp_path, monkeypatc
             httpx.Client(base_url=srv.url, timeout=120) as api:
         a, b = _two_paths(api, 400, 300, 0.25)
         inline = api.post("/api/paths/compare", json={"reference": a, "other": b}).json()
-        monkeypatch.setattr(backend.api_paths, "OFFLOAD_POINTS", 0)  # now: apart
+        monkeypatch.setattr(backend.api.paths, "OFFLOAD_POINTS", 0)  # now: apart
         spawned: list[int] = []
-        real = backend.api_paths.run_apart
-        monkeypatch.setattr(backend.api_paths, "run_apart",
+        real = backend.api.paths.run_apart
+        monkeypatch.setattr(backend.api.paths, "run_apart",
                             lambda *a, **k: spawned.append(1) or real(*a, **k))
         apart = api.post("/api/paths/compare", json={"reference": a, "other": b}).json()
         assert spawned == [1]

@@ -97,19 +97,19 @@ def test_start_answers_starting_and_a_spare_sensor_process_serves_each_session(t
     settings = make_settings(tmp_path, warm_sensor=True)
     with TestClient(create_app(settings)) as client:
         service = client.app.state.service
-        spare = service._spare
+        spare = service.spare.process
         assert spare is not None and spare.proc.is_alive()  # spawned at startup
         body = {"source": {"kind": "simulated", "workpiece": "flat", "realtime": False},
                 "speed_mm_min": 2300}
         r = client.post("/api/teach/start", json=body)
         assert r.status_code == 202, r.text
         assert r.json()["state"] in ("starting", "running")  # never waits for the twin
-        assert service._spare is None or service._spare is not spare  # taken
+        assert service.spare.process is None or service.spare.process is not spare  # taken
         assert _wait(lambda: client.get("/api/status").json()["state"] == "running")
         client.post("/api/teach/stop")
         assert _wait(lambda: client.get("/api/status").json()["state"] == "done")
         # the next session's sensor process is spawned once this one has ended
-        assert _wait(lambda: service._spare is not None and service._spare.proc.is_alive(),
-                     30)
-        second = service._spare
+        assert _wait(lambda: service.spare.process is not None
+                     and service.spare.process.proc.is_alive(), 30)
+        second = service.spare.process
     assert not second.proc.is_alive()  # the server's shutdown ends the spare

@@ -39,13 +39,13 @@ def test_every_workpiece_the_console_offers_is_accepted_and_one_starts(tmp_path)
     with TestClient(create_app(make_settings(tmp_path, viser_enabled=True))) as client:
         console = client.app.state.console
         panel, _ = open_test_panel(console)
-        assert list(panel.workpiece.options) == list(WORKPIECES)
-        for name in panel.workpiece.options:  # what the panel would send: accepted
-            panel.workpiece.value = name
-            StartTeaching.model_validate({"source": panel.source_request("simulated")})
-        panel.workpiece.value = HARD[0]  # (refused before: 5 of the 10)
+        assert list(panel.teach.workpiece.options) == list(WORKPIECES)
+        for name in panel.teach.workpiece.options:  # what the panel would send: accepted
+            panel.teach.workpiece.value = name
+            StartTeaching.model_validate({"source": panel.teach.source_request("simulated")})
+        panel.teach.workpiece.value = HARD[0]  # (refused before: 5 of the 10)
         browser = FakeClient()
-        assert panel.run(panel.on_start, FakeEvent(client=browser)), browser.errors
+        assert panel.run(panel.teach.on_start, FakeEvent(client=browser)), browser.errors
         assert client.get("/api/status").json()["state"] != "idle"
         client.post("/api/teach/stop")
         wait_state(client, ("done", "error", "stopped"))

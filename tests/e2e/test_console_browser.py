@@ -54,7 +54,7 @@ def test_teach_save_export_in_the_browser(browser, tmp_path) -> None:
                                 "/following::input[1]")
         name_box.fill("browser seam")
         name_box.press("Enter")
-        _wait(lambda: console.panel.name.value == "browser seam", 10, "the name to arrive")
+        _wait(lambda: console.panel.paths.name.value == "browser seam", 10, "the name to arrive")
         page.get_by_role("button", name="Save path", exact=True).click()
         saved = _wait(lambda: api.get("/api/paths").json()["items"], 30, "the saved path")
         assert [p["name"] for p in saved] == ["browser seam"]
@@ -64,7 +64,7 @@ def test_teach_save_export_in_the_browser(browser, tmp_path) -> None:
         page.get_by_role("tab", name="Export").click()
         page.get_by_role("combobox", name="Format", exact=True).click()
         page.get_by_role("option", name="ABB RAPID module (.mod) (abb)", exact=True).click()
-        _wait(lambda: "abb" in console.panel.format.value, 10, "the format to arrive")
+        _wait(lambda: "abb" in console.panel.export.format.value, 10, "the format to arrive")
         with page.expect_download(timeout=30_000) as info:
             page.get_by_role("button", name="Download program", exact=True).click()
         download = info.value

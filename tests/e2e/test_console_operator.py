@@ -88,7 +88,7 @@ def test_start_answers_at_once_and_stop_right_after_a_reload_ends_the_session(
         speed = page.get_by_role("textbox", name="Speed (mm/min)", exact=True)
         speed.fill("600")  # a slow run: still teaching after the reload
         speed.press("Enter")
-        _wait(lambda: srv.app.state.console.panel.speed.value == 600.0, 10, "the speed")
+        _wait(lambda: srv.app.state.console.panel.teach.speed.value == 600.0, 10, "the speed")
         start = page.get_by_role("button", name="Start teaching", exact=True)
         start.click()
         # the click is answered before the sensor is open: Start off, the state shown

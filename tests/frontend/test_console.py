@@ -12,7 +12,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
-from frontend.panel import NONE
+from frontend.tabs import NONE
 from tests.backend.conftest import free_port, make_settings, wait_state
 from tests.frontend.conftest import FakeEvent, open_test_panel
 
@@ -38,10 +38,11 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     client, console = app_client
     (panel, browser), scene = open_test_panel(console), console.scene
     console.refresh()
-    assert "no session yet" in panel.status.content
+    assert "no session yet" in panel.teach.status.content
     assert "Start teaching" in panel.headline.content
-    assert not panel.start.disabled and panel.stop.disabled and panel.save.disabled
-    assert panel.saved.options == (NONE,) and panel.download.disabled
+    teach = panel.teach
+    assert not teach.start.disabled and teach.stop.disabled and panel.paths.save.disabled
+    assert panel.paths.saved.options == (NONE,) and panel.export.download.disabled
 
     # a session started over REST shows live in the console
     r = client.post("/api/teach/start", json={"source": {"kind": "simulated",
@@ -50,35 +51,35 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     _refresh_until(console, lambda: len(scene.path_lines) > 0)
     st = client.get("/api/status").json()
     if st["state"] == "running":
-        assert panel.start.disabled and not panel.stop.disabled
+        assert panel.teach.start.disabled and not panel.teach.stop.disabled
     assert scene.part is not None and scene.part.name == "flat"
     assert panel.led.image.shape[1] == 640 and panel.laser.image.shape[1] == 640
     _refresh_until(console, lambda: scene.final)  # refreshing all along, as the thread does
     # every laser frame went into the surface cloud, none twice
     assert scene.accumulated == client.get("/api/status").json()["laser_frames"]
-    assert "**taught**" in panel.status.content and not panel.start.disabled
+    assert "**taught**" in panel.teach.status.content and not panel.teach.start.disabled
     assert "done · session" in panel.headline.content and "Save" in panel.headline.content
-    assert panel.stop.disabled and not panel.save.disabled
+    assert panel.teach.stop.disabled and not panel.paths.save.disabled
     # the last live images stay after the end (not the idle preview)
-    assert panel.led.image is console.images["led"] and "last frames" in panel.status.content
+    assert panel.led.image is console.images["led"] and "last frames" in panel.teach.status.content
     current = client.get("/api/teach/current").json()
     drawn = sum(len(h.points) for h in scene.path_lines.values())
     assert abs(drawn - len(current["points"])) <= len(scene.path_lines)
 
     # saved in the browser → in GET /api/paths
     event = FakeEvent(client=browser)
-    panel.name.value = "flat before"
-    assert panel.run(panel.on_save, event)
+    panel.paths.name.value = "flat before"
+    assert panel.run(panel.paths.on_save, event)
     listed = client.get("/api/paths").json()["items"]
     assert [p["name"] for p in listed] == ["flat before"]
     assert listed[0]["points"] == len(current["points"])
-    assert panel.saved.value.startswith(f"#{listed[0]['id']} flat before")
-    assert not panel.download.disabled and panel.compare.disabled  # one path only
-    assert panel.save.disabled  # saved: not twice by a second click
+    assert panel.paths.saved.value.startswith(f"#{listed[0]['id']} flat before")
+    assert not panel.export.download.disabled and panel.paths.compare.disabled  # one path only
+    assert panel.paths.save.disabled  # saved: not twice by a second click
     console.refresh()
-    assert panel.save.disabled  # … also after the next refresh of the same state
+    assert panel.paths.save.disabled  # … also after the next refresh of the same state
     # the same name again: a question (a free name, or replace), nothing saved meanwhile
-    assert panel.run(panel.on_save, event)
+    assert panel.run(panel.paths.on_save, event)
     assert set(panel.pending) == {"Save as 'flat before 2'", f"Replace #{listed[0]['id']}"}
     assert client.get("/api/paths").json()["total"] == 1
     assert panel.answer(f"Replace #{listed[0]['id']}", event)
@@ -87,8 +88,8 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     assert "Path replaced" in [title for title, _, _ in event.client.notes]
 
     # export: the same program the REST API gives for the same options
-    panel.format.value = next(k for k, v in panel._format_keys.items() if v == "csv")
-    assert panel.run(panel.on_download, event)
+    panel.export.format.value = next(k for k, v in panel.export.format_keys.items() if v == "csv")
+    assert panel.run(panel.export.on_download, event)
     (filename, content), = event.client.files
     rest = client.get(f"/api/paths/{listed[0]['id']}/export",
                       params={"format": "csv", "speed_mm_s": 10, "travel_deg": 10,
@@ -104,34 +105,34 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     assert r.status_code == 201
     console.paths_every = 1
     console.refresh()  # a path saved over REST appears in the console's lists
-    assert any("flat after" in k for k in panel.saved.options)
-    assert not panel.compare.disabled
+    assert any("flat after" in k for k in panel.paths.saved.options)
+    assert not panel.paths.compare.disabled
     # compare defaults to the two newest paths: the new one against the one before
-    assert "flat after" in panel.other.value and "flat before" in panel.reference.value
-    panel.reference.value = next(k for k in panel._paths if "flat before" in k)
-    panel.other.value = next(k for k in panel._paths if "flat after" in k)
-    assert panel.run(panel.on_compare, event)
-    assert "max 0.5000 mm" in panel.compare_text.content
-    assert "mean offset [+0.5000, +0.0000, +0.0000] mm" in panel.compare_text.content
-    np.testing.assert_allclose(panel.compare_plot.data[1], 0.5, atol=1e-4)
+    assert "flat after" in panel.paths.other.value and "flat before" in panel.paths.reference.value
+    panel.paths.reference.value = next(k for k in panel.paths.paths if "flat before" in k)
+    panel.paths.other.value = next(k for k in panel.paths.paths if "flat after" in k)
+    assert panel.run(panel.paths.on_compare, event)
+    assert "max 0.5000 mm" in panel.paths.compare_text.content
+    assert "mean offset [+0.5000, +0.0000, +0.0000] mm" in panel.paths.compare_text.content
+    np.testing.assert_allclose(panel.paths.compare_plot.data[1], 0.5, atol=1e-4)
 
     # show / hide / delete
-    panel.saved.value = next(k for k in panel._paths if "flat after" in k)
-    assert panel.run(panel.on_show, event)
+    panel.paths.saved.value = next(k for k in panel.paths.paths if "flat after" in k)
+    assert panel.run(panel.paths.on_show, event)
     after_id = r.json()["id"]
     assert after_id in scene.saved
     assert "pink" not in panel.legend.content and f"#{after_id} flat after" in \
         panel.legend.content  # the legend names the saved path shown
-    assert panel.run(panel.on_delete, event)  # asks first: nothing deleted yet
+    assert panel.run(panel.paths.on_delete, event)  # asks first: nothing deleted yet
     assert client.get(f"/api/paths/{after_id}").status_code == 200
     assert set(panel.pending) == {"Delete"}
     assert not panel.answer("Cancel", event)
     assert client.get(f"/api/paths/{after_id}").status_code == 200
-    assert panel.run(panel.on_delete, event)
+    assert panel.run(panel.paths.on_delete, event)
     assert panel.answer("Delete", event)
     assert after_id not in scene.saved
     assert client.get(f"/api/paths/{after_id}").status_code == 404
-    assert len(panel._paths) == 1 and panel.compare.disabled
+    assert len(panel.paths.paths) == 1 and panel.paths.compare.disabled
     assert not event.client.errors
 
 
@@ -139,33 +140,33 @@ def test_panel_errors_become_notifications(app_client) -> None:
     client, console = app_client
     panel, browser = open_test_panel(console)
     event = FakeEvent(client=browser)
-    assert not panel.run(panel.on_save, event)  # no session
+    assert not panel.run(panel.paths.on_save, event)  # no session
     assert "no teaching session" in event.client.errors[-1]
-    assert not panel.run(panel.on_download, event)  # nothing saved
+    assert not panel.run(panel.export.on_download, event)  # nothing saved
     assert "no saved path selected" in event.client.errors[-1]
-    panel.name.value = "   "
-    assert not panel.run(panel.on_save, event)
-    panel.source.value = "recording"
-    panel.on_source(event)
-    assert panel.recording.visible and not panel.workpiece.visible
-    assert not panel.run(panel.on_start, event)
+    panel.paths.name.value = "   "
+    assert not panel.run(panel.paths.on_save, event)
+    panel.teach.source.value = "recording"
+    panel.teach.on_source(event)
+    assert panel.teach.recording.visible and not panel.teach.workpiece.visible
+    assert not panel.run(panel.teach.on_start, event)
     assert "no recording" in event.client.errors[-1]
-    assert not panel.start.disabled  # a failed start leaves the button usable
-    panel.source.value = "camera"
-    panel.on_source(event)
-    assert not panel.run(panel.on_start, event)  # no GenTL producer on this server
+    assert not panel.teach.start.disabled  # a failed start leaves the button usable
+    panel.teach.source.value = "camera"
+    panel.teach.on_source(event)
+    assert not panel.run(panel.teach.on_start, event)  # no GenTL producer on this server
     assert "GENTL_PRODUCER" in event.client.errors[-1]
-    panel.source.value = "simulated"
-    panel.on_source(event)
-    panel.speed.value = 2300.0
-    assert panel.run(panel.on_start, event)
-    assert not panel.run(panel.on_start, event)  # already running
+    panel.teach.source.value = "simulated"
+    panel.teach.on_source(event)
+    panel.teach.speed.value = 2300.0
+    assert panel.run(panel.teach.on_start, event)
+    assert not panel.run(panel.teach.on_start, event)  # already running
     assert "already running" in event.client.errors[-1]
-    assert panel.run(panel.on_stop, event)
+    assert panel.run(panel.teach.on_stop, event)
     st = wait_state(client, ("done", "error"))
     assert st["state"] == "done"
     console.refresh()
-    assert not panel.start.disabled
+    assert not panel.teach.start.disabled
     assert client.get("/api/health").json()["status"] == "ok"
     # a broken calibration.json in the data folder: the console keeps the last frustum
     frustum = console.scene.sensor.position.copy()
@@ -191,27 +192,28 @@ def test_cell_setup_and_program_preview_in_the_console(app_client) -> None:
     console.paths_every = 1
     console.refresh()
     event = FakeEvent(client=browser)
-    assert "version 0" in panel.cell_version.content
-    panel.tcp_xyz.value = (0.0, 0.0, 410.0)
-    panel.tool_mass.value = 5.0
-    panel.wobj_xyz.value = (700.0, 50.0, 200.0)
-    panel.home.value = "0, -30, 60, 0, 60, 0"
-    assert panel.run(panel.on_apply_cell, event)
+    assert "version 0" in panel.cell.version.content
+    panel.cell.tcp_xyz.value = (0.0, 0.0, 410.0)
+    panel.cell.tool_mass.value = 5.0
+    panel.cell.wobj_xyz.value = (700.0, 50.0, 200.0)
+    panel.cell.home.value = "0, -30, 60, 0, 60, 0"
+    assert panel.run(panel.cell.on_apply, event)
     cell = client.get("/api/cell").json()
     assert cell["version"] == 1 and cell["setup"]["tool"]["tcp"]["position_mm"] == [0, 0, 410]
     assert cell["setup"]["home_joints_deg"] == [0, -30, 60, 0, 60, 0]
-    panel.home.value = "1 2 3"
-    assert not panel.run(panel.on_apply_cell, event)
+    panel.cell.home.value = "1 2 3"
+    assert not panel.run(panel.cell.on_apply, event)
     assert "home_joints_deg" in event.client.errors[-1]
     assert client.get("/api/cell").json()["version"] == 1
 
-    panel.format.value = next(k for k, v in panel._format_keys.items() if v == "abb")
-    panel.weld.value = True
-    assert panel.run(panel.on_preview, event)
-    assert "targets" in panel.preview_text.content and "weld on" in panel.preview_text.content
-    assert "MODULE cell_mod" in panel.preview_text.content
+    panel.export.format.value = next(k for k, v in panel.export.format_keys.items() if v == "abb")
+    panel.export.weld.value = True
+    assert panel.run(panel.export.on_preview, event)
+    preview = panel.export.preview_text.content
+    assert "targets" in preview and "weld on" in preview
+    assert "MODULE cell_mod" in panel.export.preview_text.content
     rest = client.get(f"/api/paths/{pid}/export/preview", params={
-        "format": "abb", **panel.export_options()}).json()
+        "format": "abb", **panel.export.options()}).json()
     frames = scene.torch_frames
     assert frames is not None
     np.testing.assert_allclose(frames.batched_positions / 1e-3,
@@ -239,22 +241,24 @@ def test_the_panel_edits_with_the_rest_models_ranges_and_its_start_is_validated_
         return info.default, lo, gt, hi
 
     default, lo, _, speed_max = bounds(StartTeaching, "speed_mm_min")
-    assert (panel.speed.value, panel.speed.min, panel.speed.max) == (default, lo, speed_max)
+    speed = panel.teach.speed
+    assert (speed.value, speed.min, speed.max) == (default, lo, speed_max)
     default, _, gt, hi = bounds(ExportRequest, "speed_mm_s")
-    step = panel.tcp_speed.step
-    assert panel.tcp_speed.value == default and panel.tcp_speed.max == hi
-    assert panel.tcp_speed.min == pytest.approx(gt + step)  # exclusive bound: one step in
+    step = panel.export.tcp_speed.step
+    assert panel.export.tcp_speed.value == default and panel.export.tcp_speed.max == hi
+    assert panel.export.tcp_speed.min == pytest.approx(gt + step)  # exclusive bound: one step in
     default, lo, _, hi = bounds(ExportRequest, "travel_deg")
-    assert (panel.travel.value, panel.travel.min, panel.travel.max) == (default, lo, hi)
+    travel = panel.export.travel
+    assert (travel.value, travel.min, travel.max) == (default, lo, hi)
     _, lo, _, hi = bounds(ToolModel, "number")
-    assert (panel.tool_number.min, panel.tool_number.max) == (lo, hi)
+    assert (panel.cell.tool_number.min, panel.cell.tool_number.max) == (lo, hi)
     _, lo, _, hi = bounds(CellSetupModel, "approach_speed_mm_s")
-    assert (panel.approach_speed.min, panel.approach_speed.max) == (lo, hi)
+    assert (panel.cell.approach_speed.min, panel.cell.approach_speed.max) == (lo, hi)
 
     # a speed beyond the model's range (a client can send any value; viser clamps the
     # field, so the console's action is called as a forged message would call it):
     # refused by the same model, naming the same field as REST, and nothing starts
-    from backend.operations import Invalid
+    from backend.library import Invalid
 
     with pytest.raises(Invalid, match="speed_mm_min"):
         console.actions.start({"source": {"kind": "simulated"},
@@ -278,25 +282,25 @@ def test_the_console_teaches_on_the_emulated_basler_camera_as_the_replay_does(
         console = client.app.state.console
         panel, browser = open_test_panel(console)
         event = FakeEvent(client=browser)
-        panel.source.value = "basler"
-        assert panel.run(panel.on_source, event), browser.errors
-        assert panel.camera.visible and panel.gain.visible
-        assert panel.camera.value == "Emulation 0815-0000 (emulation)"
+        panel.teach.source.value = "basler"
+        assert panel.run(panel.teach.on_source, event), browser.errors
+        assert panel.teach.camera.visible and panel.teach.gain.visible
+        assert panel.teach.camera.value == "Emulation 0815-0000 (emulation)"
         # the exposures and gain edited while idle go to the camera the preview shows
-        panel.gain.value = 4.0
-        assert panel.run(panel.on_camera, event), browser.errors
+        panel.teach.gain.value = 4.0
+        assert panel.run(panel.teach.on_camera, event), browser.errors
         selected = client.get("/api/cameras").json()["selected"]
         assert selected["serial"] == "0815-0000" and selected["gain_db"] == 4.0
         _refresh_until(console, lambda: console.previewing and
                        client.get("/api/live").json()["frames"] >= 2)
         assert client.get("/api/live").json()["sensor"] == "basler"
-        panel.gain.value = 99.0  # out of the model's range: refused, naming the field
-        assert not panel.run(panel.on_camera, event)
+        panel.teach.gain.value = 99.0  # out of the model's range: refused, naming the field
+        assert not panel.run(panel.teach.on_camera, event)
         assert "gain_db" in browser.errors[-1]
-        panel.gain.value = 4.0
-        assert panel.run(panel.on_start, event), browser.errors
+        panel.teach.gain.value = 4.0
+        assert panel.run(panel.teach.on_start, event), browser.errors
         console.refresh()
-        assert panel.gain.disabled and panel.camera.disabled  # editable while idle only
+        assert panel.teach.gain.disabled and panel.teach.camera.disabled  # editable while idle only
         st = wait_state(client, ("done", "error"))
         assert st["state"] == "done", st
         assert st["source"].startswith("Basler Emulation (0815-0000) playing")

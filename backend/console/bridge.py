@@ -12,7 +12,9 @@ from typing import Any, Literal
 from pydantic import BaseModel, ValidationError
 from sqlalchemy.orm import sessionmaker
 
-from backend import cameras, operations, repository
+from backend import cameras, datafolder, errors, library
+from backend.db import repository
+from backend.errors import Busy, Unavailable
 from backend.idle import IdleSensor
 from backend.schemas import (
     BaslerSourceSpec,
@@ -25,8 +27,8 @@ from backend.schemas import (
     StartTeaching,
     first_error,
 )
-from backend.service import Busy, TeachingService, Unavailable
 from backend.settings import Settings
+from backend.teaching.service import TeachingService
 from core.export import FORMATS, ExportResult
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import ProcessedPath
@@ -68,7 +70,7 @@ class ConsoleBridge:
         session = self.service.session
         if session is not None and session.calibration is not None:  # (None: starting)
             return session.calibration
-        return operations.calibration(self.settings.calibration_file)
+        return datafolder.calibration(self.settings.calibration_file)
 
     def schema(self, model: Literal["start", "export", "cell", "camera"]) -> dict[str, Any]:
         return _MODELS[model].model_json_schema()
@@ -83,7 +85,7 @@ class ConsoleBridge:
         try:
             start = StartTeaching.model_validate(body)
         except ValidationError as exc:
-            raise operations.Invalid(first_error(exc)) from None
+            raise errors.Invalid(first_error(exc)) from None
         self.service.start(start)
 
     def stop(self) -> None:
@@ -104,18 +106,18 @@ class ConsoleBridge:
             try:
                 spec = BaslerSourceSpec.model_validate({"kind": "basler", **settings})
             except ValidationError as exc:
-                raise operations.Invalid(first_error(exc)) from None
+                raise errors.Invalid(first_error(exc)) from None
         try:
             self.service.select_camera(spec, self.settings.fps)
         except (Busy, Unavailable) as exc:
-            raise operations.Invalid(f"camera: {exc}") from None
+            raise errors.Invalid(f"camera: {exc}") from None
 
     # -- choices ------------------------------------------------------------------
     def workpieces(self) -> list[str]:
         return list(WORKPIECES)
 
     def recordings(self) -> list[str]:
-        return [path for path, _ in operations.recordings(self.settings.data_dir,
+        return [path for path, _ in datafolder.recordings(self.settings.data_dir,
                                                           self.settings.recordings_dir)]
 
     def formats(self) -> dict[str, str]:
@@ -124,13 +126,13 @@ class ConsoleBridge:
     # -- saved paths --------------------------------------------------------------
     def save(self, name: str, replace: bool = False) -> PathSummary:
         with self.sessions() as db:
-            return PathSummary.of(operations.save(db, self.service, name, replace=replace))
+            return PathSummary.of(library.save(db, self.service, name, replace=replace))
 
     def path_named(self, name: str) -> tuple[PathSummary | None, str]:
         with self.sessions() as db:
             found = repository.by_name(db, name.strip())
             return (None if found is None else PathSummary.of(found)), \
-                operations.free_name(db, name.strip())
+                library.free_name(db, name.strip())
 
     def paths(self) -> list[PathSummary]:
         with self.sessions() as db:
@@ -139,36 +141,36 @@ class ConsoleBridge:
 
     def path(self, path_id: int) -> ProcessedPath:
         with self.sessions() as db:
-            return operations.processed(db, path_id)
+            return library.processed(db, path_id)
 
     def delete(self, path_id: int) -> None:
         with self.sessions() as db:
-            repository.delete(db, operations.row(db, path_id))
+            repository.delete(db, library.row(db, path_id))
 
     def export(self, path_id: int, fmt: str, options: dict[str, Any]) -> ExportResult:
         with self.sessions() as db:
-            return operations.export(db, path_id, _request(fmt, options))
+            return library.export(db, path_id, _request(fmt, options))
 
     def preview_export(self, path_id: int, fmt: str, options: dict[str, Any]
                        ) -> ExportPreview:
         with self.sessions() as db:
-            return operations.preview(db, path_id, _request(fmt, options))
+            return library.preview(db, path_id, _request(fmt, options))
 
     def cell(self) -> CellSetupVersion:
         with self.sessions() as db:
-            return operations.cell(db)
+            return library.cell(db)
 
     def put_cell(self, setup: dict[str, Any]) -> CellSetupVersion:
         try:
             model = CellSetupModel.model_validate(setup)
         except ValidationError as exc:
-            raise operations.Invalid(first_error(exc)) from None
+            raise errors.Invalid(first_error(exc)) from None
         with self.sessions() as db:
-            return operations.put_cell(db, model)
+            return library.put_cell(db, model)
 
     def compare(self, reference: int, other: int) -> Comparison:
         with self.sessions() as db:
-            return operations.compare(db, reference, other)
+            return library.compare(db, reference, other)
 
 
 def _request(fmt: str, options: dict[str, Any]) -> ExportRequest:
@@ -176,4 +178,4 @@ def _request(fmt: str, options: dict[str, Any]) -> ExportRequest:
     try:
         return ExportRequest.model_validate({"format": fmt, **options})
     except ValidationError as exc:
-        raise operations.Invalid(first_error(exc)) from None
+        raise errors.Invalid(first_error(exc)) from None

@@ -162,7 +162,7 @@ def serve(
         canonical_name(settings.workpiece)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
-    from backend.db import DatabaseFileError, open_database
+    from backend.db.engine import DatabaseFileError, open_database
 
     try:  # before the server: a bad database or a full disk is one line, not a traceback
         settings.data_dir.mkdir(parents=True, exist_ok=True)
@@ -194,10 +194,10 @@ def serve(
 GRACEFUL_S = 2
 
 
-from backend.cli_batch import app as _batch_app  # noqa: E402
-from backend.cli_calibrate import app as _calibrate_app  # noqa: E402
-from backend.cli_export import export  # noqa: E402
-from backend.cli_teach import replay, teach  # noqa: E402
+from backend.cli.batch import app as _batch_app  # noqa: E402
+from backend.cli.calibrate import app as _calibrate_app  # noqa: E402
+from backend.cli.export import export  # noqa: E402
+from backend.cli.teach import replay, teach  # noqa: E402
 
 app.add_typer(_calibrate_app, name="calibrate")
 app.add_typer(_batch_app, name="batch")
@@ -209,6 +209,3 @@ app.command()(export)
 def main() -> None:
     app()
 
-
-if __name__ == "__main__":
-    main()

@@ -7,8 +7,8 @@ from fastapi import APIRouter, HTTPException
 
 from backend import cameras
 from backend.deps import Auth, ServiceDep, SettingsDep
+from backend.errors import Busy, Unavailable
 from backend.schemas import BaslerSourceSpec, CameraList
-from backend.service import Busy, Unavailable
 
 router = APIRouter(prefix="/api", tags=["cameras"])
 

@@ -10,8 +10,8 @@ import textwrap
 import pytest
 from sqlalchemy import inspect, text
 
-from backend import repository
-from backend.db import make_engine, migrate, session_factory
+from backend.db import repository
+from backend.db.engine import make_engine, migrate, session_factory
 from tests.backend.conftest import database_url
 
 
@@ -50,7 +50,7 @@ def _database_at(tmp_path, revision: str):
     from alembic import command
     from alembic.config import Config
 
-    from backend.db import MIGRATIONS
+    from backend.db.engine import MIGRATIONS
 
     engine = make_engine(_url(tmp_path))
     cfg = Config()
@@ -112,7 +112,7 @@ def test_a_crash_in_the_middle_of_a_write_leaves_no_trace(tmp_path):
     # a writer that dies (SIGKILL) after flushing a large row, before the commit
     script = textwrap.dedent(f"""
         import os, signal
-        from backend.db import TaughtPathRow, make_engine, session_factory
+        from backend.db.engine import TaughtPathRow, make_engine, session_factory
         engine = make_engine({url!r})
         db = session_factory(engine)()
         db.begin()
@@ -142,7 +142,7 @@ def _serve(tmp_path):
 
 @pytest.mark.sqlite_only
 def test_a_corrupt_or_empty_database_is_one_line_naming_the_file(tmp_path):
-    from backend.db import DatabaseFileError, open_database
+    from backend.db.engine import DatabaseFileError, open_database
 
     db = tmp_path / "seamteach.db"
     engine = open_database(f"sqlite:///{db}")  # a good start leaves a backup

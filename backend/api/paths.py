@@ -14,8 +14,10 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 from sqlalchemy.orm import Session, sessionmaker
 
-from backend import operations, repository
+from backend import errors, library
+from backend.db import repository
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep, authorized
+from backend.errors import NotFound
 from backend.heavy import loads, quiet_gc
 from backend.offload import OFFLOAD_POINTS, Busy, Cancelled, HeavyLimits, run_apart
 from backend.schemas import (
@@ -30,8 +32,8 @@ from backend.schemas import (
     PathSummary,
     SavePath,
 )
-from backend.service import NotFound, TeachingService
 from backend.settings import Settings
+from backend.teaching.service import TeachingService
 from core.export import FORMATS
 from core.export.motion import ExportCancelled
 from core.teach.compare import Comparison as CoreComparison
@@ -42,7 +44,7 @@ PathId = Annotated[int, Path(ge=1, le=MAX_ID, description="id of a saved path")]
 
 def _row(db, path_id: PathId):
     with _http_errors():
-        return operations.row(db, path_id)
+        return library.row(db, path_id)
 
 
 @contextmanager
@@ -52,9 +54,9 @@ def _http_errors() -> Iterator[None]:
         yield
     except NotFound as exc:
         raise HTTPException(404, str(exc)) from None
-    except operations.Conflict as exc:
+    except errors.Conflict as exc:
         raise HTTPException(409, str(exc)) from None
-    except operations.Invalid as exc:
+    except errors.Invalid as exc:
         raise HTTPException(422, str(exc)) from None
 
 
@@ -84,7 +86,7 @@ def _save(sessions: sessionmaker, service: TeachingService, raw: bytes) -> PathS
             raise RequestValidationError(exc.errors(include_url=False, include_input=False)
                                          ) from None
         with sessions() as db, _http_errors():
-            return PathSummary.of(operations.save(db, service, body.name, body.notes,
+            return PathSummary.of(library.save(db, service, body.name, body.notes,
                                             body.document, replace=body.replace))
 
 
@@ -113,7 +115,7 @@ def patch_path(path_id: PathId, body: PatchPath, db: DbDep) -> PathSummary:
     row = _row(db, path_id)
     with _http_errors():
         if body.name is not None:
-            operations.rename(db, row, body.name)
+            library.rename(db, row, body.name)
     if body.notes is not None:
         row.notes = body.notes
     db.commit()
@@ -137,7 +139,7 @@ async def export(path_id: PathId, options: Annotated[ExportRequest, Query()],
     and cancelled when the client goes away."""
     record = authorized(request, settings)
     result = await _until_disconnected(request, lambda cancel: _in_session(
-        request, lambda db: operations.export(db, path_id, options, record=record,
+        request, lambda db: library.export(db, path_id, options, record=record,
                                               cancel=cancel)))
     return Response(result.content, media_type=result.media_type, headers={
         "Content-Disposition": f'attachment; filename="{result.filename}"'})
@@ -149,7 +151,7 @@ async def export_preview(path_id: PathId, options: Annotated[ExportRequest, Quer
     """What the export would write (not recorded): summary (targets, exact stops, blends,
     length, duration), the program's first lines and the torch frames of the targets."""
     return await _until_disconnected(request, lambda cancel: _in_session(
-        request, lambda db: operations.preview(db, path_id, options, cancel=cancel)))
+        request, lambda db: library.preview(db, path_id, options, cancel=cancel)))
 
 
 T = TypeVar("T")
@@ -207,13 +209,13 @@ async def compare(body: CompareRequest, request: Request, settings: SettingsDep
 def _compare(request: Request, settings: Settings, body: CompareRequest,
              cancel: Callable[[], bool]) -> CoreComparison:
     with request.app.state.sessions() as db, _http_errors():
-        size = operations.compare_size(db, body.reference, body.other)
+        size = library.compare_size(db, body.reference, body.other)
         if size <= OFFLOAD_POINTS:
             with quiet_gc():
-                return operations.compare(db, body.reference, body.other)
+                return library.compare(db, body.reference, body.other)
     with _http_errors():
         try:
-            result: CoreComparison = run_apart(operations.compare_apart, settings.database,
+            result: CoreComparison = run_apart(library.compare_apart, settings.database,
                                                body.reference, body.other, cancel=cancel)
         except Cancelled:
             raise HTTPException(499, "the client went away: comparison stopped") from None

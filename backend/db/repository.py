@@ -10,7 +10,7 @@ from sqlalchemy import delete as sql_delete
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, defer
 
-from backend.db import CellSetupRow, ExportRow, TaughtPathRow
+from backend.db.engine import CellSetupRow, ExportRow, TaughtPathRow
 from core.formats.pathfile import path_from_document
 
 

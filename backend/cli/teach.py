@@ -92,13 +92,12 @@ def teach(
     realtime: Annotated[bool, typer.Option(help="Pace frames at the frame rate.")] = False,
 ) -> None:
     """A closed-loop teaching run on the simulated sensor and stage (headless). The
-    options are checked by the start model of ``POST /api/teach/start`` (same ranges)."""
+    options are checked by the start model of ``POST /api/teach/start`` (same ranges) and
+    the source is opened as REST and the console open it (``backend.teaching.sources``)."""
+    from backend.teaching.sources import SourcePlace, open_source, teach_config
     from core.formats.recording import RecordingWriter
     from core.sim.openloop import frames_for_range
-    from core.sim.source import SimulatedSource
-    from core.sim.workpieces import make_workpiece
-    from core.teach.session import TeachConfig, TeachingSession
-    from core.teach.tracking import TrackingParams
+    from core.teach.session import TeachingSession
 
     try:
         req = StartTeaching.model_validate({
@@ -107,18 +106,20 @@ def teach(
             "speed_mm_min": speed, "fps": fps, "kp": kp, "ki": ki})
     except ValidationError as exc:
         raise typer.BadParameter(option_error(exc, _OPTIONS)) from None
-    speed, fps = req.speed_mm_min, req.fps
-    wp = make_workpiece(workpiece, seed=seed)
     if record is not None and record.exists():
         console.print(f"[red]error:[/] {record} already exists")
         raise typer.Exit(2)
-    src = SimulatedSource(wp, fps=fps, speed_mm_min=speed, seed=seed, realtime=realtime)
-    recorder = RecordingWriter(record, src.calibration, fps, {
-        "speed_mm_min": speed, "source": "seamteach teach (simulator, closed loop)"}) \
+    here = Path.cwd()
+    opening = open_source(req, SourcePlace(data_dir=here,
+                                           calibration_file=here / "calibration.json"))
+    assert opening.workpiece is not None  # (a simulated source)
+    src = opening.opened()  # the sensor's process started here: the CLI waits anyway
+    recorder = RecordingWriter(record, src.calibration, req.fps, {
+        "speed_mm_min": req.speed_mm_min, "source": "seamteach teach (simulator, closed loop)"}) \
         if record is not None else None
-    config = TeachConfig(tracking=TrackingParams(kp=kp, ki=ki))
-    session = TeachingSession(src, config, recorder=recorder)
-    total = frames_for_range(wp, speed, fps) + int(12.0 / (speed / 60.0 / fps))
+    session = TeachingSession(src, teach_config(req), recorder=recorder)
+    step_mm = req.speed_mm_min / 60.0 / req.fps
+    total = frames_for_range(opening.workpiece, req.speed_mm_min, req.fps) + int(12.0 / step_mm)
     st = _watch(session, total, "teaching")
     if st.state == "error":
         console.print(f"[red]error:[/] {st.reason}")

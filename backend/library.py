@@ -6,41 +6,21 @@ from __future__ import annotations
 import io
 import zipfile
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from scipy.spatial.transform import Rotation
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from backend import repository
-from backend.db import TaughtPathRow
+from backend.db import repository
+from backend.db.engine import TaughtPathRow
+from backend.errors import Conflict, Invalid, NameTaken, NotFound
 from backend.schemas import CellSetupModel, CellSetupVersion, ExportPreview, ExportRequest
-from backend.service import NotFound, TeachingService, resolve_inside
+from backend.teaching.service import TeachingService
 from core.errors import FormatError
 from core.export import ExportError, ExportResult, export_path
-from core.formats.calibfile import Calibration, load_calibration
 from core.formats.pathfile import ProcessedPath, path_from_document
-from core.formats.recording import Recording
 from core.teach.compare import Comparison, compare_paths
-
-
-class Conflict(RuntimeError):
-    """The request cannot be done in the current state (no session, no points yet)."""
-
-
-class Invalid(ValueError):
-    """The request's content is wrong (the message names the field)."""
-
-
-class NameTaken(Conflict):
-    """A path of that name exists: ``existing`` is its id, ``suggestion`` a free name."""
-
-    def __init__(self, name: str, existing: int, suggestion: str) -> None:
-        self.name, self.existing, self.suggestion = name, existing, suggestion
-        super().__init__(f"name: '{name}' is already used by path #{existing}; choose "
-                         f"another name (e.g. '{suggestion}') or replace that path "
-                         "(replace: true)")
 
 
 def free_name(db: Session, name: str) -> str:
@@ -219,32 +199,3 @@ def compare(db: Session, reference: int, other: int) -> Comparison:
     if len(ref.p) < 2 or len(oth.p) < 1:
         raise Invalid("reference: needs at least 2 points; other: at least 1")
     return compare_paths(ref.p, oth.p)
-
-
-def recordings(data_dir: Path, recordings_dir: Path) -> list[tuple[str, Recording]]:
-    """The readable recording folders under ``recordings_dir``: (path relative to the data
-    folder, the opened recording), sorted by path; unreadable folders are left out."""
-    out = []
-    if recordings_dir.is_dir():
-        for folder in sorted(p for p in recordings_dir.iterdir()
-                             if (p / "recording.json").is_file()):
-            try:
-                relative = str(folder.relative_to(data_dir))
-                rec = Recording.open(resolve_inside(data_dir, relative), check_images=False)
-            except (FormatError, ValueError):
-                continue
-            out.append((relative, rec))
-    return out
-
-
-def calibration(calibration_file: Path) -> Calibration:
-    """The calibration in use: the file in the data folder, else the simulator's
-    (:class:`Conflict` when the stored file does not load)."""
-    if calibration_file.is_file():
-        try:
-            return load_calibration(calibration_file)
-        except FormatError as exc:
-            raise Conflict(f"the stored calibration is invalid: {exc}") from None
-    from core.sim.rig import default_rig
-
-    return default_rig().calibration()

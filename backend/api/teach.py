@@ -10,16 +10,11 @@ import numpy as np
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import StreamingResponse
 
+from backend.datafolder import relative_message
 from backend.deps import Auth, ServiceDep
+from backend.errors import Busy, NotFound, OutsideDataFolder, Unavailable
 from backend.schemas import StartTeaching, Status
-from backend.service import (
-    Busy,
-    NotFound,
-    OutsideDataFolder,
-    TeachingService,
-    Unavailable,
-    relative_message,
-)
+from backend.teaching.service import TeachingService
 from core.errors import FormatError
 
 router = APIRouter(prefix="/api", tags=["teaching"])

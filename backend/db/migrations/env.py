@@ -1,10 +1,10 @@
 """Alembic environment: migrations run on the connection handed over by
-``backend.db.migrate`` (or on ``sqlalchemy.url`` from the command line)."""
+``backend.db.engine.migrate`` (or on ``sqlalchemy.url`` from the command line)."""
 
 from alembic import context
 from sqlalchemy import create_engine
 
-from backend.db import Base
+from backend.db.engine import Base
 
 config = context.config
 target_metadata = Base.metadata

@@ -7,7 +7,8 @@ from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query
 
-from backend import operations, repository
+from backend import errors, library
+from backend.db import repository
 from backend.deps import Auth, DbDep
 from backend.schemas import CellSetupModel, CellSetupVersion
 
@@ -17,15 +18,15 @@ router = APIRouter(prefix="/api/cell", tags=["cell"])
 @router.get("", response_model=CellSetupVersion)
 def get_cell(db: DbDep) -> CellSetupVersion:
     """The cell setup in use (version 0: the built-in default, nothing stored yet)."""
-    return operations.cell(db)
+    return library.cell(db)
 
 
 @router.put("", response_model=CellSetupVersion, dependencies=[Auth])
 def put_cell(setup: CellSetupModel, db: DbDep) -> CellSetupVersion:
     """Replace the cell setup: stored as the next version (the previous ones are kept)."""
     try:
-        return operations.put_cell(db, setup)
-    except operations.Invalid as exc:
+        return library.put_cell(db, setup)
+    except errors.Invalid as exc:
         raise HTTPException(422, str(exc)) from None
 
 

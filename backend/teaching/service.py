@@ -1,0 +1,126 @@
+"""The one teaching engine of the server: at most one session at a time, shared by the
+REST API and the console (thread-safe; every read is a snapshot). Its sources come from
+``backend.teaching.sources``, the spare sensor process from ``backend.teaching.spare``."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import Any
+
+from backend.errors import Busy, NotFound, Unavailable
+from backend.schemas import BaslerSourceSpec, StartTeaching
+from backend.teaching.sources import SourcePlace, camera_preview, open_source, teach_config
+from backend.teaching.spare import SpareSensor
+from core.sim.workpieces import Workpiece
+from core.teach.path import process
+from core.teach.session import SessionState, TeachingSession, result_document
+from core.teach.truth import TruePart
+from core.vision.warm import warm_kernels
+
+
+class TeachingService:
+    def __init__(self, data_dir: Path, preview: Any = None,
+                 calibration_file: Path | None = None, *, camera_emulation: Path | None = None,
+                 gentl_producer: Path | None = None) -> None:
+        self.data_dir = data_dir
+        self.place = SourcePlace(data_dir=data_dir,
+                                 calibration_file=calibration_file or data_dir / "calibration.json",
+                                 camera_emulation=camera_emulation, gentl_producer=gentl_producer)
+        self.preview = preview  # the idle live view, paused while a session runs
+        self._lock = threading.Lock()
+        self.session: TeachingSession | None = None
+        self.generation = 0  # counts sessions (clients notice a new one)
+        #: the source kind of the newest session ("simulated", "recording", "basler", …)
+        self.kind: str | None = None
+        #: the simulated workpiece of the newest session (None for recordings, cameras)
+        self.workpiece: Workpiece | None = None
+        self.spare = SpareSensor()
+
+    def warm_up(self) -> None:
+        """Make the next start quick: a simulated sensor process spawned ahead of use
+        (again after every simulated session) and the vision kernels of this process
+        compiled or loaded from their cache (in a background thread)."""
+        self.spare.keep()
+        threading.Thread(target=warm_kernels, name="seamteach-warm", daemon=True).start()
+
+    @property
+    def true_part(self) -> TruePart | None:
+        """The true shape of the newest session's part, where known (simulated)."""
+        return None if self.workpiece is None else self.workpiece.true_part
+
+    def select_camera(self, spec: BaslerSourceSpec | None, fps: float) -> None:
+        """The camera the idle preview shows, with its exposures and gain (None: the
+        simulated twin); refused while a session runs (its camera is in use)."""
+        session = self.session
+        if session is not None and not session.snapshot().finished:
+            raise Busy("a teaching session is running: camera settings change while idle")
+        if self.preview is None:
+            raise Unavailable("this server has no idle preview")
+        self.preview.select(spec, lambda s: camera_preview(s, fps, self.place))
+
+    @property
+    def selected_camera(self) -> BaslerSourceSpec | None:
+        return getattr(self.preview, "selected", None)
+
+    def _release_camera(self) -> None:
+        if self.preview is not None:
+            self.preview.stop(timeout=5.0)  # the preview's worker closes the camera
+
+    def start(self, req: StartTeaching) -> SessionState:
+        """Start a session (the one start model of REST, console and CLI)."""
+        with self._lock:
+            if self.session is not None and self.session.alive:
+                if not self.session.snapshot().finished:
+                    raise Busy("a teaching session is already running; stop it first")
+                self.session.join(5.0)  # it has ended and is releasing its thread
+            spare = self.spare.take() if req.source.kind == "simulated" else None
+            opening = open_source(req, self.place, spare=spare,
+                                  release_camera=self._release_camera)
+            session = opening.session(teach_config(req))
+            if self.preview is not None:  # the answer never waits for the preview
+                self.preview.stop(timeout=0.0)
+            self.workpiece = opening.workpiece
+            self.kind = req.source.kind
+            session.on_end = self._session_ended
+            self.session = session
+            self.generation += 1
+            session.start()
+            return session.snapshot()
+
+    def _session_ended(self) -> None:
+        if self.preview is not None:
+            self.preview.start()
+        if self.workpiece is not None:
+            self.spare.refill()  # the next simulated session's sensor, while nobody waits
+
+    def stop(self, timeout: float = 2.0) -> SessionState:
+        session = self.session
+        if session is None:
+            raise NotFound("no teaching session")
+        session.stop(timeout)
+        return session.snapshot()
+
+    def snapshot(self) -> SessionState | None:
+        session = self.session
+        return session.snapshot() if session is not None else None
+
+    def current_document(self) -> dict[str, Any]:
+        """The path so far (processed from the raw points) as a path document."""
+        session = self.session
+        if session is None:
+            raise NotFound("no teaching session")
+        st = session.snapshot()
+        if session.calibration is None:
+            raise NotFound("no path yet: the session is still opening its source")
+        if st.path is None:
+            from dataclasses import replace
+
+            st = replace(st, path=process(st.raw_points, session.config.path))
+        return result_document(session, st)
+
+    def shutdown(self) -> None:
+        session = self.session
+        if session is not None:
+            session.stop(2.0)
+        self.spare.close()

@@ -1,0 +1,148 @@
+"""A start request turned into a teaching session's source: the one way REST, the console
+and the CLI open the simulated twin, a recording, a Basler camera or a GenICam camera."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from backend import cameras
+from backend.cameras import CameraInfo
+from backend.datafolder import resolve_inside
+from backend.errors import NotFound, Unavailable
+from backend.schemas import (
+    BaslerSourceSpec,
+    CameraSourceSpec,
+    RecordingSourceSpec,
+    SimulatedSourceSpec,
+    StartTeaching,
+)
+from core.sim.remote import RemoteSimulatedSource, SensorProcess
+from core.sim.workpieces import Workpiece, make_workpiece
+from core.teach.path import PathParams
+from core.teach.session import TeachConfig, TeachingSession
+from core.teach.sources import FrameSource, RecordingSource
+from core.teach.tracking import TrackingParams
+
+
+@dataclass(frozen=True, kw_only=True)
+class SourcePlace:
+    """Where this server's sources are: the data folder (recordings are confined to it),
+    the sensor's calibration file, pylon's emulation recording and the GenTL producer
+    (None: refused)."""
+
+    data_dir: Path
+    calibration_file: Path
+    camera_emulation: Path | None = None
+    gentl_producer: Path | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Opening:
+    """A source ready to teach from: opened (``source``) or opened by the session's worker
+    thread (``opener``: a slow source never holds up the start); ``workpiece`` is the
+    simulated part (None for recordings and cameras)."""
+
+    source: FrameSource | None = None
+    opener: Callable[[], FrameSource] | None = None
+    name: str = ""
+    workpiece: Workpiece | None = None
+
+    def session(self, config: TeachConfig, recorder: Any = None) -> TeachingSession:
+        if self.source is not None:
+            return TeachingSession(self.source, config, recorder)
+        return TeachingSession(config=config, recorder=recorder, opener=self.opener,
+                               name=self.name)
+
+    def opened(self) -> FrameSource:
+        """The source itself, opened here (the CLI, which waits for it anyway)."""
+        if self.source is not None:
+            return self.source
+        assert self.opener is not None
+        return self.opener()
+
+
+def teach_config(req: StartTeaching) -> TeachConfig:
+    """The engine's configuration from the start request."""
+    return TeachConfig(tracking=TrackingParams(kp=req.kp, ki=req.ki),
+                       path=PathParams(spacing_mm=req.spacing_mm))
+
+
+def _camera_checked(spec: BaslerSourceSpec, place: SourcePlace) -> CameraInfo:
+    try:
+        return cameras.check(spec, emulation=place.camera_emulation,
+                             calibration_file=place.calibration_file)
+    except cameras.CameraUnavailable as exc:
+        raise Unavailable(str(exc)) from None
+
+
+def open_source(req: StartTeaching, place: SourcePlace, *, spare: SensorProcess | None = None,
+                release_camera: Callable[[], None] | None = None) -> Opening:
+    """The source ``req`` names. What can be checked at once is checked here (the answer
+    names it: :class:`NotFound`, :class:`Unavailable`, ``OutsideDataFolder``).
+
+    ``spare``: a simulated sensor process spawned ahead of use (else one is spawned);
+    ``release_camera``: called in the worker thread before a Basler camera opens (the
+    idle preview lets go of it)."""
+    src = req.source
+    if isinstance(src, SimulatedSourceSpec):
+        workpiece = make_workpiece(src.workpiece, seed=src.seed)
+
+        def open_sensor() -> FrameSource:
+            # rendered in its own process, as a camera delivers frames: the rendering does
+            # not compete with the engine for this interpreter
+            return RemoteSimulatedSource(workpiece, process=spare, fps=req.fps,
+                                         speed_mm_min=req.speed_mm_min, seed=src.seed,
+                                         realtime=src.realtime)
+
+        return Opening(opener=open_sensor, name=f"simulated {workpiece.name}",
+                       workpiece=workpiece)
+    if isinstance(src, BaslerSourceSpec):
+        _camera_checked(src, place)
+
+        def open_camera() -> FrameSource:
+            if release_camera is not None:
+                release_camera()
+            return cameras.open_camera(src, fps=req.fps, speed_mm_min=req.speed_mm_min,
+                                       emulation=place.camera_emulation,
+                                       calibration_file=place.calibration_file)
+
+        return Opening(opener=open_camera, name="Basler camera")
+    if isinstance(src, RecordingSourceSpec):
+        folder = resolve_inside(place.data_dir, src.path)
+        if not (folder / "recording.json").is_file():
+            raise NotFound(f"no recording at {src.path!r}")
+        return Opening(source=RecordingSource(folder))
+    if isinstance(src, CameraSourceSpec):
+        return Opening(source=_genicam(src, req, place))
+    raise ValueError(f"unknown source kind {src.kind!r}")
+
+
+def _genicam(src: CameraSourceSpec, req: StartTeaching, place: SourcePlace) -> FrameSource:
+    from core.camera.harvesters import HarvestersGrabber
+    from core.camera.source import CameraSource
+    from core.formats.calibfile import load_calibration
+
+    if place.gentl_producer is None:
+        raise Unavailable("a GenICam camera needs the server's GenTL producer: set "
+                          "SEAMTEACH_GENTL_PRODUCER to its .cti file")
+    if not place.calibration_file.is_file():
+        raise Unavailable(cameras.CALIBRATION_MISSING)
+    try:
+        grabber = HarvestersGrabber(str(place.gentl_producer), src.device)
+    except Exception as exc:  # no harvesters, no producer, no camera
+        raise Unavailable(f"camera: {exc}") from None
+    return CameraSource(grabber, load_calibration(place.calibration_file), fps=req.fps,
+                        speed_mm_min=req.speed_mm_min)
+
+
+def camera_preview(spec: BaslerSourceSpec, fps: float, place: SourcePlace) -> Any:
+    """The idle live picture of ``spec``'s camera (checked at once)."""
+    from core.camera.preview import CameraPreview
+
+    info = _camera_checked(spec, place)
+    return CameraPreview(lambda: cameras.open_camera(
+        spec, fps=fps, speed_mm_min=0.0, emulation=place.camera_emulation,
+        calibration_file=place.calibration_file, loop=True), f"{info.model} ({info.serial})")
