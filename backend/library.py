@@ -6,16 +6,18 @@ from __future__ import annotations
 import io
 import zipfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-from scipy.spatial.transform import Rotation
+import numpy as np
+from numpy.typing import NDArray
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from backend.db import repository
 from backend.db.engine import TaughtPathRow
 from backend.errors import Conflict, Invalid, NameTaken, NotFound
-from backend.schemas import CellSetupModel, CellSetupVersion, ExportPreview, ExportRequest
+from backend.schemas import CellSetupModel, CellSetupVersion, ExportRequest
 from backend.teaching.service import TeachingService
 from core.errors import FormatError
 from core.export import ExportError, ExportResult, export_path
@@ -137,8 +139,24 @@ def export(db: Session, path_id: int, req: ExportRequest, record: bool = True,
     return result
 
 
+@dataclass(frozen=True)
+class ProgramPreview:
+    """What an export would write: ``head`` (the program's first lines), the summary, and
+    its targets in the workpiece frame: ``p_work`` M×3 (mm), ``q_wxyz`` M×4, ``exact`` M
+    (exact stop); M = 0 for formats without motion. One object in the server's process:
+    REST turns it into JSON (``ExportPreview.of``), the console draws the arrays."""
+
+    filename: str
+    notes: tuple[str, ...]
+    summary: dict[str, float]
+    head: tuple[str, ...]
+    p_work: NDArray[np.float64]
+    q_wxyz: NDArray[np.float64]
+    exact: NDArray[np.bool_]
+
+
 def preview(db: Session, path_id: int, req: ExportRequest, lines: int = 40,
-            cancel: Callable[[], bool] | None = None) -> ExportPreview:
+            cancel: Callable[[], bool] | None = None) -> ProgramPreview:
     """What an export would write, not recorded: the summary, the program's first
     ``lines`` and the targets' torch frames (workpiece frame) for the scene."""
     _, result, current = _run_export(db, path_id, req, cancel)
@@ -149,22 +167,15 @@ def preview(db: Session, path_id: int, req: ExportRequest, lines: int = 40,
                                                                             key=_src_first))
     else:
         text = result.content.decode(errors="replace")
-    frames: list[dict[str, Any]] = []
     summary: dict[str, float] = {}
+    p, q, exact = np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, bool)
     if plan is not None:
         summary = plan.summary(req.speed_mm_s, current.setup.reorient_speed_deg_s)
-        if req.format.startswith("gcode"):  # planned in the machine frame: back to work
-            T = current.setup.work_object.pose.matrix()
-            p = (plan.p - T[:3, 3]) @ T[:3, :3]
-            R = Rotation.from_matrix(T[:3, :3]).inv() * plan.R
-        else:
-            p, R = plan.p, plan.R
-        q = R.as_quat(scalar_first=True)
-        frames = [{"position_mm": [round(float(v), 4) for v in p[k]],
-                   "quaternion_wxyz": [round(float(v), 7) for v in q[k]],
-                   "exact": bool(plan.stop[k])} for k in range(len(plan))]
-    return ExportPreview(filename=result.filename, notes=list(result.notes), summary=summary,
-                         head=text.splitlines()[:lines], frames=frames)
+        p, R = plan.in_workpiece()  # (G-code is planned in the machine frame)
+        q, exact = R.as_quat(scalar_first=True), np.asarray(plan.stop, bool)
+    return ProgramPreview(filename=result.filename, notes=tuple(result.notes),
+                          summary=summary, head=tuple(text.splitlines()[:lines]), p_work=p,
+                          q_wxyz=q, exact=exact)
 
 
 def _src_first(name: str) -> tuple[int, str]:

@@ -127,6 +127,10 @@ CalibrationDocument = Annotated[dict[str, Any], WithJsonSchema(
 def bounds_field(default: float, b: Bounds, **extra: Any) -> Any:
     """A pydantic ``Field`` with ``default`` and the range ``b`` (:mod:`core.bounds`)."""
     value: Any = default
+    if isinstance(default, int):  # an integer field: integer bounds
+        lo, hi = int(b.lo), int(b.hi)
+        return Field(value, gt=lo, le=hi, **extra) if b.lo_open else \
+            Field(value, ge=lo, le=hi, **extra)
     if b.lo_open:
         return Field(value, gt=b.lo, le=b.hi, allow_inf_nan=False, **extra)
     return Field(value, ge=b.lo, le=b.hi, allow_inf_nan=False, **extra)
@@ -386,9 +390,13 @@ class ToolModel(BaseModel):
 
     tcp: Pose = Field(default_factory=lambda: Pose(position_mm=[0.0, 0.0, 300.0]),
                       description="the torch TCP in the flange frame (z along the torch)")
-    mass_kg: float = Field(3.5, gt=0, le=1000, allow_inf_nan=False)
-    cog_mm: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 120.0])
-    number: int = Field(1, ge=1, le=64, description="FANUC UT, KUKA TOOL_DATA, Yaskawa TOOL")
+    mass_kg: float = core_field(Tool, "mass_kg")
+    cog_mm: Vec3 = Field(default_factory=lambda: list(Tool().cog_mm))
+    number: int = core_field(Tool, "number", description="FANUC UT, KUKA TOOL_DATA, Yaskawa "
+                                                         "TOOL")
+
+    def to_core(self) -> Tool:
+        return Tool(T_flange_tcp=self.tcp.matrix(), **self.model_dump(exclude={"tcp"}))
 
 
 class WorkObjectModel(BaseModel):
@@ -396,7 +404,11 @@ class WorkObjectModel(BaseModel):
 
     pose: Pose = Field(default_factory=Pose,
                        description="the workpiece frame in the robot base (T_base_workpiece)")
-    number: int = Field(1, ge=1, le=64, description="FANUC UF, KUKA BASE_DATA, Yaskawa USER")
+    number: int = core_field(WorkObject, "number", description="FANUC UF, KUKA BASE_DATA, "
+                                                               "Yaskawa USER")
+
+    def to_core(self) -> WorkObject:
+        return WorkObject(T_base_workpiece=self.pose.matrix(), number=self.number)
 
 
 def _rapid(value: str) -> str:
@@ -415,9 +427,10 @@ class WeldModel(BaseModel):
 
     abb_seamdata: RapidName = "seam1"
     abb_welddata: RapidName = "weld1"
-    fanuc_schedule: int = Field(1, ge=1, le=99)
-    yaskawa_condition: int = Field(1, ge=1, le=999)
-    digital_output: int = Field(1, ge=0, le=4096, description="KUKA $OUT / UR digital out")
+    fanuc_schedule: int = core_field(WeldEquipment, "fanuc_schedule")
+    yaskawa_condition: int = core_field(WeldEquipment, "yaskawa_condition")
+    digital_output: int = core_field(WeldEquipment, "digital_output",
+                                     description="KUKA $OUT / UR digital out")
 
 
 ExportFormat = Literal["json", "csv", "abb", "kuka", "fanuc", "yaskawa", "urscript", "gcode",
@@ -439,13 +452,13 @@ class CellSetupModel(BaseModel):
     home_joints_deg: Annotated[list[Annotated[float, Field(allow_inf_nan=False, ge=-720,
                                                            le=720)]],
                                Field(min_length=6, max_length=6)] | None = None
-    approach_speed_mm_s: float = Field(50.0, ge=0.1, le=5000, allow_inf_nan=False)
-    joint_speed_percent: float = Field(20.0, ge=1, le=100, allow_inf_nan=False)
-    reorient_speed_deg_s: float = Field(30.0, ge=1, le=360, allow_inf_nan=False)
+    approach_speed_mm_s: float = core_field(CellSetup, "approach_speed_mm_s")
+    joint_speed_percent: float = core_field(CellSetup, "joint_speed_percent")
+    reorient_speed_deg_s: float = core_field(CellSetup, "reorient_speed_deg_s")
     weld: WeldModel = Field(default_factory=WeldModel)
     kuka_tool_direction: Literal["X", "Z"] = "X"
-    fanuc_cnt: int = Field(50, ge=0, le=100)
-    yaskawa_pl: int = Field(1, ge=0, le=8)
+    fanuc_cnt: int = core_field(CellSetup, "fanuc_cnt")
+    yaskawa_pl: int = core_field(CellSetup, "yaskawa_pl")
     max_points: dict[Literal["fanuc", "yaskawa"], Annotated[int, Field(ge=10, le=1_000_000)]] \
         = Field(default_factory=dict, description="a controller's limit of positions per "
                                                   "program (split into called parts)")
@@ -453,21 +466,12 @@ class CellSetupModel(BaseModel):
         default_factory=dict, description="the controller model per format (header)")
 
     def to_core(self) -> CellSetup:
-        return CellSetup(
-            tool=Tool(T_flange_tcp=self.tool.tcp.matrix(), mass_kg=self.tool.mass_kg,
-                      cog_mm=(self.tool.cog_mm[0], self.tool.cog_mm[1], self.tool.cog_mm[2]),
-                      number=self.tool.number),
-            work_object=WorkObject(T_base_workpiece=self.work_object.pose.matrix(),
-                                   number=self.work_object.number),
-            home_joints_deg=None if self.home_joints_deg is None
-            else tuple(self.home_joints_deg),
-            approach_speed_mm_s=self.approach_speed_mm_s,
-            joint_speed_percent=self.joint_speed_percent,
-            reorient_speed_deg_s=self.reorient_speed_deg_s,
-            weld=WeldEquipment(**self.weld.model_dump()),
-            kuka_tool_direction=self.kuka_tool_direction, fanuc_cnt=self.fanuc_cnt,
-            yaskawa_pl=self.yaskawa_pl, max_points={str(k): v for k, v in self.max_points.items()},
-            controllers={str(k): v for k, v in self.controllers.items()})
+        """The core's cell (its own checks run again: one declaration of each range)."""
+        rest = self.model_dump(exclude={"tool", "work_object", "weld", "home_joints_deg"})
+        return CellSetup(tool=self.tool.to_core(), work_object=self.work_object.to_core(),
+                         weld=WeldEquipment(**self.weld.model_dump()),
+                         home_joints_deg=None if self.home_joints_deg is None
+                         else tuple(self.home_joints_deg), **rest)
 
 
 class CellSetupVersion(BaseModel):
@@ -513,6 +517,16 @@ class ExportPreview(BaseModel):
     frames: list[dict[str, Any]] = Field(
         ..., description="the targets in the workpiece frame: position_mm, quaternion_wxyz, "
                          "exact (stop)")
+
+    @classmethod
+    def of(cls, preview: Any) -> ExportPreview:
+        """From the library's ``ProgramPreview`` (arrays) as JSON for REST."""
+        return cls(filename=preview.filename, notes=list(preview.notes),
+                   summary=preview.summary, head=list(preview.head), frames=[
+                       {"position_mm": [round(float(v), 4) for v in p],
+                        "quaternion_wxyz": [round(float(v), 7) for v in q], "exact": bool(e)}
+                       for p, q, e in zip(preview.p_work, preview.q_wxyz, preview.exact,
+                                          strict=True)])
 
 
 def first_error(exc: ValidationError) -> str:

@@ -4,7 +4,7 @@ console's fields and the command line derive theirs from it (``backend.schemas``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 
@@ -28,3 +28,11 @@ class Bounds:
 def bounded(default: float, lo: float, hi: float, *, lo_open: bool = False) -> Any:
     """A dataclass field with its default and :class:`Bounds` (in its metadata)."""
     return field(default=default, metadata={"bounds": Bounds(lo, hi, lo_open)})
+
+
+def check_bounds(obj: Any, prefix: str = "", error: type[ValueError] = ValueError) -> None:
+    """Check every field of the dataclass ``obj`` declared with :func:`bounded`; ``error``
+    names the first one out of range (``prefix`` + its name)."""
+    for f in fields(obj):
+        if "bounds" in f.metadata:
+            f.metadata["bounds"].check(getattr(obj, f.name), prefix + f.name, error)

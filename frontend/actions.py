@@ -10,6 +10,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any, Literal, Protocol
 
+import numpy as np
+from numpy.typing import NDArray
+
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import ProcessedPath
 from core.teach.compare import Comparison
@@ -20,6 +23,20 @@ from core.teach.truth import TruePart
 #: the request models whose fields the console edits (their JSON schemas give the
 #: defaults and ranges: ``POST /api/teach/start``, the export options, ``PUT /api/cell``)
 Model = Literal["start", "export", "cell", "camera"]
+
+
+class ProgramPreview(Protocol):
+    """What an export would write: ``filename``, ``notes``, ``summary``, ``head`` (the
+    first lines) and the targets in the workpiece frame: ``p_work`` M×3 (mm), ``q_wxyz``
+    M×4, ``exact`` M (exact stop)."""
+
+    filename: str
+    notes: Sequence[str]
+    summary: Mapping[str, float]
+    head: Sequence[str]
+    p_work: NDArray[np.float64]
+    q_wxyz: NDArray[np.float64]
+    exact: NDArray[np.bool_]
 
 
 class SavedPath(Protocol):
@@ -113,10 +130,8 @@ class ConsoleActions(Protocol):
 
     def export(self, path_id: int, fmt: str, options: dict[str, Any]) -> Download: ...
 
-    def preview_export(self, path_id: int, fmt: str, options: dict[str, Any]) -> Any:
-        """What the export would write: ``filename``, ``notes``, ``summary``, ``head`` (the
-        first lines) and ``frames`` (the targets: position_mm, quaternion_wxyz, exact;
-        workpiece frame)."""
+    def preview_export(self, path_id: int, fmt: str, options: dict[str, Any]
+                       ) -> ProgramPreview: ...
 
     # -- the robot cell ---------------------------------------------------------------
     def cell(self) -> Any:

@@ -150,8 +150,8 @@ async def export_preview(path_id: PathId, options: Annotated[ExportRequest, Quer
                          request: Request) -> ExportPreview:
     """What the export would write (not recorded): summary (targets, exact stops, blends,
     length, duration), the program's first lines and the torch frames of the targets."""
-    return await _until_disconnected(request, lambda cancel: _in_session(
-        request, lambda db: library.preview(db, path_id, options, cancel=cancel)))
+    return ExportPreview.of(await _until_disconnected(request, lambda cancel: _in_session(
+        request, lambda db: library.preview(db, path_id, options, cancel=cancel))))
 
 
 T = TypeVar("T")

@@ -21,7 +21,6 @@ from backend.schemas import (
     CameraList,
     CellSetupModel,
     CellSetupVersion,
-    ExportPreview,
     ExportRequest,
     PathSummary,
     StartTeaching,
@@ -152,7 +151,7 @@ class ConsoleBridge:
             return library.export(db, path_id, _request(fmt, options))
 
     def preview_export(self, path_id: int, fmt: str, options: dict[str, Any]
-                       ) -> ExportPreview:
+                       ) -> library.ProgramPreview:
         with self.sessions() as db:
             return library.preview(db, path_id, _request(fmt, options))
 

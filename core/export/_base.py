@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import re
 import unicodedata
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from core.bounds import Bounds, bounded
+from core.bounds import Bounds, bounded, check_bounds
 from core.export._errors import ExportError
 from core.export.cell import CellSetup
 
@@ -43,9 +43,7 @@ class ExportOptions:
     def __post_init__(self) -> None:
         if not isinstance(self.cell, CellSetup):
             raise ExportError("cell: must be a CellSetup")
-        for f in fields(self):
-            if "bounds" in f.metadata:
-                f.metadata["bounds"].check(getattr(self, f.name), f.name, ExportError)
+        check_bounds(self, error=ExportError)
 
     @property
     def T_base_workpiece(self) -> NDArray[np.float64]:

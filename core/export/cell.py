@@ -16,6 +16,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from core.bounds import bounded, check_bounds
 from core.export._errors import ExportError
 
 
@@ -42,19 +43,17 @@ class Tool:
     Yaskawa TOOL)."""
 
     T_flange_tcp: NDArray[np.float64] = field(default_factory=_default_tcp)
-    mass_kg: float = 3.5
+    mass_kg: float = bounded(3.5, 0.0, 1000.0, lo_open=True)
     cog_mm: tuple[float, float, float] = (0.0, 0.0, 120.0)
-    number: int = 1
+    number: int = bounded(1, 1, 64)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_flange_tcp", _rigid(self.T_flange_tcp,
                                                         "tool.T_flange_tcp"))
-        if not (np.isfinite(self.mass_kg) and 0 < self.mass_kg <= 1000):
-            raise ExportError("tool.mass_kg: must be within (0, 1000] kg")
+        object.__setattr__(self, "cog_mm", tuple(float(v) for v in self.cog_mm))
         if len(self.cog_mm) != 3 or not np.all(np.isfinite(self.cog_mm)):
             raise ExportError("tool.cog_mm: must be 3 finite numbers")
-        if not 1 <= self.number <= 64:
-            raise ExportError("tool.number: must be within 1..64")
+        check_bounds(self, "tool.", ExportError)
 
 
 @dataclass(frozen=True)
@@ -64,13 +63,12 @@ class WorkObject:
     BASE_DATA index, Yaskawa USER)."""
 
     T_base_workpiece: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
-    number: int = 1
+    number: int = bounded(1, 1, 64)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_base_workpiece", _rigid(self.T_base_workpiece,
                                                             "work_object.T_base_workpiece"))
-        if not 1 <= self.number <= 64:
-            raise ExportError("work_object.number: must be within 1..64")
+        check_bounds(self, "work_object.", ExportError)
 
 
 #: a RAPID identifier (what ABB's seamdata and welddata names are written as, as code)
@@ -103,13 +101,14 @@ class WeldEquipment:
 
     abb_seamdata: str = "seam1"
     abb_welddata: str = "weld1"
-    fanuc_schedule: int = 1
-    yaskawa_condition: int = 1
-    digital_output: int = 1
+    fanuc_schedule: int = bounded(1, 1, 99)
+    yaskawa_condition: int = bounded(1, 1, 999)
+    digital_output: int = bounded(1, 0, 4096)
 
     def __post_init__(self) -> None:
         rapid_identifier(self.abb_seamdata, "weld.abb_seamdata")
         rapid_identifier(self.abb_welddata, "weld.abb_welddata")
+        check_bounds(self, "weld.", ExportError)
 
 
 @dataclass(frozen=True)
@@ -126,13 +125,13 @@ class CellSetup:
     tool: Tool = field(default_factory=Tool)
     work_object: WorkObject = field(default_factory=WorkObject)
     home_joints_deg: tuple[float, ...] | None = None
-    approach_speed_mm_s: float = 50.0
-    joint_speed_percent: float = 20.0
-    reorient_speed_deg_s: float = 30.0
+    approach_speed_mm_s: float = bounded(50.0, 0.1, 5000.0)
+    joint_speed_percent: float = bounded(20.0, 1.0, 100.0)
+    reorient_speed_deg_s: float = bounded(30.0, 1.0, 360.0)
     weld: WeldEquipment = field(default_factory=WeldEquipment)
     kuka_tool_direction: Literal["X", "Z"] = "X"
-    fanuc_cnt: int = 50
-    yaskawa_pl: int = 1
+    fanuc_cnt: int = bounded(50, 0, 100)
+    yaskawa_pl: int = bounded(1, 0, 8)
     max_points: dict[str, int] = field(default_factory=dict)
     controllers: dict[str, str] = field(default_factory=dict)
 
@@ -141,18 +140,9 @@ class CellSetup:
                 len(self.home_joints_deg) != 6 or not np.all(np.isfinite(self.home_joints_deg))
                 or np.any(np.abs(self.home_joints_deg) > 720)):
             raise ExportError("home_joints_deg: 6 finite joint angles within ±720°, or none")
-        for key, lo, hi in (("approach_speed_mm_s", 0.1, 5000.0),
-                            ("joint_speed_percent", 1.0, 100.0),
-                            ("reorient_speed_deg_s", 1.0, 360.0)):
-            v = getattr(self, key)
-            if not (np.isfinite(v) and lo <= v <= hi):
-                raise ExportError(f"{key}: must be within {lo:g}..{hi:g}")
+        check_bounds(self, error=ExportError)
         if self.kuka_tool_direction not in ("X", "Z"):
             raise ExportError("kuka_tool_direction: 'X' or 'Z'")
-        if not 0 <= self.fanuc_cnt <= 100:
-            raise ExportError("fanuc_cnt: must be within 0..100")
-        if not 0 <= self.yaskawa_pl <= 8:
-            raise ExportError("yaskawa_pl: must be within 0..8")
         for fmt, n in self.max_points.items():
             if not 10 <= n <= 1_000_000:
                 raise ExportError(f"max_points.{fmt}: must be within 10..1000000")

@@ -32,7 +32,7 @@ import itertools
 import math
 from collections.abc import Callable, Mapping
 from contextvars import ContextVar
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -86,7 +86,9 @@ class MotionPlan:
     corner turn, same position as the target before). ``approach`` / ``retract``: the
     poses ``approach_mm`` back along the tool axis from the first / last target
     (positions 3, rotations), equal to them when ``approach_mm`` is 0. ``ab_deg`` M×2:
-    the unwrapped rotary axes of a 5-axis gantry (interpolation ``"axes"`` only)."""
+    the unwrapped rotary axes of a 5-axis gantry (interpolation ``"axes"`` only).
+    ``T_frame_workpiece`` (4×4, mm): the frame the targets are in (identity: the workpiece
+    frame; a gantry's machine frame for G-code)."""
 
     p: NDArray[np.float64]
     R: Rotation
@@ -101,9 +103,17 @@ class MotionPlan:
     orientation_tolerance_deg: float
     interpolation: Interpolation
     ab_deg: NDArray[np.float64] | None = None
+    T_frame_workpiece: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
 
     def __len__(self) -> int:
         return len(self.p)
+
+    def in_workpiece(self) -> tuple[NDArray[np.float64], Rotation]:
+        """The targets in the workpiece frame: positions M×3 (mm) and rotations (the
+        scene shows them there whatever frame the program is written in)."""
+        T = self.T_frame_workpiece
+        return (self.p - T[:3, 3]) @ T[:3, :3], \
+            Rotation.from_matrix(T[:3, :3]).inv() * self.R
 
     @property
     def approach_R(self) -> Rotation:
@@ -365,7 +375,8 @@ def plan_motion(frames: TorchFrames, *, tolerance_mm: float = 0.05,
         reorient=np.array(reorient, bool), approach_p=P[0] - approach_mm * z_first,
         retract_p=P[-1] - approach_mm * z_last, approach_mm=approach_mm,
         tolerance_mm=tolerance_mm, orientation_tolerance_deg=orientation_tolerance_deg,
-        interpolation=interpolation, ab_deg=ab_all if interpolation == "axes" else None)
+        interpolation=interpolation, ab_deg=ab_all if interpolation == "axes" else None,
+        T_frame_workpiece=T)
 
 
 #: blend radii are rounded down onto this ladder (mm), so that programs declare few zones

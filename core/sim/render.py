@@ -13,7 +13,7 @@ surface, projected through the (distorted) camera.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import cv2
@@ -333,107 +333,105 @@ class Renderer:
 
     def render(self, light: Light, stage: NDArray[np.float64], velocity: NDArray[np.float64],
                rng: np.random.Generator) -> tuple[NDArray[np.uint8], FrameTruth]:
-        """Render one frame (see class docstring)."""
+        """Render one frame (see class docstring). Stages: the surface seen and the
+        motion blur, the light (the LED on the texture, or the laser sheets), the gap
+        swallowing it, the sensor's noise."""
         cfg = self.cfg
-        w, h = self.size
-        cam = self.rig.camera
         stage = np.asarray(stage, dtype=np.float64)
         T_pc = self.T_part_camera(stage)
-        T_cp = transforms.invert(T_pc)
         surf = self._coarse_surface(T_pc)  # ch×cw×3 part frame
-        exposure = cfg.led_exposure if light == "led" else cfg.laser_exposure
-        # image-space motion of workpiece features during the exposure
-        depth = float(transforms.apply(T_cp, surf[self._ch // 2, self._cw // 2])[2])
+        blur, px_mm = self._motion_blur(light, surf, T_pc, velocity)
+        truth = self.truth(light, stage)
+        maps = _SurfaceMaps.of(self, surf, T_pc)
+        if light == "led":
+            # (the gap below is darkened on the texels the LED image sampled: the high
+            # plate's as the low plate's where a pixel sees the high plate)
+            maps = maps.led_view()
+            image = self._led_image(maps, surf, T_pc, blur)
+        else:
+            # laser frames: the ambient light is too dim for texture to show above the
+            # noise, so only the sheets sample the albedo (in their bands)
+            w, h = self.size
+            image = np.full((h, w), cfg.laser_ambient, np.float32)
+            self._add_stripes(image, surf, T_pc, maps.surface_at, truth, rng)
+            stray = self._add_stray(image, rng) if cfg.noise else ()
+            truth = FrameTruth(truth.seam_px, truth.stripes_px, stray)
+        self._darken_gap(image, truth, maps, blur, px_mm)
+        if cfg.noise:
+            self._add_noise(image, rng)
+        # round and saturate to 8 bit (values below 0 are rare read-noise dips near black)
+        return cv2.convertScaleAbs(image), truth
+
+    def _motion_blur(self, light: Light, surf: NDArray[np.float64], T_pc: NDArray[np.float64],
+                     velocity: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+        """The image-space motion of workpiece features during the exposure (px, u and v)
+        and the pixel's footprint on the surface at the image centre (mm)."""
+        cam = self.rig.camera
+        exposure = self.cfg.led_exposure if light == "led" else self.cfg.laser_exposure
+        depth = float(transforms.apply(transforms.invert(T_pc),
+                                       surf[self._ch // 2, self._cw // 2])[2])
         v_world = np.zeros(3)
         vel = np.asarray(velocity, dtype=np.float64).reshape(-1)
         v_world[: vel.size] = vel
         v_cam = self.rig.T_world_camera[:3, :3].T @ v_world
         blur = np.array([cam.fx * v_cam[0], cam.fy * v_cam[1]]) / depth * exposure
-        truth = self.truth(light, stage)
-        px_mm = depth / cam.fx  # pixel footprint on the surface
+        return blur, depth / cam.fx
+
+    def _led_image(self, maps: _SurfaceMaps, surf: NDArray[np.float64],
+                   T_pc: NDArray[np.float64], blur: NDArray[np.float64]) -> NDArray[np.float32]:
+        """The LED's light on the texture (H×W float32 DN): reflectance sampled where each
+        pixel's ray meets the part (the high plate's texture where it sees that plate),
+        blurred by the motion, lit by an area light close to the part."""
+        cfg = self.cfg
+        refl = cv2.remap(maps.amap.image, maps.map_x, maps.map_y, cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REFLECT_101)
+        kernel = _motion_kernel(blur)
+        if kernel is not None:
+            refl = cv2.filter2D(refl, -1, kernel, borderType=cv2.BORDER_REFLECT_101)
+        n_part = self.wp.part.normal(surf[..., 0], surf[..., 1])
+        view = -(self._rays_cam @ T_pc[:3, :3].T)
+        cos_view = np.clip(np.sum(n_part * view, axis=-1), 0.05, 1.0)
+        z_cam = (surf - T_pc[:3, 3]) @ T_pc[:3, :3][:, 2]  # depth along optical axis
+        ref_depth = float(self.rig.T_world_camera[2, 3])
+        # an area light close to the part: falls off with tilt and distance, mildly
+        illum_c = (cfg.led_level / ALBEDO_SCALE) * self._vignette * cos_view * (
+            ref_depth / z_cam)
+        illum = self._upsample(illum_c)
+        if self.wp.glare:
+            illum = illum * self._glare_gain()
+        return cv2.multiply(refl, illum, dtype=cv2.CV_32F)
+
+    def _darken_gap(self, image: NDArray[np.float32], truth: FrameTruth, maps: _SurfaceMaps,
+                    blur: NDArray[np.float64], px_mm: float) -> None:
+        """In place: the gap swallows the light, whichever source — the gap's profile
+        blurred by the optics, the pixel's area (a box of 1 px: σ² = 1/12) and the motion
+        across the seam."""
         seam_dir = (np.diff(truth.seam_px[[0, -1]], axis=0)[0] if len(truth.seam_px) > 1
                     else np.array([1.0, 0.0]))
         seam_dir = seam_dir / max(np.linalg.norm(seam_dir), 1e-9)
         blur_perp = abs(blur[0] * seam_dir[1] - blur[1] * seam_dir[0])
-        # optics, pixel area (box of 1 px: σ² = 1/12) and motion across the seam
-        sigma_gap = px_mm * np.sqrt(cfg.psf_sigma_px**2 + (1.0 + blur_perp**2) / 12.0)
-
-        amap = self.albedo
-        col_c, row_c = amap.texel_coords(surf[..., 0], surf[..., 1])
-        map_x, map_y = self._upsample(col_c), self._upsample(row_c)
+        sigma_gap = px_mm * np.sqrt(self.cfg.psf_sigma_px**2 + (1.0 + blur_perp**2) / 12.0)
         step_mm = self.wp.step
-        if step_mm:  # the high plate's surface, and which pixels see it
-            surf_hi = self._coarse_surface(T_pc, step_mm)
-            col_h, row_h = amap.texel_coords(surf_hi[..., 0], surf_hi[..., 1])
-            map_xh, map_yh = self._upsample(col_h), self._upsample(row_h)
-
-        def surface_at(rows: NDArray[np.intp], cols: NDArray[np.intp]
-                       ) -> tuple[tuple[NDArray, NDArray], tuple[NDArray, NDArray],
-                                  NDArray, NDArray]:
-            """At pixels (rows, cols): part-frame (x, y) mm where the ray meets the low
-            and the high plate's surfaces, then the visible point's (x, y) and its
-            height z (mm)."""
-            low = (amap.x0 + amap.texel * map_x[rows, cols].astype(np.float64),
-                   amap.y0 + amap.texel * map_y[rows, cols].astype(np.float64))
-            if not step_mm:
-                return low, low, np.stack(low), self.wp.part.height(*low)
-            high = (amap.x0 + amap.texel * map_xh[rows, cols].astype(np.float64),
-                    amap.y0 + amap.texel * map_yh[rows, cols].astype(np.float64))
-            on_high = self.wp.part.seam_distance(*high) > 0
-            xy = np.where(on_high, np.stack(high), np.stack(low))
-            z = self.wp.part.height(xy[0], xy[1]) + np.where(on_high, step_mm, 0.0)
-            return low, high, xy, z
-
-        if light == "led":
-            if step_mm:  # pixels that see the high plate sample its texture
-                d_hi = self._upsample(self.wp.part.seam_distance(surf_hi[..., 0],
-                                                                 surf_hi[..., 1]))
-                on_high = d_hi > 0
-                map_x = np.where(on_high, map_xh, map_x)
-                map_y = np.where(on_high, map_yh, map_y)
-            refl = cv2.remap(amap.image, map_x, map_y, cv2.INTER_LINEAR,
-                             borderMode=cv2.BORDER_REFLECT_101)
-            kernel = _motion_kernel(blur)
-            if kernel is not None:
-                refl = cv2.filter2D(refl, -1, kernel, borderType=cv2.BORDER_REFLECT_101)
-            n_part = self.wp.part.normal(surf[..., 0], surf[..., 1])
-            view = -(self._rays_cam @ T_pc[:3, :3].T)
-            cos_view = np.clip(np.sum(n_part * view, axis=-1), 0.05, 1.0)
-            z_cam = (surf - T_pc[:3, 3]) @ T_pc[:3, :3][:, 2]  # depth along optical axis
-            ref_depth = float(self.rig.T_world_camera[2, 3])
-            # an area light close to the part: falls off with tilt and distance, mildly
-            illum_c = (cfg.led_level / ALBEDO_SCALE) * self._vignette * cos_view * (
-                ref_depth / z_cam)
-            illum = self._upsample(illum_c)
-            if self.wp.glare:
-                illum = illum * self._glare_gain()
-            image = cv2.multiply(refl, illum, dtype=cv2.CV_32F)
-        else:
-            # laser frames: the ambient light is too dim for texture to show above the
-            # noise, so only the sheets sample the albedo (in their bands)
-            image = np.full((h, w), cfg.laser_ambient, np.float32)
-            self._add_stripes(image, surf, T_pc, surface_at, truth, rng)
-            stray = self._add_stray(image, rng) if cfg.noise else ()
-            truth = FrameTruth(truth.seam_px, truth.stripes_px, stray)
-        # the gap swallows the light, whichever source
         halfwidth = int(np.ceil((0.5 * self.wp.gap + 4 * sigma_gap) / px_mm + 3
                                 + 2 * step_mm / px_mm * 0.35))
         rows, cols = self._band(truth.seam_px, halfwidth)
         if rows.size:
-            low, high, _, _ = surface_at(rows, cols)
+            low, high, _, _ = maps.surface_at(rows, cols)
             image[rows, cols] *= self._groove_attenuation(low, high, sigma_gap).astype(np.float32)
-        if cfg.noise:
-            off = rng.integers(0, self._pad, 2)
-            bank = self._noise[int(rng.integers(0, len(self._noise)))]
-            noise = bank[off[0]:off[0] + h, off[1]:off[1] + w]
-            # shot + read noise: σ² = read² + I / electrons_per_dn
-            sigma = cv2.addWeighted(image, 1.0 / cfg.electrons_per_dn, image, 0.0,
-                                    cfg.read_noise**2)
-            cv2.sqrt(sigma, sigma)
-            cv2.multiply(sigma, noise, sigma)
-            cv2.add(image, sigma, image)
-        # round and saturate to 8 bit (values below 0 are rare read-noise dips near black)
-        return cv2.convertScaleAbs(image), truth
+
+    def _add_noise(self, image: NDArray[np.float32], rng: np.random.Generator) -> None:
+        """In place: shot + read noise, σ² = read² + I / electrons_per_dn (a window of a
+        pre-drawn bank of unit normal noise at a random offset)."""
+        cfg = self.cfg
+        w, h = self.size
+        off = rng.integers(0, self._pad, 2)
+        bank = self._noise[int(rng.integers(0, len(self._noise)))]
+        noise = bank[off[0]:off[0] + h, off[1]:off[1] + w]
+        sigma = cv2.addWeighted(image, 1.0 / cfg.electrons_per_dn, image, 0.0,
+                                cfg.read_noise**2)
+        cv2.sqrt(sigma, sigma)
+        cv2.multiply(sigma, noise, sigma)
+        cv2.add(image, sigma, image)
 
     def _glare_gain(self) -> NDArray[np.float32]:
         """Light multiplier (H×W) of the workpiece's glare bands (fixed in the image)."""
@@ -523,3 +521,61 @@ class Renderer:
             peak = rng.uniform(0.12, 0.3) * self.cfg.laser_peak
             image[rows, cols] += (peak * np.exp(-0.5 * (dist / 4.0) ** 2)).astype(np.float32)
         return ((float(u0), float(v0), float(u1), float(v1)),)
+
+
+@dataclass(frozen=True)
+class _SurfaceMaps:
+    """Per pixel (H×W float32), the albedo texel where its ray meets the low plate
+    (``map_x``, ``map_y``) and, with a high-low step, the high plate (``map_xh``,
+    ``map_yh``; ``d_high``: the high plate's signed distance from the seam there, > 0
+    where that plate is seen)."""
+
+    renderer: Renderer
+    map_x: NDArray[np.float32]
+    map_y: NDArray[np.float32]
+    map_xh: NDArray[np.float32] | None = None
+    map_yh: NDArray[np.float32] | None = None
+    surf_hi: NDArray[np.float64] | None = None
+
+    @classmethod
+    def of(cls, r: Renderer, surf: NDArray[np.float64], T_pc: NDArray[np.float64]
+           ) -> _SurfaceMaps:
+        amap = r.albedo
+        col_c, row_c = amap.texel_coords(surf[..., 0], surf[..., 1])
+        map_x, map_y = r._upsample(col_c), r._upsample(row_c)
+        if not r.wp.step:
+            return cls(r, map_x, map_y)
+        surf_hi = r._coarse_surface(T_pc, r.wp.step)  # the high plate's surface
+        col_h, row_h = amap.texel_coords(surf_hi[..., 0], surf_hi[..., 1])
+        return cls(r, map_x, map_y, r._upsample(col_h), r._upsample(row_h), surf_hi)
+
+    @property
+    def amap(self) -> AlbedoMap:
+        return self.renderer.albedo
+
+    def led_view(self) -> _SurfaceMaps:
+        """The texels the LED image samples as ``map_x``, ``map_y``: the high plate's
+        where a pixel sees it."""
+        if self.surf_hi is None or self.map_xh is None or self.map_yh is None:
+            return self
+        part, r = self.renderer.wp.part, self.renderer
+        on_high = r._upsample(part.seam_distance(self.surf_hi[..., 0],
+                                                 self.surf_hi[..., 1])) > 0
+        return replace(self, map_x=np.where(on_high, self.map_xh, self.map_x),
+                       map_y=np.where(on_high, self.map_yh, self.map_y))
+
+    def surface_at(self, rows: NDArray[np.intp], cols: NDArray[np.intp]
+                   ) -> tuple[tuple[NDArray, NDArray], tuple[NDArray, NDArray], NDArray, NDArray]:
+        """At pixels (rows, cols): part-frame (x, y) mm where the ray meets the low and
+        the high plate's surfaces, then the visible point's (x, y) and its height z (mm)."""
+        amap, wp = self.amap, self.renderer.wp
+        low = (amap.x0 + amap.texel * self.map_x[rows, cols].astype(np.float64),
+               amap.y0 + amap.texel * self.map_y[rows, cols].astype(np.float64))
+        if self.map_xh is None or self.map_yh is None:
+            return low, low, np.stack(low), wp.part.height(*low)
+        high = (amap.x0 + amap.texel * self.map_xh[rows, cols].astype(np.float64),
+                amap.y0 + amap.texel * self.map_yh[rows, cols].astype(np.float64))
+        on_high = wp.part.seam_distance(*high) > 0
+        xy = np.where(on_high, np.stack(high), np.stack(low))
+        z = wp.part.height(xy[0], xy[1]) + np.where(on_high, wp.step, 0.0)
+        return low, high, xy, z

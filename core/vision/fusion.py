@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from core.formats.calibfile import Calibration
 from core.geometry import transforms
+from core.geometry.camera import CameraModel
 from core.geometry.stage import StagePosition, stage_xyz
 from core.vision import _planefit
 from core.vision.groove import GrooveDetection
@@ -125,6 +126,10 @@ def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser
     return LaserPoints(points.points_cam + shift_cam, points.plane, points.uv)
 
 
+class _NoPoint(Exception):
+    """A stage of :func:`fuse` found no seam point; the reason is the result's."""
+
+
 def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
          params: FusionParams | None = None) -> SeamPoints:
     """3D seam points for the groove pixels that have laser support (camera frame).
@@ -136,7 +141,9 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
 
     The laser points are compared with the groove in undistorted normalized coordinates
     (the groove's picked pixels are undistorted once; the points only divided by z), so
-    that no laser point has to be projected through the lens model.
+    that no laser point has to be projected through the lens model. Stages: the picked
+    pixels' rays, the laser points near the groove, the pixels they support, a plane fit
+    per pixel (one per plate across a step), the rays met with the planes.
     """
     p = params or FusionParams()
     if not groove.valid:
@@ -144,6 +151,20 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     if len(laser) < p.min_points:
         return SeamPoints.failed(f"too few laser points ({len(laser)})")
     cam = calibration.camera
+    try:
+        pick, rays, ends = _picked_rays(groove, cam, p)
+        near = _near_groove(laser, rays, groove, cam, p)
+        pick, rays, ends, fit = _plane_fits(near, pick, rays, ends, p)
+        return _seam_points(groove, cam, pick, rays, ends, fit, p)
+    except _NoPoint as exc:
+        return SeamPoints.failed(str(exc))
+
+
+def _picked_rays(groove: GrooveDetection, cam: CameraModel, p: FusionParams
+                 ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+    """The groove pixels evaluated (indices K: every ``pixel_step``-th px and the one
+    nearest the centre column), their rays (K×3, z = 1, camera frame) and the rays of
+    the ends of their gap widths (2×K×3)."""
     px = groove.pixels
     n_px = len(px)
     spacing = (px[-1, 0] - px[0, 0]) / (n_px - 1) if n_px > 1 else 1.0
@@ -156,13 +177,30 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     end0, end1 = _gap_ends(groove, pick)
     all_rays = cam.rays(np.concatenate([px[pick], end0, end1]), normalize=False)
     rays, ends0, ends1 = np.split(all_rays, 3)
+    if n_px > 1 and np.any(np.diff(rays[:, 0]) <= 0):
+        raise _NoPoint("the groove is not a function of the image column")
+    return pick, rays, np.stack([ends0, ends1])
+
+
+@dataclass(frozen=True)
+class _Near:
+    """The laser points near the groove, sorted along it: ``P`` N×3 (camera frame, mm),
+    ``x`` N (normalized image x), ``signed`` N (distance across the groove, normalized),
+    ``reach`` (mm: no weight beyond)."""
+
+    P: NDArray[np.float64]
+    x: NDArray[np.float64]
+    signed: NDArray[np.float64]
+    reach: float
+
+
+def _near_groove(laser: LaserPoints, rays: NDArray[np.float64], groove: GrooveDetection,
+                 cam: CameraModel, p: FusionParams) -> _Near:
+    """Each laser point's distance across the groove (normalized units, foreshortened by
+    the groove's slope): points at the gap's edges are biased (the gap swallows part of
+    the stripe's profile), so only points clear of the groove and within the support of
+    its rays; then gross outliers dropped."""
     gx, gy = rays[:, 0], rays[:, 1]  # the groove in normalized coordinates
-    if n_px > 1 and np.any(np.diff(gx) <= 0):
-        return SeamPoints.failed("the groove is not a function of the image column")
-    # each laser point's distance across the groove (normalized units, foreshortened by
-    # the groove's slope): points at the gap's edges are biased (the gap swallows part
-    # of the stripe's profile), so only points clear of the groove, and within the
-    # support of its rays
     P = laser.points_cam
     z = P[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -178,8 +216,7 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     keep = (across > clearance) & (across * z <= 1.2 * reach) & (z > 0)
     P, x, signed = P[keep], x[keep], signed[keep]
     if len(P) < p.min_points:
-        return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
-    # the picked pixels with enough points near them along the groove
+        raise _NoPoint(f"too few laser points near the groove ({len(P)})")
     order = np.argsort(x)
     P, x, signed = P[order], x[order], signed[order]
     # gross outliers (a stray reflection triangulated mm off the surface): points far
@@ -189,9 +226,36 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         sane = _depth_inliers(P, p.gross_outlier_mm)
         P, x, signed = P[sane], x[sane], signed[sane]
         if len(P) < p.min_points:
-            return SeamPoints.failed(f"too few laser points near the groove ({len(P)})")
+            raise _NoPoint(f"too few laser points near the groove ({len(P)})")
+    return _Near(P, x, signed, reach)
+
+
+@dataclass(frozen=True)
+class _Fit:
+    """A plane per supported pixel (K): centroid ``c`` K×3 and unit normal ``n`` K×3
+    (camera frame, mm), residual variance ``var`` K (mm²), weight ``wsum`` K, ``good``
+    K (a usable fit), the step height ``step`` K (mm, NaN: one plate), ``stepped`` K
+    (fitted per plate) and the centroid's distance from the ray ``off_ray`` K (mm)."""
+
+    c: NDArray[np.float64]
+    n: NDArray[np.float64]
+    var: NDArray[np.float64]
+    wsum: NDArray[np.float64]
+    good: NDArray[np.bool_]
+    step: NDArray[np.float64]
+    stepped: NDArray[np.bool_]
+    off_ray: NDArray[np.float64]
+
+
+def _plane_fits(near: _Near, pick: NDArray[np.intp], rays: NDArray[np.float64],
+                ends: NDArray[np.float64], p: FusionParams
+                ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], _Fit]:
+    """The picked pixels with enough points near them along the groove, and a Gaussian-
+    weighted robust plane fit per pixel (two plates across a high-low step)."""
+    P, x = near.P, near.x
+    gx = rays[:, 0]
     origin = P.mean(axis=0)  # moments are taken about a point near the data (conditioning)
-    reach_x = 1.2 * reach / origin[2]
+    reach_x = 1.2 * near.reach / origin[2]
     # each picked pixel's candidates: the points within reach along the groove
     lo = np.searchsorted(x, gx - reach_x, side="left")
     hi = np.searchsorted(x, gx + reach_x, side="right")
@@ -201,14 +265,13 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
         # coverage a fit is one-sided and its tilt extrapolated
         mid = np.searchsorted(x, gx)
         supported &= (mid - lo >= 3) & (hi - mid >= 3)
-    supported = np.flatnonzero(supported)
-    if supported.size == 0:
-        return SeamPoints.failed("no groove pixel has enough laser points near its ray")
-    pick, rays = pick[supported], rays[supported]
-    ends0, ends1 = ends0[supported], ends1[supported]
+    index = np.flatnonzero(supported)
+    if index.size == 0:
+        raise _NoPoint("no groove pixel has enough laser points near its ray")
+    pick, rays, ends = pick[index], rays[index], ends[:, index]
     unit = rays / np.linalg.norm(rays, axis=1, keepdims=True)
     c, n, var, var1, wsum, count = _planefit.plane_fits(
-        P, P - origin, lo[supported], hi[supported], unit, reach, p.sigma_mm,
+        P, P - origin, lo[index], hi[index], unit, near.reach, p.sigma_mm,
         p.robust_iterations, p.min_outlier_mm)
     c += origin
     denom = np.einsum("ij,ij->i", n, rays)
@@ -219,9 +282,9 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     step = np.full(len(pick), np.nan)
     stepped = np.zeros(len(pick), bool)
     if p.step_threshold_mm is not None:
-        c, n, good, step, var, stepped = _two_plates(P, x, signed, origin, gx[supported],
-                                                     reach_x, unit, reach, p, c, n, good,
-                                                     var, rays)
+        c, n, good, step, var, stepped = _two_plates(P, x, near.signed, origin, gx[index],
+                                                     reach_x, unit, near.reach, p, c, n,
+                                                     good, var, rays)
     if p.max_centroid_offset_mm is not None:
         # support lopsided along the groove (the end of the laser's coverage): the
         # height at the ray would rest on an extrapolated tilt, so no point there
@@ -231,41 +294,51 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     else:
         off_ray = np.zeros(len(c))
     if not np.any(count >= p.min_points):
-        return SeamPoints.failed("no groove pixel has enough laser points near its ray")
+        raise _NoPoint("no groove pixel has enough laser points near its ray")
     if not np.any(good):
-        return SeamPoints.failed("the laser points near the groove do not span a surface "
-                                 "(a single stripe)")
-    denom = np.einsum("ij,ij->i", n, rays)
-    X = rays[good] * (np.einsum("ij,ij->i", n[good], c[good]) / denom[good])[:, None]
-    pick, normals, wsum, step = pick[good], n[good], wsum[good], step[good]
-    rms = np.sqrt(np.maximum(var[good], 0.0))
+        raise _NoPoint("the laser points near the groove do not span a surface "
+                       "(a single stripe)")
+    return pick, rays, ends, _Fit(c, n, var, wsum, good, step, stepped, off_ray)
+
+
+def _seam_points(groove: GrooveDetection, cam: CameraModel, pick: NDArray[np.intp],
+                 rays: NDArray[np.float64], ends: NDArray[np.float64], fit: _Fit,
+                 p: FusionParams) -> SeamPoints:
+    """Each good fit's ray met with its plane (the smoothed normal field's where asked),
+    the outermost normals kept from extrapolating, gap widths and confidences."""
+    good = fit.good
+    c, rays_g = fit.c[good], rays[good]
+    X = rays_g * (np.einsum("ij,ij->i", fit.n[good], c)
+                  / np.einsum("ij,ij->i", fit.n[good], rays_g))[:, None]
+    pick, normals, wsum, step = pick[good], fit.n[good], fit.wsum[good], fit.step[good]
+    rms = np.sqrt(np.maximum(fit.var[good], 0.0))
     if p.normal_field_mm:
-        normals = _planefit.normal_field(c[good], normals, X, wsum, p.normal_field_mm,
-                                         0.05, 6)
+        normals = _planefit.normal_field(c, normals, X, wsum, p.normal_field_mm, 0.05, 6)
         # the ray meets the plane of the smoothed normal through each fit's centroid: a
         # fit's own tilt (few or biased points, one-sided support across a step) would
         # move the point by the tilt times the centroid's distance from the ray
-        sg = stepped[good] | p.refit_with_field
+        sg = fit.stepped[good] | p.refit_with_field
         if np.any(sg):
-            r_s, c_s, n_s = rays[good][sg], c[good][sg], normals[sg]
+            r_s, c_s, n_s = rays_g[sg], c[sg], normals[sg]
             X[sg] = r_s * (np.einsum("ij,ij->i", n_s, c_s)
                            / np.einsum("ij,ij->i", n_s, r_s))[:, None]
     # at the ends of the laser's coverage the normal field extrapolates: an outermost
     # point whose support is off its ray takes the normal of its inner neighbour
-    lop = off_ray[good]
+    lop = fit.off_ray[good]
     if len(normals) >= 2:
         for e, inner in ((0, 1), (len(normals) - 1, len(normals) - 2)):
             if lop[e] > p.edge_centroid_offset_mm:
                 normals[e] = normals[inner]
     out = wsum >= p.min_weight
     if not np.any(out):
-        return SeamPoints.failed("no groove pixel has enough laser weight near its ray")
+        raise _NoPoint("no groove pixel has enough laser weight near its ray")
     X, normals, pick, wsum, step, rms = X[out], normals[out], pick[out], wsum[out], \
         step[out], rms[out]
-    ends0, ends1 = ends0[good][out], ends1[good][out]
+    ends0, ends1 = ends[0][good][out], ends[1][good][out]
     widths = _gap_widths(groove.width_px[pick], ends0, ends1, X, normals)
+    px = groove.pixels
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
-    conf = groove.confidence[pick] if len(groove.confidence) == n_px else np.where(
+    conf = groove.confidence[pick] if len(groove.confidence) == len(px) else np.where(
         groove.interpolated[pick], 0.0, 1.0)
     return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre, "", step, conf)
 

@@ -39,7 +39,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.vision import _groove_profile as _gp
+from core.vision import _chain_kernels, _profile_kernels
 from core.vision._fits import line_fit
 from core.vision.columns import dark_candidates
 
@@ -159,9 +159,9 @@ def _candidates(image: np.ndarray, cols: np.ndarray, p: GrooveParams) -> _Candid
     rows, ratio = dark_candidates(image, cols, p.row_step, p.candidates,
                                p.candidate_separation, p.base_gap + p.base_rows // 2,
                                p.min_base_fraction * full)
-    prof = _gp.profiles(image, cols, rows, ratio, p.row_step, p.base_gap, p.base_rows,
+    prof = _profile_kernels.profiles(image, cols, rows, ratio, p.row_step, p.base_gap, p.base_rows,
                         p.window, 0.98 * full, p.max_depth_ratio)
-    return _Candidates(*(prof[..., i] for i in range(len(_gp.FIELDS))))
+    return _Candidates(*(prof[..., i] for i in range(len(_profile_kernels.FIELDS))))
 
 
 @dataclass(frozen=True)
@@ -222,7 +222,7 @@ def _chain(tracks: _Tracks, u: np.ndarray, v: np.ndarray, depth: np.ndarray,
     step = float(u[1] - u[0]) if u.size > 1 else 1.0
     best, best_s = None, -np.inf
     for a in np.argsort(-tracks.strength)[: p.seeds]:
-        ids, los, his, misfit = _gp.grow_chain(int(a), tracks.start, tracks.size,
+        ids, los, his, misfit = _chain_kernels.grow_chain(int(a), tracks.start, tracks.size,
                                                tracks.depth, tracks.j, U, V,
                                                p.link_tolerance_px, step)
         flat = np.concatenate([np.arange(tracks.start[t] + lo, tracks.start[t] + hi)
@@ -244,7 +244,7 @@ def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
     # (compiled: against the narrower of the local and the whole chain's width — a
     # scratch running beside the gap over many columns widens the local median too; a
     # narrowing gap only ever gets narrower)
-    conf = _gp.confidence(c.fwhm[js, qs], c.integral[js, qs], c.depth[js, qs],
+    conf = _profile_kernels.confidence(c.fwhm[js, qs], c.integral[js, qs], c.depth[js, qs],
                           c.asym[js, qs], c.base_asym[js, qs])
     return np.nan_to_num(conf, nan=0.0)
 
@@ -315,7 +315,7 @@ def _refine_corners(u: np.ndarray, v: np.ndarray, k: int = 3, min_turn_deg: floa
         return v, np.zeros(u.size, bool)
     # (compiled; a short arm at the image's edge is as likely a crossing scratch: an arm
     # needs 6 points)
-    return _gp.refine_corners(u, v, turn, k, float(np.radians(min_turn_deg)), arm)
+    return _chain_kernels.refine_corners(u, v, turn, k, float(np.radians(min_turn_deg)), arm)
 
 
 @functools.cache
@@ -383,12 +383,63 @@ def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.
     up to ``side`` measurements on either side (follows a curve instead of its chord)."""
     v = np.interp(u, u_meas, v_meas)
     if not measured.all():
-        _gp.bridge_runs(u, v, measured, u_meas, v_meas, side)  # (compiled)
+        _chain_kernels.bridge_runs(u, v, measured, u_meas, v_meas, side)  # (compiled)
     return v
 
 
+class _NoGroove(Exception):
+    """A stage of the improved detector found no groove; the reason is the result's."""
+
+
+@dataclass(frozen=True)
+class _Chain:
+    """The chain through the candidates: sampled columns ``u_all`` (px), candidates ``c``
+    and their rows ``v`` (columns × slots), the chain's columns ``js`` and slots ``qs``
+    (in order along u), the confidence ``conf`` of its points and their rows ``c_v``
+    (corners refined; ``kink``: the points at a corner)."""
+
+    u_all: NDArray[np.float64]
+    c: _Candidates
+    v: NDArray[np.float64]
+    js: NDArray[np.intp]
+    qs: NDArray[np.intp]
+    conf: NDArray[np.float64]
+    c_v: NDArray[np.float64]
+    kink: NDArray[np.intp]
+
+
+@dataclass
+class _Curve:
+    """The groove from the first to the last measured point: ``span`` (indices into the
+    sampled columns), ``pix`` K×2 (u, v px), ``interp`` K (bridged), ``width`` K (px
+    across, NaN unmeasured), ``depth`` K, ``conf`` K; grown by the seam's ends."""
+
+    span: NDArray[np.intp]
+    pix: NDArray[np.float64]
+    interp: NDArray[np.bool_]
+    width: NDArray[np.float64]
+    depth: NDArray[np.float64]
+    conf: NDArray[np.float64]
+
+
 def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
-    h, w = image.shape
+    """Stages: candidates chained into the groove, the points measured (confidence), the
+    curve through them (bridged, outliers repaired, trimmed), the seam's ends."""
+    try:
+        chain = _chained(image, p)
+        measured = _measured(chain, p)
+        curve = _curve(image.shape[0], chain, measured, p)
+    except _NoGroove as exc:
+        return GrooveDetection.failed(str(exc))
+    ends = (_add_end(image, chain, curve, 0, p), _add_end(image, chain, curve, 1, p))
+    return GrooveDetection(True, curve.pix, curve.interp, curve.width, "", curve.depth,
+                           curve.conf, ends)
+
+
+def _chained(image: np.ndarray, p: GrooveParams) -> _Chain:
+    """Dark candidates per sampled column, linked into tracklets (wide dark spots — a
+    scratch over the gap, a tack's rim across it — form none) and chained."""
+    w = image.shape[1]
     step = max(int(p.column_step), 1)
     u_all = np.arange(0, w, step, dtype=np.float64)
     c = _candidates(image, u_all.astype(np.int64), p)
@@ -397,107 +448,128 @@ def _detect_improved(image: np.ndarray, p: GrooveParams) -> GrooveDetection:
     ok &= np.isfinite(c.centre)
     n_dark = int(np.count_nonzero(ok.any(axis=1)))
     if n_dark < max(3, p.min_chain_fraction * u_all.size):
-        return GrooveDetection.failed(f"no dark groove: only {n_dark} of {u_all.size} "
-                                      "columns have a dark enough candidate")
-    # wide dark spots (a scratch over the gap, a tack's rim across it) form no tracks
+        raise _NoGroove(f"no dark groove: only {n_dark} of {u_all.size} columns have a "
+                        "dark enough candidate")
     darkest = np.where(ok, c.depth, np.inf).argmin(axis=1)
     has = ok.any(axis=1)
     ref_w = float(np.median(c.fwhm[has, darkest[has]]))
     track_ok = ok & (c.fwhm <= p.max_width_factor * ref_w + 2.0)
     v = np.where(np.isfinite(c.centre), c.centre, 0.0)
-    tid = _gp.link_tracks(u_all, v, track_ok, p.link_tolerance_px, 1.0, p.max_slope, 2)
+    tid = _chain_kernels.link_tracks(u_all, v, track_ok, p.link_tolerance_px, 1.0, p.max_slope, 2)
     tracks = _tracks(tid, np.where(np.isfinite(c.depth), c.depth, 1.0))
     js, qs = _chain(tracks, u_all, v, c.depth, p)
     if js.size < p.min_chain_fraction * u_all.size:
-        return GrooveDetection.failed(f"no continuous groove: the longest chain covers "
-                                      f"{js.size} of {u_all.size} columns")
+        raise _NoGroove(f"no continuous groove: the longest chain covers {js.size} of "
+                        f"{u_all.size} columns")
     conf = _confidence(c, js, qs, p)
-    c_u, c_v = u_all[js], v[js, qs]
-    c_v, kink = _refine_corners(c_u, c_v)
+    c_v, kink = _refine_corners(u_all[js], v[js, qs])
+    return _Chain(u_all, c, v, js, qs, conf, c_v, kink)
+
+
+def _measured(chain: _Chain, p: GrooveParams) -> NDArray[np.bool_]:
+    """Which chain points are measurements: confident, and clearly good beside a flagged
+    one (a blob's blurred edge)."""
+    conf = chain.conf
     measured = conf >= p.min_confidence
-    # a point beside a flagged one must be clearly good (a blob's blurred edge)
     beside = np.zeros_like(measured)
     beside[1:] |= ~measured[:-1]
     beside[:-1] |= ~measured[1:]
     measured &= ~beside | (conf >= 0.8)
     if np.count_nonzero(measured) < 3:
-        return GrooveDetection.failed("no groove column passed the profile checks")
+        raise _NoGroove("no groove column passed the profile checks")
+    return measured
+
+
+def _curve(height: int, chain: _Chain, measured: NDArray[np.bool_], p: GrooveParams
+           ) -> _Curve:
+    """The curve through the measured points: a measured point off the curve through its
+    neighbours (bridged stretches filled in first) is no measurement either; it runs from
+    the first to the last measured point (never extrapolated); widths across the groove
+    (the darkness integral shortened by the local slope; none where a saturated base
+    clips the profile)."""
+    u_all, c, js, qs = chain.u_all, chain.c, chain.js, chain.qs
+    c_u = u_all[js]
     span = np.arange(js[0], js[-1] + 1)
     u_span = u_all[span]
     meas_full = np.zeros(u_all.size, bool)
     meas_full[js[measured]] = True
-    # curve consistency: a measured point off the curve through its neighbours (bridged
-    # stretches filled in first) is no measurement either
-    v_span = _bridge(u_span, c_u[measured], c_v[measured], meas_full[span])
+    v_span = _bridge(u_span, c_u[measured], chain.c_v[measured], meas_full[span])
     keep = ~meas_full[span]
-    keep[np.searchsorted(span, js[kink])] = True
+    keep[np.searchsorted(span, js[chain.kink])] = True
     v_span, repaired = _repair_outliers(u_span, v_span, keep, rows=(
-        p.window + 1.0, h - 2.0 - p.window))
+        p.window + 1.0, height - 2.0 - p.window))
     meas_full[span[repaired]] = False
-    # the curve runs from the first to the last measured point: never extrapolated
     inside = np.flatnonzero(meas_full[span])
     trim = slice(int(inside[0]), int(inside[-1]) + 1)
     span, u_span, v_span = span[trim], u_span[trim], v_span[trim]
     m = meas_full[span]
     v_span = _bridge(u_span, u_span[m], v_span[m], m)
     conf_full = np.zeros(u_all.size)
-    conf_full[js] = conf
-    conf_span = np.where(m, conf_full[span], 0.0)
+    conf_full[js] = chain.conf
     slope = np.gradient(v_span, u_span) if span.size > 1 else np.zeros(1)
-    # width across the groove: the darkness integral shortened by the local slope (a
-    # saturated base clips the profile: no width there)
     width_col = np.full(u_all.size, np.nan)
     width_col[js] = np.where(c.saturated[js, qs] > 0.2, np.nan, c.integral[js, qs])
-    width = np.where(m, width_col[span] / np.sqrt(1.0 + slope**2), np.nan)
     depth_col = np.full(u_all.size, np.nan)
     depth_col[js] = c.depth[js, qs]
-    depth = np.where(m, depth_col[span], np.nan)
-    # the seam's ends inside the image: found to the pixel, never extrapolated past
+    return _Curve(span=span, pix=np.stack([u_span, v_span], axis=1), interp=~m,
+                  width=np.where(m, width_col[span] / np.sqrt(1.0 + slope**2), np.nan),
+                  depth=np.where(m, depth_col[span], np.nan),
+                  conf=np.where(m, conf_full[span], 0.0))
+
+
+def _add_end(image: np.ndarray, chain: _Chain, curve: _Curve, side: int, p: GrooveParams
+             ) -> bool:
+    """The seam's end on ``side`` (0: left, 1: right) inside the image, found to the
+    pixel and never extrapolated past: added to ``curve`` (the end point, and the columns
+    between it and the last measured one on the end line, bridged: the scan saw the gap
+    there, the profile checks did not). True when there is one."""
+    w = image.shape[1]
+    step = max(int(p.column_step), 1)
+    direction = -1 if side == 0 else 1
+    c, js, qs, span = chain.c, chain.js, chain.qs, curve.span
+    n_span = span.size
+    # (the points of the curve before the other end's points were added)
+    first = 0 if side == 0 else curve.pix.shape[0] - n_span
+    u_span = curve.pix[first:first + n_span, 0]
+    v_span = curve.pix[first:first + n_span, 1]
+    idx = np.flatnonzero(~curve.interp[first:first + n_span])
+    if idx.size < 3:
+        return False
+    sel = idx[:6] if direction < 0 else idx[-6:]
+    end_i = int(sel[0] if direction < 0 else sel[-1])
+    if end_i != (0 if direction < 0 else n_span - 1):
+        return False  # the chain's end is bridged: no measured end
+    if (direction < 0 and span[0] == 0) or (direction > 0 and span[-1] == chain.u_all.size - 1):
+        return False  # the chain runs to the image's border
+    if (direction < 0 and span[0] != js[0]) or (direction > 0 and span[-1] != js[-1]):
+        return False  # the chain goes on beyond, unmeasured (bridged): not the seam's end
     darkness = 1.0 - float(np.median(c.depth[js, qs]))
-    pix = np.stack([u_span, v_span], axis=1)
-    interp = ~m
-    ends = [False, False]
-    idx = np.flatnonzero(m)
-    for side, direction in ((0, -1), (1, 1)):
-        if idx.size < 3:
-            break
-        sel = idx[:6] if direction < 0 else idx[-6:]
-        end_i = int(sel[0] if direction < 0 else sel[-1])
-        if end_i != (0 if direction < 0 else span.size - 1):
-            continue  # the chain's end is bridged: no measured end
-        if (direction < 0 and span[0] == 0) or (direction > 0 and span[-1] == u_all.size - 1):
-            continue  # the chain runs to the image's border
-        if (direction < 0 and span[0] != js[0]) or (direction > 0 and span[-1] != js[-1]):
-            continue  # the chain goes on beyond, unmeasured (bridged): not the seam's end
-        sl, v_first = _endline_fit(u_span[sel], v_span[sel], left=True)
-        v_at = v_first + sl * (u_span[end_i] - u_span[sel[0]])
-        plate = float(np.median(c.base[js[-6:], qs[-6:]] if direction > 0
-                                else c.base[js[:6], qs[:6]]))
-        u_e = _seam_end(image, float(u_span[end_i]), sl, float(v_at), direction, darkness,
-                        plate, p)
-        if u_e is None or not 2 * step <= u_e <= w - 1 - 2 * step:
-            continue  # (within two columns of the border an end is not told from it)
-        ends[side] = True
-        # the end point, and the columns between it and the last measured one on the end
-        # line (bridged: the scan saw the gap there, the profile checks did not)
-        u0 = float(u_span[end_i])
-        between = u0 + direction * step * np.arange(1, int(abs(u_e - u0) // step) + 1)
-        between = between[np.abs(between - u0) < abs(u_e - u0) - 0.5]
-        us = np.r_[between, u_e] if direction > 0 else np.r_[u_e, between[::-1]]
-        rows_ = np.stack([us, v_at + sl * (us - u0)], axis=1)
-        k = us.size
-        flags = np.r_[np.ones(k - 1, bool), False] if direction > 0 else np.r_[
-            False, np.ones(k - 1, bool)]
-        cf = np.where(flags, 0.0, conf_span[end_i])
-        nan = np.full(k, np.nan)
-        if side == 0:
-            pix, interp = np.r_[rows_, pix], np.r_[flags, interp]
-            width, depth, conf_span = np.r_[nan, width], np.r_[nan, depth], np.r_[cf, conf_span]
-        else:
-            pix, interp = np.r_[pix, rows_], np.r_[interp, flags]
-            width, depth, conf_span = np.r_[width, nan], np.r_[depth, nan], np.r_[conf_span, cf]
-    return GrooveDetection(True, pix, interp, width, "", depth, conf_span,
-                           (bool(ends[0]), bool(ends[1])))
+    sl, v_first = _endline_fit(u_span[sel], v_span[sel], left=True)
+    v_at = v_first + sl * (u_span[end_i] - u_span[sel[0]])
+    plate = float(np.median(c.base[js[-6:], qs[-6:]] if direction > 0
+                            else c.base[js[:6], qs[:6]]))
+    u_e = _seam_end(image, float(u_span[end_i]), sl, float(v_at), direction, darkness, plate, p)
+    if u_e is None or not 2 * step <= u_e <= w - 1 - 2 * step:
+        return False  # (within two columns of the border an end is not told from it)
+    u0 = float(u_span[end_i])
+    between = u0 + direction * step * np.arange(1, int(abs(u_e - u0) // step) + 1)
+    between = between[np.abs(between - u0) < abs(u_e - u0) - 0.5]
+    us = np.r_[between, u_e] if direction > 0 else np.r_[u_e, between[::-1]]
+    rows_ = np.stack([us, v_at + sl * (us - u0)], axis=1)
+    k = us.size
+    flags = np.r_[np.ones(k - 1, bool), False] if direction > 0 else np.r_[
+        False, np.ones(k - 1, bool)]
+    cf = np.where(flags, 0.0, curve.conf[first + end_i])
+    nan = np.full(k, np.nan)
+    if side == 0:
+        curve.pix, curve.interp = np.r_[rows_, curve.pix], np.r_[flags, curve.interp]
+        curve.width, curve.depth = np.r_[nan, curve.width], np.r_[nan, curve.depth]
+        curve.conf = np.r_[cf, curve.conf]
+    else:
+        curve.pix, curve.interp = np.r_[curve.pix, rows_], np.r_[curve.interp, flags]
+        curve.width, curve.depth = np.r_[curve.width, nan], np.r_[curve.depth, nan]
+        curve.conf = np.r_[curve.conf, cf]
+    return True
 
 
 # -- the paper's detector --------------------------------------------------------------

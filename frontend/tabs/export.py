@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import viser
 
 from core.export.motion import summary_sentence
@@ -77,10 +76,8 @@ class ExportTab:
             pv.head[:25]) + "\n```"
         with panel.lock:
             panel.scene.show_saved(chosen.id, panel.actions.path(chosen.id))
-            if pv.frames:
-                panel.scene.show_torch_frames(
-                    np.array([f["position_mm"] for f in pv.frames]),
-                    np.array([f["quaternion_wxyz"] for f in pv.frames]))
+            if len(pv.p_work):
+                panel.scene.show_torch_frames(pv.p_work, pv.q_wxyz)
             else:
                 panel.scene.hide_torch_frames()
         panel.host.paths_changed()

@@ -123,7 +123,7 @@ def test_calibration_put_does_not_follow_a_symlink_out_of_the_data_folder(client
 
 
 def test_disk_full_is_507_with_the_reason(client, monkeypatch):
-    import backend.app as app_module
+    import backend.api.calibration as app_module
 
     def full(*_a, **_k):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -223,7 +223,7 @@ def test_documents_over_the_point_limit_are_413_or_422(client):
 
 def test_export_history_is_bounded_and_anonymous_downloads_are_not_recorded(tmp_path,
                                                                             monkeypatch):
-    from backend import repository
+    from backend.db import repository
 
     monkeypatch.setattr(repository, "MAX_EXPORT_HISTORY", 5)
     auth = {"Authorization": "Bearer s3cret"}
@@ -242,7 +242,7 @@ def test_export_history_is_bounded_and_anonymous_downloads_are_not_recorded(tmp_
 def test_export_racing_a_delete_is_404_and_a_full_database_507(client, monkeypatch):
     from sqlalchemy.exc import IntegrityError, OperationalError
 
-    from backend import repository
+    from backend.db import repository
 
     pid = client.post("/api/paths", json={"name": "p", "document": _doc()}).json()["id"]
 

@@ -1,8 +1,7 @@
-"""Compiled kernels of the improved groove detector: dark candidates per image column and
-the profile across each. Private to :mod:`core.vision.groove`, which documents the method.
-
-Numba loops: the image is read once in memory order for the candidates, then only the
-few rows around each candidate (a few thousand pixels per frame).
+"""Compiled kernels of the improved groove detector's chaining: candidates linked into
+tracklets along the columns, a chain grown from the strongest tracklet across gaps
+(preferring the straight continuation), runs of unmeasured points bridged, corners
+refined. Private to :mod:`core.vision.groove`, which documents the method.
 """
 
 from __future__ import annotations
@@ -11,157 +10,6 @@ import numba
 import numpy as np
 
 _jit = numba.njit(cache=True, nogil=True)
-
-#: per-candidate figures returned by :func:`profiles`, in this column order
-FIELDS = ("centre", "depth", "fwhm", "integral", "asym", "base", "base_asym", "saturated")
-
-
-@_jit
-def _median(a: np.ndarray) -> float:
-    """Median of a short buffer, sorted in place (insertion sort: no allocation)."""
-    m = a.size
-    if m == 0:
-        return np.nan
-    for i in range(1, m):
-        x = a[i]
-        k = i - 1
-        while k >= 0 and a[k] > x:
-            a[k + 1] = a[k]
-            k -= 1
-        a[k + 1] = x
-    return 0.5 * (a[(m - 1) // 2] + a[m // 2])
-
-
-@_jit
-def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.ndarray,
-             row_step: int, base_gap: int, base_rows: int, window: int, full_scale: float,
-             max_depth: float) -> np.ndarray:
-    """The profile across each candidate (column ``cols[j]``, coarse row ``rows[j, q]``
-    found among every ``row_step``-th row, refined to the darkest row between):
-    n×k×8 float64 with, per :data:`FIELDS`,
-
-    - ``centre``: sub-pixel row of the dark spot: centroid of the darkness in a window
-      of the spot's own width centred on it (iterated, fractional edges), so that
-      texture beside the gap does not pull it;
-    - ``depth``: darkest pixel / local base; ``fwhm``: rows between the half-darkness
-      crossings; ``integral``: Σ darkness (px: width × darkness) over the spot's own
-      width plus 2 px either side (within ±``window`` rows);
-    - ``asym``: |half-darkness midpoint − centroid| (px; 0 for a symmetric profile);
-    - ``base``: mean of the bright bands' medians above and below (the local light),
-      ``base_asym`` their relative difference, ``saturated`` the fraction of band pixels
-      at full scale.
-
-    Darkness is 1 − value / base(r), the base interpolated linearly between the two
-    bands (so a brightness gradient across the gap — a glare edge — does not tilt it).
-    NaN where the slot is unused, or where the spot is clearly not dark enough: its
-    rough depth ``ratio`` (from :func:`dark_candidates`) above ``max_depth`` + 0.25, or
-    its refined value over the brighter of the two pixels ``base_gap + base_rows // 2``
-    rows away above ``max_depth`` + 0.15 (most texture candidates: no profile needed).
-    """
-    h = image.shape[0]
-    n, k = rows.shape
-    out = np.full((n, k, 8), np.nan)
-    w = window
-    d = np.zeros(2 * w + 1)
-    up = np.zeros(base_rows)
-    lo = np.zeros(base_rows)
-    for j in range(n):
-        c = cols[j]
-        for q in range(k):
-            r0 = rows[j, q]
-            if r0 < 0 or ratio[j, q] > max_depth + 0.25:
-                continue
-            # full-resolution minimum among the rows between the coarse samples
-            rmin = r0
-            vmin = image[r0, c]
-            for r in range(max(r0 - row_step + 1, 0), min(r0 + row_step, h)):
-                if image[r, c] < vmin:
-                    vmin = image[r, c]
-                    rmin = r
-            probe = base_gap + base_rows // 2
-            lit = 1.0
-            if rmin >= probe:
-                lit = max(lit, float(image[rmin - probe, c]))
-            if rmin + probe < h:
-                lit = max(lit, float(image[rmin + probe, c]))
-            if vmin > (max_depth + 0.15) * lit:
-                continue
-            nu = nl = 0
-            sat = 0
-            for t in range(base_rows):
-                ru = rmin - base_gap - base_rows + t
-                rl = rmin + base_gap + 1 + t
-                if ru >= 0:
-                    up[nu] = image[ru, c]
-                    sat += image[ru, c] >= full_scale
-                    nu += 1
-                if rl < h:
-                    lo[nl] = image[rl, c]
-                    sat += image[rl, c] >= full_scale
-                    nl += 1
-            if nu == 0 and nl == 0:
-                continue
-            bu = _median(up[:nu]) if nu else _median(lo[:nl])
-            bl = _median(lo[:nl]) if nl else bu
-            bu = max(bu, 1.0)
-            bl = max(bl, 1.0)
-            cu = -(base_gap + 0.5 * (base_rows + 1))  # band centres, rows from rmin
-            cl = -cu
-            peak = 0.0
-            for t in range(-w, w + 1):
-                r = rmin + t
-                if r < 0 or r >= h:
-                    d[t + w] = 0.0
-                    continue
-                base = bu + (bl - bu) * (t - cu) / (cl - cu)
-                dv = 1.0 - image[r, c] / base
-                d[t + w] = dv
-                if dv > peak:
-                    peak = dv
-            depth = 1.0 - d[w]
-            # half-darkness crossings either side of the minimum
-            half = 0.5 * peak
-            xl = -w
-            for t in range(0, w):
-                a, b = d[w - t], d[w - t - 1]
-                if b < half:
-                    xl = -t - (a - half) / (a - b) if a != b else -t
-                    break
-            xr = w
-            for t in range(0, w):
-                a, b = d[w + t], d[w + t + 1]
-                if b < half:
-                    xr = t + (a - half) / (a - b) if a != b else t
-                    break
-            mid = 0.5 * (xl + xr)
-            hw = max(0.5 * (xr - xl) + 1.0, 2.0)
-            cen = mid
-            for _ in range(3):
-                sw = 0.0
-                st = 0.0
-                for t in range(-w, w + 1):
-                    box = min(max(hw + 0.5 - abs(t - cen), 0.0), 1.0)
-                    wt = max(d[t + w], 0.0) * box
-                    sw += wt
-                    st += wt * t
-                if sw <= 0.0:
-                    break
-                cen = st / sw
-            # the darkness integral over the gap's own width and its blur (texture and
-            # specks farther out would add to it)
-            own = 0.0
-            for t in range(-w, w + 1):
-                own += d[t + w] * min(max(hw + 2.5 - abs(t - cen), 0.0), 1.0)
-            o = out[j, q]
-            o[0] = rmin + cen
-            o[1] = depth
-            o[2] = xr - xl
-            o[3] = own
-            o[4] = abs(mid - cen)
-            o[5] = 0.5 * (bu + bl)
-            o[6] = abs(bu - bl) / max(bu, bl)
-            o[7] = sat / max(nu + nl, 1)
-    return out
 
 
 @_jit
@@ -251,51 +99,6 @@ def link_tracks(u: np.ndarray, v: np.ndarray, ok: np.ndarray, tol: float, tol_sl
                 open_ids[n_open] = t
                 n_open += 1
     return tid
-
-
-@_jit
-def local_median(x: np.ndarray, half: int) -> np.ndarray:
-    """Median of x over ±half neighbours (the ends use what they have)."""
-    n = x.size
-    out = np.empty(n)
-    buf = np.empty(2 * half + 1)
-    for i in range(n):
-        lo, hi = max(i - half, 0), min(i + half + 1, n)
-        m = hi - lo
-        for k in range(m):
-            buf[k] = x[lo + k]
-        out[i] = _median(buf[:m])
-    return out
-
-
-@_jit
-def _ramp(x: float, start: float, width: float) -> float:
-    return min(max(1.0 - (x - start) / width, 0.0), 1.0)
-
-
-@_jit
-def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: np.ndarray,
-               base_asym: np.ndarray, half: int = 5) -> np.ndarray:
-    """Per chain point, 0..1 (see :func:`core.vision.groove._confidence`): 1 up to 1.3× the
-    reference half-darkness width, 1.35× the reference integral, 0.25 px asymmetry, 0.2
-    shallower than the groove's median depth and 15 % light imbalance, falling linearly
-    to 0 at 1.8×, 1.95×, 0.75 px, 0.5 and 45 %. The references: the narrower of the local
-    (±``half`` points) and the whole chain's median."""
-    n = fwhm.size
-    out = np.zeros(n)
-    if n == 0:
-        return out
-    med_w = _median(fwhm.copy())
-    med_i = _median(integral.copy())
-    med_d = _median(depth.copy())
-    loc_w = local_median(fwhm, half)
-    loc_i = local_median(integral, half)
-    for i in range(n):
-        rw = fwhm[i] / max(min(loc_w[i], med_w), 0.5)
-        ri = integral[i] / max(min(loc_i[i], med_i), 0.2)
-        out[i] = (_ramp(rw, 1.3, 0.5) * _ramp(ri, 1.35, 0.6) * _ramp(asym[i], 0.25, 0.5)
-                  * _ramp(depth[i] - med_d, 0.2, 0.3) * _ramp(base_asym[i], 0.15, 0.3))
-    return out
 
 
 @_jit
@@ -398,41 +201,15 @@ def grow_chain(seed: int, start: np.ndarray, size: np.ndarray, depth: np.ndarray
                     continue
                 if direction < 0 and first[t] >= end_j:
                     continue
-                s0 = start[t]
-                lo, hi = 0, size[t]
-                if direction > 0:
-                    while lo < hi and J[s0 + lo] <= end_j:
-                        lo += 1
-                else:
-                    while hi > lo and J[s0 + hi - 1] >= end_j:
-                        hi -= 1
-                if hi - lo < 2:
+                cost, gap, lo, hi = _join(t, direction, e, slope, v_end, start, size, J, U, V,
+                                          link_tol, step)
+                if cost < 0.0:
                     continue
-                near = s0 + lo if direction > 0 else s0 + hi - 1
-                du = U[near] - U[e]
-                gap = abs(du)
-                tol = link_tol + 0.04 * gap + 0.5 * np.sqrt(gap)
-                resid = abs(V[near] - (v_end + slope * du))
-                if resid > tol:
-                    continue
-                if not (gap <= 3 * step or hi - lo >= min(3.0 + gap / (10.0 * step), 8.0)):
-                    continue
-                o_cost[n_o] = resid / tol
-                o_gap[n_o] = gap
-                o_lo[n_o] = lo
-                o_hi[n_o] = hi
-                o_id[n_o] = t
+                o_cost[n_o], o_gap[n_o], o_lo[n_o], o_hi[n_o], o_id[n_o] = cost, gap, lo, hi, t
                 n_o += 1
             if n_o == 0:
                 break
-            gap_best = o_gap[:n_o].min()
-            best = 0
-            best_c = np.inf
-            for a in range(n_o):
-                cst = o_cost[a] + 0.5 * (o_gap[a] - gap_best) / (8.0 * step)
-                if cst < best_c:
-                    best_c = cst
-                    best = a
+            best = _best_join(o_cost[:n_o], o_gap[:n_o], step)
             t = o_id[best]
             usable[t] = False
             misfit += o_cost[best]
@@ -442,15 +219,56 @@ def grow_chain(seed: int, start: np.ndarray, size: np.ndarray, depth: np.ndarray
             else:
                 l_id[n_l], l_lo[n_l], l_hi[n_l] = t, o_lo[best], o_hi[best]
                 n_l += 1
-    n = n_l + n_r
-    ids = np.empty(n, np.int64)
-    los = np.empty(n, np.int64)
-    his = np.empty(n, np.int64)
-    for a in range(n_l):  # the left side, outermost first
-        ids[a], los[a], his[a] = l_id[n_l - 1 - a], l_lo[n_l - 1 - a], l_hi[n_l - 1 - a]
-    for a in range(n_r):
-        ids[n_l + a], los[n_l + a], his[n_l + a] = r_id[a], r_lo[a], r_hi[a]
+    ids = np.concatenate((l_id[:n_l][::-1], r_id[:n_r]))  # the left side outermost first
+    los = np.concatenate((l_lo[:n_l][::-1], r_lo[:n_r]))
+    his = np.concatenate((l_hi[:n_l][::-1], r_hi[:n_r]))
     return ids, los, his, misfit
+
+
+@_jit
+def _join(t: int, direction: int, e: int, slope: float, v_end: float, start: np.ndarray,
+          size: np.ndarray, J: np.ndarray, U: np.ndarray, V: np.ndarray, link_tol: float,
+          step: float) -> tuple[float, float, int, int]:
+    """Tracklet ``t`` as the chain's next piece beyond its end point ``e`` (flat index;
+    the line ``v_end + slope·du`` through it) in ``direction``: (misfit / tolerance, the
+    gap in u px, the piece's first and end offset in t); misfit −1 when it does not fit
+    (off the line, or too short for the gap it jumps)."""
+    end_j = J[e]
+    s0 = start[t]
+    lo, hi = 0, size[t]
+    if direction > 0:
+        while lo < hi and J[s0 + lo] <= end_j:
+            lo += 1
+    else:
+        while hi > lo and J[s0 + hi - 1] >= end_j:
+            hi -= 1
+    if hi - lo < 2:
+        return -1.0, 0.0, lo, hi
+    near = s0 + lo if direction > 0 else s0 + hi - 1
+    du = U[near] - U[e]
+    gap = abs(du)
+    tol = link_tol + 0.04 * gap + 0.5 * np.sqrt(gap)
+    resid = abs(V[near] - (v_end + slope * du))
+    if resid > tol:
+        return -1.0, gap, lo, hi
+    if not (gap <= 3 * step or hi - lo >= min(3.0 + gap / (10.0 * step), 8.0)):
+        return -1.0, gap, lo, hi
+    return resid / tol, gap, lo, hi
+
+
+@_jit
+def _best_join(cost: np.ndarray, gap: np.ndarray, step: float) -> int:
+    """The option with the least misfit, a longer jump than the shortest one costing 0.5
+    per 8 steps: its index."""
+    gap_best = gap.min()
+    best = 0
+    best_c = np.inf
+    for a in range(cost.size):
+        c = cost[a] + 0.5 * (gap[a] - gap_best) / (8.0 * step)
+        if c < best_c:
+            best_c = c
+            best = a
+    return best
 
 
 @_jit

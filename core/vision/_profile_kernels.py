@@ -1,0 +1,266 @@
+"""Compiled kernels of the improved groove detector's profiles: the profile across each
+dark candidate of an image column (depth, width, symmetry, centre, the local light), a
+running median, the confidence of a measured point. Private to
+:mod:`core.vision.groove`, which documents the method.
+
+Numba loops: only the few rows around each candidate are read (a few thousand pixels
+per frame).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+_jit = numba.njit(cache=True, nogil=True)
+
+#: per-candidate figures returned by :func:`profiles`, in this column order
+FIELDS = ("centre", "depth", "fwhm", "integral", "asym", "base", "base_asym", "saturated")
+
+
+@_jit
+def _median(a: np.ndarray) -> float:
+    """Median of a short buffer, sorted in place (insertion sort: no allocation)."""
+    m = a.size
+    if m == 0:
+        return np.nan
+    for i in range(1, m):
+        x = a[i]
+        k = i - 1
+        while k >= 0 and a[k] > x:
+            a[k + 1] = a[k]
+            k -= 1
+        a[k + 1] = x
+    return 0.5 * (a[(m - 1) // 2] + a[m // 2])
+
+
+@_jit
+def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.ndarray,
+             row_step: int, base_gap: int, base_rows: int, window: int, full_scale: float,
+             max_depth: float) -> np.ndarray:
+    """The profile across each candidate (column ``cols[j]``, coarse row ``rows[j, q]``
+    found among every ``row_step``-th row, refined to the darkest row between):
+    n×k×8 float64 with, per :data:`FIELDS`,
+
+    - ``centre``: sub-pixel row of the dark spot: centroid of the darkness in a window
+      of the spot's own width centred on it (iterated, fractional edges), so that
+      texture beside the gap does not pull it;
+    - ``depth``: darkest pixel / local base; ``fwhm``: rows between the half-darkness
+      crossings; ``integral``: Σ darkness (px: width × darkness) over the spot's own
+      width plus 2 px either side (within ±``window`` rows);
+    - ``asym``: |half-darkness midpoint − centroid| (px; 0 for a symmetric profile);
+    - ``base``: mean of the bright bands' medians above and below (the local light),
+      ``base_asym`` their relative difference, ``saturated`` the fraction of band pixels
+      at full scale.
+
+    Darkness is 1 − value / base(r), the base interpolated linearly between the two
+    bands (so a brightness gradient across the gap — a glare edge — does not tilt it).
+    NaN where the slot is unused, or where the spot is clearly not dark enough: its
+    rough depth ``ratio`` (from :func:`dark_candidates`) above ``max_depth`` + 0.25, or
+    its refined value over the brighter of the two pixels ``base_gap + base_rows // 2``
+    rows away above ``max_depth`` + 0.15 (most texture candidates: no profile needed).
+    """
+    n, k = rows.shape
+    out = np.full((n, k, 8), np.nan)
+    w = window
+    d = np.zeros(2 * w + 1)
+    up = np.zeros(base_rows)
+    lo = np.zeros(base_rows)
+    probe = base_gap + base_rows // 2
+    for j in range(n):
+        c = cols[j]
+        for q in range(k):
+            r0 = rows[j, q]
+            if r0 < 0 or ratio[j, q] > max_depth + 0.25:
+                continue
+            rmin, vmin = _darkest_row(image, c, r0, row_step)
+            if vmin > (max_depth + 0.15) * _lit_beside(image, c, rmin, probe):
+                continue
+            nu, nl, sat = _bands(image, c, rmin, base_gap, full_scale, up, lo)
+            if nu == 0 and nl == 0:
+                continue
+            bu = _median(up[:nu]) if nu else _median(lo[:nl])
+            bl = _median(lo[:nl]) if nl else bu
+            bu = max(bu, 1.0)
+            bl = max(bl, 1.0)
+            peak = _darkness(image, c, rmin, bu, bl, -(base_gap + 0.5 * (base_rows + 1)), d)
+            xl, xr = _half_crossings(d, w, 0.5 * peak)
+            mid = 0.5 * (xl + xr)
+            hw = max(0.5 * (xr - xl) + 1.0, 2.0)
+            cen = _centroid(d, w, hw, mid)
+            o = out[j, q]
+            o[0] = rmin + cen
+            o[1] = 1.0 - d[w]
+            o[2] = xr - xl
+            o[3] = _own_darkness(d, w, hw, cen)
+            o[4] = abs(mid - cen)
+            o[5] = 0.5 * (bu + bl)
+            o[6] = abs(bu - bl) / max(bu, bl)
+            o[7] = sat / max(nu + nl, 1)
+    return out
+
+
+@_jit
+def _darkest_row(image: np.ndarray, c: int, r0: int, row_step: int) -> tuple[int, float]:
+    """The full-resolution minimum of column ``c`` among the rows between the coarse
+    samples around ``r0``: (its row, its value)."""
+    h = image.shape[0]
+    rmin = r0
+    vmin = image[r0, c]
+    for r in range(max(r0 - row_step + 1, 0), min(r0 + row_step, h)):
+        if image[r, c] < vmin:
+            vmin = image[r, c]
+            rmin = r
+    return rmin, float(vmin)
+
+
+@_jit
+def _lit_beside(image: np.ndarray, c: int, rmin: int, probe: int) -> float:
+    """The brighter of the two pixels ``probe`` rows either side of ``rmin`` (≥ 1)."""
+    h = image.shape[0]
+    lit = 1.0
+    if rmin >= probe:
+        lit = max(lit, float(image[rmin - probe, c]))
+    if rmin + probe < h:
+        lit = max(lit, float(image[rmin + probe, c]))
+    return lit
+
+
+@_jit
+def _bands(image: np.ndarray, c: int, rmin: int, base_gap: int, full_scale: float,
+           up: np.ndarray, lo: np.ndarray) -> tuple[int, int, int]:
+    """The bright bands above (into ``up``) and below (``lo``) the spot, ``base_gap``
+    rows away and ``up.size`` rows each: (rows above, rows below, pixels at full
+    scale)."""
+    h = image.shape[0]
+    base_rows = up.size
+    nu = nl = 0
+    sat = 0
+    for t in range(base_rows):
+        ru = rmin - base_gap - base_rows + t
+        rl = rmin + base_gap + 1 + t
+        if ru >= 0:
+            up[nu] = image[ru, c]
+            sat += image[ru, c] >= full_scale
+            nu += 1
+        if rl < h:
+            lo[nl] = image[rl, c]
+            sat += image[rl, c] >= full_scale
+            nl += 1
+    return nu, nl, sat
+
+
+@_jit
+def _darkness(image: np.ndarray, c: int, rmin: int, bu: float, bl: float, cu: float,
+              d: np.ndarray) -> float:
+    """Darkness 1 − value / base(r) into ``d`` (rows rmin ± w, w = d.size // 2; 0 outside
+    the image), the base interpolated between the bands' levels ``bu`` (centred ``cu``
+    rows from ``rmin``) and ``bl`` (at −cu); its peak."""
+    h = image.shape[0]
+    w = d.size // 2
+    cl = -cu
+    peak = 0.0
+    for t in range(-w, w + 1):
+        r = rmin + t
+        if r < 0 or r >= h:
+            d[t + w] = 0.0
+            continue
+        base = bu + (bl - bu) * (t - cu) / (cl - cu)
+        dv = 1.0 - image[r, c] / base
+        d[t + w] = dv
+        if dv > peak:
+            peak = dv
+    return peak
+
+
+@_jit
+def _half_crossings(d: np.ndarray, w: int, half: float) -> tuple[float, float]:
+    """Where the darkness crosses ``half`` either side of the minimum (rows, interpolated;
+    ±w when it does not)."""
+    xl = float(-w)
+    for t in range(0, w):
+        a, b = d[w - t], d[w - t - 1]
+        if b < half:
+            xl = -t - (a - half) / (a - b) if a != b else float(-t)
+            break
+    xr = float(w)
+    for t in range(0, w):
+        a, b = d[w + t], d[w + t + 1]
+        if b < half:
+            xr = t + (a - half) / (a - b) if a != b else float(t)
+            break
+    return xl, xr
+
+
+@_jit
+def _centroid(d: np.ndarray, w: int, hw: float, start: float) -> float:
+    """The centroid of the darkness in a window of half-width ``hw`` (fractional edges),
+    re-centred on it three times from ``start``: rows from the minimum."""
+    cen = start
+    for _ in range(3):
+        sw = 0.0
+        st = 0.0
+        for t in range(-w, w + 1):
+            box = min(max(hw + 0.5 - abs(t - cen), 0.0), 1.0)
+            wt = max(d[t + w], 0.0) * box
+            sw += wt
+            st += wt * t
+        if sw <= 0.0:
+            break
+        cen = st / sw
+    return cen
+
+
+@_jit
+def _own_darkness(d: np.ndarray, w: int, hw: float, cen: float) -> float:
+    """The darkness integral over the gap's own width and its blur (2 px either side;
+    texture and specks farther out would add to it)."""
+    own = 0.0
+    for t in range(-w, w + 1):
+        own += d[t + w] * min(max(hw + 2.5 - abs(t - cen), 0.0), 1.0)
+    return own
+
+
+@_jit
+def local_median(x: np.ndarray, half: int) -> np.ndarray:
+    """Median of x over ±half neighbours (the ends use what they have)."""
+    n = x.size
+    out = np.empty(n)
+    buf = np.empty(2 * half + 1)
+    for i in range(n):
+        lo, hi = max(i - half, 0), min(i + half + 1, n)
+        m = hi - lo
+        for k in range(m):
+            buf[k] = x[lo + k]
+        out[i] = _median(buf[:m])
+    return out
+
+
+@_jit
+def _ramp(x: float, start: float, width: float) -> float:
+    return min(max(1.0 - (x - start) / width, 0.0), 1.0)
+
+
+@_jit
+def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: np.ndarray,
+               base_asym: np.ndarray, half: int = 5) -> np.ndarray:
+    """Per chain point, 0..1 (see :func:`core.vision.groove._confidence`): 1 up to 1.3× the
+    reference half-darkness width, 1.35× the reference integral, 0.25 px asymmetry, 0.2
+    shallower than the groove's median depth and 15 % light imbalance, falling linearly
+    to 0 at 1.8×, 1.95×, 0.75 px, 0.5 and 45 %. The references: the narrower of the local
+    (±``half`` points) and the whole chain's median."""
+    n = fwhm.size
+    out = np.zeros(n)
+    if n == 0:
+        return out
+    med_w = _median(fwhm.copy())
+    med_i = _median(integral.copy())
+    med_d = _median(depth.copy())
+    loc_w = local_median(fwhm, half)
+    loc_i = local_median(integral, half)
+    for i in range(n):
+        rw = fwhm[i] / max(min(loc_w[i], med_w), 0.5)
+        ri = integral[i] / max(min(loc_i[i], med_i), 0.2)
+        out[i] = (_ramp(rw, 1.3, 0.5) * _ramp(ri, 1.35, 0.6) * _ramp(asym[i], 0.25, 0.5)
+                  * _ramp(depth[i] - med_d, 0.2, 0.3) * _ramp(base_asym[i], 0.15, 0.3))
+    return out
