@@ -57,6 +57,9 @@ bench: $(STAMP_DEV)
 	$(PY) bench/soak.py
 	$(PY) bench/camera.py
 	$(PY) bench/batch.py
+	$(PY) bench/start.py
+	$(PY) bench/calibrate.py
+	$(PY) bench/render_pages.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

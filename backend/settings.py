@@ -8,6 +8,8 @@ from typing import Annotated
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from core.teach.sources import FRAME_RATE_BOUNDS, FRAME_RATE_FPS
+
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
@@ -21,7 +23,8 @@ class Settings(BaseSettings):
     data_dir: Path = Path("data")
     workpiece: str = "saddle"  # simulated sensor: the built-in workpiece under the camera
     seed: int = 0
-    fps: float = Field(30.0, gt=0, le=1000)
+    fps: float = Field(FRAME_RATE_FPS, ge=FRAME_RATE_BOUNDS.lo, le=FRAME_RATE_BOUNDS.hi,
+                       description="the idle preview's frame rate")
     database_url: str | None = None  # default: SQLite in the data folder
     calibration_path: Path | None = None  # default: calibration.json in the data folder
     api_token: str | None = None  # when set, mutating requests need "Bearer <token>"

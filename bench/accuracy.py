@@ -9,7 +9,7 @@ seam), normal error (°), gap width error (mm) and, where the plates have a high
 the step height error (mm). Paper mode: the
 published groove detector, and the Gaussian-weighted plane fit on the next laser frame
 without motion compensation. Writes every figure to ``bench/results/accuracy.json``
-(atomically) and prints the table; ``bench/readme_accuracy.py`` writes the README's
+(atomically) and prints the table; ``bench/readme_accuracy.py`` writes the docs'
 accuracy paragraph from that file.
 
     python bench/accuracy.py [--workpieces flat,saddle] [--seeds 0,1,2] [--jobs 2]

@@ -113,6 +113,9 @@ def main() -> None:
         publish("batch", doc, table(doc))
 
 
+BEGIN, END = "<!-- batch:begin -->", "<!-- batch:end -->"
+
+
 def table(doc: dict) -> str:
     """The docs' table, from the results (generated, never typed)."""
     n, base = doc["recordings"], doc["rows"][0]["seconds"]

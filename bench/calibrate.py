@@ -2,7 +2,7 @@
 laser planes, the stage hand-eye against the simulator's truth) and OpenCV's own sample
 photographs (``tests/data/opencv-calib``) against OpenCV's published result.
 
-Writes ``bench/results/calibration.json`` and the docs' table from it.
+Writes ``bench/results/calibrate.json`` and the docs' table from it.
 
     python bench/calibrate.py [--seeds 3,4,5]
 """
@@ -86,7 +86,7 @@ ROWS = (("rms_px", "intrinsics: reprojection RMS (px)", 3),
         ("plane_mm", "laser planes: offset error (mm)", 4),
         ("hand_eye_deg", "stage hand-eye: rotation error (°)", 4),
         ("hand_eye_mm", "stage hand-eye: translation error (mm)", 4))
-BEGIN, END = "<!-- calibration:begin -->", "<!-- calibration:end -->"
+BEGIN, END = "<!-- calibrate:begin -->", "<!-- calibrate:end -->"
 
 
 def table(doc: dict) -> str:
@@ -94,7 +94,7 @@ def table(doc: dict) -> str:
     seeds = list(doc["twin"])
     lines = [f"`bench/calibrate.py`: the twin's calibration sets for seeds "
              f"{', '.join(seeds)} (held out: not the seeds the tests use), each step against "
-             "the simulator's truth (worst of the two planes; `bench/results/calibration.json`).",
+             "the simulator's truth (worst of the two planes; `bench/results/calibrate.json`).",
              "", "| figure | " + " | ".join(f"seed {s}" for s in seeds) + " | worst |",
              "|---|" + "---|" * (len(seeds) + 1)]
     for key, title, digits in ROWS:
@@ -127,7 +127,7 @@ def main() -> None:
         print(f"{name}: " + ", ".join(f"{k} {v:.3f}" for k, v in r.items()))
     print(table(doc))
     if not args.no_write:
-        publish("calibration", doc, table(doc))
+        publish("calibrate", doc, table(doc))
 
 
 if __name__ == "__main__":

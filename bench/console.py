@@ -305,6 +305,9 @@ def main() -> None:
     publish("console", doc, table(doc))
 
 
+BEGIN, END = "<!-- console:begin -->", "<!-- console:end -->"
+
+
 def table(doc: dict) -> str:
     """The docs' tables, from the results (generated, never typed)."""
     base = doc["base_fps"]

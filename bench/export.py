@@ -13,7 +13,7 @@ median planning time of 5 runs and its ratio to the baseline's, per seam.
 
     python bench/export.py
 
-Writes ``bench/results/export.json`` and the README's table from it.
+Writes ``bench/results/export.json`` and the docs' table from it.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def line(r: dict) -> str:
 
 
 def table(doc: dict) -> str:
-    """The README's table (a fenced block), from the results."""
+    """The docs' table (a fenced block), from the results."""
     return "\n".join(["```", HEADER, *(line(r) for r in doc["rows"]), "```"])
 
 

@@ -5,7 +5,7 @@ run three times: alone, while two client processes compare two 100 000-point pat
 to back (the server runs them apart, backend/offload.py), and the same with the
 comparisons computed in the server's process as before (the baseline, same run). Prints
 the frame rates, their ratios to the session alone, and writes
-``bench/results/heavy_session.json`` and the README's sentence on it.
+``bench/results/heavy_session.json`` and the docs' sentence on it.
 
     python bench/heavy_session.py [--points 100000] [--runs 2]
 """
@@ -33,7 +33,7 @@ BEGIN, END = "<!-- heavy-session:begin -->", "<!-- heavy-session:end -->"
 
 
 def paragraph(doc: dict) -> str:
-    """The README's sentence on it, from the results (generated, never typed)."""
+    """The docs' sentence on it, from the results (generated, never typed)."""
     m = doc["median_fps"]
     return (f"A live session (paced at 30 fps) ran at {m['alone']:.1f} frames/s alone, "
             f"{m['apart']:.1f} ({doc['ratio_apart']:.0%}) while two clients compared two "

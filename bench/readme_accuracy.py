@@ -1,8 +1,8 @@
-"""Write the README's accuracy paragraph from ``bench/results/accuracy.json`` (made by
+"""Write the accuracy paragraph of docs/figures.md from ``bench/results/accuracy.json`` (made by
 ``bench/accuracy.py``): ranges over every workpiece and seed, the worst cases named, and
 which figures the improved pipeline wins — generated, never typed.
 
-    python bench/readme_accuracy.py [--check]   # --check: exit 1 if the README is stale
+    python bench/readme_accuracy.py [--check]   # --check: exit 1 if the page is stale
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _readme import ROOT, holder, read_block, write_block
+
 RESULTS = Path(__file__).with_name("results") / "accuracy.json"
 BEGIN, END = "<!-- accuracy:begin -->", "<!-- accuracy:end -->"
 FIGURES = {"2d_rms": "groove RMS, measured points (px)",
@@ -69,14 +70,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args()
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    start, end = text.index(BEGIN) + len(BEGIN), text.index(END)
-    new = text[:start] + "\n" + paragraph(json.loads(RESULTS.read_text())) + "\n" + text[end:]
+    body = paragraph(json.loads(RESULTS.read_text()))
     if args.check:
-        sys.exit(0 if new == text else 1)
-    readme.write_text(new)
-    print(f"wrote the accuracy paragraph of {readme}")
+        sys.exit(0 if read_block(BEGIN, END) == body.strip() else 1)
+    write_block(BEGIN, END, body)
+    print(f"wrote the accuracy paragraph of {holder(BEGIN).relative_to(ROOT)}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ compare, delete, bad input — with the server's resident memory after each roun
 Prints the RSS per round, the growth from the first quarter to the end (MB per round)
 and the threads and open files — of the server as it runs, and of the same server with
 glibc's allocator left alone (``bench/_untuned_serve.py``: the baseline, same run, same
-load) — and writes ``bench/results/soak.json`` and the README's sentence on it.
+load) — and writes ``bench/results/soak.json`` and the docs' sentence on it.
 
     python bench/soak.py [--rounds 40] [--requests 300]
 """
@@ -47,7 +47,7 @@ def summary(rss_mb: list[float]) -> dict[str, float]:
 
 
 def paragraph(doc: dict) -> str:
-    """The README's sentence on the soak, from its results (generated, never typed)."""
+    """The docs' sentence on the soak, from its results (generated, never typed)."""
     def run(r: dict) -> str:
         s = summary(r["rss_mb"])
         return (f"{s['first_quarter_mb']:.0f} MB in the first quarter of the rounds, "

@@ -68,23 +68,6 @@ def test_the_docker_command_refuses_to_start_without_a_token(tmp_path) -> None:
     assert "SEAMTEACH_API_TOKEN" in r.stdout + r.stderr
 
 
-def test_the_readme_accuracy_figures_are_generated_from_the_harness_results() -> None:
-    """The README's accuracy paragraph is exactly what bench/readme_accuracy.py writes
-    from bench/results/accuracy.json (figures are generated, never typed)."""
-    import importlib.util
-    import json
-
-    spec = importlib.util.spec_from_file_location("readme_accuracy",
-                                                  ROOT / "bench" / "readme_accuracy.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    doc = json.loads((ROOT / "bench" / "results" / "accuracy.json").read_text())
-    assert len(doc["seeds"]) >= 3
-    text = (ROOT / "README.md").read_text()
-    start = text.index(module.BEGIN) + len(module.BEGIN)
-    assert text[start:text.index(module.END)].strip() == module.paragraph(doc).strip()
-
-
 def test_the_cluster_profile_adds_postgres_dask_and_a_console_on_them() -> None:
     """``docker compose --profile cluster up`` (no Docker here: the file is checked, and the
     commands its services run are run here with --help)."""
@@ -165,22 +148,56 @@ def _bench(name: str, monkeypatch):
     return module
 
 
-#: bench → how it renders its results into the README
-GENERATED = {"heavy_session": "paragraph", "soak": "paragraph", "export": "table"}
+def _generated() -> dict[str, tuple[str, str, str]]:
+    """bench → (its results in bench/results/, how it renders them, indent): the list
+    bench/render_pages.py writes from."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("render_pages",
+                                                  ROOT / "bench" / "render_pages.py")
+    module = importlib.util.module_from_spec(spec)
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(ROOT / "bench"))
+    return module.BENCHES
+
+
+GENERATED = _generated()
+DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
 @pytest.mark.parametrize("name", sorted(GENERATED))
-def test_the_readme_blocks_are_generated_from_the_bench_results(name, monkeypatch) -> None:
-    """Each generated README block is exactly what its bench writes from its results in
-    bench/results/ (figures are generated, never typed)."""
+def test_the_figures_are_generated_from_the_bench_results(name, monkeypatch) -> None:
+    """Each generated block, in whichever page holds it (exactly one), is exactly what its
+    bench writes from its results in bench/results/ (figures are generated, never typed)."""
     import json
 
     module = _bench(name, monkeypatch)
-    doc = json.loads((ROOT / "bench" / "results" / f"{name}.json").read_text())
-    text = (ROOT / "README.md").read_text()
+    results, render, _ = GENERATED[name]
+    doc = json.loads((ROOT / "bench" / "results" / f"{results}.json").read_text())
+    pages = [p for p in DOCUMENTS if module.BEGIN in p.read_text()]
+    assert len(pages) == 1, (module.BEGIN, pages)
+    text = pages[0].read_text()
     start = text.index(module.BEGIN) + len(module.BEGIN)
-    rendered = getattr(module, GENERATED[name])(doc)
+    rendered = getattr(module, render)(doc)
     assert " ".join(text[start:text.index(module.END)].split()) == " ".join(rendered.split())
+
+
+def test_every_block_in_the_pages_has_its_bench() -> None:
+    """No block without a bench that writes it, and the README's picture exists."""
+    import re
+
+    marks = {m for p in DOCUMENTS for m in re.findall(r"<!-- ([\w-]+):begin -->",
+                                                      p.read_text())}
+    assert marks == {"heavy-session", "soak", "export", "vision", "start", "api-heavy",
+                     "batch", "console", "calibrate", "accuracy"}
+    assert "docs/console.png" in (ROOT / "README.md").read_text()
+    assert (ROOT / "docs" / "console.png").is_file()
+    assert len((ROOT / "README.md").read_text().splitlines()) < 120  # a first page
 
 
 def test_the_benches_show_what_the_readme_claims() -> None:
@@ -201,3 +218,32 @@ def test_the_benches_show_what_the_readme_claims() -> None:
     export = json.loads((results / "export.json").read_text())
     assert len(export["rows"]) == 13
     assert all(r["planned"]["pos_mm"] <= 0.05 for r in export["rows"])
+
+
+def test_the_bench_results_show_what_the_pages_say() -> None:
+    """The claims the pages make in words, against the generated results: the improved
+    groove detector is several times faster than the paper's method on every workpiece;
+    a sensor process spawned ahead makes a start quicker; /api/health answers within a
+    second under the heavy requests; two Dask workers beat one; the calibration
+    reproduces OpenCV's own test and the defaults fit its photographs at least as well."""
+    import json
+
+    results = ROOT / "bench" / "results"
+    vision = json.loads((results / "vision.json").read_text())
+    assert len(vision["workpieces"]) >= 3
+    assert all(m["paper"] > 3 * m["groove"] for m in vision["workpieces"].values())
+    start = json.loads((results / "start.json").read_text())
+    assert start["runs"] >= 5 and start["warm"]["running"] < start["cold"]["running"]
+    heavy = json.loads((results / "api_heavy.json").read_text())
+    assert heavy["loaded"]["worst_ms"] < 1000 and heavy["loaded"]["samples"] >= 50
+    batch = json.loads((results / "batch.json").read_text())
+    rows = {r["label"]: r["seconds"] for r in batch["rows"]}
+    assert rows["LocalCluster, 2 workers"] < rows["LocalCluster, 1 worker"]
+    assert batch["batch"]["failed"] == 0
+    cal = json.loads((results / "calibrate.json").read_text())
+    assert len(cal["twin"]) >= 3 and "0" not in cal["twin"]  # held-out seeds
+    sample, ours = cal["photos"]["OpenCV's test settings"], cal["photos"]["seamteach defaults"]
+    ref = cal["opencv_reference"]
+    assert abs(sample["rms_px"] - ref["rms_px"]) <= 0.01
+    assert all(abs(sample[k] - ref[k]) <= 0.5 for k in ("fx", "fy", "cx", "cy"))
+    assert ours["rms_px"] <= sample["rms_px"]

@@ -10,7 +10,12 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from core.errors import FormatError
-from core.teach.sources import TRAVEL_SPEED_BOUNDS, TRAVEL_SPEED_MM_MIN
+from core.teach.sources import (
+    FRAME_RATE_BOUNDS,
+    FRAME_RATE_FPS,
+    TRAVEL_SPEED_BOUNDS,
+    TRAVEL_SPEED_MM_MIN,
+)
 from core.version import package_version
 
 app = typer.Typer(help="seamteach: vision-aided 3D path teaching for narrow butt joints.",
@@ -49,7 +54,8 @@ def record(
     speed: Annotated[float, typer.Option(min=TRAVEL_SPEED_BOUNDS.lo, max=TRAVEL_SPEED_BOUNDS.hi,
                                          help="Travel speed, mm/min.")]
     = TRAVEL_SPEED_MM_MIN,
-    fps: Annotated[float, typer.Option(min=1.0, max=1000.0, help="Frame rate, 1/s.")] = 30.0,
+    fps: Annotated[float, typer.Option(min=FRAME_RATE_BOUNDS.lo, max=FRAME_RATE_BOUNDS.hi,
+                                       help="Frame rate, 1/s.")] = FRAME_RATE_FPS,
     gap: Annotated[float, typer.Option(min=0.01, max=0.5, help="Gap width, mm.")] = 0.06,
     material: Annotated[str | None, typer.Option(help="stainless or aluminium "
                                                  "(default: the workpiece's).")] = None,

@@ -16,7 +16,8 @@ from rich.table import Table
 from backend.schemas import StartTeaching, option_error
 from core.errors import FormatError
 from core.sim.workpieces import WORKPIECES
-from core.teach.sources import TRAVEL_SPEED_MM_MIN
+from core.teach.sources import FRAME_RATE_FPS, TRAVEL_SPEED_MM_MIN
+from core.teach.tracking import TrackingParams
 
 console = Console(stderr=True, soft_wrap=True)
 
@@ -83,10 +84,11 @@ def teach(
     workpiece: Annotated[str, typer.Option(help=f"One of {', '.join(WORKPIECES)}.")]
     = "saddle",
     speed: Annotated[float, typer.Option(help="Travel speed, mm/min.")] = TRAVEL_SPEED_MM_MIN,
-    fps: Annotated[float, typer.Option(help="Frame rate, 1/s.")] = 30.0,
+    fps: Annotated[float, typer.Option(help="Frame rate, 1/s.")] = FRAME_RATE_FPS,
     seed: Annotated[int, typer.Option(help="Seed of defects, texture and noise.")] = 0,
-    kp: Annotated[float, typer.Option(help="PI gain, (mm/min)/mm.")] = 100.0,
-    ki: Annotated[float, typer.Option(help="PI gain, (mm/min)/(mm·update).")] = 0.01,
+    kp: Annotated[float, typer.Option(help="PI gain, (mm/min)/mm.")] = TrackingParams.kp,
+    ki: Annotated[float, typer.Option(help="PI gain, (mm/min)/(mm·update).")]
+    = TrackingParams.ki,
     record: Annotated[Path | None, typer.Option(help="Also record the run to this "
                                                 "folder.")] = None,
     realtime: Annotated[bool, typer.Option(help="Pace frames at the frame rate.")] = False,

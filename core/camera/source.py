@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.formats.calibfile import Calibration
-from core.teach.sources import TRAVEL_SPEED_MM_MIN, Frame, SourceFailed, Stage
+from core.teach.sources import FRAME_RATE_FPS, TRAVEL_SPEED_MM_MIN, Frame, SourceFailed, Stage
 
 Light = Literal["led", "laser"]
 
@@ -120,7 +120,7 @@ class CameraSource:
     stage (see the module). ``timeout_s``: a grab that waits longer ends the session."""
 
     def __init__(self, grabber: Grabber, calibration: Calibration, stage: Stage | None = None,
-                 fps: float = 30.0, timeout_s: float = 2.0,
+                 fps: float = FRAME_RATE_FPS, timeout_s: float = 2.0,
                  speed_mm_min: float = TRAVEL_SPEED_MM_MIN, name: str | None = None,
                  waiting_for: str = "") -> None:
         self.grabber = grabber

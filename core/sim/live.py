@@ -14,7 +14,7 @@ from collections.abc import Callable
 from core.sim.openloop import open_loop_run
 from core.sim.workpieces import Workpiece
 from core.teach.preview import WatchedPreview
-from core.teach.sources import TRAVEL_SPEED_MM_MIN, Frame
+from core.teach.sources import FRAME_RATE_FPS, TRAVEL_SPEED_MM_MIN, Frame
 
 
 class LiveSimulation(WatchedPreview):
@@ -24,7 +24,7 @@ class LiveSimulation(WatchedPreview):
 
     kind = "simulated"
 
-    def __init__(self, workpiece: Workpiece, fps: float = 30.0, seed: int = 0,
+    def __init__(self, workpiece: Workpiece, fps: float = FRAME_RATE_FPS, seed: int = 0,
                  speed_mm_min: float = TRAVEL_SPEED_MM_MIN, *,
                  clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__(clock=clock)

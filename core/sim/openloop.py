@@ -18,7 +18,7 @@ from core.sim.rig import SimRig
 from core.sim.sensor import SimFrame, SimSensor
 from core.sim.stage import SimStage
 from core.sim.workpieces import Workpiece
-from core.teach.sources import TRAVEL_SPEED_MM_MIN
+from core.teach.sources import FRAME_RATE_FPS, TRAVEL_SPEED_MM_MIN
 
 
 def centring_sx(renderer: Renderer, stage: NDArray[np.float64], iterations: int = 3) -> float:
@@ -65,7 +65,8 @@ def frames_for_range(workpiece: Workpiece, speed_mm_min: float, fps: float) -> i
 
 
 def open_loop_run(workpiece: Workpiece, frames: int | None = None,
-                  speed_mm_min: float = TRAVEL_SPEED_MM_MIN, fps: float = 30.0, seed: int = 0,
+                  speed_mm_min: float = TRAVEL_SPEED_MM_MIN, fps: float = FRAME_RATE_FPS,
+                  seed: int = 0,
                   tracking_error: float = 0.08,
                   config: RenderConfig | None = None, phase: int = 0,
                   rig: SimRig | None = None) -> Iterator[SimFrame]:

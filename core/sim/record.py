@@ -15,7 +15,7 @@ from core.sim.render import RenderConfig
 from core.sim.rig import SimRig, default_rig
 from core.sim.sensor import SimFrame
 from core.sim.workpieces import Workpiece
-from core.teach.sources import TRAVEL_SPEED_MM_MIN
+from core.teach.sources import FRAME_RATE_FPS, TRAVEL_SPEED_MM_MIN
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ def ground_truth_document(workpiece: Workpiece, rig: SimRig, frames: list[dict[s
 
 
 def record(workpiece: Workpiece, out: str | Path, frames: int | None = None,
-           speed_mm_min: float = TRAVEL_SPEED_MM_MIN, fps: float = 30.0, seed: int = 0,
+           speed_mm_min: float = TRAVEL_SPEED_MM_MIN, fps: float = FRAME_RATE_FPS, seed: int = 0,
            config: RenderConfig | None = None, overwrite: bool = False,
            progress: Callable[[int, int], None] | None = None) -> RecordSummary:
     """Record ``frames`` frames (default: the whole teaching range) of an open-loop run.

@@ -17,6 +17,7 @@ from core.sim.render import FrameTruth, Light, RenderConfig, Renderer
 from core.sim.rig import SimRig, default_rig
 from core.sim.stage import SimStage
 from core.sim.workpieces import Workpiece
+from core.teach.sources import FRAME_RATE_FPS
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ class SimSensor:
     """
 
     def __init__(self, workpiece: Workpiece, stage: SimStage, rig: SimRig | None = None,
-                 fps: float = 30.0, phase: int = 0, config: RenderConfig | None = None,
+                 fps: float = FRAME_RATE_FPS, phase: int = 0, config: RenderConfig | None = None,
                  seed: int = 0) -> None:
         if fps <= 0:
             raise ValueError("fps must be positive")

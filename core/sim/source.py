@@ -11,7 +11,7 @@ from core.sim.rig import SimRig, default_rig
 from core.sim.sensor import SimFrame, SimSensor
 from core.sim.stage import SimStage
 from core.sim.workpieces import Workpiece
-from core.teach.sources import TRAVEL_SPEED_MM_MIN, Frame
+from core.teach.sources import FRAME_RATE_FPS, TRAVEL_SPEED_MM_MIN, Frame
 
 
 class SimulatedSource:
@@ -27,7 +27,7 @@ class SimulatedSource:
 
     closed_loop = True
 
-    def __init__(self, workpiece: Workpiece, fps: float = 30.0,
+    def __init__(self, workpiece: Workpiece, fps: float = FRAME_RATE_FPS,
                  speed_mm_min: float = TRAVEL_SPEED_MM_MIN, seed: int = 0, realtime: bool = False,
                  rig: SimRig | None = None,
                  start_offset_mm: float = 0.0, lead_in_mm: float = 6.0,

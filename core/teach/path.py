@@ -12,13 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.bounds import bounded
 from core.formats.pathfile import ProcessedPath, RawPoints
 from core.teach import _pathfit
 
 
 @dataclass(frozen=True)
 class PathParams:
-    spacing_mm: float = 1.0  # resampling step along the path
+    spacing_mm: float = bounded(1.0, 0.1, 50.0)  # resampling step along the path
     window_mm: float = 0.8  # half width of the local line fits
     prefer_centred: float = 2.0  # a one-sided fit must be this much better (corners)
     outlier_mm: float = 0.05  # never reject a point closer than this to the local fit

@@ -81,6 +81,9 @@ class LatchingStage(Stage, Protocol):
 #: declared once (the sources, REST, the console and the command line take these)
 TRAVEL_SPEED_MM_MIN = 2300.0
 TRAVEL_SPEED_BOUNDS = Bounds(100.0, 20000.0)
+#: the camera's frame rate (1/s; the paper's 30 fps) and its allowed range
+FRAME_RATE_FPS = 30.0
+FRAME_RATE_BOUNDS = Bounds(1.0, 200.0)
 
 
 class FrameSource(Protocol):

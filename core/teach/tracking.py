@@ -20,18 +20,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.bounds import bounded, check_bounds
+
 
 @dataclass(frozen=True)
 class TrackingParams:
-    kp: float = 100.0  # (mm/min) per mm of error
-    ki: float = 0.01  # (mm/min) per mm·update
+    kp: float = bounded(100.0, 0.0, 10000.0)  # (mm/min) per mm of error
+    ki: float = bounded(0.01, 0.0, 1000.0)  # (mm/min) per mm·update
     speed_limit_mm_min: float = 3000.0  # |v_x| at most this
     integral_limit_mm: float = 50.0  # |Σe| at most this
     feed_forward: bool = True
 
     def __post_init__(self) -> None:
-        if self.kp < 0 or self.ki < 0 or self.speed_limit_mm_min <= 0:
-            raise ValueError("gains must be ≥ 0 and the speed limit positive")
+        check_bounds(self)
+        if self.speed_limit_mm_min <= 0:
+            raise ValueError("speed_limit_mm_min: must be positive")
 
 
 @dataclass

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import cv2
 import httpx
@@ -21,6 +22,8 @@ from tests.backend.conftest import LiveServer, make_settings
 from tests.e2e.test_console_browser import _wait
 
 TIMEOUT_MS = 60_000
+#: the console as the README shows it (written by the test of the taught path below)
+SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "console.png"
 
 
 def _open(browser, url: str, size: tuple[int, int] = (1440, 900)):
@@ -117,14 +120,14 @@ def test_each_browser_has_its_own_panel_and_sees_every_change(browser, tmp_path)
         name_a = a.locator("xpath=//label[normalize-space()='Path name']/following::input[1]")
         name_a.fill("operator A")
         name_a.press("Enter")
-        _wait(lambda: panel_a.name.value == "operator A", 10, "A's name")
+        _wait(lambda: panel_a.paths.name.value == "operator A", 10, "A's name")
         name_b = b.locator("xpath=//label[normalize-space()='Path name']/following::input[1]")
-        assert name_b.input_value() == "seam" and panel_b.name.value == "seam"
+        assert name_b.input_value() == "seam" and panel_b.paths.name.value == "seam"
         a.get_by_role("tab", name="Export").click()
         a.get_by_role("combobox", name="Format", exact=True).click()
         a.get_by_role("option", name="ABB RAPID module (.mod) (abb)", exact=True).click()
-        _wait(lambda: "abb" in panel_a.format.value, 10, "A's format")
-        assert "abb" not in panel_b.format.value
+        _wait(lambda: "abb" in panel_a.export.format.value, 10, "A's format")
+        assert "abb" not in panel_b.export.format.value
 
         # shared: a path saved elsewhere appears in both lists
         _posted("from REST", api)
@@ -170,6 +173,9 @@ def test_the_taught_path_is_visible_at_the_default_view(browser, tmp_path) -> No
         page.get_by_role("button", name="Start teaching", exact=True).wait_for(
             timeout=TIMEOUT_MS)
         shown = _wait(lambda: (n := path_pixels()) > 300 and n, 60, "path pixels")
+        # the README's picture of the console: made here, so it shows today's console
+        page.screenshot(path=str(SCREENSHOT))
+        assert cv2.imread(str(SCREENSHOT)).shape[:2] == (900, 1440)
         page.get_by_role("tab", name="View").click()
         page.get_by_role("checkbox", name="Taught path", exact=True).uncheck()
         _wait(lambda: not console.scene.layers["path"], 10, "the layer switch")
@@ -206,4 +212,26 @@ def test_a_used_name_and_a_delete_ask_first(browser, tmp_path) -> None:
         page.get_by_role("button", name="Delete…", exact=True).click()
         page.get_by_role("button", name="Delete", exact=True).click()
         _wait(lambda: api.get(f"/api/paths/{first}").status_code == 404, 30, "the delete")
+        page.close()
+
+
+def test_every_workpiece_starts_from_the_browser(browser, tmp_path) -> None:
+    """Each of the built-in workpieces the dropdown offers, chosen and started in Chromium,
+    teaches that workpiece (the engine's source names it); stopped over REST."""
+    from core.sim.workpieces import WORKPIECES
+
+    with _console(tmp_path, "flat", preview=False) as (srv, api, console):
+        page = _open(browser, srv.url)
+        start = page.get_by_role("button", name="Start teaching", exact=True)
+        for k, name in enumerate(WORKPIECES, start=1):
+            page.get_by_role("combobox", name="Workpiece", exact=True).click()
+            page.get_by_role("option", name=name, exact=True).click()
+            _wait(lambda n=name: console.panel.teach.workpiece.value == n, 10, "the choice")
+            _wait(lambda: not start.is_disabled(), 60, "Start to be enabled")
+            start.click()
+            st = _wait(lambda k=k: (s := _state(api))["state"] in ("running", "done", "error")
+                       and s["session"] == k and s, 120, f"{name} to run")
+            assert st["state"] != "error" and st["source"] == f"simulated {name}", st
+            api.post("/api/teach/stop")
+            _wait(lambda: _state(api)["state"] in ("done", "error"), 60, f"{name} to stop")
         page.close()
