@@ -41,16 +41,22 @@ def sample_dir() -> Path:
     return SAMPLE
 
 
+#: the seed of the shared runs below: held out (the benches and every tuning used seeds
+#: 0, 1 and 2), so that the guards on them test what the pages claim on data nobody tuned on
+HELD_OUT_SEED = 7
+
+
 @cache
 def open_loop_frames(name: str) -> tuple:
-    """All frames of the default open-loop run over a workpiece (cached per session)."""
+    """All frames of an open-loop run over a workpiece, workpiece and noise of the held-out
+    seed (cached per session)."""
     from core.sim.openloop import open_loop_run
 
-    return tuple(open_loop_run(make_workpiece(name)))
+    return tuple(open_loop_run(make_workpiece(name, seed=HELD_OUT_SEED), seed=HELD_OUT_SEED))
 
 
 @cache
-def closed_loop_run(name: str, seed: int = 0):
+def closed_loop_run(name: str, seed: int = HELD_OUT_SEED):
     """A closed-loop teaching run over a built-in workpiece (cached per session):
     (workpiece, final SessionState, the session)."""
     from core.sim.source import SimulatedSource

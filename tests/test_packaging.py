@@ -221,7 +221,8 @@ def test_the_benches_show_what_the_readme_claims() -> None:
 
 
 def test_the_bench_results_show_what_the_pages_say() -> None:
-    """The claims the pages make in words, against the generated results: the improved
+    """The claims the pages make in words, against the generated results: the accuracy
+    figures are of held-out seeds; the improved
     groove detector is several times faster than the paper's method on every workpiece;
     a sensor process spawned ahead makes a start quicker; /api/health answers within a
     second under the heavy requests; two Dask workers beat one; the calibration
@@ -229,6 +230,9 @@ def test_the_bench_results_show_what_the_pages_say() -> None:
     import json
 
     results = ROOT / "bench" / "results"
+    accuracy = json.loads((results / "accuracy.json").read_text())
+    seeds = {int(s) for s in accuracy["seeds"]}
+    assert len(seeds) >= 3 and not seeds & {0, 1, 2}  # held out: tuned on 0, 1, 2
     vision = json.loads((results / "vision.json").read_text())
     assert len(vision["workpieces"]) >= 3
     assert all(m["paper"] > 3 * m["groove"] for m in vision["workpieces"].values())

@@ -11,7 +11,7 @@ from core.sim.workpieces import make_workpiece
 from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
 from core.vision.groove import detect_groove
 from core.vision.laser import LaserPoints, extract_stripes, triangulate
-from tests.conftest import open_loop_frames
+from tests.conftest import HELD_OUT_SEED, open_loop_frames
 
 CAL = default_rig().calibration()
 
@@ -69,7 +69,7 @@ def test_blank_laser_frame() -> None:
 
 
 def _fused_errors(name: str, params: FusionParams, compensate: bool):
-    wp = make_workpiece(name)
+    wp = make_workpiece(name, seed=HELD_OUT_SEED)
     seam, normals = wp.seam_truth()
     tree = cKDTree(seam)
     frames = open_loop_frames(name)

@@ -86,6 +86,19 @@ def test_corners_stay_sharp_and_outliers_go():
     assert np.nanmedian(path.width) == pytest.approx(0.06)
 
 
+@pytest.mark.parametrize("seed", range(10, 16))
+def test_a_corner_is_never_run_past(seed):
+    """Past a corner the path follows the outgoing line, never the incoming one extended:
+    at every resampled point within 2 mm of a corner, within 0.006 mm of the truth (the
+    fit's own noise; a line extended 0.2 mm past a 25° corner is 0.08 mm off)."""
+    path = process(_raw(np.random.default_rng(seed))[0])
+    apex = _polyline(np.array([30.0, 60.0]))
+    near = np.linalg.norm(path.p[:, None] - apex[None], axis=2).min(axis=1) < 2.0
+    assert near.sum() >= 6
+    assert _distance_to_truth(path.p[near]).max() <= 0.006, \
+        _distance_to_truth(path.p[near]).max()
+
+
 def test_a_plain_average_would_round_the_corners():
     raw, _ = _raw(np.random.default_rng(1))
     sharp = process(raw)

@@ -7,12 +7,12 @@ import pytest
 
 from core.sim.remote import RemoteSimulatedSource
 from core.teach.session import TeachingSession
-from tests.conftest import closed_loop_run
+from tests.conftest import HELD_OUT_SEED, closed_loop_run
 
 
 def test_remote_sensor_gives_the_same_closed_loop_run():
     wp, local, _ = closed_loop_run("corner")
-    src = RemoteSimulatedSource(wp)
+    src = RemoteSimulatedSource(wp, seed=HELD_OUT_SEED)  # (the local run's noise)
     remote = TeachingSession(src).run()
     assert remote.state == "done" and remote.frames == local.frames
     assert np.array_equal(remote.raw_points.p, local.raw_points.p)
