@@ -151,6 +151,9 @@ def test_the_taught_path_is_visible_at_the_default_view(browser, tmp_path) -> No
     layer is switched off: they are the path, not something else of that colour."""
     with _console(tmp_path, "s_curve", preview=False) as (srv, api, console):
         page = _open(browser, srv.url)
+        page.get_by_role("combobox", name="Workpiece", exact=True).click()
+        page.get_by_role("option", name="s_curve", exact=True).click()
+        _wait(lambda: console.panel.teach.workpiece.value == "s_curve", 10, "the choice")
         page.get_by_role("button", name="Start teaching", exact=True).click()
         _wait(lambda: _state(api)["state"] == "done", 120, "the session to end")
         _wait(lambda: console.scene.final, 30, "the final path in the scene")
@@ -174,6 +177,10 @@ def test_the_taught_path_is_visible_at_the_default_view(browser, tmp_path) -> No
             timeout=TIMEOUT_MS)
         shown = _wait(lambda: (n := path_pixels()) > 300 and n, 60, "path pixels")
         # the README's picture of the console: made here, so it shows today's console
+        # (without the browser's notices, e.g. viser's "software WebGL" warning)
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()
+        page.wait_for_timeout(500)  # (the notices fade out)
         page.screenshot(path=str(SCREENSHOT))
         assert cv2.imread(str(SCREENSHOT)).shape[:2] == (900, 1440)
         page.get_by_role("tab", name="View").click()
