@@ -12,7 +12,7 @@ without motion compensation. Writes every figure to ``bench/results/accuracy.jso
 (atomically) and prints the table; ``bench/readme_accuracy.py`` writes the docs'
 accuracy paragraph from that file.
 
-    python bench/accuracy.py [--workpieces flat,saddle] [--seeds 3,4,5] [--jobs 2]
+    python bench/accuracy.py [--workpieces flat,saddle] [--seeds 20,21,22] [--jobs 2]
 """
 
 from __future__ import annotations
@@ -130,8 +130,9 @@ def _job(args: tuple[str, int]) -> tuple[str, int, dict[str, dict[str, float]]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workpieces", default=",".join(WORKPIECES))
-    ap.add_argument("--seeds", default="3,4,5",
-                    help="held out: every parameter was tuned on seeds 0, 1 and 2")
+    ap.add_argument("--seeds", default="20,21,22",
+                    help="held out: the parameters were tuned on seeds 0–2, the chain's "
+                         "joins fixed on frames of seeds 4, 5 and 14, the tests use others")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()

@@ -232,7 +232,7 @@ def test_the_bench_results_show_what_the_pages_say() -> None:
     results = ROOT / "bench" / "results"
     accuracy = json.loads((results / "accuracy.json").read_text())
     seeds = {int(s) for s in accuracy["seeds"]}
-    assert len(seeds) >= 3 and not seeds & {0, 1, 2}  # held out: tuned on 0, 1, 2
+    assert len(seeds) >= 3 and not seeds & {0, 1, 2, 4, 5, 14}  # held out (bench/accuracy.py)
     vision = json.loads((results / "vision.json").read_text())
     assert len(vision["workpieces"]) >= 3
     assert all(m["paper"] > 3 * m["groove"] for m in vision["workpieces"].values())

@@ -11,6 +11,17 @@ import numpy as np
 
 _jit = numba.njit(cache=True, nogil=True)
 
+#: a join's change of direction (slope, px/px) that costs as much as a position misfit of
+#: the whole tolerance (beyond the slack below): a scratch crossing at 15° (0.27) costs 2.1
+TURN_TOLERANCE = 0.1
+#: … above this (slope): what a short tracklet's direction is uncertain by (about 3.5°)
+TURN_SLACK = 0.06
+#: the points a direction is taken over (40 px)
+TURN_POINTS = 10
+#: how many of a tracklet's first points beyond a chain's end may lie off its line (a
+#: tracklet linked along a crossing scratch into the groove: 8 columns, 32 px)
+ENTRY_POINTS = 8
+
 
 @_jit
 def link_tracks(u: np.ndarray, v: np.ndarray, ok: np.ndarray, tol: float, tol_slope: float,
@@ -232,7 +243,10 @@ def _join(t: int, direction: int, e: int, slope: float, v_end: float, start: np.
     """Tracklet ``t`` as the chain's next piece beyond its end point ``e`` (flat index;
     the line ``v_end + slope·du`` through it) in ``direction``: (misfit / tolerance, the
     gap in u px, the piece's first and end offset in t); misfit −1 when it does not fit
-    (off the line, or too short for the gap it jumps)."""
+    (off the line, or too short for the gap it jumps). The piece starts at the first of
+    the tracklet's next ``ENTRY_POINTS`` points that is on the line: a tracklet may run
+    along a crossing scratch into the groove (linked at the crossing), and only its part
+    on the groove continues the chain."""
     end_j = J[e]
     s0 = start[t]
     lo, hi = 0, size[t]
@@ -244,16 +258,31 @@ def _join(t: int, direction: int, e: int, slope: float, v_end: float, start: np.
             hi -= 1
     if hi - lo < 2:
         return -1.0, 0.0, lo, hi
-    near = s0 + lo if direction > 0 else s0 + hi - 1
-    du = U[near] - U[e]
-    gap = abs(du)
-    tol = link_tol + 0.04 * gap + 0.5 * np.sqrt(gap)
-    resid = abs(V[near] - (v_end + slope * du))
-    if resid > tol:
+    gap, tol, resid = 0.0, 1.0, np.inf
+    for _ in range(ENTRY_POINTS):
+        if hi - lo < 2:
+            break
+        near = s0 + lo if direction > 0 else s0 + hi - 1
+        du = U[near] - U[e]
+        gap = abs(du)
+        tol = link_tol + 0.04 * gap + 0.5 * np.sqrt(gap)
+        resid = abs(V[near] - (v_end + slope * du))
+        if resid <= tol:
+            break
+        if direction > 0:  # not on the line yet: enter the tracklet one point later
+            lo += 1
+        else:
+            hi -= 1
+    if resid > tol or hi - lo < 2:
         return -1.0, gap, lo, hi
     if not (gap <= 3 * step or hi - lo >= min(3.0 + gap / (10.0 * step), 8.0)):
         return -1.0, gap, lo, hi
-    return resid / tol, gap, lo, hi
+    # and its direction: a scratch crossing the groove starts on the end line (at the
+    # crossing) but leaves it at its own angle; the groove beyond runs on along the line
+    k = min(hi - lo, TURN_POINTS)
+    a = s0 + lo if direction > 0 else s0 + hi - k
+    turn = max(abs(_line_of(U, V, a, a + k)[0] - slope) - TURN_SLACK, 0.0)
+    return resid / tol + turn / TURN_TOLERANCE, gap, lo, hi
 
 
 @_jit

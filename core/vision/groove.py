@@ -8,7 +8,7 @@ longest run below the threshold; a Hough transform per strip (Δρ = 10 px, Δθ
 maximum cell's points are kept; linear interpolation of the whole curve.
 
 ``GrooveParams()`` (default, improved) — every ``column_step``-th column: up to four dark
-spots on lit metal as candidates (:mod:`core.vision._groove_profile`), each with its profile
+spots on lit metal as candidates (:mod:`core.vision._profile_kernels`), each with its profile
 across the groove judged against the *local* base (the bright bands above and below,
 interpolated linearly, so shading and glare edges do not tilt it): depth, half-darkness
 width, darkness integral (the gap width, whatever the blur), symmetry, the base's
@@ -17,7 +17,9 @@ width (texture beside it does not pull it). Narrow candidates are linked into tr
 (each joins the track that predicts it best); chains are grown from the strongest
 tracklets across gaps (tack welds, crossing scratches) by the chain end's line, and the
 strongest chain, each join's misfit costing strength, is the groove: where a scratch
-crosses, the straight continuation wins. Per point a confidence (width and integral
+crosses, the straight continuation wins (a join's misfit is its offset from the chain's
+end line and its change of direction; a tracklet enters a chain where it is on that
+line). Per point a confidence (width and integral
 against the neighbours, symmetry, contrast, light balance); a column below
 ``min_confidence`` or off the curve through its neighbours is *bridged* (flagged, a
 quadratic through the measurements either side), never a biased measurement. The
@@ -142,7 +144,7 @@ def detect_groove(image: np.ndarray, params: GrooveParams | None = None) -> Groo
 @dataclass(frozen=True)
 class _Candidates:
     """Per sampled column (n) × slot (k): the profile figures of
-    :mod:`core.vision._groove_profile`."""
+    :mod:`core.vision._profile_kernels`."""
 
     centre: np.ndarray
     depth: np.ndarray
@@ -179,7 +181,7 @@ class _Tracks:
 
 
 def _tracks(tid: np.ndarray, depth: np.ndarray) -> _Tracks:
-    """The tracklets of :func:`core.vision._groove_profile.link_tracks` with ≥ 2 points."""
+    """The tracklets of :func:`core.vision._chain_kernels.link_tracks` with ≥ 2 points."""
     jj, qq = np.nonzero(tid >= 0)
     ids = tid[jj, qq]
     order = np.lexsort((jj, ids))
@@ -206,7 +208,7 @@ def _endline_fit(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[
 def _chain(tracks: _Tracks, u: np.ndarray, v: np.ndarray, depth: np.ndarray,
            p: GrooveParams) -> tuple[np.ndarray, np.ndarray]:
     """The groove: chains grown from the strongest tracklets (compiled,
-    :func:`core.vision._groove_profile.grow_chain`): at each end, the tracklet beyond it that
+    :func:`core.vision._chain_kernels.grow_chain`): at each end, the tracklet beyond it that
     continues the chain's end line best (tolerance growing with the gap, for curves),
     about as dark as the seed, and long enough across a long gap not to be a speck.
     Where a scratch crosses, both the groove and the scratch continue beyond the

@@ -233,3 +233,33 @@ def test_on_a_held_out_seed_the_improved_detector_meets_targets_the_paper_misses
     assert abs(bias) <= 0.03, bias
     if name == "ends":
         assert len(ends) >= 8
+
+
+#: frames where a scratch crossing the groove at 15–20° took it over (found on seeds
+#: held out from the tuning): a tracklet linked along the scratch into the groove at the
+#: crossing, a scratch arm chosen at a join because its first point lies on the groove's
+#: line at the crossing although it leaves it at its own angle
+CROSSINGS = {4: (6, 10, 12, 74), 5: (24,), 14: (34,)}
+
+
+@pytest.mark.parametrize("seed", sorted(CROSSINGS))
+def test_a_crossing_scratch_never_takes_the_groove(seed):
+    """On those frames every measured point is within 1.5 px of the true seam (the
+    chain entered the scratch and left the groove for 40–150 px before)."""
+    from core.sim.openloop import open_loop_run
+    from core.sim.workpieces import make_workpiece
+
+    wanted = CROSSINGS[seed]
+    frames = open_loop_run(make_workpiece("scratched", seed=seed), frames=max(wanted) + 1,
+                           seed=seed)
+    checked = 0
+    for f in frames:
+        if f.index not in wanted:
+            continue
+        assert f.light == "led"
+        d = detect_groove(f.image)
+        assert d.valid, d.reason
+        err = polyline_distance(d.pixels, f.truth.seam_px)[~d.interpolated]
+        assert err.max() <= 1.5, (f.index, err.max())
+        checked += 1
+    assert checked == len(wanted)
