@@ -55,7 +55,8 @@ def test_poses_without_board_or_stripes_are_skipped_and_named(calset):
 def test_wrong_board_is_reported(calset):
     _, poses = read_laser_set(calset / "laser" / "laser.json")
     with pytest.raises(CalibrationError, match="0 usable.*no 7×5 chessboard"):
-        calibrate_laser_planes(poses[:3], Chessboard(7, 5, 1.0), default_rig().camera)
+        # (one pose: a board that is not there is searched for exhaustively, ~10 s an image)
+        calibrate_laser_planes(poses[:1], Chessboard(7, 5, 1.0), default_rig().camera)
 
 
 def test_plane_fit_rejects_outliers():
