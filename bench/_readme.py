@@ -48,10 +48,6 @@ def save(name: str, doc: dict) -> Path:
     return out
 
 
-def load(name: str) -> dict:
-    return json.loads((RESULTS / f"{name}.json").read_text())
-
-
 def publish(name: str, doc: dict, body: str, indent: str = "") -> None:
     """The results saved as ``bench/results/NAME.json`` and the block ``<!-- NAME:begin
     -->`` … written from them (``_`` in NAME written ``-`` in the markers)."""

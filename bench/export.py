@@ -18,12 +18,10 @@ Writes ``bench/results/export.json`` and the docs' table from it.
 
 from __future__ import annotations
 
-import json
 import time
-from pathlib import Path
 
 import numpy as np
-from _readme import write_block
+from _readme import publish
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -32,7 +30,6 @@ from core.export.poses import torch_frames
 from core.sim.workpieces import WORKPIECES, make_workpiece
 
 TRAVEL_DEG = 10.0
-RESULTS = Path(__file__).parent / "results" / "export.json"
 BEGIN, END = "<!-- export:begin -->", "<!-- export:end -->"
 HEADER = (f"{'seam':14s} {'pts':>5s} | {'baseline: targets':>17s} {'pos mm':>8s} "
           f"{'ori °':>7s} {'ms':>6s} | {'planned: targets':>16s} {'pos mm':>8s} {'ori °':>7s} "
@@ -189,9 +186,7 @@ def main() -> None:
                                  "ori_deg": float(em[1]), "ms": tm * 1e3}})
         print(line(rows[-1]), flush=True)
     doc = {"rows": rows}
-    RESULTS.parent.mkdir(exist_ok=True)
-    RESULTS.write_text(json.dumps(doc, indent=1) + "\n")
-    write_block(BEGIN, END, table(doc))
+    publish("export", doc, table(doc))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ the frame rates, their ratios to the session alone, and writes
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing
 import statistics
 import tempfile
@@ -22,13 +21,12 @@ from pathlib import Path
 
 import httpx
 import numpy as np
-from _readme import write_block
+from _readme import publish
 from _server import serve, session
 
 import backend.api.paths
 from backend.settings import Settings
 
-RESULTS = Path(__file__).parent / "results" / "heavy_session.json"
 BEGIN, END = "<!-- heavy-session:begin -->", "<!-- heavy-session:end -->"
 
 
@@ -41,10 +39,6 @@ def paragraph(doc: dict) -> str:
             f"({doc['ratio_in_server']:.0%}) with the comparisons computed in the server's "
             f"process as before (median of {doc['runs']} runs each, "
             "`bench/heavy_session.py`, `bench/results/heavy_session.json`).")
-
-
-def write_readme(doc: dict) -> None:
-    write_block(BEGIN, END, paragraph(doc), indent="  ")  # (in a list item)
 
 
 def _wavy(n: int, dx: float = 0.0) -> dict:
@@ -120,9 +114,7 @@ def main() -> None:
            "median_fps": med, "ratio_apart": med["apart"] / med["alone"],
            "ratio_in_server": med["in the server"] / med["alone"],
            "responses": {k: {str(c): n for c, n in v.items()} for k, v in codes.items()}}
-    RESULTS.parent.mkdir(exist_ok=True)
-    RESULTS.write_text(json.dumps(doc, indent=1) + "\n")
-    write_readme(doc)
+    publish("heavy_session", doc, paragraph(doc), indent="  ")  # (in a list item)
 
 
 if __name__ == "__main__":

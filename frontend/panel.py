@@ -205,9 +205,6 @@ class Panel:
     def show_layer(self, key: str, visible: bool) -> None:
         self.view.show_layer(key, visible)
 
-    def show_cell(self, current: Any) -> None:
-        self.cell.show(current)
-
     def set_text(self, handle: Any, key: str, content: str, urgent: bool = False) -> None:
         """Set a markdown's content when it changed (nothing sent otherwise); ``urgent``
         (not live: the end, idle) skips the rate limit (:data:`MIN_INTERVAL_S`: the

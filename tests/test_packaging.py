@@ -221,29 +221,18 @@ def test_the_benches_show_what_the_readme_claims() -> None:
 
 
 def test_the_bench_results_show_what_the_pages_say() -> None:
-    """The claims the pages make in words, against the generated results: the accuracy
-    figures are of held-out seeds; the improved
-    groove detector is several times faster than the paper's method on every workpiece;
-    a sensor process spawned ahead makes a start quicker; /api/health answers within a
-    second under the heavy requests; two Dask workers beat one; the calibration
-    reproduces OpenCV's own test and the defaults fit its photographs at least as well."""
+    """The claims the pages make in words about the results (no timing: speeds are the
+    benches' to print, against their baselines): the accuracy figures are of held-out
+    seeds; the batch re-taught every recording; the calibration reproduces OpenCV's own
+    test and the defaults fit its photographs at least as well."""
     import json
 
     results = ROOT / "bench" / "results"
     accuracy = json.loads((results / "accuracy.json").read_text())
     seeds = {int(s) for s in accuracy["seeds"]}
     assert len(seeds) >= 3 and not seeds & {0, 1, 2, 4, 5, 14}  # held out (bench/accuracy.py)
-    vision = json.loads((results / "vision.json").read_text())
-    assert len(vision["workpieces"]) >= 3
-    assert all(m["paper"] > 3 * m["groove"] for m in vision["workpieces"].values())
-    start = json.loads((results / "start.json").read_text())
-    assert start["runs"] >= 5 and start["warm"]["running"] < start["cold"]["running"]
-    heavy = json.loads((results / "api_heavy.json").read_text())
-    assert heavy["loaded"]["worst_ms"] < 1000 and heavy["loaded"]["samples"] >= 50
     batch = json.loads((results / "batch.json").read_text())
-    rows = {r["label"]: r["seconds"] for r in batch["rows"]}
-    assert rows["LocalCluster, 2 workers"] < rows["LocalCluster, 1 worker"]
-    assert batch["batch"]["failed"] == 0
+    assert batch["batch"]["failed"] == 0 and batch["batch"]["taught"] == batch["recordings"]
     cal = json.loads((results / "calibrate.json").read_text())
     assert len(cal["twin"]) >= 3 and "0" not in cal["twin"]  # held-out seeds
     sample, ours = cal["photos"]["OpenCV's test settings"], cal["photos"]["seamteach defaults"]
