@@ -83,7 +83,9 @@ def test_one_heavy_request_per_client_and_killed_when_it_leaves(tmp_path, monkey
         t.join()
         assert first.get("left")
         deadline = time.monotonic() + 10
-        while _heavy_children() and time.monotonic() < deadline:
+        # (the child ends first; the request's slot is released when its handler returns)
+        while (_heavy_children() or srv.app.state.heavy.running) and \
+                time.monotonic() < deadline:
             time.sleep(0.05)
         assert not _heavy_children(), "still computing after the client left"
         assert srv.app.state.heavy.running == 0
