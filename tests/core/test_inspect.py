@@ -114,3 +114,64 @@ def test_bad_specifications_name_the_field():
         inspect_seam(np.arange(3.0), spec=iso5817_misalignment(1.0), gap_mm=np.zeros(3))
     with pytest.raises(SpecError, match="values for"):
         inspect_seam(np.arange(3.0), spec=iso5817_misalignment(1.0), step_mm=np.zeros(2))
+
+
+def _straight_path(s, width, step, confidence=None):
+    from core.formats.pathfile import ProcessedPath
+    m = len(s)
+    p = np.c_[s, np.zeros(m), np.zeros(m)]
+    return ProcessedPath(p, np.tile([1.0, 0, 0], (m, 1)), np.tile([0, 0, 1.0], (m, 1)),
+                         np.asarray(width, float), np.zeros(m), np.arange(m),
+                         np.ones(m, bool),
+                         np.ones(m) if confidence is None else np.asarray(confidence),
+                         np.asarray(step, float))
+
+
+def test_a_path_is_judged_along_its_length_and_against_a_reference():
+    """A straight 100 mm path 0.4 mm beside its reference from 40 mm on (0 before): the
+    offset fails there against a 0.3 mm focal radius, gap and step pass; the arc length
+    is the path's own."""
+    from core.inspect import inspect_path
+    s = np.linspace(0.0, 100.0, 201)
+    path = _straight_path(s, np.full(201, 0.02), np.full(201, 0.01))
+    ref = np.c_[s, np.where(s >= 40.0, -0.4, 0.0), np.zeros(201)]
+    # the reference polyline: a jog at 40 mm, so the points on 40..40.5 see the jog
+    spec = laser_butt_window(1.0, spot_diameter_mm=0.6)
+    res = inspect_path(path, spec=spec, reference=ref)
+    assert res.straightness is not None and res.straightness.max_mm == pytest.approx(0.4)
+    (w,) = res.verdict.stretches
+    assert w.quantity == "offset" and w.to_mm == 100.0 and 39.5 <= w.from_mm <= 40.5
+    assert w.limit_mm == pytest.approx(0.3) and w.worst_mm == pytest.approx(0.4)
+    no_ref = inspect_path(path, spec=spec)
+    assert no_ref.verdict.go and no_ref.verdict.unjudged == ("offset",)
+    unmeasured = inspect_path(_straight_path(s, np.full(201, np.nan), np.full(201, 0.01)),
+                              spec=spec, reference=ref)
+    assert "gap" in unmeasured.verdict.unjudged
+
+
+def test_the_individuals_chart_by_hand():
+    from core.inspect import individuals_chart
+    c = individuals_chart([1.0, 3.0, 2.0, 4.0], usl_mm=6.0)
+    mr = 5.0 / 3.0  # |3-1|, |2-3|, |4-2|
+    assert c.mean == 2.5 and c.mr_mean == pytest.approx(mr)
+    assert c.ucl == pytest.approx(2.5 + 3 / 1.128 * mr) and c.mr_ucl == pytest.approx(3.267 * mr)
+    assert c.cpk == pytest.approx((6.0 - 2.5) / (3 * mr / 1.128))
+    assert not c.out_of_control.any()
+    one = individuals_chart([0.05], usl_mm=0.1)
+    assert one.cpk is None and "one part" in one.reason
+    flat = individuals_chart([0.05, 0.05, 0.05], usl_mm=0.1)
+    assert flat.cpk is None and "no spread" in flat.reason
+
+
+def test_cpk_estimates_the_process_it_samples():
+    """500 parts of a normal process (μ 0.03, σ 0.005 mm) against USL 0.05 mm: the true
+    Cpk is (0.05 − 0.03)/(3·0.005) = 1.333; the chart's estimate within 8 %, and a shifted
+    part is flagged out of control."""
+    from core.inspect import individuals_chart
+    rng = np.random.default_rng(7)
+    x = rng.normal(0.03, 0.005, 500)
+    c = individuals_chart(x, usl_mm=0.05)
+    assert c.sigma_within == pytest.approx(0.005, rel=0.08)
+    assert c.cpk == pytest.approx(0.02 / 0.015, rel=0.08)
+    x[250] = 0.03 + 6 * 0.005
+    assert individuals_chart(x, usl_mm=0.05).out_of_control[250]
