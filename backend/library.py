@@ -77,9 +77,11 @@ def row(db: Session, path_id: int) -> TaughtPathRow:
 
 
 def save(db: Session, service: TeachingService, name: str, notes: str = "",
-         document: dict[str, Any] | None = None, replace: bool = False) -> TaughtPathRow:
+         document: dict[str, Any] | None = None, replace: bool = False,
+         seam: str | None = None) -> TaughtPathRow:
     """Save ``document``, or the current session's path when None, under a name no other
-    path has; with ``replace`` a path of that name takes the new document (same id)."""
+    path has; with ``replace`` a path of that name takes the new document (same id).
+    ``seam``: the seam it is a part of (default: its name)."""
     name = name.strip()
     if not 1 <= len(name) <= 200:
         raise Invalid("name: 1 to 200 characters")
@@ -94,7 +96,8 @@ def save(db: Session, service: TeachingService, name: str, notes: str = "",
         if not document.get("points"):
             raise Conflict("the current session has no points yet")
     try:
-        return repository.save(db, name, notes, document, replace=existing)
+        return repository.save(db, name, notes, document, replace=existing,
+                               seam=None if seam is None else seam.strip())
     except FormatError as exc:
         raise Invalid(str(exc)) from None
     except IntegrityError:  # the same name saved meanwhile by another client

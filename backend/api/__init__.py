@@ -5,9 +5,20 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from backend.api import calibration, camera, cell, live, paths, recordings, system, teach
+from backend.api import (
+    calibration,
+    camera,
+    cell,
+    inspection,
+    live,
+    paths,
+    recordings,
+    system,
+    teach,
+)
 
 #: every route of the API, in the order of the documentation
 ROUTERS: tuple[APIRouter, ...] = (teach.router, paths.router, paths.formats_router,
+                                  inspection.router, inspection.specs_router,
                                   cell.router, cell.robots_router, camera.router, live.router,
                                   calibration.router, recordings.router, system.router)

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import threading
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from typing import Annotated, Any, TypeVar
 
 from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
@@ -14,10 +13,10 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 from sqlalchemy.orm import Session, sessionmaker
 
-from backend import errors, library
+from backend import library
+from backend.api._http import http_errors as _http_errors
 from backend.db import repository
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep, authorized
-from backend.errors import NotFound
 from backend.heavy import loads, quiet_gc
 from backend.offload import OFFLOAD_POINTS, Busy, Cancelled, HeavyLimits, run_apart
 from backend.schemas import (
@@ -49,21 +48,6 @@ def _row(db, path_id: PathId):
         return library.row(db, path_id)
 
 
-@contextmanager
-def _http_errors() -> Iterator[None]:
-    """The operations' exceptions as HTTP errors."""
-    try:
-        yield
-    except NotFound as exc:
-        raise HTTPException(404, str(exc)) from None
-    except errors.Conflict as exc:
-        raise HTTPException(409, str(exc)) from None
-    except errors.Invalid as exc:
-        raise HTTPException(422, str(exc)) from None
-    except errors.Unavailable as exc:
-        raise HTTPException(503, str(exc)) from None
-
-
 @router.post("", response_model=PathSummary, status_code=201, dependencies=[Auth],
              openapi_extra={"requestBody": {"required": True, "content": {
                  "application/json": {"schema": SavePath.model_json_schema(
@@ -91,7 +75,8 @@ def _save(sessions: sessionmaker, service: TeachingService, raw: bytes) -> PathS
                                          ) from None
         with sessions() as db, _http_errors():
             return PathSummary.of(library.save(db, service, body.name, body.notes,
-                                            body.document, replace=body.replace))
+                                               body.document, replace=body.replace,
+                                               seam=body.seam))
 
 
 @router.get("", response_model=PathPage)
@@ -122,6 +107,8 @@ def patch_path(path_id: PathId, body: PatchPath, db: DbDep) -> PathSummary:
             library.rename(db, row, body.name)
     if body.notes is not None:
         row.notes = body.notes
+    if body.seam is not None:
+        row.seam = body.seam.strip()
     db.commit()
     return PathSummary.of(row)
 

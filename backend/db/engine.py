@@ -22,6 +22,7 @@ from sqlalchemy import (
     Integer,
     String,
     Text,
+    UniqueConstraint,
     create_engine,
     event,
 )
@@ -57,6 +58,10 @@ class TaughtPathRow(Base):
     statistics: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     points: Mapped[int] = mapped_column(Integer, default=0)
     length_mm: Mapped[float] = mapped_column(Float, default=0.0)
+    #: paths of one seam (parts of a series) share it: charted together (SPC)
+    seam: Mapped[str] = mapped_column(String(200), index=True, default="", server_default="")
+    #: the joint specification (a version's id) this part is judged by; None: none chosen
+    spec_id: Mapped[int | None] = mapped_column(Integer, nullable=True, default=None)
     exports: Mapped[list[ExportRow]] = relationship(back_populates="path",
                                                     cascade="all, delete-orphan",
                                                     passive_deletes=True)
@@ -84,6 +89,21 @@ class CellSetupRow(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)  # the version
     created: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=_now)
     setup: Mapped[dict[str, Any]] = mapped_column(JSON)
+
+
+class JointSpecRow(Base):
+    """One version of a joint specification (``backend.schemas.JointSpecModel`` as
+    JSON): an edit stores the next version under the same name, older ones stay (reports
+    name the version they were judged by)."""
+
+    __tablename__ = "joint_specs"
+    __table_args__ = (UniqueConstraint("name", "version", name="uq_joint_specs_name_version"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), index=True)
+    version: Mapped[int] = mapped_column(Integer)
+    created: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=_now)
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON)
 
 
 def make_engine(url: str) -> Engine:

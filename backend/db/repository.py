@@ -10,15 +10,16 @@ from sqlalchemy import delete as sql_delete
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, defer
 
-from backend.db.engine import CellSetupRow, ExportRow, TaughtPathRow
+from backend.db.engine import CellSetupRow, ExportRow, JointSpecRow, TaughtPathRow
 from core.formats.pathfile import path_from_document
 
 
 def save(db: Session, name: str, notes: str, document: dict[str, Any],
-         replace: TaughtPathRow | None = None) -> TaughtPathRow:
+         replace: TaughtPathRow | None = None, seam: str | None = None) -> TaughtPathRow:
     """Validate ``document`` (FormatError names the field) and store it in one
     transaction: a crash mid-write leaves no partial row. With ``replace``, that row takes
-    the new document (same id, its export history kept) instead of a new row. A name
+    the new document (same id, its export history kept) instead of a new row. ``seam``:
+    the seam it is a part of (default: the name; a replaced row keeps its own). A name
     already used raises IntegrityError (the column is unique)."""
     path = path_from_document(document, "document")
     stats = document.get("statistics") if isinstance(document.get("statistics"), dict) else {}
@@ -30,6 +31,8 @@ def save(db: Session, name: str, notes: str, document: dict[str, Any],
               if isinstance(document.get("calibration"), dict) else None,
               "document": document, "statistics": stats, "points": len(path.p),
               "length_mm": length}
+    if seam is not None or replace is None:
+        fields["seam"] = seam if seam is not None else name
     try:
         if replace is None:
             row = TaughtPathRow(**fields)
@@ -98,3 +101,43 @@ def save_cell(db: Session, setup: dict[str, Any]) -> CellSetupRow:
     db.add(row)
     db.commit()
     return row
+
+
+def save_spec(db: Session, name: str, spec: dict[str, Any]) -> JointSpecRow:
+    """The next version of the specification ``name`` (1 for a new name), one
+    transaction; a concurrent save of the same version raises IntegrityError."""
+    last = db.scalar(select(func.max(JointSpecRow.version)).where(JointSpecRow.name == name))
+    row = JointSpecRow(name=name, version=int(last or 0) + 1, spec=spec)
+    db.add(row)
+    try:
+        db.commit()
+    except Exception:
+        db.rollback()
+        raise
+    return row
+
+
+def get_spec(db: Session, spec_id: int) -> JointSpecRow | None:
+    return db.get(JointSpecRow, spec_id)
+
+
+def latest_specs(db: Session) -> list[JointSpecRow]:
+    """The newest version of every specification, by name."""
+    newest = select(JointSpecRow.name, func.max(JointSpecRow.version).label("v")) \
+        .group_by(JointSpecRow.name).subquery()
+    return list(db.scalars(select(JointSpecRow).join(
+        newest, (JointSpecRow.name == newest.c.name) & (JointSpecRow.version == newest.c.v))
+        .order_by(JointSpecRow.name)).all())
+
+
+def spec_versions(db: Session, name: str) -> list[JointSpecRow]:
+    return list(db.scalars(select(JointSpecRow).where(JointSpecRow.name == name)
+                           .order_by(JointSpecRow.version.desc())).all())
+
+
+def parts_of_seam(db: Session, seam: str, limit: int) -> list[TaughtPathRow]:
+    """The newest ``limit`` paths of ``seam``, oldest first (documents loaded)."""
+    rows = db.scalars(select(TaughtPathRow).where(TaughtPathRow.seam == seam)
+                      .order_by(TaughtPathRow.created.desc(), TaughtPathRow.id.desc())
+                      .limit(limit)).all()
+    return list(reversed(rows))

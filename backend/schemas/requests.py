@@ -124,6 +124,9 @@ class SavePath(BaseModel):
     notes: StoredStr = Field("", max_length=10000)
     document: PathDocument | None = Field(
         None, description="a seamteach-path/1 document; omitted: the current session's path")
+    seam: StoredStr | None = Field(None, min_length=1, max_length=200, pattern=r"\S",
+                                   description="the seam this part is one of: parts of "
+                                   "a seam are charted together (default: the name)")
     replace: bool = Field(False, description="a path of this name exists: give it this "
                           "document (same id, export history kept); without it a name "
                           "already used is refused (409, with a free name proposed)")
@@ -132,6 +135,8 @@ class SavePath(BaseModel):
 class PatchPath(BaseModel):
     name: StoredStr | None = Field(None, min_length=1, max_length=200, pattern=r"\S")
     notes: StoredStr | None = Field(None, max_length=10000)
+    seam: StoredStr | None = Field(None, min_length=1, max_length=200, pattern=r"\S",
+                                   description="the seam this part is one of (SPC)")
 
 
 class CompareRequest(BaseModel):

@@ -92,13 +92,16 @@ class PathSummary(BaseModel):
     points: int
     length_mm: float
     statistics: dict[str, Any]
+    seam: str = Field("", description="the seam this part is one of (SPC)")
+    spec_id: int | None = Field(None, description="the joint specification chosen for it")
 
     @classmethod
     def of(cls, row: Any) -> PathSummary:
         """The summary of a stored path (a database row)."""
         return cls(id=row.id, name=row.name, notes=row.notes, created=row.created,
                    source=row.source, points=row.points, length_mm=round(row.length_mm, 3),
-                   statistics=row.statistics or {})
+                   statistics=row.statistics or {}, seam=row.seam or "",
+                   spec_id=row.spec_id)
 
 
 class PathDetail(PathSummary):

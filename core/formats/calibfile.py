@@ -6,6 +6,7 @@ then rename), so a good calibration is never replaced by a half-written one.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -195,3 +196,15 @@ def save_calibration(calibration: Calibration, path: str | Path) -> Path:
     path = Path(path)
     atomic_write_text(path, json.dumps(calibration.to_dict(), indent=1) + "\n")
     return path
+
+
+def calibration_fingerprint(doc: Mapping[str, Any] | None) -> str:
+    """A calibration document's identity for traceability: its own ``version`` or ``id``
+    key where it has one, with the first 12 hex digits of the SHA-256 of its canonical
+    JSON (sorted keys, no spaces); "none" without a calibration."""
+    if not doc:
+        return "none"
+    digest = hashlib.sha256(json.dumps(doc, sort_keys=True, separators=(",", ":"),
+                                       default=str).encode()).hexdigest()[:12]
+    own = next((str(doc[k]) for k in ("version", "id") if doc.get(k) not in (None, "")), "")
+    return f"{own[:60]} (sha256:{digest})" if own else f"sha256:{digest}"

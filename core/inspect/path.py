@@ -20,11 +20,12 @@ from core.teach.compare import Comparison, compare_paths
 @dataclass(frozen=True)
 class PathInspection:
     """``verdict`` of the path (its ``s_mm`` M: arc length from the first point, mm),
-    ``p_work`` M×3 (workpiece frame, mm), and ``straightness`` — the comparison with the
-    reference (None without one)."""
+    ``p_work`` M×3 (workpiece frame, mm), ``confidence`` M (the groove's, 0..1), and
+    ``straightness`` — the comparison with the reference (None without one)."""
 
     verdict: SeamVerdict
     p_work: NDArray[np.float64]
+    confidence: NDArray[np.float64]
     straightness: Comparison | None
 
 
@@ -58,4 +59,4 @@ def inspect_path(path: ProcessedPath, *, spec: JointSpec,
         step_mm=step if np.isfinite(step).any() else None, offset_mm=offset,
         confidence=conf, sigma=sigma, min_confidence=min_confidence, risk=risk,
         min_coverage_pct=min_coverage_pct)
-    return PathInspection(verdict, p, straight)
+    return PathInspection(verdict, p, conf, straight)
