@@ -57,7 +57,7 @@ def presets(options: Annotated[InlineSpec, Query()]) -> list[JointSpecModel]:
     out = []
     try:
         for kw in ({"preset": "iso5817", "level": lv} for lv in ("B", "C", "D")):
-            out.append(InlineSpec(thickness_mm=t, **kw).inline_spec())  # type: ignore[arg-type]
+            out.append(InlineSpec(thickness_mm=t, **kw).inline_spec())
         out.append(InlineSpec(preset="laser", thickness_mm=t,
                               spot_diameter_mm=options.spot_diameter_mm or 0.6,
                               gap_fraction_of_spot=options.gap_fraction_of_spot,

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import os
+from collections.abc import Sequence
 from functools import lru_cache
 from xml.sax.saxutils import escape
 
@@ -105,7 +106,7 @@ def pdf_report(report: InspectionReport) -> bytes:
     def p(text: object, style: ParagraphStyle = body) -> Paragraph:
         return Paragraph(escape(str(text)), style)
 
-    def table(rows: list[list[object]], widths: list[float]) -> Table:
+    def table(rows: Sequence[Sequence[object]], widths: list[float]) -> Table:
         tb = Table([[c if isinstance(c, Paragraph) else p(c, small) for c in r] for r in rows],
                    colWidths=[w * mm for w in widths], repeatRows=1)
         tb.setStyle(TableStyle([("GRID", (0, 0), (-1, -1), 0.3, colors.grey),

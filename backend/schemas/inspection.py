@@ -260,7 +260,7 @@ class InspectionReport(BaseModel):
                                                       for q in QUANTITIES if q in by_q},
             sigma_mm={q: by_q[q].sigma_mm for q in QUANTITIES if q in by_q}, risk=risk,
             min_confidence=min_confidence, coverage_pct=v.coverage_pct,
-            stretches=[Stretch(quantity=w.quantity, from_mm=w.from_mm,  # type: ignore[arg-type]
+            stretches=[Stretch(quantity=w.quantity, from_mm=w.from_mm,
                                to_mm=w.to_mm, worst_mm=w.worst_mm, limit_mm=w.limit_mm)
                        for w in v.stretches],
             stats={q: None if s is None else Stats(min_mm=s[0], median_mm=s[1], p95_mm=s[2],
@@ -273,7 +273,7 @@ class InspectionReport(BaseModel):
             points=InspectionPoints(
                 s_mm=[round(float(x), 4) for x in v.s_mm],
                 p_work=[[round(float(c), 4) for c in p] for p in result.p_work],
-                state=[STATES[k] for k in v.state],  # type: ignore[misc]
+                state=[STATES[k] for k in v.state],
                 confidence=conf, gap_mm=col("gap"), step_mm=col("step"),
                 offset_mm=col("offset"),
                 p_exceed={qv.quantity: [None if x != x else round(float(x), 5)
@@ -301,7 +301,7 @@ class Chart(BaseModel):
     @classmethod
     def of(cls, quantity: str, statistic: str, c: ControlChart) -> Chart:
         r = round
-        return cls(quantity=quantity, statistic=statistic,  # type: ignore[arg-type]
+        return cls(quantity=quantity, statistic=statistic,
                    values_mm=[r(float(x), 5) for x in c.values],
                    moving_range_mm=[r(float(x), 5) for x in c.moving_range],
                    mean_mm=r(c.mean, 6), ucl_mm=r(c.ucl, 6), lcl_mm=r(c.lcl, 6),

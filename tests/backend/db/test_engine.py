@@ -35,9 +35,9 @@ def test_migrations_create_the_schema(tmp_path):
     migrate(engine)
     migrate(engine)  # idempotent
     names = set(inspect(engine).get_table_names())
-    assert {"taught_paths", "exports", "cell_setups", "alembic_version"} <= names
+    assert {"taught_paths", "exports", "cell_setups", "joint_specs", "alembic_version"} <= names
     with engine.connect() as c:
-        assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0003"
+        assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0004"
         if _postgres(url):
             assert c.execute(text("SELECT version()")).scalar().startswith("PostgreSQL")
         else:
@@ -63,8 +63,10 @@ def _database_at(tmp_path, revision: str):
 
 def test_a_version_1_database_upgrades_keeping_its_paths(tmp_path):
     engine = _database_at(tmp_path, "0001")
-    with session_factory(engine)() as db:
-        repository.save(db, "old", "", _doc())
+    with engine.begin() as conn:  # as version 1 wrote it (today's model has more columns)
+        conn.execute(text("INSERT INTO taught_paths (name, notes, created, source, document, "
+                          "statistics, points, length_mm) VALUES ('old', '', '2026-01-01', "
+                          "'', '{}', '{}', 5, 4.0)"))
     migrate(engine)
     with session_factory(engine)() as db:
         assert [r.name for r in repository.page(db, 0, 10)[0]] == ["old"]
@@ -89,6 +91,25 @@ def test_upgrading_to_unique_names_keeps_every_duplicate(tmp_path):
         with pytest.raises(IntegrityError):  # the database itself refuses a duplicate
             repository.save(db, "seam", "", _doc())
         assert repository.page(db, 0, 10)[1] == 3
+
+
+def test_upgrading_to_seams_names_each_old_path_its_own_seam(tmp_path):
+    engine = _database_at(tmp_path, "0003")
+    with engine.begin() as conn:
+        conn.execute(text("INSERT INTO taught_paths (name, notes, created, source, document, "
+                          "statistics, points, length_mm) VALUES ('door 2', '', '2026-01-01', "
+                          "'', '{}', '{}', 5, 4.0)"))
+    migrate(engine)
+    with session_factory(engine)() as db:
+        (row,) = repository.page(db, 0, 10)[0]
+        assert row.seam == "door 2" and row.spec_id is None
+        assert repository.save(db, "door 3", "", _doc(), seam="door 2").seam == "door 2"
+        assert [r.name for r in repository.parts_of_seam(db, "door 2", 10)] == ["door 2",
+                                                                               "door 3"]
+        a = repository.save_spec(db, "s", {"x": 1})
+        b = repository.save_spec(db, "s", {"x": 2})
+        assert (a.version, b.version) == (1, 2)
+        assert [r.id for r in repository.latest_specs(db)] == [b.id]
 
 
 def test_deleting_a_path_deletes_its_export_history(tmp_path):
