@@ -16,6 +16,9 @@ from typing import Any
 
 from core.archive.results import ResultsFolder, prepare_worker, reteach_into
 from core.archive.reteach import find_recordings, settings_key
+from core.errors import FormatError
+from core.formats.pathfile import load_path
+from core.inspect import JointSpec, SpecError, inspect_path
 
 #: a worker process's allocator, set before it starts (glibc reads it once): glibc's own
 #: adaptive behaviour kept. Dask's nanny sets a 64 kB trim threshold, which turns off glibc's
@@ -61,13 +64,31 @@ def dask_problem() -> str | None:
     return None
 
 
+def judge_rows(results: ResultsFolder, rows: list[dict[str, Any]], spec: JointSpec) -> None:
+    """Each taught row's verdict against ``spec`` from its path file (in place): go /
+    no-go, the stretches out of window as 'quantity from–to mm' and the reason."""
+    for row in rows:
+        if row.get("status") != "ok":
+            continue
+        try:
+            path = load_path(results.path_file(str(row["recording"]))).processed()
+            v = inspect_path(path, spec=spec).verdict
+        except (FormatError, OSError, SpecError) as exc:
+            row.update(verdict="", out_of_window="", verdict_reason=f"not judged: {exc}")
+            continue
+        row.update(verdict="go" if v.go else "no-go", verdict_reason=v.reason,
+                   out_of_window="; ".join(f"{w.quantity} {w.from_mm:g}–{w.to_mm:g} mm"
+                                           for w in v.stretches))
+
+
 def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = None,
               scheduler: str | None = None, workers: int | None = None,
-              connect_timeout_s: float = 30.0,
+              connect_timeout_s: float = 30.0, spec: JointSpec | None = None,
               on_start: Callable[[BatchRun, int], None] | None = None,
               on_row: Callable[[dict[str, Any], BatchRun], None] | None = None) -> BatchRun:
     """Re-teach every recording under ``archive`` into ``out`` (see the module).
-    ``on_start(run, todo)`` once the cluster is up; ``on_row(row, run)`` per finished task."""
+    ``on_start(run, todo)`` once the cluster is up; ``on_row(row, run)`` per finished task.
+    With ``spec`` the summary carries each recording's verdict against it."""
     problem = dask_problem()
     if problem is not None:
         raise RuntimeError(problem)
@@ -126,5 +147,7 @@ def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = No
         on_start(run, 0)
     run.seconds = time.perf_counter() - t0
     run.rows = results.rows()
+    if spec is not None:
+        judge_rows(results, run.rows, spec)
     results.write_summary(run.rows, overrides)
     return run

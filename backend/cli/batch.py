@@ -52,11 +52,25 @@ def replay(
                                                    "reach --scheduler.")] = 30.0,
     settings: Annotated[list[str] | None, typer.Option(
         "--set", help="A teaching setting, e.g. groove.window=6 (repeatable).")] = None,
+    spec: Annotated[Path | None, typer.Option(
+        help="A joint specification (JSON as POST /api/specs): the summary gets each "
+        "recording's verdict, worst gap and worst step.", exists=True,
+        dir_okay=False)] = None,
 ) -> None:
     """Re-teach every recording under ARCHIVE; paths, summary.json and summary.csv in OUT."""
     from backend.batch import BatchRun, dask_problem, run_batch
 
     overrides = _overrides(settings or [])
+    judged = None
+    if spec is not None:
+        from pydantic import ValidationError
+
+        from backend.schemas import first_error
+        from backend.schemas.inspection import JointSpecModel
+        try:
+            judged = JointSpecModel.model_validate_json(spec.read_bytes()).to_core()
+        except ValidationError as exc:
+            raise typer.BadParameter(f"--spec: {first_error(exc)}") from None
     problem = dask_problem()
     if problem is not None:
         console.print(f"[red]error:[/] {problem}")
@@ -89,7 +103,7 @@ def replay(
     try:
         run = run_batch(archive, out, overrides=overrides, scheduler=scheduler,
                         workers=workers, connect_timeout_s=connect_timeout,
-                        on_start=started, on_row=finished)
+                        on_start=started, on_row=finished, spec=judged)
     except OSError as exc:  # no scheduler there, or the results folder cannot be written
         console.print(f"[red]error:[/] {escape(str(exc))}")
         raise typer.Exit(1) from None
@@ -100,6 +114,10 @@ def replay(
                   + (f" ({run.frames / run.seconds:.0f} frames/s)" if run.seconds > 0 and
                      run.frames else "")
                   + f"; summary in {out / 'summary.csv'}")
+    if judged is not None:
+        verdicts = [r.get("verdict") for r in run.rows]
+        console.print(f"against {escape(judged.name)}: {verdicts.count('go')} go, "
+                      f"{verdicts.count('no-go')} no-go")
 
 
 @app.command()

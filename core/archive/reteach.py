@@ -27,7 +27,8 @@ from core.version import package_version
 
 #: the summary's columns, in order (``docs``: README, *Archive re-evaluation*)
 COLUMNS = ("recording", "status", "reason", "frames", "dropped", "length_mm", "points",
-           "gap_min_mm", "gap_median_mm", "gap_max_mm", "bridged_stretches", "rms_mm",
+           "gap_min_mm", "gap_median_mm", "gap_max_mm", "step_median_mm", "step_max_mm",
+           "bridged_stretches", "verdict", "out_of_window", "verdict_reason", "rms_mm",
            "worst_mm", "normal_rms_deg", "seconds", "key")
 
 
@@ -141,6 +142,11 @@ def reteach(archive: Path, relative: str, overrides: Mapping[str, str]) -> Retea
         row.update(gap_min_mm=round(float(width.min()), 5),
                    gap_median_mm=round(float(np.median(width)), 5),
                    gap_max_mm=round(float(width.max()), 5))
+    step = np.abs(path.step[np.isfinite(path.step)]) if len(path.step) == len(path) \
+        else np.zeros(0)
+    if step.size:
+        row.update(step_median_mm=round(float(np.median(step)), 5),
+                   step_max_mm=round(float(step.max()), 5))
     if gt is not None and len(gt.get("seam", ())) >= 2:
         seam = np.asarray(gt["seam"], float)
         dist = polyline_distance(path.p, seam)

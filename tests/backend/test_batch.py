@@ -92,6 +92,29 @@ def test_an_archive_is_retaught_scored_and_resumed(archive, tmp_path) -> None:
     assert [x for x in again if x["status"] == "ok"] == \
         [x for x in doc["rows"] if x["status"] == "ok"]
     assert len(again) == 4
+    # judged against a specification: the twin's gap is 0.06 mm everywhere, so a 0.05 mm
+    # limit fails every recording from its start and a 0.1 mm one nowhere; the tack welds
+    # bridge the gap (not measured), so these short seams stay under 95 % coverage
+    for limit, stretches in ((0.05, True), (0.1, False)):
+        spec = tmp_path / "spec.json"
+        spec.write_text(json.dumps({"name": "g", "thickness_mm": 1.0,
+                                    "limits": {"gap": {"constant_mm": limit}}}))
+        r = runner.invoke(app, ["batch", "replay", str(archive), "--out", str(out),
+                                "--spec", str(spec)])
+        assert r.exit_code == 0, r.output
+        judged = {x["recording"]: x for x in _summary(out)["rows"]}
+        for rel in ("cell-a/flat-1", "cell-a/s-2", "cell-b/flat-3"):
+            row = judged[rel]
+            assert row["verdict"] == "no-go", row
+            assert row["gap_max_mm"] == pytest.approx(0.06, abs=0.01)
+            assert row["out_of_window"].startswith("gap 0–") == stretches, row
+            if not stretches:
+                p = load_path(out / "paths" / f"{rel}.json").processed()
+                seen = np.isfinite(p.width) & (p.confidence >= 0.5)
+                assert f"only {100 * seen.mean():.1f} % of the seam measured" in \
+                    row["verdict_reason"]
+        assert judged["cell-b/broken"]["verdict"] is None
+        assert "0 go, 3 no-go" in r.output
 
 
 def test_settings_make_another_run_and_the_regression_report_is_worst_first(
