@@ -151,3 +151,27 @@ class ConsoleActions(Protocol):
         """Store a new version of the cell setup (errors name the field)."""
 
     def compare(self, reference: int, other: int) -> Comparison: ...
+
+    # -- joint inspection ---------------------------------------------------------------
+    def specs(self) -> Sequence[Any]:
+        """The stored joint specifications, newest version of each (``GET /api/specs``:
+        ``id``, ``name``, ``version``, ``spec``)."""
+        ...
+
+    def save_spec(self, spec: Mapping[str, Any], new: bool) -> Any:
+        """Store ``spec`` (``POST /api/specs``'s body) as a new specification (``new``) or
+        as the next version of the one of its name; errors name the field."""
+        ...
+
+    def choose_spec(self, path_id: int, spec_id: int | None) -> None:
+        """Judge this part by the stored version ``spec_id`` by default."""
+
+    def inspect(self, path_id: int | None, request: Mapping[str, Any]) -> Any:
+        """The inspection report (``GET /api/paths/{id}/inspection``'s model) of a saved
+        path, or of the current session's path (``path_id`` None); ``request``: its query
+        options (errors name the field)."""
+        ...
+
+    def report(self, path_id: int, request: Mapping[str, Any], fmt: str) -> Download:
+        """The report file (pdf, html, csv) of a saved path."""
+        ...

@@ -135,6 +135,7 @@ class Console:
                           self.scene, self.lock, self, admitted=self.admitted)
             self.panels[getattr(client, "client_id", id(client))] = panel
             panel.show_paths(self.actions.paths())
+            panel.inspection.show_specs()
             self._show_panel(panel, *self.actions.session())
         return panel
 
@@ -157,11 +158,14 @@ class Console:
             for panel in list(self.panels.values()):
                 panel.show_layer(layer, visible)
 
-    def view(self, client: Any, preset: str) -> None:
-        """Move one browser's camera to a view preset (:func:`frontend.scene.camera_view`)."""
+    def view(self, client: Any, preset: str,
+             bounds: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """Move one browser's camera to a view preset (:func:`frontend.scene.camera_view`)
+        of the work, or of ``bounds`` (a box in the world frame, mm)."""
         camera = client.camera
-        with self.lock:
-            bounds = self.scene.work_bounds()
+        if bounds is None:
+            with self.lock:
+                bounds = self.scene.work_bounds()
         vfov = float(camera.fov)
         aspect = float(camera.image_width) / max(float(camera.image_height), 1.0)
         hfov = 2.0 * np.arctan(np.tan(0.5 * vfov) * aspect)
@@ -352,6 +356,8 @@ class Console:
             points, length = self.scene.live.points, self.scene.live.length_mm
         # the end at once; live and the idle sensor's images at the panel's rates
         finished = st is not None and st.finished
+        if st is not None and st.state == "done" and st.path is not None:
+            note = f"  \n{panel.inspection.session_verdict(generation)}" + note
         panel.set_text(panel.teach.status, "status", status_markdown(st, points, length, gap, note),
                        finished)
         panel.set_image(panel.led, "led", self.images["led"], finished and not preview)

@@ -30,6 +30,7 @@ from frontend.plots import tracking_plot
 from frontend.scene import SceneView, legend_html
 from frontend.tabs.cell import CellTab
 from frontend.tabs.export import ExportTab
+from frontend.tabs.inspect import InspectTab
 from frontend.tabs.paths import PathsTab
 from frontend.tabs.robot import RobotTab
 from frontend.tabs.teach import TeachTab
@@ -61,8 +62,8 @@ class PanelHost(Protocol):
     def layer_changed(self, layer: str, visible: bool) -> None:
         """A scene layer switched here: the shared scene and every panel follow."""
 
-    def view(self, client: Any, preset: str) -> None:
-        """Move this client's camera to a view preset."""
+    def view(self, client: Any, preset: str, bounds: Any = None) -> None:
+        """Move this client's camera to a view preset (of ``bounds``: a world box, mm)."""
 
 
 class Panel:
@@ -110,6 +111,8 @@ class Panel:
             self.export = ExportTab(self)
         with tabs.add_tab("Robot", icon=viser.Icon.ROBOT):
             self.robot = RobotTab(self)
+        with tabs.add_tab("Inspect", icon=viser.Icon.RULER_MEASURE):
+            self.inspection = InspectTab(self)
         with tabs.add_tab("View", icon=viser.Icon.EYE):
             self.view = ViewTab(self)
         with tabs.add_tab("Cell", icon=viser.Icon.ROBOT):
@@ -206,6 +209,7 @@ class Panel:
         self.paths.show_paths(paths)
         self.export.enable(bool(paths))
         self.robot.enable(bool(paths))
+        self.inspection.enable(bool(paths))
 
     def show_layer(self, key: str, visible: bool) -> None:
         self.view.show_layer(key, visible)

@@ -45,7 +45,11 @@ SURFACE_DROP_MM = 0.3
 #: the scene's layers the operator can switch (key → title), all shown at first
 LAYERS = {"path": "Taught path", "normals": "Normals", "cloud": "Surface cloud",
           "laser": "Laser points", "surface": "True surface", "seam": "True seam",
-          "saved": "Saved paths", "targets": "Program targets", "robot": "Robot"}
+          "saved": "Saved paths", "targets": "Program targets", "robot": "Robot",
+          "verdict": "Inspection verdict"}
+#: the inspection's verdict per point: pass, fail, not measured (bridged or unsure)
+VERDICT_COLOURS = {"pass": (40, 170, 70), "fail": (220, 40, 40),
+                   "not measured": (150, 150, 150)}
 #: the program check's trace of the TCP: where the robot can run it, where it is flagged
 ARM_OK, ARM_FLAGGED, ARM_COLOUR = (40, 170, 70), (220, 40, 40), (110, 70, 210)
 
@@ -172,6 +176,7 @@ class SceneView:
         self.cloud_handles: dict[int, viser.PointCloudHandle] = {}
         self.saved: dict[int, viser.LineSegmentsHandle] = {}
         self.torch_frames: viser.BatchedAxesHandle | None = None
+        self.verdict: viser.LineSegmentsHandle | None = None
         #: the program check's arm: its polylines along the motion (N×K×3, mm, workpiece
         #: frame), the handles, and the meshes (viser's URDF) with their joint angles
         self.arm: NDArray[np.float64] | None = None
@@ -357,6 +362,31 @@ class SceneView:
         handle = self.saved.pop(path_id, None)
         if handle is not None:
             handle.remove()
+
+    # -- the inspection's verdict ------------------------------------------------------
+    def show_verdict(self, p_work_mm: NDArray[np.float64], state: list[str]) -> None:
+        """The inspected path (M×3, workpiece frame, mm) coloured by each point's verdict
+        (M states of :data:`VERDICT_COLOURS`; a segment takes its first point's)."""
+        self.hide_verdict()
+        p = np.asarray(p_work_mm, float).reshape(-1, 3)
+        if len(p) < 2:
+            return
+        rgb = np.array([VERDICT_COLOURS.get(k, VERDICT_COLOURS["not measured"])
+                        for k in state[:-1]], np.uint8)
+        self.verdict = self.server.scene.add_line_segments(
+            "/workpiece/verdict/path", _segments(p),
+            colors=vertex_colours(np.repeat(rgb[:, None], 2, axis=1)),
+            thickness=PATH_PX + 2.0, thickness_units="screen")
+
+    def hide_verdict(self) -> None:
+        if self.verdict is not None:
+            self.verdict.remove()
+            self.verdict = None
+
+    def in_world(self, p_work_mm: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Workpiece-frame points (…×3, mm) in the world frame (mm)."""
+        return np.asarray(p_work_mm, float) + np.asarray(self.workpiece_frame.position,
+                                                         float) / M
 
     # -- exported torch frames -----------------------------------------------------------
     def show_torch_frames(self, positions_mm: NDArray[np.float64],

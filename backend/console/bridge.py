@@ -7,15 +7,16 @@ session started over REST shows live in the browser."""
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 from pydantic import BaseModel, ValidationError
 from sqlalchemy.orm import sessionmaker
 
-from backend import cameras, datafolder, errors, library
+from backend import cameras, datafolder, errors, inspection, library
 from backend.db import repository
 from backend.errors import Busy, Unavailable
 from backend.idle import IdleSensor
+from backend.reports import ReportFile, render
 from backend.schemas import (
     BaslerSourceSpec,
     CameraList,
@@ -26,6 +27,13 @@ from backend.schemas import (
     PathSummary,
     StartTeaching,
     first_error,
+)
+from backend.schemas.inspection import (
+    InspectionReport,
+    InspectionRequest,
+    JointSpecModel,
+    JointSpecVersion,
+    ReportRequest,
 )
 from backend.settings import Settings
 from backend.teaching.service import TeachingService
@@ -183,6 +191,52 @@ class ConsoleBridge:
     def compare(self, reference: int, other: int) -> Comparison:
         with self.sessions() as db:
             return library.compare(db, reference, other)
+
+
+    # -- joint inspection ---------------------------------------------------------------
+    def specs(self) -> list[JointSpecVersion]:
+        with self.sessions() as db:
+            return inspection.specs(db)
+
+    def save_spec(self, spec: Mapping[str, Any], new: bool) -> JointSpecVersion:
+        model = _valid(JointSpecModel, spec)
+        with self.sessions() as db:
+            return inspection.save_spec(db, model, new=new)
+
+    def choose_spec(self, path_id: int, spec_id: int | None) -> None:
+        with self.sessions() as db:
+            inspection.choose_spec(db, inspection.path_row(db, path_id), spec_id)
+
+    def inspect(self, path_id: int | None, request: Mapping[str, Any]) -> InspectionReport:
+        req = _valid(InspectionRequest, request)
+        with self.sessions() as db:
+            if path_id is not None:
+                return inspection.inspect(db, path_id, req)
+            try:
+                document = self.service.current_document()
+            except errors.NotFound:
+                raise errors.Conflict("no teaching session to inspect") from None
+            spec, spec_id, version = inspection.resolve(db, None, req)
+            return inspection.inspect_document(document, spec, req, name="current session",
+                                               spec_id=spec_id, spec_version=version)
+
+    def report(self, path_id: int, request: Mapping[str, Any], fmt: str) -> ReportFile:
+        req = _valid(ReportRequest, {**request, "format": fmt})
+        with self.sessions() as db:
+            rep = inspection.inspect(db, path_id, req)
+            spc = inspection.spc(db, path_id, req) if req.format == "html" else None
+        return render(rep, req.format, spc)
+
+
+T = TypeVar("T", bound=BaseModel)
+
+
+def _valid(model: type[T], data: Mapping[str, Any]) -> T:
+    """``data`` as ``model`` validates it for REST (errors name the field)."""
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as exc:
+        raise errors.Invalid(first_error(exc)) from None
 
 
 def _request(fmt: str, options: dict[str, Any]) -> ExportRequest:

@@ -73,6 +73,13 @@ def test_rest_session_shows_live_and_panel_saves_exports_compares(app_client) ->
     listed = client.get("/api/paths").json()["items"]
     assert [p["name"] for p in listed] == ["flat before"]
     assert listed[0]["points"] == len(current["points"])
+    # the end-of-teaching summary carries the verdict against the Inspect tab's choice
+    # (ISO 5817 B at 1 mm), as REST judges the saved path
+    verdict = client.get(f"/api/paths/{listed[0]['id']}/inspection", params={
+        "preset": "iso5817", "level": "B", "thickness_mm": 1.0}).json()
+    console.refresh()
+    assert (f"verdict **{verdict['verdict'].upper()}** against ISO 5817 B linear "
+            f"misalignment: {verdict['reason']}") in panel.teach.status.content
     assert panel.paths.saved.value.startswith(f"#{listed[0]['id']} flat before")
     assert not panel.export.download.disabled and panel.paths.compare.disabled  # one path only
     assert panel.paths.save.disabled  # saved: not twice by a second click
