@@ -60,6 +60,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/start.py
 	$(PY) bench/calibrate.py
 	$(PY) bench/robot_check.py
+	$(PY) bench/inspection.py
 	$(PY) bench/render_pages.py
 
 clean:

@@ -21,7 +21,8 @@ BENCHES = {"heavy_session": ("heavy_session", "paragraph", "  "),
            "api_heavy": ("api_heavy", "table", ""), "batch": ("batch", "table", ""),
            "console": ("console", "table", ""), "calibrate": ("calibrate", "table", ""),
            "readme_accuracy": ("accuracy", "paragraph", ""),
-           "robot_check": ("robot_check", "table", "")}
+           "robot_check": ("robot_check", "table", ""),
+           "inspection": ("inspection", "paragraph", "")}
 
 
 def main() -> None:

@@ -194,7 +194,8 @@ def test_every_block_in_the_pages_has_its_bench() -> None:
     marks = {m for p in DOCUMENTS for m in re.findall(r"<!-- ([\w-]+):begin -->",
                                                       p.read_text())}
     assert marks == {"heavy-session", "soak", "export", "vision", "start", "api-heavy",
-                     "batch", "console", "calibrate", "accuracy", "robot-check"}
+                     "batch", "console", "calibrate", "accuracy", "robot-check",
+                     "inspection"}
     assert {results.replace("_", "-") for results, _, _ in GENERATED.values()} == marks
     assert "docs/console.png" in (ROOT / "README.md").read_text()
     assert (ROOT / "docs" / "console.png").is_file()
@@ -246,3 +247,6 @@ def test_the_bench_results_show_what_the_pages_say() -> None:
     assert {r["robot"] for r in check["rows"]} == {"ur5e", "ur10e", "kr16_2", "irb140"}
     assert all(r["targets"] == 1000 and r["flags"] == [] for r in check["rows"])
     assert check["seeds"] and not set(check["seeds"]) & {0}
+    inspection = json.loads((results / "inspection.json").read_text())
+    assert len(inspection["seeds"]) >= 3 and not set(inspection["seeds"]) & {0, 1, 2, 7}
+    assert len(inspection["rows"]) == 2 * len(inspection["seeds"])

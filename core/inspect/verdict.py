@@ -12,8 +12,10 @@ and one is not measured, and passes otherwise.
 Per seam: **go** when no point fails and the coverage (points with every judged quantity
 measured) is at least ``min_coverage``; a quantity the specification limits but the seam
 has no data for is not judged, and the reason says so. The stretches out of window per
-quantity (from–to mm along the seam, their ends halfway to the neighbouring points, the
-worst value and the limit), and min / median / p95 / max of each measured quantity.
+quantity (from–to mm along the seam, each end where the value interpolated linearly
+between the last passing and the first failing point crosses the value at which P(exceed)
+equals the risk — halfway to a neighbour that is not measured —, the worst value and the
+limit), and min / median / p95 / max of each measured quantity.
 
 Arrays: N points in seam order; ``s_mm`` N (along the seam), values N (mm, NaN
 unmeasured), ``confidence`` N (0..1).
@@ -25,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import ndtr
+from scipy.special import ndtr, ndtri
 
 from core.inspect.spec import QUANTITIES, JointSpec, SpecError
 
@@ -95,6 +97,18 @@ def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
+def _edge(s: NDArray, v: NDArray, inside_ok: int, failing: int, threshold: float) -> float:
+    """Where a stretch ends between a passing point and a failing one: where the
+    linearly interpolated value crosses ``threshold`` (the value at which P(exceed)
+    equals the risk); halfway when the other point is not measured."""
+    a, b = float(v[inside_ok]), float(v[failing])
+    sa, sb = float(s[inside_ok]), float(s[failing])
+    if not (np.isfinite(a) and np.isfinite(b)) or b == a:
+        return (sa + sb) / 2
+    f = min(max((threshold - a) / (b - a), 0.0), 1.0)
+    return sa + f * (sb - sa)
+
+
 def inspect_seam(s_mm: NDArray, *, spec: JointSpec, gap_mm: NDArray | None = None,
                  step_mm: NDArray | None = None, offset_mm: NDArray | None = None,
                  confidence: NDArray | None = None, sigma: Uncertainty | None = None,
@@ -136,10 +150,12 @@ def inspect_seam(s_mm: NDArray, *, spec: JointSpec, gap_mm: NDArray | None = Non
                      np.where((states == NOT_MEASURED).any(axis=0), NOT_MEASURED, PASS))
     coverage = 100.0 * float(np.mean((states != NOT_MEASURED).all(axis=0)))
     stretches = []
+    z = float(ndtri(1.0 - risk))
     for qv in quantities:
+        threshold = qv.limit_mm - z * qv.sigma_mm  # where P(exceed) reaches the risk
         for a, b in _runs(qv.state == FAIL):
-            lo = s[a] if a == 0 else (s[a - 1] + s[a]) / 2
-            hi = s[b - 1] if b == n else (s[b - 1] + s[b]) / 2
+            lo = s[a] if a == 0 else _edge(s, qv.value_mm, a - 1, a, threshold)
+            hi = s[b - 1] if b == n else _edge(s, qv.value_mm, b, b - 1, threshold)
             stretches.append(OutOfWindow(qv.quantity, round(float(lo), 3), round(float(hi), 3),
                                          round(float(np.nanmax(qv.value_mm[a:b])), 5),
                                          round(qv.limit_mm, 5)))

@@ -25,6 +25,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "Laser butt-weld window": {"preset": "laser"},
 }
 CUSTOM = "Custom limits"
+#: the stretch list's first entry: choosing a stretch below it moves the view there
+GO_TO = "(choose one to go there)"
 _SCALES: dict[str, Any] = {"x": {"time": False, "auto": True}, "y": {"auto": True}}
 
 
@@ -159,8 +161,8 @@ class InspectTab:
         self.report = rep
         self.verdict.content = title + verdict_markdown(rep)
         labels = tuple(stretch_label(k, w) for k, w in enumerate(rep.stretches))
-        self.stretches.options = labels or (NONE,)
-        set_value(self.stretches, (labels or (NONE,))[0])
+        self.stretches.options = (GO_TO if labels else NONE, *labels)
+        set_value(self.stretches, self.stretches.options[0])
         self.stretches.disabled = not labels
         pts = rep.points
         s = np.asarray(pts.s_mm, float)
@@ -196,7 +198,7 @@ class InspectTab:
     def on_stretch(self, event: viser.GuiEvent) -> None:
         """The view goes to the chosen stretch (from above, its length and a margin)."""
         rep = self.report
-        if rep is None or self.stretches.value == NONE or event.client is None:
+        if rep is None or self.stretches.value in (NONE, GO_TO) or event.client is None:
             return
         k = int(self.stretches.value.split(".", 1)[0]) - 1
         w = rep.stretches[k]

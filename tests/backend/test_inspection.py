@@ -46,10 +46,14 @@ def test_a_path_is_judged_where_its_profiles_say(client):
     rep = r.json()
     assert rep["verdict"] == "no-go" and not rep["go"]
     got = [(w["quantity"], w["from_mm"], w["to_mm"]) for w in rep["stretches"]]
-    # step 0.4 > 0.3 on 20–35 mm (ends halfway to the next 0.5 mm point); the gap from
-    # where its 95 % bound crosses 0.05 to the bridged stretch, and after it to the end
-    assert got[0] == ("step", 19.75, 35.25)
-    assert got[1][0] == "gap" and abs(got[1][1] - _gap_fail_start()) <= 0.5
+    # step 0.4 > 0.3 on 20–35 mm: each end where the value interpolated between the 0.5 mm
+    # points reaches 0.3 − z·σ; the gap from where its 95 % bound crosses 0.05 (on the
+    # linear ramp: exact) to the bridged stretch (halfway), and after it to the end
+    f = (0.3 - Z95 * 0.015) / 0.4
+    assert got[0][0] == "step"
+    assert got[0][1] == pytest.approx(19.5 + 0.5 * f, abs=1e-3)
+    assert got[0][2] == pytest.approx(35.5 - 0.5 * f, abs=1e-3)
+    assert got[1][0] == "gap" and got[1][1] == pytest.approx(_gap_fail_start(), abs=2e-3)
     assert got[1][2] == 79.75 and got[2] == ("gap", 84.25, 100.0)
     pts = rep["points"]
     s = np.array(pts["s_mm"])

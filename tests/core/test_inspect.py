@@ -91,7 +91,12 @@ def test_a_high_low_step_against_iso_5817_b_at_one_millimetre():
     s = np.linspace(0.0, 80.0, 801)
     step = np.where((s >= 20.0) & (s <= 60.0), 0.3, 0.0)
     v = inspect_seam(s, spec=iso5817_misalignment(1.0, "B"), step_mm=step)
-    assert [(w.from_mm, w.to_mm) for w in v.stretches] == [(19.95, 60.05)]
+    # the ends where the value interpolated between the neighbouring points reaches
+    # 0.3 − z·σ (P(exceed) = 5 %): 0.0918 of the 0.1 mm spacing into the jump
+    f = (0.3 - norm.ppf(0.95) * 0.015) / 0.3
+    ((lo, hi),) = [(w.from_mm, w.to_mm) for w in v.stretches]
+    assert lo == pytest.approx(19.9 + 0.1 * f, abs=1e-3)
+    assert hi == pytest.approx(60.1 - 0.1 * f, abs=1e-3)
     assert v.quantities[0].p_exceed[400] == pytest.approx(0.5)
     d = inspect_seam(s, spec=iso5817_misalignment(1.0, "D"), step_mm=step)
     assert d.go and not d.stretches and math.isclose(d.coverage_pct, 100.0)

@@ -292,3 +292,38 @@ def test_the_robot_is_drawn_and_moves_with_the_scrubber(browser, tmp_path) -> No
         assert (moved ^ first).sum() > 200
         assert "/ " in console.panels[next(iter(console.panels))].robot.at.content
         page.close()
+
+
+def test_the_inspection_colours_the_path_and_goes_to_a_stretch(browser, tmp_path) -> None:
+    """Inspect in the browser (ISO 5817 B at 1 mm, the tab's default): the verdict shows,
+    the failed stretch is listed, choosing it brings the camera over it, and the canvas
+    shows the failing points in the verdict's red."""
+    from frontend.scene import VERDICT_COLOURS
+    from tests.backend.inspection_data import seam_document
+
+    with _console(tmp_path, "flat", preview=False) as (srv, api, console):
+        assert api.post("/api/paths", json={"name": "door", "document": seam_document()}
+                        ).status_code == 201
+        console.paths_changed()
+        page = _open(browser, srv.url)
+        page.get_by_role("tab", name="Inspect").click()
+        page.get_by_role("button", name="Inspect the saved path", exact=True).click()
+        page.get_by_text("NO-GO", exact=False).first.wait_for(timeout=TIMEOUT_MS)
+        (client,) = console.server.get_clients().values()
+        before = np.asarray(client.camera.look_at, float)
+        page.get_by_role("combobox", name="Out of window", exact=True).click()
+        page.get_by_role("option", name="1. step 19.8–35.2 mm", exact=False).click()
+        # the camera over the stretch's middle (27.5 mm along the seam, workpiece y)
+        offset = np.asarray(console.scene.workpiece_frame.position, float)
+        _wait(lambda: abs((np.asarray(client.camera.look_at, float) - offset)[1] * 1e3
+                          - 27.5) < 1.0, 30, "the view over the stretch")
+        assert np.linalg.norm(np.asarray(client.camera.look_at, float) - before) > 1e-3
+        red = np.array(VERDICT_COLOURS["fail"], float)
+
+        def red_pixels() -> int:
+            png = np.frombuffer(page.locator("canvas").first.screenshot(), np.uint8)
+            shot = cv2.imdecode(png, cv2.IMREAD_COLOR)[:, :, ::-1].astype(float)
+            return int((np.linalg.norm(shot - red, axis=2) < 45.0).sum())
+
+        _wait(lambda: red_pixels() > 200, 60, "the failing stretch drawn red")
+        page.close()

@@ -37,8 +37,8 @@ def test_the_tab_judges_colours_lists_and_reports(app_client):  # noqa: F811
     rest = client.get(f"/api/paths/{pid}/inspection", params={
         "thickness_mm": 1.0, "gap_max_mm": 0.05, "step_max_mm": 0.3}).json()
     assert "**NO-GO**" in tab.verdict.content and rest["reason"] in tab.verdict.content
-    assert len(tab.stretches.options) == len(rest["stretches"]) == 3
-    assert tab.stretches.options[0].startswith("1. step 19.8–35.2 mm")
+    assert len(tab.stretches.options) - 1 == len(rest["stretches"]) == 3
+    assert tab.stretches.options[1].startswith("1. step 19.8–35.2 mm")
     # the scene: each segment in its first point's verdict colour; the step's points red
     seg_colours = console.scene.verdict.colors[:, 0]
     s = np.arange(0.0, 100.0 + 1e-9, 0.5)
@@ -55,11 +55,11 @@ def test_the_tab_judges_colours_lists_and_reports(app_client):  # noqa: F811
     # choosing a stretch moves this browser's view over it (from above)
     browser.camera = Camera()
     browser.atomic = contextlib.nullcontext
-    tab.stretches.value = tab.stretches.options[0]
+    tab.stretches.value = tab.stretches.options[1]
     assert panel.run(tab.on_stretch, event)
     y_look = browser.camera.look_at[1] * 1000.0
     offset = console.scene.workpiece_frame.position[1] * 1000.0
-    assert abs(y_look - offset - 27.5) < 1.0  # the middle of 19.75–35.25 mm
+    assert abs(y_look - offset - 27.5) < 1.0  # the middle of the stretch (19.8–35.2 mm)
     # reports
     for fmt, button in (("pdf", tab.on_report), ):
         assert panel.run(lambda e: button(e, fmt), event), browser.errors
@@ -78,4 +78,4 @@ def test_the_tab_judges_colours_lists_and_reports(app_client):  # noqa: F811
     assert client.get(f"/api/paths/{pid}").json()["spec_id"] == specs[0]["id"]
     assert panel.run(tab.on_inspect, event), browser.errors
     # version 2 allows 0.09 mm: 0.08 + 1.645 × 0.005 mm stays under it, only the step fails
-    assert [o.split(" ")[1] for o in tab.stretches.options] == ["step"]
+    assert [o.split(" ")[1] for o in tab.stretches.options[1:]] == ["step"]

@@ -30,7 +30,7 @@ def test_a_seam_out_of_window_exits_3_with_its_stretches(tmp_path):
     r = runner.invoke(cli, ["inspect", _path(tmp_path), "--spec", str(spec), "--out", str(out),
                             "--operator", "night shift"])
     assert r.exit_code == 3, r.output
-    assert "NO-GO" in r.output and "step out of window 19.75–35.25 mm" in r.output
+    assert "NO-GO" in r.output and "step out of window 19.84–35.16 mm" in r.output
     rep = json.loads(out.read_text())
     assert rep["verdict"] == "no-go" and rep["traceability"]["operator"] == "night shift"
     assert [w["quantity"] for w in rep["stretches"]] == ["step", "gap", "gap"]
