@@ -61,10 +61,10 @@ def test_the_tab_judges_colours_lists_and_reports(app_client):  # noqa: F811
     offset = console.scene.workpiece_frame.position[1] * 1000.0
     assert abs(y_look - offset - 27.5) < 1.0  # the middle of the stretch (19.8–35.2 mm)
     # reports
-    for fmt, button in (("pdf", tab.on_report), ):
-        assert panel.run(lambda e: button(e, fmt), event), browser.errors
-    assert browser.files[-1][0] == "door-inspection.pdf"
-    assert browser.files[-1][1].startswith(b"%PDF")
+    for fmt, magic in (("pdf", b"%PDF"), ("csv", b"part,seam"), ("html", b"<!doctype")):
+        assert panel.run(lambda e, f=fmt: tab.on_report(e, f), event), browser.errors
+        assert browser.files[-1][0] == f"door-inspection.{fmt}"
+        assert browser.files[-1][1].startswith(magic)
     # the specification stored, a new version, chosen for the part
     tab.spec_name.value = "door gap"
     assert panel.run(tab.on_store, event), browser.errors
