@@ -172,6 +172,11 @@ class ConsoleActions(Protocol):
         options (errors name the field)."""
         ...
 
+    def spc(self, path_id: int, request: Mapping[str, Any]) -> Any:
+        """The SPC of the parts sharing this path's seam (``GET /api/paths/{id}/spc``'s
+        model: ``parts``, ``charts`` with values, limits and Cpk)."""
+        ...
+
     def report(self, path_id: int, request: Mapping[str, Any], fmt: str) -> Download:
         """The report file (pdf, html, csv) of a saved path."""
         ...

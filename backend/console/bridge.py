@@ -34,6 +34,7 @@ from backend.schemas.inspection import (
     JointSpecModel,
     JointSpecVersion,
     ReportRequest,
+    SpcReport,
 )
 from backend.settings import Settings
 from backend.teaching.service import TeachingService
@@ -219,6 +220,11 @@ class ConsoleBridge:
             spec, spec_id, version = inspection.resolve(db, None, req)
             return inspection.inspect_document(document, spec, req, name="current session",
                                                spec_id=spec_id, spec_version=version)
+
+    def spc(self, path_id: int, request: Mapping[str, Any]) -> SpcReport:
+        req = _valid(InspectionRequest, request)
+        with self.sessions() as db:
+            return inspection.spc(db, path_id, req)
 
     def report(self, path_id: int, request: Mapping[str, Any], fmt: str) -> ReportFile:
         req = _valid(ReportRequest, {**request, "format": fmt})

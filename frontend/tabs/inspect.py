@@ -83,6 +83,21 @@ class InspectTab:
              {"label": "step (mm)", "stroke": "#c8641e", "width": 2},
              {"label": "step limit", "stroke": "#c8641e", "dash": (6.0, 4.0), "width": 1}),
             title="Gap and step along the seam", scales=_SCALES, aspect=2.0, visible=False)
+        with gui.add_folder("Across parts (SPC)", expand_by_default=False):
+            self.spc_button = gui.add_button("Chart the seam's parts", icon=viser.Icon.CHART_DOTS,
+                                             disabled=True,
+                                             hint="the saved paths sharing its seam name")
+            self.spc_button.on_click(guard(self.on_spc))
+            self.spc_text = gui.add_markdown("")
+            self.spc_plot = gui.add_uplot(
+                (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)),
+                ({"label": "part"}, {"label": "median gap (mm)", "stroke": "#2f5fa8",
+                                     "width": 2},
+                 {"label": "UCL", "stroke": "#888888", "dash": (4.0, 4.0), "width": 1},
+                 {"label": "LCL", "stroke": "#888888", "dash": (4.0, 4.0), "width": 1},
+                 {"label": "limit", "stroke": "#d62f2f", "dash": (6.0, 4.0), "width": 1}),
+                title="I chart of the gap across parts", scales=_SCALES, aspect=2.0,
+                visible=False)
         with gui.add_folder("Report", expand_by_default=False):
             self.operator = gui.add_text("Operator text", "")
             self.pdf = gui.add_button("PDF report", icon=viser.Icon.FILE_DOWNLOAD,
@@ -117,7 +132,8 @@ class InspectTab:
             set_value(self.spec, previous)
 
     def enable(self, have_paths: bool) -> None:
-        for button in (self.inspect, self.pdf, self.html, self.csv, self.choose):
+        for button in (self.inspect, self.pdf, self.html, self.csv, self.choose,
+                       self.spc_button):
             button.disabled = not have_paths
         paths = self.panel.paths.paths
         previous = self.reference.value
@@ -210,6 +226,31 @@ class InspectTab:
         margin = 3.0  # mm around the stretch
         self.panel.host.view(event.client, "top", (world.min(axis=0) - margin,
                                                    world.max(axis=0) + margin))
+
+    def on_spc(self, _: viser.GuiEvent) -> None:
+        """The I-MR figures and Cpk of gap and step across the seam's parts; the gap's I
+        chart plotted."""
+        chosen = self.panel.paths.selected()
+        req = self.request()
+        req.pop("reference", None)
+        spc = self.panel.actions.spc(chosen.id, req)
+        lines = [f"**seam {spc.seam}**: {len(spc.parts)} parts, "
+                 f"{sum(p.verdict == 'go' for p in spc.parts)} go"]
+        for c in spc.charts:
+            cpk = "—" if c.cpk is None else f"{c.cpk:.2f}"
+            out = sum(c.out_of_control)
+            lines.append(f"{c.quantity} ({c.statistic} per part): mean {c.mean_mm:.4f} mm, "
+                         f"UCL {c.ucl_mm:.4f}, MR̄ {c.mr_mean_mm:.4f}, Cpk {cpk} "
+                         f"({c.reason}){f', {out} out of control' if out else ''}")
+        self.spc_text.content = "  \n".join(lines)
+        gap = next((c for c in spc.charts if c.quantity == "gap"), None)
+        if gap is not None:
+            k = np.arange(1.0, len(gap.values_mm) + 1.0)
+            usl = np.nan if gap.usl_mm is None else gap.usl_mm
+            self.spc_plot.data = (k, np.asarray(gap.values_mm, float),
+                                  np.full(len(k), gap.ucl_mm), np.full(len(k), gap.lcl_mm),
+                                  np.full(len(k), usl))
+        self.spc_plot.visible = gap is not None
 
     def on_report(self, event: viser.GuiEvent, fmt: str) -> None:
         chosen = self.panel.paths.selected()

@@ -51,6 +51,21 @@ def _state(api) -> dict:
     return api.get("/api/status").json()
 
 
+def _colour_mask(page, rgb, tolerance: float = 40.0) -> np.ndarray:
+    """The scene canvas's pixels within ``tolerance`` of the colour ``rgb`` (H×W bool)."""
+    png = np.frombuffer(page.locator("canvas").first.screenshot(), np.uint8)
+    shot = cv2.imdecode(png, cv2.IMREAD_COLOR)[:, :, ::-1].astype(float)
+    return np.linalg.norm(shot - np.asarray(rgb, float), axis=2) < tolerance
+
+
+def _open_with_path(browser, srv, api, console, name: str, document: dict):
+    """A saved path posted over REST, then the console opened on it."""
+    assert api.post("/api/paths", json={"name": name, "document": document}
+                    ).status_code == 201
+    console.paths_changed()
+    return _open(browser, srv.url)
+
+
 def _posted(name: str, api, headers=None) -> int:
     doc = {"format": "seamteach-path/1", "points": [
         {"p": [0.0, float(y), 0.0], "n": [0.0, 0.0, 1.0]} for y in range(20)]}
@@ -256,10 +271,7 @@ def test_the_robot_is_drawn_and_moves_with_the_scrubber(browser, tmp_path) -> No
             "work_object": {"pose": {"position_mm": [-150.0, -450.0, 0.0]}},
             "tool": {"tcp": {"position_mm": [0.0, 0.0, 150.0]}}, "robot": {"model": "ur10e"}})
         assert r.status_code == 200, r.text
-        assert api.post("/api/paths", json={"name": "robot", "document": line_seam()}
-                        ).status_code == 201
-        console.paths_changed()
-        page = _open(browser, srv.url)
+        page = _open_with_path(browser, srv, api, console, "robot", line_seam())
         page.get_by_role("tab", name="Export").click()
         page.get_by_role("combobox", name="Format", exact=True).click()
         page.get_by_role("option", name="(urscript)", exact=False).click()
@@ -274,12 +286,9 @@ def test_the_robot_is_drawn_and_moves_with_the_scrubber(browser, tmp_path) -> No
         for client in console.server.get_clients().values():
             client.camera.position = tuple(base + np.array([1.2, -2.2, 1.0]))
             client.camera.look_at = tuple(base + np.array([0.0, 0.0, 0.3]))
-        colour = np.array(ARM_COLOUR, float)
 
         def arm_pixels() -> np.ndarray:
-            png = np.frombuffer(page.locator("canvas").first.screenshot(), np.uint8)
-            shot = cv2.imdecode(png, cv2.IMREAD_COLOR)[:, :, ::-1].astype(float)
-            return np.linalg.norm(shot - colour, axis=2) < 40.0
+            return _colour_mask(page, ARM_COLOUR)
 
         first = _wait(lambda: (m := arm_pixels()).sum() > 200 and (m,), 60,
                       "the arm's pixels")[0]
@@ -302,10 +311,7 @@ def test_the_inspection_colours_the_path_and_goes_to_a_stretch(browser, tmp_path
     from tests.backend.inspection_data import seam_document
 
     with _console(tmp_path, "flat", preview=False) as (srv, api, console):
-        assert api.post("/api/paths", json={"name": "door", "document": seam_document()}
-                        ).status_code == 201
-        console.paths_changed()
-        page = _open(browser, srv.url)
+        page = _open_with_path(browser, srv, api, console, "door", seam_document())
         page.get_by_role("tab", name="Inspect").click()
         page.get_by_role("button", name="Inspect the saved path", exact=True).click()
         page.get_by_text("NO-GO", exact=False).first.wait_for(timeout=TIMEOUT_MS)
@@ -318,12 +324,6 @@ def test_the_inspection_colours_the_path_and_goes_to_a_stretch(browser, tmp_path
         _wait(lambda: abs((np.asarray(client.camera.look_at, float) - offset)[1] * 1e3
                           - 27.5) < 1.0, 30, "the view over the stretch")
         assert np.linalg.norm(np.asarray(client.camera.look_at, float) - before) > 1e-3
-        red = np.array(VERDICT_COLOURS["fail"], float)
-
-        def red_pixels() -> int:
-            png = np.frombuffer(page.locator("canvas").first.screenshot(), np.uint8)
-            shot = cv2.imdecode(png, cv2.IMREAD_COLOR)[:, :, ::-1].astype(float)
-            return int((np.linalg.norm(shot - red, axis=2) < 45.0).sum())
-
-        _wait(lambda: red_pixels() > 200, 60, "the failing stretch drawn red")
+        _wait(lambda: _colour_mask(page, VERDICT_COLOURS["fail"], 45.0).sum() > 200, 60,
+              "the failing stretch drawn red")
         page.close()

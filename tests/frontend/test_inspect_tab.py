@@ -79,3 +79,33 @@ def test_the_tab_judges_colours_lists_and_reports(app_client):  # noqa: F811
     assert panel.run(tab.on_inspect, event), browser.errors
     # version 2 allows 0.09 mm: 0.08 + 1.645 × 0.005 mm stays under it, only the step fails
     assert [o.split(" ")[1] for o in tab.stretches.options[1:]] == ["step"]
+
+
+def test_the_tab_charts_the_parts_of_a_seam(app_client):  # noqa: F811
+    """Four parts of one seam, their gaps offset by known amounts: the tab's I chart
+    plots each part's median gap (computed here from the profile) and shows the Cpk REST
+    gives."""
+    client, console = app_client
+    (panel, browser) = open_test_panel(console)
+    offsets = [0.0, 0.003, -0.001, 0.004]
+    for k, o in enumerate(offsets):
+        r = client.post("/api/paths", json={"name": f"door {k}", "seam": "door",
+                                            "document": seam_document(bridged=None,
+                                                                      gap_offset_mm=o)})
+        assert r.status_code == 201
+    console.paths_every = 1
+    console.refresh()
+    tab, event = panel.inspection, FakeEvent(client=browser)
+    tab.spec.value = CUSTOM
+    tab.thickness.value, tab.gap_max.value, tab.step_max.value = 1.0, 0.05, 0.3
+    assert panel.run(tab.on_spc, event), browser.errors
+    s = np.arange(0.0, 100.0 + 1e-9, 0.5)
+    k, values, ucl, _lcl, usl = tab.spc_plot.data
+    assert np.allclose(values, [np.median(closing_gap(s) + o) for o in offsets], atol=1e-5)
+    assert np.all(usl == 0.05) and tab.spc_plot.visible
+    pid = client.get("/api/paths").json()["items"][0]["id"]
+    rest = client.get(f"/api/paths/{pid}/spc", params={
+        "thickness_mm": 1.0, "gap_max_mm": 0.05, "step_max_mm": 0.3}).json()
+    gap = next(c for c in rest["charts"] if c["quantity"] == "gap")
+    assert np.all(ucl == gap["ucl_mm"]) and f"Cpk {gap['cpk']:.2f}" in tab.spc_text.content
+    assert "**seam door**: 4 parts" in tab.spc_text.content
