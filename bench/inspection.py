@@ -111,10 +111,12 @@ def paragraph(doc: dict) -> str:
     def of(case: str, key: str) -> np.ndarray:
         return np.array([r[key] for r in rows if r["case"] == case and key in r], float)
 
-    gap_rms = float(np.sqrt(np.mean(of("closing gap", "gap_rms_mm") ** 2)))
-    gap_worst = float(of("closing gap", "gap_worst_mm").max())
-    raw_gap = float(np.sqrt(np.mean(of("closing gap", "raw_gap_rms_mm") ** 2)))
-    hl_gap = float(np.sqrt(np.mean(of("high-low", "gap_rms_mm") ** 2)))
+    both = np.concatenate([of(c, "gap_rms_mm") for c in CASES])
+    gap_rms = float(np.sqrt(np.mean(both**2)))
+    gap_worst = max(float(of(c, "gap_worst_mm").max()) for c in CASES)
+    raw_gap = float(np.sqrt(np.mean(np.concatenate([of(c, "raw_gap_rms_mm")
+                                                    for c in CASES]) ** 2)))
+    per_case = {c: float(np.sqrt(np.mean(of(c, "gap_rms_mm") ** 2))) for c in CASES}
     step_rms = float(np.sqrt(np.mean(of("high-low", "step_rms_mm") ** 2)))
     raw_step = float(np.sqrt(np.mean(of("high-low", "raw_step_rms_mm") ** 2)))
     false_med = float(np.median(of("closing gap", "false_step_median_mm")))
@@ -124,10 +126,11 @@ def paragraph(doc: dict) -> str:
     seeds = ", ".join(str(s) for s in doc["seeds"])
     return (
         f"On held-out seeds {seeds} of the twin (closed-loop teaching, default settings), "
-        f"the taught path's gap width on the closing gap (0.08 → 0.01 mm) is within "
-        f"{gap_rms:.4f} mm RMS of the truth where measured (worst {gap_worst:.4f} mm; the "
-        f"raw per-frame widths {raw_gap:.4f} mm RMS) — across a 0.3 mm high-low step it "
-        f"reads {hl_gap:.4f} mm RMS off (the raised plate's edge widens the dark gap); the "
+        f"the taught path's gap width is within {gap_rms:.4f} mm RMS of the truth where "
+        f"measured (worst {gap_worst:.4f} mm; the raw per-frame widths {raw_gap:.4f} mm "
+        f"RMS) — {per_case['closing gap']:.4f} mm on the closing gap (0.08 → 0.01 mm), "
+        f"{per_case['high-low']:.4f} mm across the high-low step, each end of the width "
+        f"taken on its own plate —; the "
         f"high-low step of 0.3 mm is measured within {step_rms:.4f} mm RMS (raw "
         f"{raw_step:.4f} mm); on the level closing-gap joint the false step is "
         f"{false_med:.4f} mm median, {false_p95:.4f} mm at the worst seed's p95. The "

@@ -335,7 +335,10 @@ def _seam_points(groove: GrooveDetection, cam: CameraModel, pick: NDArray[np.int
     X, normals, pick, wsum, step, rms = X[out], normals[out], pick[out], wsum[out], \
         step[out], rms[out]
     ends0, ends1 = ends[0][good][out], ends[1][good][out]
-    widths = _gap_widths(groove.width_px[pick], ends0, ends1, X, normals)
+    # each end of the gap's width on its own plate wherever both plates were measured
+    widths = _gap_widths(groove.width_px[pick], ends0, ends1, X, normals,
+                         np.where(np.isfinite(step), step, 0.0))
+    step = np.abs(step)
     px = groove.pixels
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
     conf = groove.confidence[pick] if len(groove.confidence) == len(px) else np.where(
@@ -371,8 +374,9 @@ def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: ND
     replaces the joint fit (point between the two planes, normal their mean); where
     only one side has, that plate's plane moved by half the frame's step toward the
     other. ``P``/``x``/``signed`` sorted by x. Returns (points on the seam's plane,
-    normals, good, step mm (≥ 0; NaN without support on both sides), residual variance,
-    mask of the pixels placed by this rule)."""
+    normals, good, the signed step mm (the plate beside the groove's larger image y less
+    the other, along their mean normal; NaN without support on both sides), residual
+    variance, mask of the pixels placed by this rule)."""
     half = max(p.min_points // 2, 6)
     fits, sides = [], []
     for side in (signed < 0, signed > 0):
@@ -404,7 +408,7 @@ def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: ND
         nm = na + nb
         nm /= np.linalg.norm(nm, axis=1, keepdims=True)
         signed_step = np.where(both, np.einsum("ij,ij->i", nm, xb - xa), np.nan)
-    step = np.abs(signed_step)
+    step = signed_step.copy()
     none = np.zeros(len(c), bool)
     if np.count_nonzero(both) < 2:
         return c, n, good, step, var, none
@@ -430,7 +434,7 @@ def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: ND
     r_hat = rays / np.linalg.norm(rays, axis=1, keepdims=True)
     off_ray = np.linalg.norm(c - np.einsum("ij,ij->i", c, r_hat)[:, None] * r_hat, axis=1)
     placed &= off_ray <= p.sigma_mm
-    step[~both & (oka | okb)] = abs(frame_step)
+    step[~both & (oka | okb)] = frame_step
     return c, n, placed, step, var, placed
 
 
@@ -448,14 +452,32 @@ def _gap_ends(groove: GrooveDetection, pick: NDArray) -> tuple[NDArray, NDArray]
     half[:, 0], half[:, 1] = -t[:, 1] * scale, t[:, 0] * scale
     return px[pick] - half, px[pick] + half
 
-def _gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals: NDArray
-                ) -> NDArray[np.float64]:
-    """Gap width (mm): the rays ``e0``, ``e1`` through the two ends of the groove's width
-    met with the local surface plane (through X, normal n) at each fused point."""
+def _gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals: NDArray,
+                step_signed: NDArray) -> NDArray[np.float64]:
+    """Gap width (mm): the rays ``e0``, ``e1`` (K×3, camera frame, z = 1) through the two
+    ends of the groove's width, each met with the surface of its own plate — the local
+    plane through the fused point X (K×3 mm, normal n K×3, in groove order) moved by half
+    the signed step (K mm, 0: level plates) toward that plate —, and their distance across
+    the seam (within the plates' plane, perpendicular to the seam's direction through the
+    X: a ray off the image centre meets the two plates' heights at points apart along the
+    seam too). The plate beside the groove's larger image y
+    is the one the step is signed toward (``_two_plates``)."""
     k = np.einsum("ij,ij->i", normals, X)
-    q0 = e0 * (k / np.einsum("ij,ij->i", e0, normals))[:, None]
-    q1 = e1 * (k / np.einsum("ij,ij->i", e1, normals))[:, None]
-    return np.where(np.isfinite(width_px), np.linalg.norm(q1 - q0, axis=1), np.nan)
+    half = 0.5 * np.asarray(step_signed, float)
+    e0_low_y = e0[:, 1] / e0[:, 2] < e1[:, 1] / e1[:, 2]  # e0 on the smaller-y plate
+    k0 = np.where(e0_low_y, k - half, k + half)
+    k1 = np.where(e0_low_y, k + half, k - half)
+    q0 = e0 * (k0 / np.einsum("ij,ij->i", e0, normals))[:, None]
+    q1 = e1 * (k1 / np.einsum("ij,ij->i", e1, normals))[:, None]
+    d = q1 - q0
+    d -= np.einsum("ij,ij->i", d, normals)[:, None] * normals
+    if len(X) >= 2:  # across the seam: the two edges' distance, not along them
+        t = np.gradient(X, axis=0)
+        t -= np.einsum("ij,ij->i", t, normals)[:, None] * normals
+        norm = np.linalg.norm(t, axis=1, keepdims=True)
+        t = np.where(norm > 1e-9, t / np.maximum(norm, 1e-12), 0.0)
+        d -= np.einsum("ij,ij->i", d, t)[:, None] * t
+    return np.where(np.isfinite(width_px), np.linalg.norm(d, axis=1), np.nan)
 
 
 def laser_near(frames: Sequence[tuple[LaserPoints, StagePosition]],

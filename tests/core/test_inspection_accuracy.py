@@ -43,9 +43,9 @@ def _figure(case: str, key: str, how: str = "rms") -> float:
 @pytest.mark.parametrize("case", ["closing gap", "high-low"])
 def test_the_held_out_seed_stays_within_the_readmes_figures(case):
     r = _bench().run(case, HELD_OUT_SEED)
+    assert r["gap_rms_mm"] <= 1.5 * _figure(case, "gap_rms_mm"), r
+    assert r["gap_worst_mm"] <= 1.5 * _figure(case, "gap_worst_mm", "max"), r
     if case == "closing gap":
-        assert r["gap_rms_mm"] <= 1.5 * _figure(case, "gap_rms_mm"), r
-        assert r["gap_worst_mm"] <= 1.5 * _figure(case, "gap_worst_mm", "max"), r
         assert r["false_step_median_mm"] <= 1.5 * _figure(case, "false_step_median_mm",
                                                           "median"), r
     else:
@@ -58,11 +58,10 @@ def test_the_held_out_seed_stays_within_the_readmes_figures(case):
 
 def test_the_default_uncertainty_covers_the_measured_error():
     """P(exceed) uses 1σ of each quantity: the defaults are at least the RMS error the
-    bench measures on the joints they are meant for (the gap on a level joint, the step
-    on a high-low one) — conservative, but not so wide that a seam inside the window
+    bench measures (the gap on both joints, the step on the high-low one) — conservative, but not so wide that a seam inside the window
     cannot be shown to conform (at most 2–2.5× the measured error)."""
     sigma = Uncertainty()
-    gap = _figure("closing gap", "gap_rms_mm")
+    gap = max(_figure(c, "gap_rms_mm") for c in ("closing gap", "high-low"))
     step = _figure("high-low", "step_rms_mm")
     assert gap <= sigma.gap_mm <= 2.0 * gap
     assert step <= sigma.step_mm <= 2.5 * step
