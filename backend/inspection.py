@@ -30,8 +30,10 @@ from core.formats.pathfile import path_from_document
 from core.inspect import JointSpec, SpecError, individuals_chart, inspect_path
 from core.version import package_version
 
-#: the most parts an SPC chart holds (the newest of the seam)
+#: the most parts an SPC chart holds (the newest of the seam), and the most points they
+#: may hold together (each part's document is judged: the request stays bounded)
 MAX_SPC_PARTS = 200
+MAX_SPC_POINTS = 1_000_000
 
 
 def specs(db: Session) -> list[JointSpecVersion]:
@@ -160,13 +162,15 @@ def _median(values: list[float | None]) -> float | None:
 
 
 def spc(db: Session, path_id: int, req: InspectionRequest) -> SpcReport:
-    """The parts sharing ``path_id``'s seam (its newest :data:`MAX_SPC_PARTS`, oldest
-    first), each judged by the same specification, and the I-MR charts of each part's
-    median gap and median step with Cpk against the limit."""
+    """The parts sharing ``path_id``'s seam (its newest :data:`MAX_SPC_PARTS` within
+    :data:`MAX_SPC_POINTS` points, oldest first), each judged by the same specification,
+    and the I-MR charts of each part's median gap and median step with Cpk against the
+    limit."""
     row = path_row(db, path_id)
     spec_core, spec_id, version = resolve(db, row, req)
     parts, reports = [], []
-    for part in repository.parts_of_seam(db, row.seam, MAX_SPC_PARTS):
+    rows, left_out = repository.parts_of_seam(db, row.seam, MAX_SPC_PARTS, MAX_SPC_POINTS)
+    for part in rows:
         rep = inspect_document(part.document, spec_core, req, path_id=part.id,
                                name=part.name, seam=part.seam, taught=part.created,
                                spec_id=spec_id, spec_version=version)
@@ -181,4 +185,4 @@ def spc(db: Session, path_id: int, req: InspectionRequest) -> SpcReport:
             charts.append(Chart.of(q, "median", individuals_chart(
                 values, usl_mm=spec_core.limit_mm(q))))
     return SpcReport(seam=row.seam, spec=JointSpecModel.of(spec_core), parts=parts,
-                     charts=charts)
+                     charts=charts, parts_left_out=left_out)

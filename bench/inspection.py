@@ -79,7 +79,7 @@ def run(case: str, seed: int) -> dict:
     raw_ok = np.isfinite(raw.width) & (raw.confidence >= 0.5)
     raw_part = transforms.apply(np.linalg.inv(wp.T_work_part), raw.p[raw_ok])
     out["raw_gap_rms_mm"] = _rms(raw.width[raw_ok] - wp.gap_at(raw_part[:, 1]))
-    raw_step = raw.step[np.isfinite(raw.step) & (raw.confidence >= 0.5)]
+    raw_step = np.abs(raw.step[np.isfinite(raw.step) & (raw.confidence >= 0.5)])
     s = arc_length_mm(path.p)
     conf = path.confidence
     if case == "closing gap":

@@ -138,8 +138,9 @@ async def inspect_path(path_id: PathId, options: Annotated[InspectionRequest, Qu
 @router.get("/{path_id}/spc", response_model=SpcReport)
 async def seam_spc(path_id: PathId, options: Annotated[InspectionRequest, Query()],
                    request: Request) -> SpcReport:
-    """The parts sharing this path's seam name (the newest 200, oldest first), each
-    judged by the same specification, and the individuals / moving-range charts of their
+    """The parts sharing this path's seam name (the newest 200 within 1 000 000 points
+    together, oldest first; ``parts_left_out`` counts the older ones), each judged by
+    the same specification, and the individuals / moving-range charts of their
     median gap and step with Cpk against the limit."""
     return await _heavy(request, lambda db: inspection.spc(db, path_id, options))
 

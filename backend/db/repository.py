@@ -135,9 +135,19 @@ def spec_versions(db: Session, name: str) -> list[JointSpecRow]:
                            .order_by(JointSpecRow.version.desc())).all())
 
 
-def parts_of_seam(db: Session, seam: str, limit: int) -> list[TaughtPathRow]:
-    """The newest ``limit`` paths of ``seam``, oldest first (documents loaded)."""
-    rows = db.scalars(select(TaughtPathRow).where(TaughtPathRow.seam == seam)
-                      .order_by(TaughtPathRow.created.desc(), TaughtPathRow.id.desc())
-                      .limit(limit)).all()
-    return list(reversed(rows))
+def parts_of_seam(db: Session, seam: str, limit: int, max_points: int | None = None
+                  ) -> tuple[list[TaughtPathRow], int]:
+    """The newest paths of ``seam`` — at most ``limit``, and as many as hold at most
+    ``max_points`` points together (the newest one always) —, oldest first, and how many
+    older parts were left out."""
+    rows = db.scalars(select(TaughtPathRow).options(defer(TaughtPathRow.document))
+                      .where(TaughtPathRow.seam == seam)
+                      .order_by(TaughtPathRow.created.desc(), TaughtPathRow.id.desc())).all()
+    kept: list[TaughtPathRow] = []
+    total = 0
+    for row in rows[:limit]:
+        if kept and max_points is not None and total + row.points > max_points:
+            break
+        kept.append(row)
+        total += row.points
+    return list(reversed(kept)), len(rows) - len(kept)

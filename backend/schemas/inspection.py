@@ -328,6 +328,8 @@ class SpcReport(BaseModel):
     spec: JointSpecModel
     parts: list[SpcPart]
     charts: list[Chart]
+    parts_left_out: int = Field(0, description="older parts of the seam not charted (at "
+                                "most 200 parts and 1 000 000 points in one chart)")
 
 
 SpecId = Annotated[int, Field(ge=1, le=MAX_ID)]

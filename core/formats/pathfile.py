@@ -26,8 +26,10 @@ class RawPoints:
     normals, ``t`` N exposure times (s) and ``frame`` N LED frame indices they came from,
     ``width`` N gap widths (mm, NaN unmeasured), ``weight`` N (fusion support),
     ``confidence`` N (the groove's, 0..1; 0 where the point was bridged; default, or
-    given empty: 1) and ``step`` N (high-low step between the plates, mm; NaN unmeasured,
-    the default)."""
+    given empty: 1) and ``step`` N (high-low step between the plates, mm, signed as the
+    fusion signs it — ``core.vision.fusion.SeamPoints.step_signed_mm``; its magnitude is
+    the step, and the path document writes the magnitude; NaN unmeasured, the
+    default)."""
 
     p: NDArray[np.float64]
     n: NDArray[np.float64]
@@ -67,8 +69,9 @@ class ProcessedPath:
     """Resampled path (workpiece frame): ``p`` M×3, ``tangent`` M×3 and ``n`` M×3 unit,
     ``width`` M (mm, NaN where unmeasured), ``t`` and ``frame`` of the nearest raw
     point, ``inliers``: mask over the raw points that were used, ``confidence`` M (mean
-    groove confidence of the raw points within the window, 0..1) and ``step`` M (median
-    high-low step there, mm; NaN where unmeasured)."""
+    groove confidence of the raw points within the window, 0..1) and ``step`` M (the
+    high-low step there: the magnitude of the raw points' signed median, mm; NaN where
+    unmeasured)."""
 
     p: NDArray[np.float64]
     tangent: NDArray[np.float64]
@@ -126,7 +129,7 @@ def path_document(path: ProcessedPath, detections: list[Detection], raw: RawPoin
                              "frame": raw.frame.tolist(),
                              "width_mm": [opt(x) for x in raw.width],
                              "confidence": r(raw.confidence, 3),
-                             "step_mm": [opt(x) for x in raw.step]}
+                             "step_mm": [opt(x) for x in np.abs(raw.step)]}
     return doc
 
 

@@ -73,8 +73,10 @@ def process(raw: RawPoints, params: PathParams | None = None) -> ProcessedPath:
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
     N -= np.einsum("ij,ij->i", N, tangent)[:, None] * tangent  # normal ⟂ tangent
     N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-12)
-    # width and step: the local medians of the measured values (NaN where none); the
-    # confidence: the local mean
+    # width and step: the local medians of the measured values (NaN where none; the
+    # step's of the signed values, then its magnitude: on a level joint the noise of
+    # either sign cancels instead of adding up to a false step); the confidence: the
+    # local mean
     wraw, sraw = raw.width[order][keep], raw.step[order][keep]
     craw = raw.confidence[order][keep]
     width = np.full(len(P), np.nan)
@@ -89,6 +91,7 @@ def process(raw: RawPoints, params: PathParams | None = None) -> ProcessedPath:
                 dst[i] = float(np.median(vals))
         if np.any(sel):
             conf[i] = float(np.mean(craw[sel]))
+    step_mm = np.abs(step_mm)
     nearest = np.clip(np.searchsorted(yk, P[:, 1]), 0, len(yk) - 1)
     inliers = np.zeros(n_raw, bool)
     inliers[order[keep]] = True

@@ -434,7 +434,9 @@ class _Worker:
             k = len(P)
             self.raw.append(RawPoints(P, N, np.full(k, item.frame.t),
                                       np.full(k, item.frame.index, np.int64), sp.width_mm,
-                                      sp.weight, sp.confidence, sp.step_mm))
+                                      sp.weight, sp.confidence,
+                                      sp.step_signed_mm if len(sp.step_signed_mm) == k
+                                      else sp.step_mm))
             c = sp.centre if sp.centre >= 0 else k // 2
             self.surface_work = (P[c], N[c])
             self.surface_known = True

@@ -79,9 +79,12 @@ class SeamPoints:
     N (weighted RMS distance of the laser points from the fitted surface), ``width_mm`` N
     (gap width; NaN where the groove width was not measured), ``step_mm`` N (high-low
     misalignment: the distance between the two plates' planes at the seam point, ≥ 0;
-    NaN where one side had no support), ``confidence`` N (the groove's confidence at the
-    pixel, 0..1), ``centre`` the index of the point nearest the image centre column (−1
-    if none). ``valid`` False with a ``reason`` when no groove pixel had laser support.
+    NaN where one side had no support), ``step_signed_mm`` N (the same with its sign: +
+    where the plate beside the groove's larger image y is the higher, toward the camera —
+    within one sensor's frames a fixed side of the seam, so that averaging it along the
+    seam does not turn noise on a level joint into a step), ``confidence`` N (the
+    groove's confidence at the pixel, 0..1), ``centre`` the index of the point nearest
+    the image centre column (−1 if none). ``valid`` False with a ``reason`` when no groove pixel had laser support.
 
     Seam point rule across a high-low step (the two planes more than
     ``FusionParams.step_threshold_mm`` apart at the ray): the ray meets the mid-plane of
@@ -101,6 +104,7 @@ class SeamPoints:
     reason: str = ""
     step_mm: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     confidence: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    step_signed_mm: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def __len__(self) -> int:
         return len(self.points_cam)
@@ -109,7 +113,7 @@ class SeamPoints:
     def failed(reason: str) -> SeamPoints:
         z2, z3, z1 = np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0)
         return SeamPoints(False, z3, z3.copy(), z2, z1, z1.copy(), z1.copy(), -1, reason,
-                          z1.copy(), z1.copy())
+                          z1.copy(), z1.copy(), z1.copy())
 
 
 def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser: StagePosition,
@@ -338,12 +342,12 @@ def _seam_points(groove: GrooveDetection, cam: CameraModel, pick: NDArray[np.int
     # each end of the gap's width on its own plate wherever both plates were measured
     widths = _gap_widths(groove.width_px[pick], ends0, ends1, X, normals,
                          np.where(np.isfinite(step), step, 0.0))
-    step = np.abs(step)
     px = groove.pixels
     centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
     conf = groove.confidence[pick] if len(groove.confidence) == len(px) else np.where(
         groove.interpolated[pick], 0.0, 1.0)
-    return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre, "", step, conf)
+    return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre, "", np.abs(step),
+                      conf, step)
 
 
 def _depth_inliers(P: NDArray, limit_mm: float, rounds: int = 4) -> NDArray[np.bool_]:

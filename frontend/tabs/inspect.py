@@ -235,7 +235,9 @@ class InspectTab:
         req.pop("reference", None)
         spc = self.panel.actions.spc(chosen.id, req)
         lines = [f"**seam {spc.seam}**: {len(spc.parts)} parts, "
-                 f"{sum(p.verdict == 'go' for p in spc.parts)} go"]
+                 f"{sum(p.verdict == 'go' for p in spc.parts)} go"
+                 + (f" ({spc.parts_left_out} older ones not charted)"
+                    if spc.parts_left_out else "")]
         for c in spc.charts:
             cpk = "—" if c.cpk is None else f"{c.cpk:.2f}"
             out = sum(c.out_of_control)

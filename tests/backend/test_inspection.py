@@ -235,7 +235,7 @@ def test_spc_charts_the_parts_of_a_seam(client):
     r = client.get(f"/api/paths/{ids[2]}/spc", params=INLINE)
     assert r.status_code == 200, r.text
     spc = r.json()
-    assert [p["path_id"] for p in spc["parts"]] == ids
+    assert [p["path_id"] for p in spc["parts"]] == ids and spc["parts_left_out"] == 0
     s = np.arange(0.0, 100.0 + 1e-9, 0.5)
     med = np.array([np.median(closing_gap(s) + o) for o in offsets])
     gap = next(c for c in spc["charts"] if c["quantity"] == "gap")

@@ -58,8 +58,9 @@ def test_the_held_out_seed_stays_within_the_readmes_figures(case):
 
 def test_the_default_uncertainty_covers_the_measured_error():
     """P(exceed) uses 1σ of each quantity: the defaults are at least the RMS error the
-    bench measures (the gap on both joints, the step on the high-low one) — conservative, but not so wide that a seam inside the window
-    cannot be shown to conform (at most 2–2.5× the measured error)."""
+    bench measures (the gap on both joints, the step on the high-low one) —
+    conservative, but not so wide that a seam inside the window cannot be shown to
+    conform (at most 2–2.5× the measured error)."""
     sigma = Uncertainty()
     gap = max(_figure(c, "gap_rms_mm") for c in ("closing gap", "high-low"))
     step = _figure("high-low", "step_rms_mm")

@@ -104,8 +104,14 @@ def test_upgrading_to_seams_names_each_old_path_its_own_seam(tmp_path):
         (row,) = repository.page(db, 0, 10)[0]
         assert row.seam == "door 2" and row.spec_id is None
         assert repository.save(db, "door 3", "", _doc(), seam="door 2").seam == "door 2"
-        assert [r.name for r in repository.parts_of_seam(db, "door 2", 10)] == ["door 2",
-                                                                               "door 3"]
+        rows, left_out = repository.parts_of_seam(db, "door 2", 10)
+        assert [r.name for r in rows] == ["door 2", "door 3"] and left_out == 0
+        repository.save(db, "door 4", "", _doc(), seam="door 2")
+        # at most 12 points together: the two newest parts (5 + 5), the oldest left out
+        rows, left_out = repository.parts_of_seam(db, "door 2", 10, max_points=12)
+        assert [r.name for r in rows] == ["door 3", "door 4"] and left_out == 1
+        rows, left_out = repository.parts_of_seam(db, "door 2", 1)
+        assert [r.name for r in rows] == ["door 4"] and left_out == 2
         a = repository.save_spec(db, "s", {"x": 1})
         b = repository.save_spec(db, "s", {"x": 2})
         assert (a.version, b.version) == (1, 2)
