@@ -84,7 +84,8 @@ class SeamPoints:
     within one sensor's frames a fixed side of the seam, so that averaging it along the
     seam does not turn noise on a level joint into a step), ``confidence`` N (the
     groove's confidence at the pixel, 0..1), ``centre`` the index of the point nearest
-    the image centre column (−1 if none). ``valid`` False with a ``reason`` when no groove pixel had laser support.
+    the image centre column (−1 if none). ``valid`` False with a ``reason`` when no
+    groove pixel had laser support.
 
     Seam point rule across a high-low step (the two planes more than
     ``FusionParams.step_threshold_mm`` apart at the ray): the ray meets the mid-plane of
