@@ -18,6 +18,14 @@ from numpy.typing import NDArray
 
 from calibration.board import SUBPIX_CRITERIA, SUBPIX_WINDOW, Chessboard, find_corners
 from calibration.errors import CalibrationError
+from calibration.uncertainty import (
+    NEEDED_PX,
+    SEAM_REGION,
+    IntrinsicsCovariance,
+    ProjectionUncertainty,
+    intrinsics_covariance,
+    projection_uncertainty,
+)
 from core.geometry.camera import CameraModel
 
 Progress = Callable[[str], None]
@@ -58,13 +66,17 @@ class ViewResult:
 @dataclass(frozen=True)
 class IntrinsicsResult:
     """The calibrated camera, overall RMS reprojection error (px), the views used, the
-    views rejected with the reason (name → reason), and warnings."""
+    views rejected with the reason (name → reason), warnings, and how certain it is:
+    the intrinsics' ``covariance`` and the ``projection`` uncertainty over the image
+    (:mod:`calibration.uncertainty`)."""
 
     camera: CameraModel
     rms_px: float
     views: tuple[ViewResult, ...]
     rejected: dict[str, str]
     warnings: tuple[str, ...]
+    covariance: IntrinsicsCovariance | None = None
+    projection: ProjectionUncertainty | None = None
 
 
 def _pose(rvec: np.ndarray, tvec: np.ndarray) -> NDArray[np.float64]:
@@ -110,7 +122,7 @@ def calibrate_intrinsics(images: Sequence[tuple[str, np.ndarray]], board: Chessb
     obj = board.object_points()
     while True:
         result = _calibrate(found, obj, (w, h), opt.flags)
-        rms, K, dist, per_view, poses = result
+        rms, K, dist, per_view, poses, rvecs, tvecs = result
         if opt.reject_factor is None or len(found) <= opt.min_views:
             break
         worst = int(np.argmax(per_view))
@@ -123,12 +135,28 @@ def calibrate_intrinsics(images: Sequence[tuple[str, np.ndarray]], board: Chessb
     camera = CameraModel((w, h), K, dist.reshape(-1)[:5] if dist.size >= 5 else dist)
     views = tuple(ViewResult(name, float(e), T)
                   for (name, _), e, T in zip(found, per_view, poses, strict=True))
-    return IntrinsicsResult(camera, float(rms), views, rejected,
-                            _warnings(found, views, (w, h), opt))
+    warnings = list(_warnings(found, views, (w, h), opt))
+    cov, projection = None, None
+    try:
+        cov = intrinsics_covariance(obj, [uv for _, uv in found], camera, rvecs, tvecs,
+                                    opt.flags)
+        projection = projection_uncertainty(camera, cov,
+                                            observed_uv=np.vstack([uv for _, uv in found]))
+    except CalibrationError as exc:
+        warnings.append(f"no uncertainty: {exc}")
+    if projection is not None:
+        seam = projection.worst_in(SEAM_REGION, (w, h))
+        if seam > NEEDED_PX:
+            warnings.append(f"the projection uncertainty where the seam is imaged (the "
+                            f"image's middle rows) reaches {seam:.3f} px (1σ), over the "
+                            f"{NEEDED_PX} px the measurement needs: add views there")
+    return IntrinsicsResult(camera, float(rms), views, rejected, tuple(warnings), cov,
+                            projection)
 
 
 def _calibrate(found: list[tuple[str, NDArray]], obj: NDArray, size: tuple[int, int],
-               flags: int) -> tuple[float, NDArray, NDArray, NDArray, list[NDArray]]:
+               flags: int) -> tuple[float, NDArray, NDArray, NDArray, list[NDArray],
+                                    list[NDArray], list[NDArray]]:
     objpoints = [obj] * len(found)
     imgpoints = [uv.astype(np.float32).reshape(-1, 1, 2) for _, uv in found]
     try:
@@ -145,7 +173,7 @@ def _calibrate(found: list[tuple[str, NDArray]], obj: NDArray, size: tuple[int, 
         per_view.append(float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - uv) ** 2,
                                                       axis=1)))))
     poses = [_pose(r, t) for r, t in zip(rvecs, tvecs, strict=True)]
-    return float(rms), K, dist, np.array(per_view), poses
+    return float(rms), K, dist, np.array(per_view), poses, list(rvecs), list(tvecs)
 
 
 def _warnings(found: list[tuple[str, NDArray]], views: tuple[ViewResult, ...],

@@ -37,6 +37,13 @@ from core.geometry.camera import CameraModel
 
 #: the intrinsics in the order of OpenCV's Jacobian and of ``stdDeviationsIntrinsics``
 NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+#: lens models beyond the 5 coefficients: their covariance is not computed here
+UNSUPPORTED = cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_THIN_PRISM_MODEL | cv2.CALIB_TILTED_MODEL
+#: where the seam is imaged (fractions of the width and height: u from, to, v from, to):
+#: the sensor is aimed so that the groove crosses the image's middle rows
+SEAM_REGION = (0.2, 0.8, 0.4, 0.6)
+#: the projection 1σ the seam's measurement needs there (px)
+NEEDED_PX = 0.05
 #: which intrinsics each cv2.CALIB_* flag holds fixed (not estimated: no uncertainty)
 _FIXED = {cv2.CALIB_FIX_PRINCIPAL_POINT: ("cx", "cy"), cv2.CALIB_FIX_FOCAL_LENGTH: ("fx", "fy"),
           cv2.CALIB_ZERO_TANGENT_DIST: ("p1", "p2"), cv2.CALIB_FIX_K1: ("k1",),
@@ -67,6 +74,16 @@ class ProjectionUncertainty:
     v: NDArray[np.float64]
     sigma_px: NDArray[np.float64]
 
+    def worst_in(self, region: tuple[float, float, float, float], size: tuple[int, int]
+                 ) -> float:
+        """The largest 1σ (px) on the grid within ``region`` (fractions of the image
+        ``size``: u from, to, v from, to)."""
+        w, h = size
+        cu = (self.u >= region[0] * (w - 1)) & (self.u <= region[1] * (w - 1))
+        cv = (self.v >= region[2] * (h - 1)) & (self.v <= region[3] * (h - 1))
+        inside = self.sigma_px[np.ix_(cv, cu)]
+        return float(inside.max()) if inside.size else float(self.sigma_px.max())
+
     def at(self, u: float, v: float) -> float:
         """The grid's value nearest the pixel (u, v)."""
         i = int(np.argmin(np.abs(self.v - v)))
@@ -90,6 +107,9 @@ def intrinsics_covariance(object_points: NDArray, image_points: Sequence[NDArray
     ``object_points`` C×3 (mm), each view's detected corners ``image_points`` (C×2 px)
     and pose (``rvecs``, ``tvecs``, as cv2.calibrateCamera returns them) and the
     calibrated ``camera`` (5 distortion coefficients); ``flags`` the calibration's."""
+    if flags & UNSUPPORTED:
+        raise CalibrationError("the uncertainty is computed for the 5-coefficient lens "
+                               "model only (no rational, thin-prism or tilted model)")
     K, dist = camera.K, np.zeros(5)
     dist[:min(5, camera.dist.size)] = camera.dist.reshape(-1)[:5]
     free = _free(flags)
@@ -148,33 +168,73 @@ def _jacobians(camera: CameraModel, X: NDArray[np.float64]
     return jac[:, 6:15], jac[:, 0:3]
 
 
-def _without_rotation(R: NDArray[np.float64]) -> NDArray[np.float64]:
+def _without_rotation(R: NDArray[np.float64], fitted: NDArray[np.bool_] | None = None
+                      ) -> NDArray[np.float64]:
     """The projector (2G×2G) removing what a common rotation of the camera frame explains
-    over the grid (the board poses take it up in a calibration; mrcal's diffs fit it)."""
-    return np.eye(len(R)) - R @ np.linalg.pinv(R)
+    over the grid points ``fitted`` (G; all by default): the board poses take it up in a
+    calibration, and mrcal's diffs fit it likewise over where the boards were."""
+    W = np.ones(len(R)) if fitted is None else np.repeat(np.asarray(fitted, float), 2)
+    if not W.any():
+        W = np.ones(len(R))
+    RW = R * W[:, None]
+    return np.eye(len(R)) - R @ np.linalg.pinv(RW.T @ R) @ RW.T
+
+
+def covered(u: NDArray, v: NDArray, observed_uv: NDArray | None) -> NDArray[np.bool_] | None:
+    """The grid points (Gv·Gu) within one grid cell of an observed corner (N×2 px)."""
+    if observed_uv is None or not len(observed_uv):
+        return None
+    from scipy.spatial import cKDTree
+
+    uu, vv = np.meshgrid(u, v)
+    reach = max(float(u[1] - u[0]) if len(u) > 1 else 1.0,
+                float(v[1] - v[0]) if len(v) > 1 else 1.0)
+    d, _ = cKDTree(np.asarray(observed_uv, float).reshape(-1, 2)).query(
+        np.stack([uu.ravel(), vv.ravel()], axis=1))
+    return d <= reach
 
 
 def projection_uncertainty(camera: CameraModel, cov: IntrinsicsCovariance,
-                           cells: tuple[int, int] = (16, 12)) -> ProjectionUncertainty:
-    """1σ of the projection over the image (see the module)."""
+                           cells: tuple[int, int] = (16, 12),
+                           observed_uv: NDArray | None = None) -> ProjectionUncertainty:
+    """1σ of the projection over the image (see the module); the camera frame's rotation
+    fitted over the grid points near the ``observed_uv`` corners (N×2 px; all points
+    when None)."""
     u, v = grid(camera, cells)
     J, R = _jacobians(camera, _points_at(camera, u, v))
-    PJ = _without_rotation(R) @ J
+    PJ = _without_rotation(R, covered(u, v, observed_uv)) @ J
     S = (PJ @ cov.covariance @ PJ.T).reshape(len(u) * len(v), 2, len(u) * len(v), 2)
     blocks = np.einsum("iaib->iab", S)  # each point's own 2×2
     worst = np.linalg.eigvalsh(blocks)[:, -1]
     return ProjectionUncertainty(u, v, np.sqrt(np.maximum(worst, 0.0)).reshape(len(v), len(u)))
 
 
-def projection_difference(a: CameraModel, b: CameraModel, cells: tuple[int, int] = (16, 12)
-                          ) -> NDArray[np.float64]:
+def projection_difference(a: CameraModel, b: CameraModel, cells: tuple[int, int] = (16, 12),
+                          observed_uv: NDArray | None = None) -> NDArray[np.float64]:
     """How far (px) two calibrations of one camera put the same point: each grid pixel
     unprojected with ``a`` and projected with ``b``, less the common rotation of the
-    camera frame that best explains the differences (Gv×Gu)."""
+    camera frame that best explains the differences near ``observed_uv`` (Gv×Gu)."""
     u, v = grid(a, cells)
     X = _points_at(a, u, v)
     uu, vv = np.meshgrid(u, v)
     uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
     _, R = _jacobians(a, X)
-    d = (_without_rotation(R) @ (b.project(X) - uv).reshape(-1)).reshape(-1, 2)
+    P = _without_rotation(R, covered(u, v, observed_uv))
+    d = (P @ (b.project(X) - uv).reshape(-1)).reshape(-1, 2)
     return np.linalg.norm(d, axis=1).reshape(len(v), len(u))
+
+
+def uncertainty_document(cov: IntrinsicsCovariance, projection: ProjectionUncertainty
+                         ) -> dict[str, object]:
+    """The optional quality keys a calibration file carries (``docs/formats.md``):
+    ``intrinsics_std`` (name → 1σ, px for fx fy cx cy, unitless for the distortion; the
+    estimated ones only), ``residual_px`` and ``projection_uncertainty_px`` (the grid's
+    ``u``, ``v`` and ``sigma`` Gv×Gu, px)."""
+    free = cov.std > 0
+    return {"intrinsics_std": {n: float(f"{s:.6g}") for n, s, f in zip(NAMES, cov.std, free,
+                                                                          strict=True) if f},
+            "residual_px": round(cov.sigma_px, 5),
+            "projection_uncertainty_px": {
+                "u": [round(float(x), 2) for x in projection.u],
+                "v": [round(float(x), 2) for x in projection.v],
+                "sigma": [[round(float(x), 4) for x in row] for row in projection.sigma_px]}}

@@ -57,6 +57,7 @@ def intrinsics(
     from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics
     from calibration.sets import load_images
     from calibration.store import update_calibration
+    from calibration.uncertainty import SEAM_REGION, uncertainty_document
 
     try:
         chess = Chessboard.parse(board, square)
@@ -65,9 +66,11 @@ def intrinsics(
         progress, step = _bar(len(views), "corners")
         with progress:
             result = calibrate_intrinsics(views, chess, opts, progress=step)
-        cal, notes = update_calibration(out, camera=result.camera, quality={
-            "reprojection_rms_px": round(result.rms_px, 5),
-            "intrinsics_views": len(result.views)})
+        quality: dict[str, object] = {"reprojection_rms_px": round(result.rms_px, 5),
+                                      "intrinsics_views": len(result.views)}
+        if result.covariance is not None and result.projection is not None:
+            quality.update(uncertainty_document(result.covariance, result.projection))
+        cal, notes = update_calibration(out, camera=result.camera, quality=quality)
     except (CalibrationError, FormatError, ValueError) as exc:
         raise _fail(exc) from None
     table = Table(title=f"intrinsics: RMS {result.rms_px:.4f} px over {len(result.views)} "
@@ -82,6 +85,14 @@ def intrinsics(
     c = cal.camera
     console.print(f"fx {c.fx:.3f}  fy {c.fy:.3f}  cx {c.cx:.3f}  cy {c.cy:.3f}  dist "
                   f"{np.array2string(c.dist, precision=5)}")
+    if result.covariance is not None and result.projection is not None:
+        cv, pu = result.covariance, result.projection
+        w, h = c.image_size
+        console.print("1σ: " + "  ".join(f"{n} ±{cv.of(n):.4g}" for n in ("fx", "fy", "cx",
+                                                                          "cy", "k1", "k2")))
+        console.print(f"projection 1σ: centre {pu.at(w / 2, h / 2):.3f} px, where the seam "
+                      f"is imaged ≤ {pu.worst_in(SEAM_REGION, (w, h)):.3f} px, worst in the "
+                      f"image {float(pu.sigma_px.max()):.3f} px")
     _notes(notes, result.warnings)
     console.print(f"wrote {out}")
 

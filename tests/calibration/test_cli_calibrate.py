@@ -26,6 +26,7 @@ def test_whole_flow_from_images_to_calibration_json(calset, tmp_path):
              "--square", "1.0", "-o", cal)
     assert r.exit_code == 0, r.output
     assert "RMS" in r.output and "wrote" in r.output
+    assert "projection 1σ: centre" in r.output and "fx ±" in r.output
     r = _run("laser", calset / "laser" / "laser.json", "-c", cal)
     assert r.exit_code == 0, r.output
     r = _run("hand-eye", calset / "handeye" / "handeye.json", "-c", cal)
@@ -41,6 +42,14 @@ def test_whole_flow_from_images_to_calibration_json(calset, tmp_path):
     assert np.linalg.norm(got.T_world_camera[:3, 3] - truth.T_world_camera[:3, 3]) < 0.05
     doc = json.loads(cal.read_text())
     assert doc["reprojection_rms_px"] < 0.1 and len(doc["laser_plane_rms_mm"]) == 2
+    # the uncertainty is stored with it: the intrinsics' 1σ, and the projection's over
+    # the image — the true focal length within 3σ of the estimate
+    std = doc["intrinsics_std"]
+    assert set(std) == {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"}
+    assert abs(got.camera.fx - truth.camera.fx) <= 3 * std["fx"]
+    grid = doc["projection_uncertainty_px"]
+    sigma = np.array(grid["sigma"])
+    assert sigma.shape == (len(grid["v"]), len(grid["u"])) and sigma.min() < 0.1
     assert (tmp_path / "calibration.previous.json").exists()  # the step before is kept
 
 

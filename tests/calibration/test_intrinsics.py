@@ -42,7 +42,13 @@ def test_default_settings_do_at_least_as_well_on_opencvs_images(opencv_images):
     assert default.rms_px <= sample.rms_px
     for key, ref in OPENCV_K.items():  # and the same camera, to 0.2 %
         assert _k(default.camera)[key] == pytest.approx(ref, rel=2e-3), key
-    assert not default.warnings
+    # coverage and tilt are fine; only the middle rows' projection uncertainty (these
+    # photographs are no seam sensor's: 0.18 px 1σ there) is over the 0.05 px a seam needs
+    (warning,) = default.warnings
+    assert "where the seam is imaged" in warning
+    assert default.covariance is not None and default.projection is not None
+    seam = default.projection.worst_in((0.2, 0.8, 0.4, 0.6), default.camera.image_size)
+    assert seam > 0.05 and f"{seam:.3f} px" in warning
 
 
 def test_synthetic_views_recover_the_simulators_intrinsics(calset):

@@ -56,9 +56,12 @@ def test_the_half_split_agrees_with_the_predicted_uncertainty(opencv_images):
     b, cb, _ = _calibrate(found[1::2], size)
     for name, va, vb in (("fx", a.fx, b.fx), ("fy", a.fy, b.fy)):
         assert abs(va - vb) <= 3.0 * np.hypot(ca.of(name), cb.of(name)), name
-    diff = projection_difference(a, b)
-    predicted = np.hypot(projection_uncertainty(a, ca).sigma_px,
-                         projection_uncertainty(b, cb).sigma_px)
+    seen = np.vstack(found)
+    diff = projection_difference(a, b, observed_uv=seen)
+    predicted = np.hypot(projection_uncertainty(a, ca, observed_uv=np.vstack(found[0::2])
+                                                ).sigma_px,
+                         projection_uncertainty(b, cb, observed_uv=np.vstack(found[1::2])
+                                                ).sigma_px)
     assert np.all(diff <= 3.0 * predicted)
 
 
@@ -72,7 +75,8 @@ def test_without_the_views_of_a_corner_that_corner_grows_uncertain(opencv_images
     cam, cov, _ = _calibrate(found, (w, h))
     kept = [f for f, c in zip(found, corner, strict=True) if not c]
     cam2, cov2, _ = _calibrate(kept, (w, h))
-    before, after = projection_uncertainty(cam, cov), projection_uncertainty(cam2, cov2)
+    before = projection_uncertainty(cam, cov, observed_uv=np.vstack(found))
+    after = projection_uncertainty(cam2, cov2, observed_uv=np.vstack(kept))
 
     def growth(u: float, v: float) -> float:
         return after.at(u, v) / before.at(u, v)
@@ -86,6 +90,6 @@ def test_the_twin_is_certain_where_the_board_was_and_not_beyond(calset):
     is many times larger."""
     found, (w, h) = _corners(sorted((calset / "intrinsics").glob("*.png")))
     cam, cov, _ = _calibrate(found, (w, h))
-    p = projection_uncertainty(cam, cov)
+    p = projection_uncertainty(cam, cov, observed_uv=np.vstack(found))
     assert p.at(w / 2, h / 2) < 0.1
     assert p.at(0, 0) > 10 * p.at(w / 2, h / 2)
