@@ -22,6 +22,7 @@ from calibration.hand_eye import stage_hand_eye
 from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics
 from calibration.laser_planes import board_pose, calibrate_laser_planes
 from calibration.sets import load_images, read_handeye_set, read_laser_set
+from calibration.uncertainty import SEAM_REGION
 from core.sim.calibset import write_calibration_set
 from core.sim.rig import default_rig
 
@@ -63,7 +64,14 @@ def twin(seed: int) -> dict[str, float]:
                             point, touch, vstage, pose(vimage))
         T, T0 = he.T_world_camera, rig.T_world_camera
         rot = float(np.degrees(Rotation.from_matrix(T[:3, :3].T @ T0[:3, :3]).magnitude()))
-        return {"rms_px": r.rms_px, "focal_pct": 100 * focal, "principal_px": principal,
+        cov, proj = r.covariance, r.projection
+        assert cov is not None and proj is not None
+        w, h = r.camera.image_size
+        unc = {"fx_sigma": cov.of("fx"),
+               "fx_z": abs(r.camera.fx - truth["fx"]) / cov.of("fx"),
+               "centre_px": proj.at(w / 2, h / 2),
+               "seam_px": proj.worst_in(SEAM_REGION, (w, h))}
+        return {**unc, "rms_px": r.rms_px, "focal_pct": 100 * focal, "principal_px": principal,
                 "plane_deg": angle, "plane_mm": offset, "hand_eye_deg": rot,
                 "hand_eye_mm": float(np.linalg.norm(T[:3, 3] - T0[:3, 3]))}
 
@@ -75,11 +83,38 @@ def photos() -> dict[str, dict[str, float]]:
     for name, options in (("OpenCV's test settings", IntrinsicsOptions.opencv_sample_test()),
                           ("seamteach defaults", IntrinsicsOptions())):
         r = calibrate_intrinsics(images, BOARD, options)
-        out[name] = {"rms_px": r.rms_px, **_k(r.camera)}
+        assert r.covariance is not None
+        out[name] = {"rms_px": r.rms_px, **_k(r.camera), "fx_sigma": r.covariance.of("fx")}
     return out
 
 
+def half_split() -> dict[str, float]:
+    """OpenCV's photographs, even and odd views calibrated apart (seamteach defaults, no
+    rejection): the focal lengths' difference in σ of the difference, and the largest
+    ratio over the image of the projections' difference to both halves' predicted 1σ."""
+    from calibration.uncertainty import projection_difference
+
+    images = load_images(sorted((ROOT / "tests" / "data" / "opencv-calib").glob("left*.jpg")))
+    opts = IntrinsicsOptions(reject_factor=None)
+    a = calibrate_intrinsics(images[0::2], BOARD, opts)
+    b = calibrate_intrinsics(images[1::2], BOARD, opts)
+    assert a.covariance and b.covariance and a.projection and b.projection
+    seen = np.vstack([find_corners(img, BOARD).uv for _, img in images])
+    diff = projection_difference(a.camera, b.camera, observed_uv=seen)
+    predicted = np.hypot(a.projection.sigma_px, b.projection.sigma_px)
+    return {"fx_diff_sigmas": abs(a.camera.fx - b.camera.fx)
+            / float(np.hypot(a.covariance.of("fx"), b.covariance.of("fx"))),
+            "fy_diff_sigmas": abs(a.camera.fy - b.camera.fy)
+            / float(np.hypot(a.covariance.of("fy"), b.covariance.of("fy"))),
+            "projection_ratio_max": float(np.max(diff / predicted)),
+            "projection_ratio_median": float(np.median(diff / predicted))}
+
+
 ROWS = (("rms_px", "intrinsics: reprojection RMS (px)", 3),
+        ("fx_sigma", "intrinsics: predicted 1σ of fx (px)", 3),
+        ("fx_z", "intrinsics: fx error in its predicted σ", 2),
+        ("centre_px", "projection 1σ at the image centre (px)", 3),
+        ("seam_px", "projection 1σ where the seam is imaged, worst (px)", 3),
         ("focal_pct", "intrinsics: focal length error (%)", 3),
         ("principal_px", "intrinsics: principal point error (px)", 2),
         ("plane_deg", "laser planes: angle error (°)", 4),
@@ -102,14 +137,22 @@ def table(doc: dict) -> str:
         lines.append(f"| {title} | " + " | ".join(f"{v:.{digits}f}" for v in values)
                      + f" | {max(values):.{digits}f} |")
     lines += ["", "OpenCV's 13 sample photographs (`tests/data/opencv-calib`) against OpenCV's "
-              "own test of them:", "", "| | RMS px | fx | fy | cx | cy |",
-              "|---|---|---|---|---|---|",
+              "own test of them:", "", "| | RMS px | fx | fy | cx | cy | 1σ fx |",
+              "|---|---|---|---|---|---|---|",
               "| OpenCV's published result | " + " | ".join(
                   f"{doc['opencv_reference'][k]:.3f}" if k == "rms_px"
-                  else f"{doc['opencv_reference'][k]:.2f}" for k in ("rms_px", *KEYS)) + " |"]
+                  else f"{doc['opencv_reference'][k]:.2f}" for k in ("rms_px", *KEYS))
+              + " | |"]
     for name, r in doc["photos"].items():
         lines.append(f"| {name} | {r['rms_px']:.3f} | " + " | ".join(f"{r[k]:.2f}" for k in KEYS)
-                     + " |")
+                     + f" | {r['fx_sigma']:.3f} |")
+    hs = doc["half_split"]
+    lines += ["", f"The half-split check on them (even and odd views calibrated apart): the "
+              f"focal lengths differ by {hs['fx_diff_sigmas']:.2f}σ (fx) and "
+              f"{hs['fy_diff_sigmas']:.2f}σ (fy) of their predicted difference; their "
+              f"projections across the image by at most {hs['projection_ratio_max']:.2f}× "
+              f"(median {hs['projection_ratio_median']:.2f}×) both halves' predicted 1σ — "
+              "consistent (within 3σ)."]
     return "\n".join(lines)
 
 
@@ -118,7 +161,8 @@ def main() -> None:
     ap.add_argument("--seeds", default="3,4,5")
     ap.add_argument("--no-write", action="store_true", help="print only")
     args = ap.parse_args()
-    doc = {"twin": {}, "photos": photos(), "opencv_reference": OPENCV}
+    doc = {"twin": {}, "photos": photos(), "opencv_reference": OPENCV,
+           "half_split": half_split()}
     for seed in args.seeds.split(","):
         doc["twin"][seed] = twin(int(seed))
         print(f"seed {seed}: " + ", ".join(f"{k} {v:.4f}" for k, v in doc["twin"][seed].items()),

@@ -35,16 +35,37 @@ class LaserPose:
     laser_image: np.ndarray
 
 
+#: the triangulated point's 1σ the seam's measurement needs (mm)
+NEEDED_POINT_MM = 0.002
+
+
+@dataclass(frozen=True)
+class PlaneUncertainty:
+    """How certain a fitted light plane is, from resampling its board poses (each pose's
+    stripe points stay together: a pose's board error moves them all): 1σ of the
+    normal's direction (``normal_deg``) and of the offset along it (``d_mm``), and of the
+    triangulated point at the working distance (``point_mm``: the rays through the
+    plane's own points near their median depth, ``distance_mm``, met with each resampled
+    plane)."""
+
+    normal_deg: float
+    d_mm: float
+    point_mm: float
+    distance_mm: float
+
+
 @dataclass(frozen=True)
 class PlaneFit:
     """A fitted light plane with its point-to-plane ``rms_mm``, the points used and
-    rejected, and how many poses contributed."""
+    rejected, how many poses contributed, and its ``uncertainty`` (None with fewer than
+    3 poses)."""
 
     plane: LaserPlane
     rms_mm: float
     points: int
     rejected: int
     poses: int
+    uncertainty: PlaneUncertainty | None = None
 
 
 @dataclass(frozen=True)
@@ -101,6 +122,44 @@ def fit_plane(points: NDArray, max_iterations: int = 5, min_outlier_mm: float = 
     return LaserPlane.from_normal(n, d), rms, keep
 
 
+def plane_uncertainty(parts: Sequence[NDArray], plane: LaserPlane, *, resamples: int = 200,
+                      seed: int = 0) -> PlaneUncertainty | None:
+    """The uncertainty of ``plane`` fitted to the poses' points ``parts`` (each K×3 mm,
+    camera frame) by the bootstrap over poses (see :class:`PlaneUncertainty`); None
+    with fewer than 3 poses."""
+    if len(parts) < 3:
+        return None
+    rng = np.random.default_rng(seed)
+    pts = np.vstack(parts)
+    depth = pts[:, 2]
+    median = float(np.median(depth))
+    near = pts[np.abs(depth - median) <= 0.05 * median]
+    if len(near) < 3:
+        near = pts
+    rays = near / near[:, 2:3]
+    n0, d0 = plane.normal, plane.d
+    x0 = rays * (d0 / (rays @ n0))[:, None]
+    angles, offsets, moves = [], [], []
+    for _ in range(resamples):
+        pick = rng.integers(0, len(parts), len(parts))
+        sample = np.vstack([parts[i] for i in pick])
+        try:
+            fit, _, _ = fit_plane(sample)
+        except np.linalg.LinAlgError:
+            continue
+        n = fit.normal if fit.normal @ n0 >= 0 else -fit.normal
+        d = fit.d if fit.normal @ n0 >= 0 else -fit.d
+        angles.append(float(np.degrees(np.arccos(min(1.0, float(n @ n0))))))
+        offsets.append(d - d0)
+        x = rays * (d / (rays @ n))[:, None]
+        moves.append(float(np.sqrt(np.mean(np.sum((x - x0) ** 2, axis=1)))))
+    if len(angles) < 10:
+        return None
+    return PlaneUncertainty(float(np.sqrt(np.mean(np.square(angles)))),
+                            float(np.std(offsets)), float(np.sqrt(np.mean(np.square(moves)))),
+                            median)
+
+
 def calibrate_laser_planes(poses: Sequence[LaserPose], board: Chessboard,
                            camera: CameraModel, n_planes: int = 2, min_poses: int = 3,
                            progress: Callable[[str], None] | None = None
@@ -149,8 +208,15 @@ def calibrate_laser_planes(poses: Sequence[LaserPose], board: Chessboard,
                 f"the points of laser plane {k} lie on one line (spread {sv[1]:.2f} mm): "
                 "move the board to different depths and tilts between poses")
         plane, rms, keep = fit_plane(pts)
-        fits.append(PlaneFit(plane, rms, int(keep.sum()), int((~keep).sum()), len(parts)))
+        fits.append(PlaneFit(plane, rms, int(keep.sum()), int((~keep).sum()), len(parts),
+                             plane_uncertainty(parts, plane)))
         if sv[1] < 1.0:
             warnings.append(f"laser plane {k}: the poses span only {sv[1]:.1f} mm out of "
                             "the stripe's line; the plane's tilt is poorly determined")
+        u = fits[-1].uncertainty
+        if u is not None and u.point_mm > NEEDED_POINT_MM:
+            warnings.append(f"laser plane {k}: the triangulated point's 1σ at the working "
+                            f"distance ({u.distance_mm:.0f} mm) is {u.point_mm:.4f} mm, over "
+                            f"the {NEEDED_POINT_MM} mm the measurement needs: add poses at "
+                            "more depths and tilts")
     return LaserPlanesResult(tuple(fits), skipped, tuple(warnings))

@@ -114,17 +114,25 @@ def laser(
         progress, step = _bar(len(poses), "poses")
         with progress:
             result = calibrate_laser_planes(poses, chess, cam, n_planes=planes, progress=step)
+        quality: dict[str, object] = {
+            "laser_plane_rms_mm": [round(f.rms_mm, 6) for f in result.planes]}
+        if all(f.uncertainty is not None for f in result.planes):
+            quality["laser_plane_uncertainty"] = [
+                {k: round(float(v), 6) for k, v in vars(f.uncertainty).items()}
+                for f in result.planes]
         _cal, notes = update_calibration(
-            calibration, laser_planes=tuple(f.plane for f in result.planes),
-            quality={"laser_plane_rms_mm": [round(f.rms_mm, 6) for f in result.planes]})
+            calibration, laser_planes=tuple(f.plane for f in result.planes), quality=quality)
     except (CalibrationError, FormatError, ValueError) as exc:
         raise _fail(exc) from None
     table = Table(title="laser planes (camera frame)")
-    for col in ("plane", "normal", "d mm", "RMS mm", "points", "rejected", "poses"):
+    for col in ("plane", "normal", "d mm", "RMS mm", "points", "rejected", "poses",
+                "1σ point mm"):
         table.add_column(col)
     for k, f in enumerate(result.planes):
+        u = f.uncertainty
         table.add_row(str(k), np.array2string(f.plane.normal, precision=5), f"{f.plane.d:.4f}",
-                      f"{f.rms_mm:.5f}", str(f.points), str(f.rejected), str(f.poses))
+                      f"{f.rms_mm:.5f}", str(f.points), str(f.rejected), str(f.poses),
+                      "-" if u is None else f"{u.point_mm:.5f} at {u.distance_mm:.0f} mm")
     console.print(table)
     for name, why in result.skipped.items():
         console.print(f"[yellow]skipped[/] {name}: {why}")

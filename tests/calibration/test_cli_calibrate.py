@@ -50,6 +50,8 @@ def test_whole_flow_from_images_to_calibration_json(calset, tmp_path):
     grid = doc["projection_uncertainty_px"]
     sigma = np.array(grid["sigma"])
     assert sigma.shape == (len(grid["v"]), len(grid["u"])) and sigma.min() < 0.1
+    planes = doc["laser_plane_uncertainty"]
+    assert len(planes) == 2 and all(0 < p["point_mm"] < 0.002 for p in planes)
     assert (tmp_path / "calibration.previous.json").exists()  # the step before is kept
 
 

@@ -70,3 +70,43 @@ def test_plane_fit_rejects_outliers():
     assert not keep[:20].any() and keep[20:].mean() > 0.98
     assert np.degrees(np.arccos(plane.normal @ n)) < 0.01
     assert plane.d == pytest.approx(12.0, abs=2e-4) and residual < 0.0015
+
+
+def test_each_plane_says_how_certain_it_is_and_the_truth_agrees(calset):
+    """The poses resampled: the fitted plane's 1σ of direction, offset and triangulated
+    point at the working distance; the simulator's true plane meets the same rays within
+    3σ of the fitted one (consistent), and the σ is not vacuous (under 0.01 mm here)."""
+    rig = default_rig()
+    board, poses = read_laser_set(calset / "laser" / "laser.json")
+    r = calibrate_laser_planes(poses, board, rig.camera)
+    for f in r.planes:
+        u = f.uncertainty
+        assert u is not None and 0 < u.point_mm < 0.01 and u.normal_deg > 0 and u.d_mm > 0
+        true = max(rig.laser_planes, key=lambda q: abs(q.normal @ f.plane.normal))
+        # the optical axis (the seam is imaged at the image's middle) meets the plane at
+        # the working distance (the cross-line laser's planes are tilted ~60° to it)
+        ray = np.array([0.0, 0.0, 1.0])
+        x_fit = ray * (f.plane.d / (ray @ f.plane.normal))
+        x_true = ray * (true.d / (ray @ true.normal))
+        assert abs(x_fit[2] - u.distance_mm) < 0.1 * u.distance_mm
+        assert np.linalg.norm(x_fit - x_true) <= 3 * u.point_mm + 1e-4, (
+            np.linalg.norm(x_fit - x_true), u.point_mm)
+
+
+def test_the_bootstrap_matches_the_analytic_uncertainty_of_a_plane():
+    """Poses of points with independent noise σ on a known plane: the offset's 1σ over
+    resampled poses is σ/√N (N points) within a third."""
+    from calibration.laser_planes import plane_uncertainty
+
+    rng = np.random.default_rng(3)
+    sigma, per_pose, n_poses = 0.01, 200, 12
+    parts = []
+    for _ in range(n_poses):
+        xy = rng.uniform(-20, 20, (per_pose, 2))
+        z = 150.0 + rng.normal(0.0, sigma, per_pose)
+        parts.append(np.c_[xy, z])
+    plane = LaserPlane.from_normal([0.0, 0.0, 1.0], 150.0)
+    u = plane_uncertainty(parts, plane, resamples=400)
+    assert u is not None
+    assert u.d_mm == pytest.approx(sigma / np.sqrt(per_pose * n_poses), rel=0.34)
+    assert u.distance_mm == pytest.approx(150.0, abs=0.1)

@@ -31,7 +31,7 @@ def _corners(paths) -> tuple[list[np.ndarray], tuple[int, int]]:
 
 def _calibrate(found, size):
     obj = BOARD.object_points().astype(np.float32)
-    rms, K, dist, rv, tv, sd_in, _sd_ex, _per_view = cv2.calibrateCameraExtended(
+    _rms, K, dist, rv, tv, sd_in, _sd_ex, _per_view = cv2.calibrateCameraExtended(
         [obj] * len(found), [f.astype(np.float32).reshape(-1, 1, 2) for f in found], size,
         None, None)
     cam = CameraModel(size, K, dist.reshape(-1)[:5])
