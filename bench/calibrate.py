@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 
 from calibration.board import Chessboard, find_corners
 from calibration.hand_eye import stage_hand_eye
-from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics
+from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics, half_split
 from calibration.laser_planes import board_pose, calibrate_laser_planes
 from calibration.sets import load_images, read_handeye_set, read_laser_set
 from calibration.uncertainty import SEAM_REGION
@@ -88,26 +88,12 @@ def photos() -> dict[str, dict[str, float]]:
     return out
 
 
-def half_split() -> dict[str, float]:
-    """OpenCV's photographs, even and odd views calibrated apart (seamteach defaults, no
-    rejection): the focal lengths' difference in σ of the difference, and the largest
-    ratio over the image of the projections' difference to both halves' predicted 1σ."""
-    from calibration.uncertainty import projection_difference
-
+def split_check() -> dict[str, float]:
+    """OpenCV's photographs, even and odd views calibrated apart (``half_split``)."""
     images = load_images(sorted((ROOT / "tests" / "data" / "opencv-calib").glob("left*.jpg")))
-    opts = IntrinsicsOptions(reject_factor=None)
-    a = calibrate_intrinsics(images[0::2], BOARD, opts)
-    b = calibrate_intrinsics(images[1::2], BOARD, opts)
-    assert a.covariance and b.covariance and a.projection and b.projection
-    seen = np.vstack([find_corners(img, BOARD).uv for _, img in images])
-    diff = projection_difference(a.camera, b.camera, observed_uv=seen)
-    predicted = np.hypot(a.projection.sigma_px, b.projection.sigma_px)
-    return {"fx_diff_sigmas": abs(a.camera.fx - b.camera.fx)
-            / float(np.hypot(a.covariance.of("fx"), b.covariance.of("fx"))),
-            "fy_diff_sigmas": abs(a.camera.fy - b.camera.fy)
-            / float(np.hypot(a.covariance.of("fy"), b.covariance.of("fy"))),
-            "projection_ratio_max": float(np.max(diff / predicted)),
-            "projection_ratio_median": float(np.median(diff / predicted))}
+    h = half_split(images, BOARD)
+    return {"fx_diff_sigmas": h.fx_sigmas, "fy_diff_sigmas": h.fy_sigmas,
+            "projection_ratio_max": h.ratio_max, "projection_ratio_median": h.ratio_median}
 
 
 ROWS = (("rms_px", "intrinsics: reprojection RMS (px)", 3),
@@ -162,7 +148,7 @@ def main() -> None:
     ap.add_argument("--no-write", action="store_true", help="print only")
     args = ap.parse_args()
     doc = {"twin": {}, "photos": photos(), "opencv_reference": OPENCV,
-           "half_split": half_split()}
+           "half_split": split_check()}
     for seed in args.seeds.split(","):
         doc["twin"][seed] = twin(int(seed))
         print(f"seed {seed}: " + ", ".join(f"{k} {v:.4f}" for k, v in doc["twin"][seed].items()),

@@ -193,3 +193,44 @@ def _warnings(found: list[tuple[str, NDArray]], views: tuple[ViewResult, ...],
                    "camera; focal length and principal point are poorly determined: add "
                    "views tilted 20–45°")
     return tuple(out)
+
+
+@dataclass(frozen=True)
+class HalfSplit:
+    """The half-split check: even and odd views calibrated apart. ``fx_sigmas``,
+    ``fy_sigmas``: the focal lengths' difference in σ of the difference; ``ratio_max``,
+    ``ratio_median``: of the projections' difference across the image to both halves'
+    predicted 1σ; ``consistent`` when all are within 3."""
+
+    fx_sigmas: float
+    fy_sigmas: float
+    ratio_max: float
+    ratio_median: float
+
+    @property
+    def consistent(self) -> bool:
+        return max(self.fx_sigmas, self.fy_sigmas, self.ratio_max) <= 3.0
+
+
+def half_split(images: Sequence[tuple[str, np.ndarray]], board: Chessboard,
+               options: IntrinsicsOptions | None = None) -> HalfSplit:
+    """Calibrate the even and the odd images apart (no rejection) and compare: whether
+    the predicted uncertainty holds on these views (mrcal's cross-validation)."""
+    from calibration.uncertainty import projection_difference
+
+    base = options or IntrinsicsOptions()
+    opts = IntrinsicsOptions(window=base.window, criteria=base.criteria, flags=base.flags,
+                             reject_factor=None, min_views=base.min_views)
+    a = calibrate_intrinsics(images[0::2], board, opts)
+    b = calibrate_intrinsics(images[1::2], board, opts)
+    if not (a.covariance and b.covariance and a.projection and b.projection):
+        raise CalibrationError("the half-split check needs both halves' uncertainty")
+    seen = [find_corners(img, board, opts.window, opts.criteria) for _, img in images]
+    observed = np.vstack([c.uv for c in seen if c.found])
+    diff = projection_difference(a.camera, b.camera, observed_uv=observed)
+    ratio = diff / np.hypot(a.projection.sigma_px, b.projection.sigma_px)
+    return HalfSplit(abs(a.camera.fx - b.camera.fx) / float(np.hypot(a.covariance.of("fx"),
+                                                                      b.covariance.of("fx"))),
+                     abs(a.camera.fy - b.camera.fy) / float(np.hypot(a.covariance.of("fy"),
+                                                                      b.covariance.of("fy"))),
+                     float(ratio.max()), float(np.median(ratio)))

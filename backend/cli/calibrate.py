@@ -52,8 +52,11 @@ def intrinsics(
                                       "or update.")] = Path("calibration.json"),
     opencv_sample_settings: Annotated[bool, typer.Option(
         help="cornerSubPix (5,5), 30/0.1, no rejection: OpenCV's own sample test.")] = False,
+    check: Annotated[bool, typer.Option(
+        help="Also the half-split check: even and odd views calibrated apart, their "
+        "difference against the predicted uncertainty.")] = False,
 ) -> None:
-    """Camera intrinsics (Zhang's method) from chessboard images."""
+    """Camera intrinsics (Zhang's method) from chessboard images, with their uncertainty."""
     from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics
     from calibration.sets import load_images
     from calibration.store import update_calibration
@@ -93,6 +96,18 @@ def intrinsics(
         console.print(f"projection 1σ: centre {pu.at(w / 2, h / 2):.3f} px, where the seam "
                       f"is imaged ≤ {pu.worst_in(SEAM_REGION, (w, h)):.3f} px, worst in the "
                       f"image {float(pu.sigma_px.max()):.3f} px")
+    if check:
+        from calibration.intrinsics import half_split
+        try:
+            split = half_split(views, chess, opts)
+        except CalibrationError as exc:
+            raise _fail(exc) from None
+        console.print(f"half-split check: fx differs by {split.fx_sigmas:.2f}σ, fy by "
+                      f"{split.fy_sigmas:.2f}σ; projections by at most {split.ratio_max:.2f}× "
+                      f"(median {split.ratio_median:.2f}×) the predicted 1σ: "
+                      + ("[green]consistent[/]" if split.consistent else
+                         "[red]not consistent[/] (the views disagree more than their "
+                         "uncertainty says: check the board and the images)"))
     _notes(notes, result.warnings)
     console.print(f"wrote {out}")
 

@@ -23,10 +23,11 @@ def _run(*args: str):
 def test_whole_flow_from_images_to_calibration_json(calset, tmp_path):
     cal = tmp_path / "calibration.json"
     r = _run("intrinsics", *sorted((calset / "intrinsics").glob("*.png")), "--board", "9x6",
-             "--square", "1.0", "-o", cal)
+             "--square", "1.0", "-o", cal, "--check")
     assert r.exit_code == 0, r.output
     assert "RMS" in r.output and "wrote" in r.output
     assert "projection 1σ: centre" in r.output and "fx ±" in r.output
+    assert "half-split check" in r.output and ": consistent" in r.output
     r = _run("laser", calset / "laser" / "laser.json", "-c", cal)
     assert r.exit_code == 0, r.output
     r = _run("hand-eye", calset / "handeye" / "handeye.json", "-c", cal)

@@ -93,3 +93,13 @@ def test_the_twin_is_certain_where_the_board_was_and_not_beyond(calset):
     p = projection_uncertainty(cam, cov, observed_uv=np.vstack(found))
     assert p.at(w / 2, h / 2) < 0.1
     assert p.at(0, 0) > 10 * p.at(w / 2, h / 2)
+
+
+def test_the_half_split_check_as_users_run_it(opencv_images):
+    """``half_split`` (and ``seamteach calibrate intrinsics --check``) on OpenCV's
+    photographs: consistent, the figures as the pieces above give them."""
+    from calibration.intrinsics import half_split
+
+    h = half_split(load_images(opencv_images), BOARD)
+    assert h.consistent and 0 < h.ratio_median <= h.ratio_max <= 3.0
+    assert 0 <= h.fx_sigmas <= 3.0 and 0 <= h.fy_sigmas <= 3.0
