@@ -138,7 +138,9 @@ def table(doc: dict) -> str:
               f"{hs['fy_diff_sigmas']:.2f}σ (fy) of their predicted difference; their "
               f"projections across the image by at most {hs['projection_ratio_max']:.2f}× "
               f"(median {hs['projection_ratio_median']:.2f}×) both halves' predicted 1σ — "
-              "consistent (within 3σ)."]
+              + ("consistent (within 3σ)." if max(
+                  hs["fx_diff_sigmas"], hs["fy_diff_sigmas"], hs["projection_ratio_max"])
+                 <= 3.0 else "**not** consistent (over 3σ).")]
     return "\n".join(lines)
 
 

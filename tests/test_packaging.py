@@ -243,6 +243,12 @@ def test_the_bench_results_show_what_the_pages_say() -> None:
     assert abs(sample["rms_px"] - ref["rms_px"]) <= 0.01
     assert all(abs(sample[k] - ref[k]) <= 0.5 for k in ("fx", "fy", "cx", "cy"))
     assert ours["rms_px"] <= sample["rms_px"]
+    # the predicted uncertainty holds: the twin's focal length within 3σ of the truth,
+    # the half-split check on the photographs within 3σ
+    assert all(t["fx_z"] <= 3.0 for t in cal["twin"].values())
+    split = cal["half_split"]
+    assert max(split["fx_diff_sigmas"], split["fy_diff_sigmas"],
+               split["projection_ratio_max"]) <= 3.0
     check = json.loads((results / "robot_check.json").read_text())
     assert {r["robot"] for r in check["rows"]} == {"ur5e", "ur10e", "kr16_2", "irb140"}
     assert all(r["targets"] == 1000 and r["flags"] == [] for r in check["rows"])
