@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from backend import calibrations
 from backend.db import repository
 from backend.db.engine import TaughtPathRow
 from backend.errors import Conflict, Invalid, NameTaken, NotFound, Unavailable
@@ -31,6 +32,7 @@ from core.errors import FormatError
 from core.export import CellSetup, ExportError, ExportOptions, ExportResult, export_path
 from core.export.cell import ROBOT_MODELS
 from core.export.motion import ExportCancelled
+from core.formats.calibfile import calibration_fingerprint
 from core.formats.pathfile import ProcessedPath, path_from_document
 from core.robots import ProgramCheck, RobotModel, RobotUnavailable, load_model
 from core.robots.program import ROBOT_FORMATS, check_program, export_checked, runs_on
@@ -96,8 +98,11 @@ def save(db: Session, service: TeachingService, name: str, notes: str = "",
         if not document.get("points"):
             raise Conflict("the current session has no points yet")
     try:
-        return repository.save(db, name, notes, document, replace=existing,
-                               seam=None if seam is None else seam.strip())
+        saved = repository.save(db, name, notes, document, replace=existing,
+                                seam=None if seam is None else seam.strip())
+        saved.calibration_version = calibrations.version_of(db, document.get("calibration"))
+        db.commit()
+        return saved
     except FormatError as exc:
         raise Invalid(str(exc)) from None
     except IntegrityError:  # the same name saved meanwhile by another client
@@ -176,6 +181,17 @@ def program(document: Any, fmt: str, options: ExportOptions, *,
         raise Invalid(str(exc)) from None
 
 
+def calibration_label(path: TaughtPathRow) -> str | None:
+    """How a program header names the calibration the path was taught with: its stored
+    version and fingerprint (None when the path carries none)."""
+    doc = path.calibration if isinstance(path.calibration, dict) else None
+    if doc is None:
+        return None
+    fingerprint = calibration_fingerprint(doc)
+    return fingerprint if path.calibration_version is None else \
+        f"version {path.calibration_version} ({fingerprint})"
+
+
 def _run_export(db: Session, path_id: int, req: ExportRequest,
                 cancel: Callable[[], bool] | None = None, robot_urdf: Path | None = None
                 ) -> tuple[TaughtPathRow, ExportResult, CellSetupVersion, ProgramCheck | None]:
@@ -184,7 +200,9 @@ def _run_export(db: Session, path_id: int, req: ExportRequest,
     found = row(db, path_id)
     current = cell(db)
     try:
-        options = req.options(found.name, current.setup.to_core(), current.version or None)
+        options = replace(req.options(found.name, current.setup.to_core(),
+                                      current.version or None),
+                          calibration=calibration_label(found))
     except ExportError as exc:
         raise Invalid(str(exc)) from None
     result, check = program(found.document, req.format, options, robot_urdf=robot_urdf,

@@ -1,4 +1,5 @@
-"""The library's refusals as HTTP errors (backend.errors → 404, 409, 422, 503)."""
+"""The library's refusals as HTTP errors (backend.errors → 404, 409, 422, 503; a running
+session's Busy → 409)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ def http_errors() -> Iterator[None]:
         yield
     except errors.NotFound as exc:
         raise HTTPException(404, str(exc)) from None
-    except errors.Conflict as exc:
+    except (errors.Conflict, errors.Busy) as exc:
         raise HTTPException(409, str(exc)) from None
     except errors.Invalid as exc:
         raise HTTPException(422, str(exc)) from None

@@ -62,6 +62,9 @@ class TaughtPathRow(Base):
     seam: Mapped[str] = mapped_column(String(200), index=True, default="", server_default="")
     #: the joint specification (a version's id) this part is judged by; None: none chosen
     spec_id: Mapped[int | None] = mapped_column(Integer, nullable=True, default=None)
+    #: the stored calibration version it was taught with (None: not a stored one)
+    calibration_version: Mapped[int | None] = mapped_column(Integer, nullable=True,
+                                                            default=None)
     exports: Mapped[list[ExportRow]] = relationship(back_populates="path",
                                                     cascade="all, delete-orphan",
                                                     passive_deletes=True)
@@ -104,6 +107,21 @@ class JointSpecRow(Base):
     version: Mapped[int] = mapped_column(Integer)
     created: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=_now)
     spec: Mapped[dict[str, Any]] = mapped_column(JSON)
+
+
+class CalibrationRow(Base):
+    """One calibration version (the ``calibration.json`` document, its residuals and
+    uncertainty among its keys); the one in use is the most recently ``activated``."""
+
+    __tablename__ = "calibrations"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)  # the version
+    created: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=_now)
+    author: Mapped[str] = mapped_column(String(200), default="", server_default="")
+    note: Mapped[str] = mapped_column(Text, default="", server_default="")
+    fingerprint: Mapped[str] = mapped_column(String(80), index=True)
+    document: Mapped[dict[str, Any]] = mapped_column(JSON)
+    activated: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
 
 
 def make_engine(url: str) -> Engine:

@@ -10,7 +10,13 @@ from sqlalchemy import delete as sql_delete
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, defer
 
-from backend.db.engine import CellSetupRow, ExportRow, JointSpecRow, TaughtPathRow
+from backend.db.engine import (
+    CalibrationRow,
+    CellSetupRow,
+    ExportRow,
+    JointSpecRow,
+    TaughtPathRow,
+)
 from core.formats.pathfile import path_from_document
 
 
@@ -151,3 +157,39 @@ def parts_of_seam(db: Session, seam: str, limit: int, max_points: int | None = N
         kept.append(row)
         total += row.points
     return list(reversed(kept)), len(rows) - len(kept)
+
+
+def save_calibration(db: Session, document: dict[str, Any], fingerprint: str, author: str,
+                     note: str, activate: bool) -> CalibrationRow:
+    """A new calibration version (activated now when ``activate``), one transaction."""
+    row = CalibrationRow(document=document, fingerprint=fingerprint, author=author,
+                         note=note, activated=datetime.now(UTC) if activate else None)
+    db.add(row)
+    db.commit()
+    return row
+
+
+def calibration_by_fingerprint(db: Session, fingerprint: str) -> CalibrationRow | None:
+    return db.scalars(select(CalibrationRow).where(CalibrationRow.fingerprint == fingerprint)
+                      .order_by(CalibrationRow.id.desc()).limit(1)).first()
+
+
+def get_calibration(db: Session, version: int) -> CalibrationRow | None:
+    return db.get(CalibrationRow, version)
+
+
+def active_calibration(db: Session) -> CalibrationRow | None:
+    """The most recently activated version."""
+    return db.scalars(select(CalibrationRow).where(CalibrationRow.activated.is_not(None))
+                      .order_by(CalibrationRow.activated.desc(), CalibrationRow.id.desc())
+                      .limit(1)).first()
+
+
+def calibration_history(db: Session, limit: int) -> list[CalibrationRow]:
+    return list(db.scalars(select(CalibrationRow).order_by(CalibrationRow.id.desc())
+                           .limit(limit)).all())
+
+
+def mark_active(db: Session, row: CalibrationRow) -> None:
+    row.activated = datetime.now(UTC)
+    db.commit()

@@ -34,6 +34,7 @@ from backend.schemas.requests import (
     WorkObjectModel,
 )
 from backend.schemas.responses import (
+    CalibrationVersion,
     CameraInfoModel,
     CameraList,
     CellSetupVersion,
@@ -54,6 +55,7 @@ __all__ = [
     "MAX_PATH_POINTS",
     "BaslerSourceSpec",
     "CalibrationDocument",
+    "CalibrationVersion",
     "CameraInfoModel",
     "CameraList",
     "CameraSourceSpec",

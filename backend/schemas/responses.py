@@ -94,6 +94,8 @@ class PathSummary(BaseModel):
     statistics: dict[str, Any]
     seam: str = Field("", description="the seam this part is one of (SPC)")
     spec_id: int | None = Field(None, description="the joint specification chosen for it")
+    calibration_version: int | None = Field(None, description="the stored calibration "
+                                            "version it was taught with")
 
     @classmethod
     def of(cls, row: Any) -> PathSummary:
@@ -101,7 +103,7 @@ class PathSummary(BaseModel):
         return cls(id=row.id, name=row.name, notes=row.notes, created=row.created,
                    source=row.source, points=row.points, length_mm=round(row.length_mm, 3),
                    statistics=row.statistics or {}, seam=row.seam or "",
-                   spec_id=row.spec_id)
+                   spec_id=row.spec_id, calibration_version=row.calibration_version)
 
 
 class PathDetail(PathSummary):
@@ -276,3 +278,22 @@ class ExportPreview(BaseModel):
                    check=None if preview.check is None else ProgramCheckReport.of(
                        preview.check, preview.format, preview.p_work,
                        preview.check.configurations is not None))
+
+
+class CalibrationVersion(BaseModel):
+    """A stored calibration version: who stored it and when, whether it is the one in
+    use, its residuals and uncertainty (the calibration's own keys); with ``detail`` the
+    document and how it differs from the version in use."""
+
+    version: int
+    created: datetime
+    author: str
+    note: str
+    active: bool
+    activated: datetime | None
+    fingerprint: str
+    quality: dict[str, Any]
+    change: dict[str, Any] | None = Field(None, description="against the version in use: "
+                                          "focal_pct, principal_px, plane_deg, plane_mm, "
+                                          "hand_eye_deg, hand_eye_mm")
+    document: dict[str, Any] | None = None

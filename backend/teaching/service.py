@@ -88,6 +88,12 @@ class TeachingService:
             session.start()
             return session.snapshot()
 
+    def running(self) -> bool:
+        """Is a teaching session running (not yet finished)?"""
+        with self._lock:
+            return self.session is not None and self.session.alive and \
+                not self.session.snapshot().finished
+
     def _session_ended(self) -> None:
         if self.preview is not None:
             self.preview.start()

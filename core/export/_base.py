@@ -28,6 +28,8 @@ class ExportOptions:
     (0 mm: every point kept); ``weld``: switch the arc on (False: a dry run); ``cell``:
     the tool, work object, home and controller settings (:class:`core.export.cell.
     CellSetup`); ``cell_version``: written into the header (the stored setup's version);
+    ``calibration``: the calibration the path was taught with, as the header names it
+    (its stored version and fingerprint; None: not known);
     ``configurations``: the arm configuration of each target from the program check
     (:mod:`core.export.configuration`; ABB, KUKA, FANUC and URScript write it so that the
     robot takes the checked branch; None: the controller picks one)."""
@@ -42,6 +44,7 @@ class ExportOptions:
     weld: bool = False
     cell: CellSetup = field(default_factory=CellSetup)
     cell_version: int | None = None
+    calibration: str | None = None
     timestamp: datetime | None = None  # written into headers that carry a date (now)
     configurations: ProgramConfigurations | None = None
 

@@ -51,6 +51,8 @@ def header(o: ExportOptions, plan: MotionPlan, name: str, fmt: str) -> list[str]
              f"{c.tool.mass_kg:g} kg",
              f"work object {c.work_object.number}: {_pose_text(c.T_base_workpiece)}; "
              f"home {home}"]
+    if o.calibration:
+        lines.append(f"taught with calibration {o.calibration}")
     if controller:
         lines.append(f"controller: {controller}")
     if o.configurations is not None:

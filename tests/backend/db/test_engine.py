@@ -35,9 +35,10 @@ def test_migrations_create_the_schema(tmp_path):
     migrate(engine)
     migrate(engine)  # idempotent
     names = set(inspect(engine).get_table_names())
-    assert {"taught_paths", "exports", "cell_setups", "joint_specs", "alembic_version"} <= names
+    assert {"taught_paths", "exports", "cell_setups", "joint_specs", "calibrations",
+            "alembic_version"} <= names
     with engine.connect() as c:
-        assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0004"
+        assert c.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0005"
         if _postgres(url):
             assert c.execute(text("SELECT version()")).scalar().startswith("PostgreSQL")
         else:
