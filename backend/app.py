@@ -21,6 +21,7 @@ from sqlalchemy.exc import OperationalError
 
 from backend import api, memory
 from backend.cameras import enable_emulation
+from backend.captures import Captures
 from backend.console import relay
 from backend.console.bridge import ConsoleBridge
 from backend.db.engine import open_database, session_factory
@@ -124,6 +125,7 @@ def create_app(settings: Settings | None = None, *,
                               "calibration.")
     app.state.settings = settings
     app.state.heavy = HeavyLimits()
+    app.state.captures = Captures()
     #: set when the server is asked to stop (SIGTERM): open event streams end at once
     app.state.stopping = threading.Event()
 

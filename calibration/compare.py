@@ -40,8 +40,9 @@ def calibration_change(a: Calibration, b: Calibration) -> CalibrationChange:
         for q in b.laser_planes:
             p = max(a.laser_planes, key=lambda r: abs(float(r.normal @ q.normal)))
             sign = 1.0 if float(p.normal @ q.normal) >= 0 else -1.0
-            cos = min(1.0, abs(float(p.normal @ q.normal)))
-            plane_deg = max(plane_deg, float(np.degrees(np.arccos(cos))))
+            angle = np.arctan2(float(np.linalg.norm(np.cross(p.normal, q.normal))),
+                               abs(float(p.normal @ q.normal)))  # exact near 0
+            plane_deg = max(plane_deg, float(np.degrees(angle)))
             plane_mm = max(plane_mm, abs(sign * q.d - p.d))
     Ta, Tb = a.T_world_camera, b.T_world_camera
     rot = float(np.degrees(Rotation.from_matrix(Ta[:3, :3].T @ Tb[:3, :3]).magnitude()))

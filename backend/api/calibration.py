@@ -4,17 +4,20 @@ before activating, rollback to any version; activating is refused while a sessio
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, HTTPException, Path, Query
+from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
+from pydantic import BaseModel, ConfigDict, Field
 
-from backend import calibrations, datafolder
+from backend import calibrations, captures, datafolder
 from backend.api._http import http_errors
+from backend.captures import Captures
 from backend.db import repository
 from backend.db.engine import CalibrationRow
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep
 from backend.errors import Conflict
 from backend.schemas import MAX_ID, CalibrationDocument, CalibrationVersion, StoredStr
+from calibration.board import Chessboard
 
 router = APIRouter(prefix="/api/calibration", tags=["calibration"])
 Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a calibration version")]
@@ -99,3 +102,85 @@ def activate_version(version: Version, settings: SettingsDep, db: DbDep,
     with http_errors():
         row = calibrations.activate(db, service, settings.calibration_file, version)
         return _summary(row, row, {"change": None})
+
+
+
+class CaptureRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    board: str = Field("9x6", pattern=r"^\s*\d{1,2}\s*[x×X]\s*\d{1,2}\s*$",
+                       description="inner corners, COLSxROWS")
+    square_mm: float = Field(1.0, gt=0, le=500, allow_inf_nan=False)
+    source: Literal["simulated", "upload"] = Field(
+        "simulated", description="simulated: the twin presents the board at guided poses; "
+        "upload: each view's frame is posted (any camera)")
+
+
+class ViewRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    image_png_base64: str | None = Field(None, max_length=40_000_000, description=(
+        "the frame as PNG, base64; omitted on the simulated sensor: the twin's next "
+        "guided pose"))
+
+
+CaptureId = Annotated[int, Path(ge=1, le=MAX_ID)]
+
+
+def _captures(request: Request) -> Captures:
+    return request.app.state.captures
+
+
+@router.post("/captures", dependencies=[Auth], status_code=201)
+def open_capture(body: CaptureRequest, request: Request, settings: SettingsDep
+                 ) -> dict[str, Any]:
+    """Open a guided capture of board views for the intrinsics."""
+    try:
+        board = Chessboard.parse(body.board, body.square_mm)
+    except ValueError as exc:
+        raise HTTPException(422, f"board: {exc}") from None
+    if board.cols < 3 or board.rows < 3:
+        raise HTTPException(422, "board: at least 3×3 inner corners")
+    with http_errors():
+        cal = datafolder.calibration(settings.calibration_file)
+    return _captures(request).open(board, body.source).status(cal)
+
+
+@router.get("/captures/{capture_id}")
+def capture_status(capture_id: CaptureId, request: Request, settings: SettingsDep
+                   ) -> dict[str, Any]:
+    """The views so far (found or why not), the image's coverage (the empty regions
+    named) and the board's tilts."""
+    with http_errors():
+        return _captures(request).get(capture_id).status(
+            datafolder.calibration(settings.calibration_file))
+
+
+@router.post("/captures/{capture_id}/views", dependencies=[Auth])
+def capture_view(capture_id: CaptureId, body: ViewRequest, request: Request,
+                 settings: SettingsDep) -> dict[str, Any]:
+    """Add a view (uploaded, or the twin's next guided pose); the status after it."""
+    with http_errors():
+        cap = _captures(request).get(capture_id)
+        return captures.add_view(cap, datafolder.calibration(settings.calibration_file),
+                                 body.image_png_base64)
+
+
+@router.post("/captures/{capture_id}/solve", dependencies=[Auth])
+def capture_solve(capture_id: CaptureId, request: Request, settings: SettingsDep,
+                  db: DbDep, service: ServiceDep, author: Author = "") -> dict[str, Any]:
+    """The intrinsics from the views with their uncertainty (per view residuals, the
+    rejected views and why, the intrinsics' 1σ, the projection's 1σ at the centre,
+    where the seam is imaged and at worst), stored as a new version — not activated:
+    its change against the one in use comes back; ``/versions/{v}/activate`` uses it."""
+    with http_errors():
+        cap = _captures(request).get(capture_id)
+        return captures.solve(db, service, settings.calibration_file, cap,
+                              datafolder.calibration(settings.calibration_file), author)
+
+
+@router.delete("/captures/{capture_id}", dependencies=[Auth], status_code=204)
+def close_capture(capture_id: CaptureId, request: Request) -> Response:
+    with http_errors():
+        _captures(request).close(capture_id)
+    return Response(status_code=204)

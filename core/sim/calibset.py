@@ -75,6 +75,39 @@ def free_poses(rig: SimRig, board: BoardSpec, n: int, rng: np.random.Generator,
     return out
 
 
+#: the guided capture's board tilts (axis in the board plane, degrees), in turn
+_GUIDED_TILTS = ((0.0, 0.0), (1.0, 28.0), (0.0, 28.0), (-1.0, 28.0), (2.0, 28.0))
+
+
+def guided_poses(rig: SimRig, board: BoardSpec, count: int = 15
+                 ) -> list[NDArray[np.float64]]:
+    """Board poses T_camera_board as an operator guided through the image would hold
+    them: the centre, then the nine regions of a 3×3 grid (corners and edges first), the
+    tilt turning between views (about x, y and the diagonals, 28°), depths 27–33 mm;
+    each pose pulled toward the image centre until the board is fully in view."""
+    cam = rig.camera
+    spots = [(0.5, 0.5), (0.2, 0.2), (0.8, 0.2), (0.2, 0.8), (0.8, 0.8), (0.5, 0.2),
+             (0.2, 0.5), (0.8, 0.5), (0.5, 0.8)]
+    out: list[NDArray[np.float64]] = []
+    for k in range(count):
+        fu, fv = spots[k % len(spots)]
+        which, tilt = _GUIDED_TILTS[k % len(_GUIDED_TILTS)]
+        angle = np.radians(45.0 * which)
+        axis = np.array([np.cos(angle), np.sin(angle), 0.0])
+        R = Rotation.from_rotvec(axis * np.radians(tilt if k % 2 == 0 or tilt == 0
+                                                   else -tilt)).as_matrix()
+        z = 27.0 + 6.0 * ((k * 7) % 10) / 9.0
+        for pull in np.linspace(0.0, 1.0, 11):
+            uv = np.array([(fu + (0.5 - fu) * pull) * cam.width,
+                           (fv + (0.5 - fv) * pull) * cam.height])
+            T = transforms.make_transform(R, cam.rays(uv, normalize=False) * z
+                                          - R @ _board_centre(board))
+            if _visible(rig, board, T):
+                out.append(T)
+                break
+    return out
+
+
 def stage_board_pose(rig: SimRig, board: BoardSpec) -> NDArray[np.float64]:
     """T_work_board of a board lying on the workpiece (z_work = 0, face up), centred
     where the optical axis meets it at stage position 0."""
