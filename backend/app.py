@@ -104,7 +104,8 @@ def create_app(settings: Settings | None = None, *,
             # viser on the loopback only: browsers reach it through /console/ (the relay
             # checks their Origin), and with a token each one logs in
             console = (console_factory or installed_console())(
-                ConsoleBridge(settings, service, app.state.sessions, live),
+                ConsoleBridge(settings, service, app.state.sessions, live,
+                              captures=app.state.captures),
                 host="127.0.0.1", port=settings.viser_port, token=settings.api_token)
             app.state.console = console
         try:

@@ -177,6 +177,24 @@ class ConsoleActions(Protocol):
         model: ``parts``, ``charts`` with values, limits and Cpk)."""
         ...
 
+    # -- calibration ----------------------------------------------------------------------
+    def capture_open(self, board: str, square_mm: float) -> dict[str, Any]:
+        """Open a guided capture of the intrinsics on the simulated sensor: its status
+        (``GET /api/calibration/captures/{id}``)."""
+        ...
+
+    def capture_view(self, capture_id: int) -> tuple[dict[str, Any], Any, Any]:
+        """The next guided view: (status, image H×W uint8, corners N×2 px or None)."""
+        ...
+
+    def capture_solve(self, capture_id: int) -> dict[str, Any]:
+        """Calibrate from the views (``POST …/solve``'s answer: a new version, not
+        active)."""
+        ...
+
+    def activate_calibration(self, version: int) -> None:
+        """Make this calibration version the one in use (refused while a session runs)."""
+
     def report(self, path_id: int, request: Mapping[str, Any], fmt: str) -> Download:
         """The report file (pdf, html, csv) of a saved path."""
         ...

@@ -28,6 +28,7 @@ from core.teach.session import SessionState
 from frontend.actions import ConsoleActions, SavedPath
 from frontend.plots import tracking_plot
 from frontend.scene import SceneView, legend_html
+from frontend.tabs.calibrate import CalibrateTab
 from frontend.tabs.cell import CellTab
 from frontend.tabs.export import ExportTab
 from frontend.tabs.inspect import InspectTab
@@ -117,6 +118,8 @@ class Panel:
             self.view = ViewTab(self)
         with tabs.add_tab("Cell", icon=viser.Icon.ROBOT):
             self.cell = CellTab(self)
+        with tabs.add_tab("Calibrate", icon=viser.Icon.TARGET):
+            self.calibrate = CalibrateTab(self)
 
     # -- what the tabs share ------------------------------------------------------------
     def guard(self, fn: Callable[[viser.GuiEvent], None]) -> Callable[[viser.GuiEvent], None]:

@@ -12,7 +12,8 @@ from typing import Any, Literal, TypeVar
 from pydantic import BaseModel, ValidationError
 from sqlalchemy.orm import sessionmaker
 
-from backend import cameras, datafolder, errors, inspection, library
+from backend import calibrations, cameras, captures, datafolder, errors, inspection, library
+from backend.captures import Captures
 from backend.db import repository
 from backend.errors import Busy, Unavailable
 from backend.idle import IdleSensor
@@ -38,6 +39,7 @@ from backend.schemas.inspection import (
 )
 from backend.settings import Settings
 from backend.teaching.service import TeachingService
+from calibration.board import Chessboard
 from core.export import FORMATS, ExportResult
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import ProcessedPath
@@ -53,8 +55,9 @@ _MODELS: dict[str, type[BaseModel]] = {"start": StartTeaching, "export": ExportR
 
 class ConsoleBridge:
     def __init__(self, settings: Settings, service: TeachingService, sessions: sessionmaker,
-                 live: IdleSensor | None) -> None:
+                 live: IdleSensor | None, captures: Captures | None = None) -> None:
         self.settings, self.service, self.sessions, self.live = settings, service, sessions, live
+        self.captures = captures or Captures()
 
     # -- the engine ---------------------------------------------------------------
     def session(self) -> tuple[int, SessionState | None]:
@@ -232,6 +235,36 @@ class ConsoleBridge:
             rep = inspection.inspect(db, path_id, req)
             spc = inspection.spc(db, path_id, req) if req.format == "html" else None
         return render(rep, req.format, spc)
+
+
+    # -- calibration ----------------------------------------------------------------------
+    def capture_open(self, board: str, square_mm: float) -> dict[str, Any]:
+        """A guided capture on the simulated sensor (``POST /api/calibration/captures``)."""
+        try:
+            chess = Chessboard.parse(board, square_mm)
+        except ValueError as exc:
+            raise errors.Invalid(f"board: {exc}") from None
+        return self.captures.open(chess, "simulated").status(self._calibration())
+
+    def capture_view(self, capture_id: int) -> tuple[dict[str, Any], Any, Any]:
+        """The twin's next guided view: (status, the image H×W uint8, its corners N×2
+        px or None)."""
+        cap = self.captures.get(capture_id)
+        status = captures.add_view(cap, self._calibration(), None)
+        _, image, corners, _ = cap.views[-1]
+        return status, image, corners
+
+    def capture_solve(self, capture_id: int) -> dict[str, Any]:
+        with self.sessions() as db:
+            return captures.solve(db, self.service, self.settings.calibration_file,
+                                  self.captures.get(capture_id), self._calibration())
+
+    def activate_calibration(self, version: int) -> None:
+        with self.sessions() as db:
+            calibrations.activate(db, self.service, self.settings.calibration_file, version)
+
+    def _calibration(self) -> Calibration:
+        return datafolder.calibration(self.settings.calibration_file)
 
 
 T = TypeVar("T", bound=BaseModel)
