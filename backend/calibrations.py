@@ -30,8 +30,9 @@ from core.formats.calibfile import (
 )
 
 #: the figures of a version shown in the history (from the calibration's own keys)
-QUALITY_KEYS = ("reprojection_rms_px", "intrinsics_views", "intrinsics_std", "residual_px",
-                "laser_plane_rms_mm", "laser_plane_uncertainty")
+QUALITY_KEYS = ("reprojection_rms_px", "intrinsics_views", "intrinsics_view_names",
+                "intrinsics_std", "residual_px", "laser_plane_rms_mm",
+                "laser_plane_uncertainty")
 
 
 def _valid(document: Any) -> Calibration:

@@ -171,6 +171,7 @@ def solve(db: Session, service: TeachingService, path: Path, cap: Capture,
                           if k not in calibrations.QUALITY_KEYS},
                        "reprojection_rms_px": round(result.rms_px, 5),
                        "intrinsics_views": len(result.views),
+                       "intrinsics_view_names": [v.name for v in result.views],
                        **uncertainty_document(result.covariance, result.projection)}
                       ).to_dict()
     row = calibrations.store(db, service, path, doc, author=author,

@@ -97,10 +97,14 @@ def save(db: Session, service: TeachingService, name: str, notes: str = "",
             raise Conflict("no teaching session to save: post a document") from None
         if not document.get("points"):
             raise Conflict("the current session has no points yet")
+    version = calibrations.version_of(db, document.get("calibration")) \
+        if isinstance(document, dict) else None
+    if version is not None and "calibration_version" not in document:
+        document = {**document, "calibration_version": version}  # the document records it
     try:
         saved = repository.save(db, name, notes, document, replace=existing,
                                 seam=None if seam is None else seam.strip())
-        saved.calibration_version = calibrations.version_of(db, document.get("calibration"))
+        saved.calibration_version = version
         db.commit()
         return saved
     except FormatError as exc:

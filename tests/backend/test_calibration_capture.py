@@ -44,6 +44,7 @@ def test_a_guided_capture_on_the_twin_calibrates_within_its_uncertainty(client):
     v = client.get(f"/api/calibration/versions/{res['version']}").json()
     assert not v["active"] and v["author"] == "op" and "guided capture" in v["note"]
     assert v["document"]["intrinsics_std"]["fx"] == pytest.approx(res["std"]["fx"])
+    assert v["quality"]["intrinsics_view_names"] == [f"view {k}" for k in range(1, 16)]
     # the change against the one in use (the simulator's own calibration, taken in)
     assert res["change"] is None or res["change"]["focal_pct"] == pytest.approx(
         100 * max(abs(res["intrinsics"]["fx"] / truth.fx - 1),

@@ -98,6 +98,8 @@ def test_a_path_records_the_calibration_it_was_taught_with(client):
         {"p": [0.0, float(y), 0.0], "n": [0.0, 0.0, 1.0]} for y in range(20)]}
     r = client.post("/api/paths", json={"name": "taught", "document": path})
     assert r.status_code == 201 and r.json()["calibration_version"] == v["version"]
+    stored = client.get(f"/api/paths/{r.json()['id']}").json()["document"]
+    assert stored["calibration_version"] == v["version"]  # the document records it too
     program = client.get(f"/api/paths/{r.json()['id']}/export", params={"format": "abb"})
     assert program.status_code == 200
     text = program.content.decode()

@@ -327,3 +327,39 @@ def test_the_inspection_colours_the_path_and_goes_to_a_stretch(browser, tmp_path
         _wait(lambda: _colour_mask(page, VERDICT_COLOURS["fail"], 45.0).sum() > 200, 60,
               "the failing stretch drawn red")
         page.close()
+
+
+def test_a_guided_calibration_in_the_browser(browser, tmp_path) -> None:
+    """Calibrate in Chromium: a capture on the twin, fifteen views taken, solved — the
+    reprojection RMS and the focal length as the command line gets them on the twin
+    (under 0.1 px; the true fx within the 3σ shown) —, activated, and the calibration in
+    use over REST is the solved one."""
+    import re
+
+    from core.sim.rig import default_rig
+
+    with _console(tmp_path, "flat", preview=False) as (srv, api, console):
+        page = _open(browser, srv.url)
+        page.get_by_role("tab", name="Calibrate").click()
+        page.get_by_role("button", name="New capture (simulated sensor)", exact=True).click()
+        take = page.get_by_role("button", name="Take view", exact=True)
+        for k in range(1, 16):
+            _wait(lambda: not take.is_disabled(), 30, "Take view enabled")
+            take.click()
+            page.get_by_text(f"of {k} views", exact=False).first.wait_for(timeout=TIMEOUT_MS)
+        page.get_by_text("the whole image is covered", exact=False).first.wait_for(
+            timeout=TIMEOUT_MS)
+        page.get_by_role("button", name="Solve the intrinsics", exact=True).click()
+        result = page.get_by_text("not active yet", exact=False).first
+        result.wait_for(timeout=TIMEOUT_MS)
+        text = page.inner_text("body")
+        rms = float(re.search(r"RMS ([\d.]+) px over 15 views", text).group(1))
+        fx, sigma = (float(x) for x in re.search(r"fx ([\d.]+) ±([\d.]+)", text).groups())
+        assert rms < 0.1 and abs(fx - default_rig().camera.fx) <= 3 * sigma + 0.01
+        page.get_by_role("button", name="Activate this calibration", exact=True).click()
+        _wait(lambda: api.get("/api/calibration/versions").json()[0]["active"], 30,
+              "the version activated")
+        version = api.get("/api/calibration/versions").json()[0]["version"]
+        solved = api.get(f"/api/calibration/versions/{version}").json()["document"]
+        assert api.get("/api/calibration").json()["camera_matrix"] == solved["camera_matrix"]
+        page.close()
