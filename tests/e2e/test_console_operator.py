@@ -338,7 +338,7 @@ def test_a_guided_calibration_in_the_browser(browser, tmp_path) -> None:
 
     from core.sim.rig import default_rig
 
-    with _console(tmp_path, "flat", preview=False) as (srv, api, console):
+    with _console(tmp_path, "flat", preview=False) as (srv, api, _):
         page = _open(browser, srv.url)
         page.get_by_role("tab", name="Calibrate").click()
         page.get_by_role("button", name="New capture (simulated sensor)", exact=True).click()
