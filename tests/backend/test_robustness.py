@@ -123,14 +123,18 @@ def test_calibration_put_does_not_follow_a_symlink_out_of_the_data_folder(client
 
 
 def test_disk_full_is_507_with_the_reason(client, monkeypatch):
-    import backend.api.calibration as app_module
+    import backend.calibrations as store_module
 
     def full(*_a, **_k):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(app_module, "save_calibration", full)
+    monkeypatch.setattr(store_module, "save_calibration", full)
+    before = client.get("/api/calibration").json()
     r = client.put("/api/calibration", json=_calibration(client))
     assert r.status_code == 507 and "space" in r.json()["detail"]
+    # nothing in use changed: the calibration served is the one before, none activated
+    assert client.get("/api/calibration").json() == before
+    assert not any(v["active"] for v in client.get("/api/calibration/versions").json())
 
 
 @pytest.mark.parametrize("header", ["Bearer s3cr\u00e9t", "Bearer \u2603", "Basic xyz"])
