@@ -89,7 +89,10 @@ def test_the_internal_port_lets_in_only_the_relay(tmp_path, tunnel_spy):
         async def go() -> list[RawClient]:
             async with RawClient(relay) as operator:
                 await operator.send(CAMERA)
-                assert await operator.until(lambda c: c.widget("Start teaching") is not None)
+                # the panel's controls arrive while it is built; it is registered once
+                # built (every tab): wait for both
+                assert await operator.until(lambda c: c.widget("Start teaching") is not None
+                                            and bool(console.panels))
                 panel_id, panel = next(iter(console.panels.items()))
                 uuids = [panel.teach.start._impl.uuid, panel.paths.delete._impl.uuid]
                 attackers = [await attack(None, uuids), await attack(forged, uuids)]
