@@ -11,6 +11,7 @@ import numpy as np
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from backend import library
 from backend.db import repository
 from backend.db.engine import TaughtPathRow
 from backend.errors import Conflict, Invalid, NotFound
@@ -139,21 +140,14 @@ def inspect_document(document: dict[str, Any], spec: JointSpec, req: InspectionR
 
 def inspect(db: Session, path_id: int, req: InspectionRequest) -> InspectionReport:
     """The inspection report of the saved path ``path_id``."""
-    row = path_row(db, path_id)
+    row = library.row(db, path_id)
     spec_core, spec_id, version = resolve(db, row, req)
     reference = None
     if req.reference is not None:
-        reference = path_from_document(path_row(db, req.reference).document).p
+        reference = path_from_document(library.row(db, req.reference).document).p
     return inspect_document(row.document, spec_core, req, reference=reference,
                             path_id=row.id, name=row.name, seam=row.seam, notes=row.notes,
                             taught=row.created, spec_id=spec_id, spec_version=version)
-
-
-def path_row(db: Session, path_id: int) -> TaughtPathRow:
-    found = repository.get(db, path_id)
-    if found is None:
-        raise NotFound(f"no path with id {path_id}")
-    return found
 
 
 def _median(values: list[float | None]) -> float | None:
@@ -166,7 +160,7 @@ def spc(db: Session, path_id: int, req: InspectionRequest) -> SpcReport:
     :data:`MAX_SPC_POINTS` points, oldest first), each judged by the same specification,
     and the I-MR charts of each part's median gap and median step with Cpk against the
     limit."""
-    row = path_row(db, path_id)
+    row = library.row(db, path_id)
     spec_core, spec_id, version = resolve(db, row, req)
     parts, reports = [], []
     rows, left_out = repository.parts_of_seam(db, row.seam, MAX_SPC_PARTS, MAX_SPC_POINTS)

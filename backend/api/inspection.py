@@ -10,7 +10,7 @@ from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, Field
 
-from backend import inspection
+from backend import inspection, library
 from backend.api._http import http_errors
 from backend.api.paths import PathId
 from backend.deps import Auth, DbDep
@@ -99,7 +99,7 @@ class ChosenSpec(BaseModel):
 def choose_spec(path_id: PathId, body: ChosenSpec, db: DbDep) -> ChosenSpec:
     """The specification this part is judged by when a request names none."""
     with http_errors():
-        row = inspection.path_row(db, path_id)
+        row = library.row(db, path_id)
         inspection.choose_spec(db, row, body.spec)
     return body
 

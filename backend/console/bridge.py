@@ -209,7 +209,7 @@ class ConsoleBridge:
 
     def choose_spec(self, path_id: int, spec_id: int | None) -> None:
         with self.sessions() as db:
-            inspection.choose_spec(db, inspection.path_row(db, path_id), spec_id)
+            inspection.choose_spec(db, library.row(db, path_id), spec_id)
 
     def inspect(self, path_id: int | None, request: Mapping[str, Any]) -> InspectionReport:
         req = _valid(InspectionRequest, request)

@@ -353,9 +353,10 @@ def test_a_guided_calibration_in_the_browser(browser, tmp_path) -> None:
         result = page.get_by_text("not active yet", exact=False).first
         result.wait_for(timeout=TIMEOUT_MS)
         text = page.inner_text("body")
-        rms = float(re.search(r"RMS ([\d.]+) px over 15 views", text).group(1))
+        reprojection_px = float(re.search(r"RMS ([\d.]+) px over 15 views", text).group(1))
         fx, sigma = (float(x) for x in re.search(r"fx ([\d.]+) ±([\d.]+)", text).groups())
-        assert rms < 0.1 and abs(fx - default_rig().camera.fx) <= 3 * sigma + 0.01
+        assert reprojection_px < 0.1  # the reprojection error, px (no timing)
+        assert abs(fx - default_rig().camera.fx) <= 3 * sigma + 0.01
         page.get_by_role("button", name="Activate this calibration", exact=True).click()
         _wait(lambda: api.get("/api/calibration/versions").json()[0]["active"], 30,
               "the version activated")
