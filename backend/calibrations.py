@@ -14,6 +14,7 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from backend import datafolder
 from backend.db import repository
 from backend.db.engine import CalibrationRow
 from backend.errors import Busy, Invalid, NotFound
@@ -111,12 +112,15 @@ def active(db: Session, path: Path) -> CalibrationRow | None:
 
 
 def change_to_active(db: Session, path: Path, row: CalibrationRow) -> dict[str, Any] | None:
-    """How ``row`` differs from the version in use (None when there is none)."""
+    """How ``row`` differs from the calibration in use: the active version, else (no
+    file in the data folder yet) the simulator's own, ``against_version`` None."""
     current = active(db, path)
-    if current is None:
-        return None
-    change = calibration_change(_valid(current.document), _valid(row.document))
-    return {"against_version": current.id, **asdict(change)}
+    if current is not None:
+        base, against = _valid(current.document), current.id
+    else:
+        base, against = datafolder.calibration(path), None
+    change = calibration_change(base, _valid(row.document))
+    return {"against_version": against, **asdict(change)}
 
 
 def quality(document: dict[str, Any]) -> dict[str, Any]:

@@ -48,6 +48,9 @@ class StageHandEye:
     displacement_rms_mm: float
     board_rotation_deg: float
     warnings: tuple[str, ...]
+    #: per view, how far the board's place on the workpiece it implies lies from the
+    #: views' mean (mm; see :func:`stage_residuals`)
+    per_view_mm: tuple[float, ...] = ()
 
 
 def stage_rotation(stages: Sequence[ArrayLike], T_camera_board: Sequence[NDArray]
@@ -78,6 +81,16 @@ def stage_rotation(stages: Sequence[ArrayLike], T_camera_board: Sequence[NDArray
     return R, rms, turn
 
 
+def stage_residuals(R_world_camera: NDArray, stages: Sequence[ArrayLike],
+                    T_camera_board: Sequence[NDArray]) -> NDArray[np.float64]:
+    """Per view (N, mm): a board point's place on the workpiece less the hand-eye
+    translation, ``R·P_C,k − s_k``, is the same at every stage position; each view's
+    distance from the views' mean says how well it agrees with the others."""
+    q = np.array([R_world_camera @ T[:3, 3] - stage_xyz(st)
+                  for st, T in zip(stages, T_camera_board, strict=True)])
+    return np.linalg.norm(q - q.mean(axis=0), axis=1)
+
+
 def stage_hand_eye(stages: Sequence[ArrayLike], T_camera_board: Sequence[NDArray],
                    point_board: ArrayLike, touch_stage: ArrayLike, view_stage: ArrayLike,
                    T_camera_board_view: NDArray) -> StageHandEye:
@@ -94,7 +107,8 @@ def stage_hand_eye(stages: Sequence[ArrayLike], T_camera_board: Sequence[NDArray
                         "translation stage should not turn it (board loose?)")
     if rms > 0.02:
         warnings.append(f"stage and board displacements disagree by {rms:.3f} mm RMS")
-    return StageHandEye(transforms.make_transform(R, t), rms, turn, tuple(warnings))
+    per_view = tuple(float(x) for x in stage_residuals(R, stages, T_camera_board))
+    return StageHandEye(transforms.make_transform(R, t), rms, turn, tuple(warnings), per_view)
 
 
 HAND_EYE_METHODS = {
@@ -129,3 +143,17 @@ def robot_hand_eye(T_base_flange: Sequence[NDArray], T_camera_board: Sequence[ND
     # re-orthonormalize (OpenCV returns a rotation to its solver's precision)
     R = Rotation.from_matrix(R_c2g).as_matrix()
     return transforms.make_transform(R, t_c2g.reshape(3))
+
+
+def robot_residuals(T_flange_camera: NDArray, T_base_flange: Sequence[NDArray],
+                    T_camera_board: Sequence[NDArray]) -> list[tuple[float, float]]:
+    """Per view (mm, °): the board, fixed in the robot's base, is at ``T_base_flange ·
+    T_flange_camera · T_camera_board`` by every view; each view's distance from the
+    views' mean position and its rotation from their mean orientation."""
+    T_base_board = [Tf @ T_flange_camera @ Tc
+                    for Tf, Tc in zip(T_base_flange, T_camera_board, strict=True)]
+    p = np.array([T[:3, 3] for T in T_base_board])
+    mean = Rotation.from_matrix(np.array([T[:3, :3] for T in T_base_board])).mean()
+    return [(float(np.linalg.norm(p[k] - p.mean(axis=0))),
+             float(np.degrees((mean.inv() * Rotation.from_matrix(T[:3, :3])).magnitude())))
+            for k, T in enumerate(T_base_board)]

@@ -19,11 +19,12 @@ from numpy.typing import NDArray
 from calibration.board import SUBPIX_CRITERIA, SUBPIX_WINDOW, Chessboard, find_corners
 from calibration.errors import CalibrationError
 from calibration.uncertainty import (
-    NEEDED_PX,
+    NEEDED_LATERAL_MM,
     SEAM_REGION,
     IntrinsicsCovariance,
     ProjectionUncertainty,
     intrinsics_covariance,
+    needed_px,
     projection_uncertainty,
 )
 from core.geometry.camera import CameraModel
@@ -77,6 +78,9 @@ class IntrinsicsResult:
     warnings: tuple[str, ...]
     covariance: IntrinsicsCovariance | None = None
     projection: ProjectionUncertainty | None = None
+    #: the projection 1σ the measurement needs where the seam is imaged (px, at the
+    #: boards' median depth: where they were held is the working distance)
+    needed_px: float | None = None
 
 
 def _pose(rvec: np.ndarray, tvec: np.ndarray) -> NDArray[np.float64]:
@@ -144,14 +148,18 @@ def calibrate_intrinsics(images: Sequence[tuple[str, np.ndarray]], board: Chessb
                                             observed_uv=np.vstack([uv for _, uv in found]))
     except CalibrationError as exc:
         warnings.append(f"no uncertainty: {exc}")
+    need = None
     if projection is not None:
+        distance = float(np.median([v.T_camera_board[2, 3] for v in views]))
+        need = needed_px(camera, distance)
         seam = projection.worst_in(SEAM_REGION, (w, h))
-        if seam > NEEDED_PX:
+        if seam > need:
             warnings.append(f"the projection uncertainty where the seam is imaged (the "
                             f"image's middle rows) reaches {seam:.3f} px (1σ), over the "
-                            f"{NEEDED_PX} px the measurement needs: add views there")
+                            f"{need:.3f} px the measurement needs ({NEEDED_LATERAL_MM} mm "
+                            f"at the boards' {distance:.0f} mm): add views there")
     return IntrinsicsResult(camera, float(rms), views, rejected, tuple(warnings), cov,
-                            projection)
+                            projection, need)
 
 
 def _calibrate(found: list[tuple[str, NDArray]], obj: NDArray, size: tuple[int, int],

@@ -12,7 +12,7 @@ every pose).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -70,9 +70,14 @@ class PlaneFit:
 
 @dataclass(frozen=True)
 class LaserPlanesResult:
+    """The fitted planes; ``skipped``: pose (board file) → why it gave no points;
+    ``per_pose``: pose → each plane's RMS distance (mm) of that pose's stripe points to
+    the fitted plane (a pose whose board pose is off shows here)."""
+
     planes: tuple[PlaneFit, ...]
-    skipped: dict[str, str]  # pose (board file) → why it gave no points
+    skipped: dict[str, str]
     warnings: tuple[str, ...]
+    per_pose: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
 
 def board_pose(corners_uv: NDArray, board: Chessboard, camera: CameraModel
@@ -171,7 +176,7 @@ def calibrate_laser_planes(poses: Sequence[LaserPose], board: Chessboard,
     """
     per_plane: list[list[NDArray]] = [[] for _ in range(n_planes)]
     skipped: dict[str, str] = {}
-    used = 0
+    names: list[str] = []
     for pose in poses:
         if progress:
             progress(pose.board_name)
@@ -193,7 +198,8 @@ def calibrate_laser_planes(poses: Sequence[LaserPose], board: Chessboard,
         T = board_pose(corners.uv, board, camera)
         for k, s in enumerate(stripes):
             per_plane[k].append(stripe_points_on_board(s.uv, T, camera))
-        used += 1
+        names.append(pose.board_name)
+    used = len(names)
     if used < min_poses:
         detail = "; ".join(f"{k}: {v}" for k, v in skipped.items()) or "none skipped"
         raise CalibrationError(f"{used} usable board poses, at least {min_poses} are "
@@ -219,4 +225,7 @@ def calibrate_laser_planes(poses: Sequence[LaserPose], board: Chessboard,
                             f"distance ({u.distance_mm:.0f} mm) is {u.point_mm:.4f} mm, over "
                             f"the {NEEDED_POINT_MM} mm the measurement needs: add poses at "
                             "more depths and tilts")
-    return LaserPlanesResult(tuple(fits), skipped, tuple(warnings))
+    per_pose = {name: tuple(
+        float(np.sqrt(np.mean((per_plane[k][i] @ f.plane.normal - f.plane.d) ** 2)))
+        for k, f in enumerate(fits)) for i, name in enumerate(names)}
+    return LaserPlanesResult(tuple(fits), skipped, tuple(warnings), per_pose)

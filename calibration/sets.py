@@ -151,3 +151,36 @@ def read_robot_set(path: str | Path) -> tuple[Chessboard, list[tuple[str, NDArra
     if not isinstance(method, str):
         raise FormatError(f"{path}: 'method' must be a string")
     return board, views, method
+
+
+def flange_poses(doc: Any, where: str = "poses") -> list[NDArray[np.float64]]:
+    """The flange poses of a robot's pose file, one T_base_flange (4×4, mm) per view in
+    the views' order: a list of 4×4 matrices, ``{"poses": [...]}``, or a robot set's
+    ``{"views": [{"T_base_flange": ...}, ...]}``; :class:`FormatError` naming the entry."""
+    items: Any = doc
+    key = "poses"
+    if isinstance(doc, dict):
+        if isinstance(doc.get("poses"), list):
+            items = doc["poses"]
+        elif isinstance(doc.get("views"), list):
+            key = "views"
+            items = [v.get("T_base_flange") if isinstance(v, dict) else None
+                     for v in doc["views"]]
+    if not isinstance(items, list) or not items:
+        raise FormatError(f"{where}: a list of 4×4 flange poses (mm), 'poses' or a robot "
+                          "set's 'views'")
+    out = []
+    for i, item in enumerate(items):
+        try:
+            T = np.asarray(item, dtype=np.float64)
+        except (TypeError, ValueError):
+            T = np.zeros(0)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise FormatError(f"{where}: {key}[{i}] must be a 4×4 matrix (mm)")
+        R = T[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0 \
+                or not np.allclose(T[3], [0, 0, 0, 1]):
+            raise FormatError(f"{where}: {key}[{i}] is not a rigid transform (its rotation "
+                              "must be orthonormal, its last row 0 0 0 1)")
+        out.append(T)
+    return out

@@ -42,8 +42,18 @@ UNSUPPORTED = cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_THIN_PRISM_MODEL | cv2.CALIB_
 #: where the seam is imaged (fractions of the width and height: u from, to, v from, to):
 #: the sensor is aimed so that the groove crosses the image's middle rows
 SEAM_REGION = (0.2, 0.8, 0.4, 0.6)
-#: the projection 1σ the seam's measurement needs there (px)
-NEEDED_PX = 0.05
+#: the seam's measurement needs each camera ray within this much (1σ, across the ray)
+#: where the seam is, the working distance (mm): the laser's triangulated point needs the
+#: same (:data:`calibration.laser_planes.NEEDED_POINT_MM`)
+NEEDED_LATERAL_MM = 0.002
+
+
+def needed_px(camera: CameraModel, distance_mm: float) -> float:
+    """The projection 1σ (px) the measurement needs: :data:`NEEDED_LATERAL_MM` at the
+    working distance ``distance_mm`` is that many pixels by the focal length (the
+    shorter one; e.g. 0.16 px for the twin's 2400 px at 30 mm — a fixed threshold in
+    pixels would mean a different accuracy for every lens and distance)."""
+    return NEEDED_LATERAL_MM * min(camera.fx, camera.fy) / distance_mm
 #: which intrinsics each cv2.CALIB_* flag holds fixed (not estimated: no uncertainty)
 _FIXED = {cv2.CALIB_FIX_PRINCIPAL_POINT: ("cx", "cy"), cv2.CALIB_FIX_FOCAL_LENGTH: ("fx", "fy"),
           cv2.CALIB_ZERO_TANGENT_DIST: ("p1", "p2"), cv2.CALIB_FIX_K1: ("k1",),

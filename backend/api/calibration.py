@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
-from pydantic import BaseModel, ConfigDict, Field
 
 from backend import calibrations, captures, datafolder
 from backend.api._http import http_errors
@@ -15,9 +15,13 @@ from backend.captures import Captures
 from backend.db import repository
 from backend.db.engine import CalibrationRow
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep
-from backend.errors import Conflict
+from backend.errors import Conflict, Invalid
 from backend.schemas import MAX_ID, CalibrationDocument, CalibrationVersion, StoredStr
+from backend.schemas.captures import CaptureRequest, PosesRequest, ViewRequest
 from calibration.board import Chessboard
+from calibration.sets import flange_poses
+from core.errors import FormatError
+from core.formats.calibfile import Calibration
 
 router = APIRouter(prefix="/api/calibration", tags=["calibration"])
 Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a calibration version")]
@@ -105,25 +109,6 @@ def activate_version(version: Version, settings: SettingsDep, db: DbDep,
 
 
 
-class CaptureRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    board: str = Field("9x6", pattern=r"^\s*\d{1,2}\s*[x×X]\s*\d{1,2}\s*$",
-                       description="inner corners, COLSxROWS")
-    square_mm: float = Field(1.0, gt=0, le=500, allow_inf_nan=False)
-    source: Literal["simulated", "upload"] = Field(
-        "simulated", description="simulated: the twin presents the board at guided poses; "
-        "upload: each view's frame is posted (any camera)")
-
-
-class ViewRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    image_png_base64: str | None = Field(None, max_length=40_000_000, description=(
-        "the frame as PNG, base64; omitted on the simulated sensor: the twin's next "
-        "guided pose"))
-
-
 CaptureId = Annotated[int, Path(ge=1, le=MAX_ID)]
 
 
@@ -131,52 +116,100 @@ def _captures(request: Request) -> Captures:
     return request.app.state.captures
 
 
-@router.post("/captures", dependencies=[Auth], status_code=201)
-def open_capture(body: CaptureRequest, request: Request, settings: SettingsDep
-                 ) -> dict[str, Any]:
-    """Open a guided capture of board views for the intrinsics."""
+@router.post("/captures", dependencies=[Auth], status_code=201,
+             responses={409: {"description": "source camera: no camera selected"}})
+def open_capture(body: CaptureRequest, request: Request, settings: SettingsDep,
+                 service: ServiceDep) -> dict[str, Any]:
+    """Open a guided capture of one calibration step."""
     try:
         board = Chessboard.parse(body.board, body.square_mm)
     except ValueError as exc:
         raise HTTPException(422, f"board: {exc}") from None
     if board.cols < 3 or board.rows < 3:
         raise HTTPException(422, "board: at least 3×3 inner corners")
+    if body.source == "camera" and service.selected_camera is None:
+        raise HTTPException(409, "source: no camera selected (PUT /api/camera)")
     with http_errors():
         cal = datafolder.calibration(settings.calibration_file)
-    return _captures(request).open(board, body.source).status(cal)
+    return _captures(request).open(board, body.source, body.step).status(cal)
 
 
 @router.get("/captures/{capture_id}")
 def capture_status(capture_id: CaptureId, request: Request, settings: SettingsDep
                    ) -> dict[str, Any]:
     """The views so far (found or why not), the image's coverage (the empty regions
-    named) and the board's tilts."""
+    named), the board's tilts and what the step still needs."""
     with http_errors():
         return _captures(request).get(capture_id).status(
             datafolder.calibration(settings.calibration_file))
 
 
+def view_input(body: ViewRequest, calibration: Calibration) -> captures.ViewInput:
+    """A view request's parts as arrays (the PNGs decoded and checked)."""
+    return captures.ViewInput(
+        image=None if body.image_png_base64 is None else
+        captures.decode_png(body.image_png_base64, calibration),
+        laser=None if body.laser_png_base64 is None else
+        captures.decode_png(body.laser_png_base64, calibration, "laser_png_base64"),
+        stage=None if body.stage is None else np.array(body.stage),
+        tool_point=None if body.tool_point is None else captures.ToolPoint(
+            np.array(body.tool_point.board_point_mm), np.array(body.tool_point.touch_stage)),
+        T_base_flange=None if body.T_base_flange is None else
+        _rigid(body.T_base_flange, "T_base_flange"))
+
+
+def _rigid(value: Any, name: str) -> np.ndarray:
+    try:
+        [T] = flange_poses([value], name)
+    except FormatError as exc:
+        raise Invalid(str(exc).replace(f"{name}: poses[0]", name)) from None
+    return T
+
+
 @router.post("/captures/{capture_id}/views", dependencies=[Auth])
 def capture_view(capture_id: CaptureId, body: ViewRequest, request: Request,
-                 settings: SettingsDep) -> dict[str, Any]:
-    """Add a view (uploaded, or the twin's next guided pose); the status after it."""
+                 settings: SettingsDep, service: ServiceDep) -> dict[str, Any]:
+    """Add a view (uploaded, the twin's next one, or the camera's newest frames); the
+    status after it."""
     with http_errors():
         cap = _captures(request).get(capture_id)
-        return captures.add_view(cap, datafolder.calibration(settings.calibration_file),
-                                 body.image_png_base64)
+        cal = datafolder.calibration(settings.calibration_file)
+        return captures.add_view(cap, cal, view_input(body, cal),
+                                 captures.camera_frames(service))
+
+
+@router.put("/captures/{capture_id}/poses", dependencies=[Auth])
+def capture_poses(capture_id: CaptureId, body: PosesRequest, request: Request,
+                  settings: SettingsDep) -> dict[str, Any]:
+    """The robot step's flange poses from the robot's pose file, one per view."""
+    with http_errors():
+        try:
+            poses = flange_poses(body.poses)
+        except FormatError as exc:
+            raise Invalid(str(exc)) from None
+        return captures.set_flange_poses(_captures(request).get(capture_id),
+                                         datafolder.calibration(settings.calibration_file),
+                                         poses)
 
 
 @router.post("/captures/{capture_id}/solve", dependencies=[Auth])
 def capture_solve(capture_id: CaptureId, request: Request, settings: SettingsDep,
-                  db: DbDep, service: ServiceDep, author: Author = "") -> dict[str, Any]:
-    """The intrinsics from the views with their uncertainty (per view residuals, the
-    rejected views and why, the intrinsics' 1σ, the projection's 1σ at the centre,
-    where the seam is imaged and at worst), stored as a new version — not activated:
-    its change against the one in use comes back; ``/versions/{v}/activate`` uses it."""
+                  db: DbDep, service: ServiceDep, author: Author = "",
+                  method: Annotated[Literal["tsai", "park", "horaud", "andreff",
+                                            "daniilidis"], Query(
+                      description="robot step: cv2.calibrateHandEye's method")] = "park"
+                  ) -> dict[str, Any]:
+    """Solve the step, stored as a new version — not activated: its change against the
+    one in use comes back; ``/versions/{v}/activate`` uses it. Every step answers the
+    residuals per view, the rejected views and why, warnings; intrinsics: their 1σ and
+    the projection's 1σ over the image (the map, at the centre, where the seam is imaged,
+    the worst, what the measurement needs); laser: each plane with its uncertainty;
+    stage / robot: the hand-eye."""
     with http_errors():
         cap = _captures(request).get(capture_id)
         return captures.solve(db, service, settings.calibration_file, cap,
-                              datafolder.calibration(settings.calibration_file), author)
+                              datafolder.calibration(settings.calibration_file), author,
+                              method)
 
 
 @router.delete("/captures/{capture_id}", dependencies=[Auth], status_code=204)

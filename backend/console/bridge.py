@@ -29,6 +29,7 @@ from backend.schemas import (
     StartTeaching,
     first_error,
 )
+from backend.schemas.captures import CaptureRequest
 from backend.schemas.inspection import (
     InspectionReport,
     InspectionRequest,
@@ -40,6 +41,8 @@ from backend.schemas.inspection import (
 from backend.settings import Settings
 from backend.teaching.service import TeachingService
 from calibration.board import Chessboard
+from calibration.sets import flange_poses
+from core.errors import FormatError
 from core.export import FORMATS, ExportResult
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import ProcessedPath
@@ -238,26 +241,39 @@ class ConsoleBridge:
 
 
     # -- calibration ----------------------------------------------------------------------
-    def capture_open(self, board: str, square_mm: float) -> dict[str, Any]:
-        """A guided capture on the simulated sensor (``POST /api/calibration/captures``)."""
-        try:
-            chess = Chessboard.parse(board, square_mm)
-        except ValueError as exc:
-            raise errors.Invalid(f"board: {exc}") from None
-        return self.captures.open(chess, "simulated").status(self._calibration())
+    def capture_open(self, board: str, square_mm: float, step: str = "intrinsics",
+                     source: str = "simulated") -> dict[str, Any]:
+        """A guided capture of one step (``POST /api/calibration/captures``)."""
+        body = _valid(CaptureRequest, {"board": board, "square_mm": square_mm,
+                                       "step": step, "source": source})
+        chess = Chessboard.parse(body.board, body.square_mm)
+        if body.source == "camera" and self.service.selected_camera is None:
+            raise errors.Conflict("source: no camera selected (the Camera panel)")
+        return self.captures.open(chess, body.source, body.step).status(self._calibration())
 
-    def capture_view(self, capture_id: int) -> tuple[dict[str, Any], Any, Any]:
-        """The twin's next guided view: (status, the image H×W uint8, its corners N×2
-        px or None)."""
+    def capture_view(self, capture_id: int) -> tuple[dict[str, Any], Any, Any, Any]:
+        """The next view from the capture's source: (status, the board image H×W uint8,
+        its corners N×2 px or None, the laser image or None)."""
         cap = self.captures.get(capture_id)
-        status = captures.add_view(cap, self._calibration(), None)
-        _, image, corners, _ = cap.views[-1]
-        return status, image, corners
+        status = captures.add_view(cap, self._calibration(), None,
+                                   captures.camera_frames(self.service))
+        view = cap.views[-1]
+        return status, view.image, view.corners, view.laser
 
-    def capture_solve(self, capture_id: int) -> dict[str, Any]:
+    def capture_poses(self, capture_id: int, document: Any) -> dict[str, Any]:
+        """The robot's pose file (``PUT …/poses``; any form :func:`flange_poses` reads)."""
+        try:
+            poses = flange_poses(document, "pose file")
+        except FormatError as exc:
+            raise errors.Invalid(str(exc)) from None
+        return captures.set_flange_poses(self.captures.get(capture_id), self._calibration(),
+                                         poses)
+
+    def capture_solve(self, capture_id: int, method: str = "park") -> dict[str, Any]:
         with self.sessions() as db:
             return captures.solve(db, self.service, self.settings.calibration_file,
-                                  self.captures.get(capture_id), self._calibration())
+                                  self.captures.get(capture_id), self._calibration(),
+                                  method=method)
 
     def activate_calibration(self, version: int) -> None:
         with self.sessions() as db:

@@ -9,6 +9,7 @@ the ``seamteach calibrate`` commands read them.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -108,6 +109,91 @@ def guided_poses(rig: SimRig, board: BoardSpec, count: int = 15
     return out
 
 
+def guided_laser_poses(rig: SimRig, board: BoardSpec, count: int = 8
+                       ) -> list[NDArray[np.float64]]:
+    """Board poses for the laser planes: the board under the cross of the laser lines
+    (near the image centre), its tilt turning between views (about x, y and the
+    diagonals, 22°) and its depth stepping through 27–33 mm, so that each plane's points
+    span depth and tilt."""
+    cam = rig.camera
+    out: list[NDArray[np.float64]] = []
+    for k in range(count):
+        which, tilt = _GUIDED_TILTS[k % len(_GUIDED_TILTS)]
+        axis = np.array([np.cos(np.radians(45.0 * which)), np.sin(np.radians(45.0 * which)),
+                         0.0])
+        R = Rotation.from_rotvec(axis * np.radians(22.0 / 28.0 * tilt
+                                                   * (1 if k % 2 == 0 else -1))).as_matrix()
+        z = 27.0 + 6.0 * ((k * 3) % 7) / 6.0
+        for pull in np.linspace(0.0, 1.0, 6):
+            fu, fv = 0.5 + 0.06 * np.cos(k) * (1 - pull), 0.5 + 0.06 * np.sin(k) * (1 - pull)
+            uv = np.array([fu * cam.width, fv * cam.height])
+            T = transforms.make_transform(R, cam.rays(uv, normalize=False) * z
+                                          - R @ _board_centre(board))
+            if _visible(rig, board, T):
+                out.append(T)
+                break
+    return out
+
+
+def render_laser_pose(rig: SimRig, board: BoardSpec, T_camera_board: NDArray,
+                      rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The two images of a laser-plane pose: the board lit (its corners), the laser on
+    (the stripes on the board)."""
+    renderer = BoardRenderer(rig.camera, board)
+    return (renderer.render(T_camera_board, rng),
+            renderer.render(T_camera_board, rng, lit=False, laser_planes=rig.laser_planes,
+                            laser_sigma_mm=rig.laser_sigma))
+
+
+#: the stage positions of the hand-eye views (mm): a 3×3 grid
+STAGE_GRID = tuple((x, y) for x in (-2.5, 0.0, 2.5) for y in (-2.5, 0.0, 2.5))
+
+
+def stage_view(rig: SimRig, board: BoardSpec, stage: NDArray | tuple[float, float]
+               ) -> NDArray[np.float64]:
+    """T_camera_board of the board lying on the workpiece (:func:`stage_board_pose`)
+    with the stage at ``stage`` (sx, sy mm)."""
+    T_camera_world = transforms.invert(rig.T_world_camera)
+    return T_camera_world @ transforms.translation([stage[0], stage[1], 0.0]) @ \
+        stage_board_pose(rig, board)
+
+
+def tool_point(rig: SimRig, board: BoardSpec
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The tool-point step of the hand-eye on the twin: the board corner nearest its
+    centre (board frame, mm), the stage position at which the torch tip (the world
+    origin) touches it, and the stage position it is then seen at."""
+    corner = np.array([(board.cols // 2) * board.square_mm,
+                       (board.rows // 2) * board.square_mm, 0.0])
+    p_work = transforms.apply(stage_board_pose(rig, board), corner)
+    return corner[:2], -p_work[:2], np.array([0.4, -0.3])
+
+
+@dataclass(frozen=True)
+class RobotTwin:
+    """A sensor carried by a robot, for the eye-in-hand calibration: where the camera
+    sits on the flange (``T_flange_camera``, the truth) and where the board lies in the
+    robot's base (``T_base_board``), both 4×4 mm."""
+
+    T_flange_camera: NDArray[np.float64]
+    T_base_board: NDArray[np.float64]
+
+    def flange_for(self, T_camera_board: NDArray) -> NDArray[np.float64]:
+        """T_base_flange that shows the board at ``T_camera_board``."""
+        return self.T_base_board @ transforms.invert(T_camera_board) @ \
+            transforms.invert(self.T_flange_camera)
+
+
+def robot_twin() -> RobotTwin:
+    return RobotTwin(
+        transforms.make_transform(Rotation.from_euler("xyz", [12.0, -7.0, 95.0],
+                                                      degrees=True).as_matrix(),
+                                  [35.0, -12.0, 60.0]),
+        transforms.make_transform(Rotation.from_euler("xyz", [180.0, 0.0, 20.0],
+                                                      degrees=True).as_matrix(),
+                                  [600.0, 100.0, 0.0]))
+
+
 def stage_board_pose(rig: SimRig, board: BoardSpec) -> NDArray[np.float64]:
     """T_work_board of a board lying on the workpiece (z_work = 0, face up), centred
     where the optical axis meets it at stage position 0."""
@@ -158,26 +244,19 @@ def write_calibration_set(out: str | Path, rig: SimRig | None = None,
         (tmp / "laser" / "laser.json").write_text(json.dumps(
             {"format": LASER_SET_FORMAT, "board": board_doc, "poses": poses}, indent=1))
         (tmp / "handeye").mkdir()
-        T_work_board = stage_board_pose(rig, board)
-        T_camera_world = transforms.invert(rig.T_world_camera)
         views = []
-        grid = [(x, y) for x in (-2.5, 0.0, 2.5) for y in (-2.5, 0.0, 2.5)]
-        for k, (sx, sy) in enumerate(grid):
-            T = T_camera_world @ transforms.translation([sx, sy, 0.0]) @ T_work_board
-            save(tmp / "handeye" / f"stage_{k:02d}.png", renderer.render(T, rng))
+        for k, (sx, sy) in enumerate(STAGE_GRID):
+            save(tmp / "handeye" / f"stage_{k:02d}.png",
+                 renderer.render(stage_view(rig, board, (sx, sy)), rng))
             views.append({"file": f"stage_{k:02d}.png", "stage": [sx, sy]})
         # tool point: a corner near the board's centre, touched by the torch tip (the
         # world origin), then moved back under the camera
-        corner = np.array([(board.cols // 2) * board.square_mm,
-                           (board.rows // 2) * board.square_mm, 0.0])
-        p_work = transforms.apply(T_work_board, corner)
-        touch = -p_work[:2]
-        view_stage = np.array([0.4, -0.3])
-        T = T_camera_world @ transforms.translation([*view_stage, 0.0]) @ T_work_board
-        save(tmp / "handeye" / "tool_point.png", renderer.render(T, rng))
+        corner, touch, view_stage = tool_point(rig, board)
+        save(tmp / "handeye" / "tool_point.png",
+             renderer.render(stage_view(rig, board, view_stage), rng))
         (tmp / "handeye" / "handeye.json").write_text(json.dumps({
             "format": HANDEYE_SET_FORMAT, "board": board_doc, "views": views,
-            "tool_point": {"board_point_mm": corner[:2].tolist(), "touch_stage": touch.tolist(),
+            "tool_point": {"board_point_mm": corner.tolist(), "touch_stage": touch.tolist(),
                            "view": {"file": "tool_point.png", "stage": view_stage.tolist()}},
         }, indent=1))
         save_calibration(rig.calibration(), tmp / "calibration_truth.json")
