@@ -11,8 +11,8 @@ view or later from the robot's pose file) — collects views from its **source**
   over the board);
 - ``upload``: a client posts each frame (PNG) with what goes with it;
 - ``camera``: the newest frames of the selected camera (``PUT /api/camera``): its
-  LED frame, for the laser step also the laser frame after it, the stage position
-  latched with the frame.
+  LED frame, for the laser step also the laser frame after it (the stage step's
+  position is sent with the view, as the stage controller shows it).
 
 It says per view whether the board was found (and why not), where in the image corners
 have been seen and which regions are still empty, and solves the step: a new calibration
@@ -266,20 +266,19 @@ def _uploaded_view(cap: Capture, k: int, given: ViewInput) -> View:
     return _found(cap, f"view {k + 1}", given.image, **_step_extras(cap, given))
 
 
-def _step_extras(cap: Capture, given: ViewInput, stage: NDArray | None = None
-                 ) -> dict[str, Any]:
-    """The step's own parts of a view from what was sent (``stage``: the camera's
-    latched position when nothing was sent)."""
+def _step_extras(cap: Capture, given: ViewInput) -> dict[str, Any]:
+    """The step's own parts of a view from what was sent (a camera's frame carries no
+    trustworthy stage position without a stage driver: the stage step needs it sent)."""
     if cap.step == "laser":
         if given.laser is None:
             raise Invalid("laser_png_base64: the laser step needs the laser frame of the "
                           "same pose")
         return {"laser": given.laser}
     if cap.step == "stage":
-        where = given.stage if given.stage is not None else stage
-        if where is None:
-            raise Invalid("stage: the stage step needs the stage position of the view (mm)")
-        return {"stage": where, "tool_point": given.tool_point}
+        if given.stage is None:
+            raise Invalid("stage: the stage step needs the stage position of the view (mm, "
+                          "as the stage controller shows it)")
+        return {"stage": given.stage, "tool_point": given.tool_point}
     if cap.step == "robot":
         return {"T_base_flange": given.T_base_flange}
     return {}
@@ -314,7 +313,7 @@ def _camera_view(cap: Capture, k: int, given: ViewInput, camera: CameraFrames | 
     extra = _step_extras(cap, ViewInput(
         None, _grey8(laser.image) if cap.step == "laser" and laser is not None
         and laser.image is not None else None,
-        given.stage, given.tool_point, given.T_base_flange), stage=np.asarray(led.stage[:2]))
+        given.stage, given.tool_point, given.T_base_flange))
     return _found(cap, f"view {k + 1}", image, **extra)
 
 

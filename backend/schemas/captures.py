@@ -50,8 +50,8 @@ class ViewRequest(BaseModel):
     laser_png_base64: Png = Field(None, description="laser step, upload: the laser frame "
                                   "of the same pose")
     stage: Vec2 | None = Field(None, description=(
-        "stage step: the stage position of the view (mm); from the camera: the position "
-        "latched with the frame when omitted; on the twin: where it moves the stage"))
+        "stage step: the stage position of the view (mm; uploaded and camera views need "
+        "it; on the twin: where it moves the stage, the next grid position when omitted)"))
     tool_point: ToolPointModel | None = Field(None, description=(
         "stage step: this is the tool-point view (the torch tip touched this board point "
         "at that stage position)"))

@@ -261,3 +261,25 @@ def write_calibration_set(out: str | Path, rig: SimRig | None = None,
         }, indent=1))
         save_calibration(rig.calibration(), tmp / "calibration_truth.json")
     return Path(out)
+
+
+def write_calibration_recording(out: str | Path, rig: SimRig | None = None,
+                                board: BoardSpec | None = None, poses: int = 8,
+                                seed: int = 0, fps: float = 30.0) -> Path:
+    """A recording of the laser-plane step as the sensor's camera streams it (for
+    pylon's emulation to play): per board pose an LED frame (the board lit) and a laser
+    frame (its stripes), the lights alternating, the stage still;
+    ``calibration_truth.json`` beside the frames."""
+    from core.formats.recording import RecordingWriter
+
+    rig = rig or default_rig()
+    board = board or BoardSpec()
+    rng = np.random.default_rng(seed)
+    with RecordingWriter(out, rig.calibration(), fps, meta={
+            "calibration_board": {"cols": board.cols, "rows": board.rows,
+                                  "square_mm": board.square_mm}}) as w:
+        for k, T in enumerate(guided_laser_poses(rig, board, poses)):
+            lit, laser = render_laser_pose(rig, board, T, rng)
+            w.add_frame(lit, "led", t=2 * k / fps, stage=[0.0, 0.0])
+            w.add_frame(laser, "laser", t=(2 * k + 1) / fps, stage=[0.0, 0.0])
+    return Path(out)

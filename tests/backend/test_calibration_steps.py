@@ -206,3 +206,39 @@ def test_bad_steps_and_sources(client):
     flange[:3, :3] *= 2
     r = client.post(f"{URL}/{cid}/views", json={"T_base_flange": flange.tolist()})
     assert r.status_code == 422 and "T_base_flange" in r.text and "rigid" in r.text
+
+
+@pytest.fixture(scope="module")
+def laser_recording(tmp_path_factory):
+    from core.sim.calibset import write_calibration_recording
+
+    return write_calibration_recording(tmp_path_factory.mktemp("calrec") / "laser_step",
+                                       poses=8, seed=6)
+
+
+def test_the_laser_step_from_the_selected_camera(pylon, laser_recording, tmp_path):
+    """pylon's emulation plays a recording of the laser step (board lit, then its
+    stripes, pose after pose); each view takes the camera's newest LED frame and the
+    laser frame after it."""
+    from fastapi.testclient import TestClient
+
+    from backend.app import create_app
+    from tests.backend.conftest import make_settings
+
+    settings = make_settings(tmp_path, camera_emulation=laser_recording, preview=True)
+    with TestClient(create_app(settings)) as c:
+        assert c.put("/api/camera", json={"serial": "0815-0000"}).status_code == 200
+        cid = _open(c, "laser", "camera")
+        for _ in range(10):
+            r = c.post(f"{URL}/{cid}/views", json={})
+            assert r.status_code == 200, r.text
+        views = r.json()["views"]
+        assert sum(v["found"] and v["stripes"] == 2 for v in views) >= 8, views
+        res = c.post(f"{URL}/{cid}/solve").json()
+        for angle, dd in _plane_errors(res, default_rig().laser_planes):
+            assert angle < 0.05 and dd < 0.01, (angle, dd)
+        # a session holds the camera: a view then is refused, naming why
+        assert c.post("/api/teach/start", json={"source": {"kind": "basler"}}
+                      ).status_code == 202
+        r = c.post(f"{URL}/{cid}/views", json={})
+        assert r.status_code == 409 and "session" in r.text
