@@ -45,7 +45,9 @@ from calibration.errors import CalibrationError
 from calibration.hand_eye import HAND_EYE_METHODS, robot_hand_eye, robot_residuals, stage_hand_eye
 from calibration.intrinsics import calibrate_intrinsics
 from calibration.laser_planes import LaserPose, board_pose, calibrate_laser_planes
+from calibration.sets import flange_poses
 from calibration.uncertainty import SEAM_REGION, uncertainty_document
+from core.errors import FormatError
 from core.formats.calibfile import Calibration
 from core.formats.untrusted import check_image_size
 from core.teach.preview import PreviewState
@@ -225,6 +227,29 @@ def decode_png(data: str, calibration: Calibration, name: str = "image_png_base6
                       f"are {calibration.camera.image_size[0]}×"
                       f"{calibration.camera.image_size[1]}")
     return img
+
+
+def view_input(body: Any, calibration: Calibration) -> ViewInput:
+    """A view request's parts (``backend.schemas.captures.ViewRequest``) as arrays: the
+    PNGs decoded and checked, the flange pose checked rigid."""
+    return ViewInput(
+        image=None if body.image_png_base64 is None else
+        decode_png(body.image_png_base64, calibration),
+        laser=None if body.laser_png_base64 is None else
+        decode_png(body.laser_png_base64, calibration, "laser_png_base64"),
+        stage=None if body.stage is None else np.array(body.stage),
+        tool_point=None if body.tool_point is None else ToolPoint(
+            np.array(body.tool_point.board_point_mm), np.array(body.tool_point.touch_stage)),
+        T_base_flange=None if body.T_base_flange is None else
+        _rigid(body.T_base_flange, "T_base_flange"))
+
+
+def _rigid(value: Any, name: str) -> np.ndarray:
+    try:
+        [T] = flange_poses([value], name)
+    except FormatError as exc:
+        raise Invalid(str(exc).replace(f"{name}: poses[0]", name)) from None
+    return T
 
 
 #: the newest frames of the selected camera's preview (None: no camera selected)
@@ -444,7 +469,7 @@ def _solve_intrinsics(cap: Capture, views: Sequence[View], calibration: Calibrat
                           else round(result.needed_px, 5)},
         "projection_map": {"u": p.u.tolist(), "v": p.v.tolist(),
                            "sigma": np.round(p.sigma_px, 5).tolist(),
-                           "seam_region": list(SEAM_REGION)},
+                           "seam_region": list(SEAM_REGION), "image_size": [w, h]},
         "notes": ["the laser planes and the hand-eye were measured with the old "
                   "intrinsics: recalibrate them"] if calibration.laser_planes else []}
     return doc, answer, f"intrinsics from {len(result.views)} views"

@@ -178,18 +178,26 @@ class ConsoleActions(Protocol):
         ...
 
     # -- calibration ----------------------------------------------------------------------
-    def capture_open(self, board: str, square_mm: float) -> dict[str, Any]:
-        """Open a guided capture of the intrinsics on the simulated sensor: its status
-        (``GET /api/calibration/captures/{id}``)."""
+    def capture_open(self, board: str, square_mm: float, step: str = "intrinsics",
+                     source: str = "simulated") -> dict[str, Any]:
+        """Open a guided capture of one step (intrinsics, laser, stage, robot) on the
+        simulated sensor or the selected camera: its status (``GET
+        /api/calibration/captures/{id}``)."""
         ...
 
-    def capture_view(self, capture_id: int) -> tuple[dict[str, Any], Any, Any]:
-        """The next guided view: (status, image H×W uint8, corners N×2 px or None)."""
+    def capture_view(self, capture_id: int, given: Mapping[str, Any] | None = None
+                     ) -> tuple[dict[str, Any], Any, Any, Any]:
+        """The next view, with ``given`` (``POST …/views``'s fields: the stage position,
+        the tool point): (status, image H×W uint8, corners N×2 px or None, the laser
+        image or None)."""
         ...
 
-    def capture_solve(self, capture_id: int) -> dict[str, Any]:
-        """Calibrate from the views (``POST …/solve``'s answer: a new version, not
-        active)."""
+    def capture_poses(self, capture_id: int, document: Any) -> dict[str, Any]:
+        """The robot's pose file for the views (``PUT …/poses``): the status."""
+        ...
+
+    def capture_solve(self, capture_id: int, method: str = "park") -> dict[str, Any]:
+        """Solve the step (``POST …/solve``'s answer: a new version, not active)."""
         ...
 
     def activate_calibration(self, version: int) -> None:

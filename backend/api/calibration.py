@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-import numpy as np
 from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
 
 from backend import calibrations, captures, datafolder
@@ -21,7 +20,6 @@ from backend.schemas.captures import CaptureRequest, PosesRequest, ViewRequest
 from calibration.board import Chessboard
 from calibration.sets import flange_poses
 from core.errors import FormatError
-from core.formats.calibfile import Calibration
 
 router = APIRouter(prefix="/api/calibration", tags=["calibration"])
 Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a calibration version")]
@@ -144,28 +142,6 @@ def capture_status(capture_id: CaptureId, request: Request, settings: SettingsDe
             datafolder.calibration(settings.calibration_file))
 
 
-def view_input(body: ViewRequest, calibration: Calibration) -> captures.ViewInput:
-    """A view request's parts as arrays (the PNGs decoded and checked)."""
-    return captures.ViewInput(
-        image=None if body.image_png_base64 is None else
-        captures.decode_png(body.image_png_base64, calibration),
-        laser=None if body.laser_png_base64 is None else
-        captures.decode_png(body.laser_png_base64, calibration, "laser_png_base64"),
-        stage=None if body.stage is None else np.array(body.stage),
-        tool_point=None if body.tool_point is None else captures.ToolPoint(
-            np.array(body.tool_point.board_point_mm), np.array(body.tool_point.touch_stage)),
-        T_base_flange=None if body.T_base_flange is None else
-        _rigid(body.T_base_flange, "T_base_flange"))
-
-
-def _rigid(value: Any, name: str) -> np.ndarray:
-    try:
-        [T] = flange_poses([value], name)
-    except FormatError as exc:
-        raise Invalid(str(exc).replace(f"{name}: poses[0]", name)) from None
-    return T
-
-
 @router.post("/captures/{capture_id}/views", dependencies=[Auth])
 def capture_view(capture_id: CaptureId, body: ViewRequest, request: Request,
                  settings: SettingsDep, service: ServiceDep) -> dict[str, Any]:
@@ -174,7 +150,7 @@ def capture_view(capture_id: CaptureId, body: ViewRequest, request: Request,
     with http_errors():
         cap = _captures(request).get(capture_id)
         cal = datafolder.calibration(settings.calibration_file)
-        return captures.add_view(cap, cal, view_input(body, cal),
+        return captures.add_view(cap, cal, captures.view_input(body, cal),
                                  captures.camera_frames(service))
 
 

@@ -29,7 +29,7 @@ from backend.schemas import (
     StartTeaching,
     first_error,
 )
-from backend.schemas.captures import CaptureRequest
+from backend.schemas.captures import CaptureRequest, ViewRequest
 from backend.schemas.inspection import (
     InspectionReport,
     InspectionRequest,
@@ -251,11 +251,15 @@ class ConsoleBridge:
             raise errors.Conflict("source: no camera selected (the Camera panel)")
         return self.captures.open(chess, body.source, body.step).status(self._calibration())
 
-    def capture_view(self, capture_id: int) -> tuple[dict[str, Any], Any, Any, Any]:
-        """The next view from the capture's source: (status, the board image H×W uint8,
-        its corners N×2 px or None, the laser image or None)."""
+    def capture_view(self, capture_id: int, given: Mapping[str, Any] | None = None
+                     ) -> tuple[dict[str, Any], Any, Any, Any]:
+        """The next view from the capture's source, with ``given`` (``POST …/views``'s
+        fields): (status, the board image H×W uint8, its corners N×2 px or None, the
+        laser image or None)."""
         cap = self.captures.get(capture_id)
-        status = captures.add_view(cap, self._calibration(), None,
+        cal = self._calibration()
+        body = _valid(ViewRequest, given or {})
+        status = captures.add_view(cap, cal, captures.view_input(body, cal),
                                    captures.camera_frames(self.service))
         view = cap.views[-1]
         return status, view.image, view.corners, view.laser

@@ -11,6 +11,7 @@ import re
 import numpy as np
 
 from core.sim.rig import default_rig
+from frontend.fields import set_value
 from frontend.tabs.calibrate import EMPTY, SEEN
 from tests.backend.conftest import wait_state
 from tests.frontend.conftest import FakeEvent, open_test_panel
@@ -56,3 +57,117 @@ def test_a_guided_capture_in_the_console(app_client):  # noqa: F811
     assert client.get("/api/calibration/versions").json()[0]["active"]
     solved = client.get(f"/api/calibration/versions/{tab.version}").json()["document"]
     assert client.get("/api/calibration").json()["camera_matrix"] == solved["camera_matrix"]
+
+
+def _take(panel, tab, event, n: int) -> None:
+    for _ in range(n):
+        assert panel.run(tab.on_take, event), panel_errors(event)
+
+
+def panel_errors(event) -> list[str]:
+    return event.client.errors
+
+
+def test_the_intrinsics_show_their_uncertainty_map(app_client):  # noqa: F811
+    from frontend.tabs.calibrate import uncertainty_image
+
+    client, console = app_client
+    (panel, browser) = open_test_panel(console)
+    tab, event = panel.calibrate, FakeEvent(client=browser)
+    assert panel.run(tab.on_open, event), browser.errors
+    _take(panel, tab, event, 15)
+    assert panel.run(tab.on_solve, event), browser.errors
+    assert tab.uncertainty.visible
+    pic = tab.uncertainty.image
+    assert pic.shape[1] == 320 and pic.shape[0] == 240  # the image's 4:3
+    # the seam's region outlined white, the map's colours spread (centre low, corner high)
+    assert np.all(pic[int(0.4 * 240), 160] == 255)
+    # (turbo: low values blue, high ones red; a corner cell's pixel off its cross)
+    centre, corner = pic[120, 160].astype(int), pic[4, 14].astype(int)
+    assert centre[2] > centre[0] and corner[0] > corner[2], (centre, corner)
+    assert "needed ≤ " in tab.result.content
+    # the residual table: one row per view used
+    assert tab.residuals.content.count(" px |") == 15
+    # the map alone: a cell over the need is crossed, one under it is not
+    sigma = [[0.01, 0.3], [0.01, 0.01]]
+    img, top = uncertainty_image({"sigma": sigma, "seam_region": [0, 0, 0, 0]}, 0.1, (40, 40),
+                                 width=40)
+    assert top == 0.3 and np.all(img[10, 30] == 0) and not np.all(img[10, 10] == 0)
+
+
+def test_the_laser_and_hand_eye_steps_in_the_console(app_client):  # noqa: F811
+    client, console = app_client
+    (panel, browser) = open_test_panel(console)
+    tab, event = panel.calibrate, FakeEvent(client=browser)
+    rig = default_rig()
+    set_value(tab.step, "Laser planes")
+    assert panel.run(tab.on_open, event), browser.errors
+    _take(panel, tab, event, 2)
+    assert tab.solve.disabled and "still needed: 1 more view" in tab.status.content
+    assert "2 laser lines" in tab.status.content
+    # the stripes drawn red on the last view
+    v = tab.view.image
+    assert ((v[..., 0] > 200) & (v[..., 1] < 120)).sum() > 200
+    _take(panel, tab, event, 6)
+    assert not tab.solve.disabled
+    assert panel.run(tab.on_solve, event), browser.errors
+    ds = sorted(float(d) for d in re.findall(r"plane \d: d ([\d.]+) mm", tab.result.content))
+    assert np.allclose(ds, sorted(p.d for p in rig.laser_planes), atol=0.01)
+    assert tab.residuals.content.count(" µm |") == 8
+    laser_version = tab.version
+    # the stage rig: the grid, then the tool point
+    set_value(tab.step, "Hand-eye (stage rig)")
+    assert panel.run(tab.on_open, event), browser.errors
+    _take(panel, tab, event, 9)
+    assert "still needed: the tool-point view" in tab.status.content
+    _take(panel, tab, event, 1)
+    assert panel.run(tab.on_solve, event), browser.errors
+    m = re.search(r"translation ([-\d.]+), ([-\d.]+), ([-\d.]+) mm", tab.result.content)
+    assert m is not None
+    assert np.allclose([float(x) for x in m.groups()], rig.T_world_camera[:3, 3], atol=0.05)
+    assert tab.version == laser_version + 1
+    assert client.get(f"/api/calibration/versions/{tab.version}").json()["note"].endswith(
+        "and a tool point")
+
+
+def test_the_robot_step_takes_the_robots_pose_file(app_client):  # noqa: F811
+    import json
+    from types import SimpleNamespace
+
+    from viser import UploadedFile
+
+    from core.geometry import transforms
+    from core.sim.board import BoardSpec
+    from core.sim.calibset import guided_poses, robot_twin
+
+    client, console = app_client
+    (panel, browser) = open_test_panel(console)
+    tab, event = panel.calibrate, FakeEvent(client=browser)
+    set_value(tab.step, "Hand-eye (robot)")
+    tab.on_step(event)
+    assert tab.method.visible and tab.poses.visible
+    assert panel.run(tab.on_open, event), browser.errors
+    _take(panel, tab, event, 10)
+    twin = robot_twin()
+    # the robot's pose file, as a robot set's views; each pose 0.2 mm off in z, as a robot
+    # whose base is 0.2 mm lower than it believes: the hand-eye absorbs it in z only
+    poses = [twin.flange_for(T) for T in guided_poses(default_rig(), BoardSpec(), 60)[:10]]
+    shifted = [transforms.translation([0.0, 0.0, 0.2]) @ T for T in poses]
+    def upload(content: bytes) -> FakeEvent:  # what viser's event brings: the handle
+        return FakeEvent(client=browser, target=SimpleNamespace(
+            value=UploadedFile("poses.json", content)))
+
+    assert not panel.run(tab.on_poses, upload(b"{not json"))
+    assert "pose file: not JSON" in browser.errors[-1]
+    doc = {"views": [{"T_base_flange": T.tolist()} for T in shifted]}
+    assert panel.run(tab.on_poses, upload(json.dumps(doc).encode())), browser.errors
+    set_value(tab.method, "tsai")
+    assert panel.run(tab.on_solve, event), browser.errors
+    assert "(tsai)" in tab.result.content
+    T = np.array(client.get(f"/api/calibration/versions/{tab.version}").json()[
+        "document"]["T_world_camera"])
+    truth = twin.T_flange_camera
+    assert np.allclose(T[:3, :3], truth[:3, :3], atol=1e-3)
+    # the board scatter stays small: a common shift of the base is not an inconsistency
+    assert re.search(r"board scatter ([\d.]+) µm", tab.result.content)
+    assert tab.residuals.content.count("°") == 10
