@@ -117,6 +117,8 @@ class Capture:
     step: Step = "intrinsics"
     views: list[View] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
+    #: the twin's image noise (simulated source; None: the capture's id)
+    seed: int | None = None
     _poses: list[np.ndarray] | None = None
     _last_frame: int = -1
 
@@ -183,12 +185,13 @@ class Captures:
         self._ids = itertools.count(1)
         self._lock = threading.Lock()
 
-    def open(self, board: Chessboard, source: Source, step: Step = "intrinsics") -> Capture:
+    def open(self, board: Chessboard, source: Source, step: Step = "intrinsics",
+             seed: int | None = None) -> Capture:
         with self._lock:
             if len(self._sessions) >= MAX_SESSIONS:
                 oldest = min(self._sessions)
                 del self._sessions[oldest]  # the oldest gives way
-            cap = Capture(next(self._ids), board, source, step)
+            cap = Capture(next(self._ids), board, source, step, seed=seed)
             self._sessions[cap.id] = cap
             return cap
 
@@ -363,7 +366,7 @@ def _twin_view(cap: Capture, k: int, given: ViewInput) -> View:
 
     rig = default_rig()
     spec = BoardSpec(cap.board.cols, cap.board.rows, cap.board.square_mm)
-    rng = np.random.default_rng([cap.id, k])
+    rng = np.random.default_rng([cap.id if cap.seed is None else cap.seed, k])
     name = f"view {k + 1}"
     renderer = BoardRenderer(rig.camera, spec)
     if cap.step == "laser":

@@ -36,8 +36,10 @@ def _k(cam) -> dict[str, float]:
     return {"fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy}
 
 
-def twin(seed: int) -> dict[str, float]:
-    """One calibration set of the twin, calibrated step by step, against the truth."""
+def twin(seed: int, chained: bool = False) -> dict[str, float]:
+    """One calibration set of the twin, calibrated step by step, against the truth: the
+    laser planes and the hand-eye on the true intrinsics (each step's own error), or,
+    ``chained``, on the intrinsics just calibrated (as ``seamteach calibrate`` runs)."""
     rig = default_rig()
     with tempfile.TemporaryDirectory() as tmp:
         cal = write_calibration_set(Path(tmp) / "set", seed=seed)
@@ -46,7 +48,8 @@ def twin(seed: int) -> dict[str, float]:
         focal = max(abs(_k(r.camera)[k] / truth[k] - 1) for k in ("fx", "fy"))
         principal = max(abs(_k(r.camera)[k] - truth[k]) for k in ("cx", "cy"))
         board, poses = read_laser_set(cal / "laser" / "laser.json")
-        planes = calibrate_laser_planes(poses, board, rig.camera)
+        camera = r.camera if chained else rig.camera
+        planes = calibrate_laser_planes(poses, board, camera)
         angle, offset = 0.0, 0.0
         for f in planes.planes:
             best = max(rig.laser_planes, key=lambda q: abs(q.normal @ f.plane.normal))
@@ -57,7 +60,7 @@ def twin(seed: int) -> dict[str, float]:
 
         def pose(img):
             c = find_corners(img, s.board)
-            return board_pose(c.uv, s.board, rig.camera)
+            return board_pose(c.uv, s.board, camera)
 
         point, touch, _, vstage, vimage = s.tool_point
         he = stage_hand_eye([st for _, st, _ in s.views], [pose(img) for _, _, img in s.views],

@@ -22,7 +22,8 @@ BENCHES = {"heavy_session": ("heavy_session", "paragraph", "  "),
            "console": ("console", "table", ""), "calibrate": ("calibrate", "table", ""),
            "readme_accuracy": ("accuracy", "paragraph", ""),
            "robot_check": ("robot_check", "table", ""),
-           "inspection": ("inspection", "paragraph", "")}
+           "inspection": ("inspection", "paragraph", ""),
+           "guided_calibration": ("guided_calibration", "paragraph", "")}
 
 
 def main() -> None:

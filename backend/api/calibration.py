@@ -129,7 +129,7 @@ def open_capture(body: CaptureRequest, request: Request, settings: SettingsDep,
         raise HTTPException(409, "source: no camera selected (PUT /api/camera)")
     with http_errors():
         cal = datafolder.calibration(settings.calibration_file)
-    return _captures(request).open(board, body.source, body.step).status(cal)
+    return _captures(request).open(board, body.source, body.step, body.seed).status(cal)
 
 
 @router.get("/captures/{capture_id}")

@@ -24,6 +24,9 @@ class CaptureRequest(BaseModel):
         "simulated", description="simulated: the twin presents the board; upload: each "
         "view's frames are posted (any camera); camera: the selected camera's newest "
         "frames (PUT /api/camera)")
+    seed: int | None = Field(None, ge=0, le=2**31 - 1, description=(
+        "simulated source: the seed of the twin's image noise (default: the capture's "
+        "id), to repeat a capture exactly"))
 
 
 Vec2 = Annotated[list[Annotated[float, Field(allow_inf_nan=False, ge=-1e5, le=1e5)]],

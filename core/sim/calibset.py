@@ -84,7 +84,8 @@ def guided_poses(rig: SimRig, board: BoardSpec, count: int = 15
                  ) -> list[NDArray[np.float64]]:
     """Board poses T_camera_board as an operator guided through the image would hold
     them: the centre, then the nine regions of a 3×3 grid (corners and edges first), the
-    tilt turning between views (about x, y and the diagonals, 28°), depths 27–33 mm;
+    tilt turning between views (about x, y and the diagonals, 28° each way), depths
+    27–33 mm;
     each pose pulled toward the image centre until the board is fully in view."""
     cam = rig.camera
     spots = [(0.5, 0.5), (0.2, 0.2), (0.8, 0.2), (0.2, 0.8), (0.8, 0.8), (0.5, 0.2),
@@ -92,11 +93,14 @@ def guided_poses(rig: SimRig, board: BoardSpec, count: int = 15
     out: list[NDArray[np.float64]] = []
     for k in range(count):
         fu, fv = spots[k % len(spots)]
-        which, tilt = _GUIDED_TILTS[k % len(_GUIDED_TILTS)]
-        angle = np.radians(45.0 * which)
-        axis = np.array([np.cos(angle), np.sin(angle), 0.0])
-        R = Rotation.from_rotvec(axis * np.radians(tilt if k % 2 == 0 or tilt == 0
-                                                   else -tilt)).as_matrix()
+        # after the level first view the tilt axis steps through 0°, 45°, 90°, 135° in
+        # the board plane, each tilted both ways in turn: a corner detector's bias under
+        # perspective cancels between the two (one-sided tilts shift the principal point)
+        j = (k - 1) % 8
+        axis = np.array([np.cos(np.radians(45.0 * (j // 2))),
+                         np.sin(np.radians(45.0 * (j // 2))), 0.0])
+        R = np.eye(3) if k == 0 else Rotation.from_rotvec(
+            axis * np.radians(28.0) * (1 if j % 2 == 0 else -1)).as_matrix()
         z = 27.0 + 6.0 * ((k * 7) % 10) / 9.0
         for pull in np.linspace(0.0, 1.0, 11):
             uv = np.array([(fu + (0.5 - fu) * pull) * cam.width,

@@ -43,12 +43,16 @@ def test_default_settings_do_at_least_as_well_on_opencvs_images(opencv_images):
     for key, ref in OPENCV_K.items():  # and the same camera, to 0.2 %
         assert _k(default.camera)[key] == pytest.approx(ref, rel=2e-3), key
     # coverage and tilt are fine; only the middle rows' projection uncertainty (these
-    # photographs are no seam sensor's: 0.18 px 1σ there) is over the 0.05 px a seam needs
+    # photographs are no seam sensor's: 0.18 px 1σ there) is over what a seam needs: 0.002
+    # (board units here) across the ray at the boards' median distance, in pixels
     (warning,) = default.warnings
     assert "where the seam is imaged" in warning
     assert default.covariance is not None and default.projection is not None
     seam = default.projection.worst_in((0.2, 0.8, 0.4, 0.6), default.camera.image_size)
-    assert seam > 0.05 and f"{seam:.3f} px" in warning
+    depth = float(np.median([v.T_camera_board[2, 3] for v in default.views]))
+    need = 0.002 * min(default.camera.fx, default.camera.fy) / depth
+    assert default.needed_px == pytest.approx(need)
+    assert seam > need and f"{seam:.3f} px" in warning and f"{need:.3f} px" in warning
 
 
 def test_synthetic_views_recover_the_simulators_intrinsics(calset):

@@ -330,37 +330,60 @@ def test_the_inspection_colours_the_path_and_goes_to_a_stretch(browser, tmp_path
 
 
 def test_a_guided_calibration_in_the_browser(browser, tmp_path) -> None:
-    """Calibrate in Chromium: a capture on the twin, fifteen views taken, solved — the
-    reprojection RMS and the focal length as the command line gets them on the twin
-    (under 0.1 px; the true fx within the 3σ shown) —, activated, and the calibration in
-    use over REST is the solved one."""
+    """Calibrate in Chromium, the three steps on the twin as the command line does them:
+    the intrinsics from fifteen views (the reprojection RMS under 0.1 px, the true fx
+    within the 3σ shown), activated; the laser planes from eight poses with the new
+    intrinsics (each plane's offset within 0.01 mm of the truth), activated; the stage
+    hand-eye from the 3×3 grid and the tool point (within 0.05 mm of the truth),
+    activated — and the calibration in use over REST is the last one solved."""
     import re
 
     from core.sim.rig import default_rig
 
+    rig = default_rig()
     with _console(tmp_path, "flat", preview=False) as (srv, api, _):
         page = _open(browser, srv.url)
         page.get_by_role("tab", name="Calibrate").click()
-        page.get_by_role("button", name="New capture (simulated sensor)", exact=True).click()
         take = page.get_by_role("button", name="Take view", exact=True)
-        for k in range(1, 16):
-            _wait(lambda: not take.is_disabled(), 30, "Take view enabled")
-            take.click()
-            page.get_by_text(f"of {k} views", exact=False).first.wait_for(timeout=TIMEOUT_MS)
-        page.get_by_text("the whole image is covered", exact=False).first.wait_for(
-            timeout=TIMEOUT_MS)
-        page.get_by_role("button", name="Solve the intrinsics", exact=True).click()
-        result = page.get_by_text("not active yet", exact=False).first
-        result.wait_for(timeout=TIMEOUT_MS)
-        text = page.inner_text("body")
+
+        def capture(step: str, views: int) -> str:
+            page.get_by_role("combobox", name="Step", exact=True).click()
+            page.get_by_role("option", name=step, exact=True).click()
+            page.get_by_role("button", name="New capture", exact=True).click()
+            for k in range(1, views + 1):
+                _wait(lambda: not take.is_disabled(), 30, "Take view enabled")
+                take.click()
+                page.get_by_text(f"of {k} views", exact=False).first.wait_for(
+                    timeout=TIMEOUT_MS)
+            page.get_by_role("button", name="Solve", exact=True).click()
+            page.get_by_text("not active yet", exact=False).first.wait_for(timeout=TIMEOUT_MS)
+            text = page.inner_text("body")
+            before = api.get("/api/calibration/versions").json()[0]["version"]
+            page.get_by_role("button", name="Activate this calibration", exact=True).click()
+            _wait(lambda: api.get("/api/calibration/versions").json()[0]["active"], 30,
+                  "the version activated")
+            assert api.get("/api/calibration/versions").json()[0]["version"] == before
+            return text
+
+        text = capture("Intrinsics", 15)
+        assert "the whole image is covered" in text
         reprojection_px = float(re.search(r"RMS ([\d.]+) px over 15 views", text).group(1))
         fx, sigma = (float(x) for x in re.search(r"fx ([\d.]+) ±([\d.]+)", text).groups())
         assert reprojection_px < 0.1  # the reprojection error, px (no timing)
-        assert abs(fx - default_rig().camera.fx) <= 3 * sigma + 0.01
-        page.get_by_role("button", name="Activate this calibration", exact=True).click()
-        _wait(lambda: api.get("/api/calibration/versions").json()[0]["active"], 30,
-              "the version activated")
+        assert abs(fx - rig.camera.fx) <= 3 * sigma + 0.01
+        text = capture("Laser planes", 8)
+        ds = sorted(float(d) for d in re.findall(r"plane \d: d ([\d.]+) mm", text))
+        assert np.allclose(ds, sorted(p.d for p in rig.laser_planes), atol=0.01), ds
+        text = capture("Hand-eye (stage rig)", 10)
+        t = [float(x) for x in re.search(r"translation ([-\d.]+), ([-\d.]+), ([-\d.]+) mm",
+                                         text).groups()]
+        assert np.allclose(t, rig.T_world_camera[:3, 3], atol=0.05), t
         version = api.get("/api/calibration/versions").json()[0]["version"]
         solved = api.get(f"/api/calibration/versions/{version}").json()["document"]
-        assert api.get("/api/calibration").json()["camera_matrix"] == solved["camera_matrix"]
+        in_use = api.get("/api/calibration").json()
+        assert in_use["camera_matrix"] == solved["camera_matrix"] == \
+            api.get(f"/api/calibration/versions/{version - 2}").json()["document"][
+                "camera_matrix"]
+        assert in_use["T_world_camera"] == solved["T_world_camera"]
+        assert in_use["laser_planes"] == solved["laser_planes"]
         page.close()
