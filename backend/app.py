@@ -19,7 +19,7 @@ from fastapi.responses import JSONResponse
 from fastapi_offline import FastAPIOffline
 from sqlalchemy.exc import OperationalError
 
-from backend import api, memory
+from backend import api, calibrations, memory
 from backend.cameras import enable_emulation
 from backend.captures import Captures
 from backend.console import relay
@@ -87,6 +87,8 @@ def create_app(settings: Settings | None = None, *,
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         engine = open_database(settings.database)
         app.state.sessions = session_factory(engine)
+        with app.state.sessions() as db:  # the calibration in use is a version from the start
+            calibrations.take_in_file(db, settings.calibration_file)
         enable_emulation(settings.camera_emulation)
         live = IdleSensor(LiveSimulation(make_workpiece(settings.workpiece, seed=settings.seed),
                                          fps=settings.fps, seed=settings.seed),

@@ -108,3 +108,23 @@ def test_a_path_records_the_calibration_it_was_taught_with(client):
     r = client.post("/api/paths", json={"name": "elsewhere", "document": other})
     assert r.json()["calibration_version"] is None
     assert np.isfinite(r.json()["length_mm"])
+
+
+def test_the_calibration_file_is_a_version_from_the_start(tmp_path):
+    """A calibration.json written by the command line before the server starts is in
+    the history, active, before any request asks for it (a path taught first records
+    its version)."""
+    from fastapi.testclient import TestClient
+
+    from backend.app import create_app
+    from backend.db import repository
+    from core.formats.calibfile import save_calibration
+    from tests.backend.conftest import make_settings
+
+    settings = make_settings(tmp_path)
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    save_calibration(default_rig().calibration(), settings.calibration_file)
+    with TestClient(create_app(settings)) as c, c.app.state.sessions() as db:
+        (row,) = repository.calibration_history(db, 10)
+        assert repository.active_calibration(db).id == row.id
+        assert "found in the data folder" in row.note

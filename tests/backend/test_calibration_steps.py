@@ -242,3 +242,36 @@ def test_the_laser_step_from_the_selected_camera(pylon, laser_recording, tmp_pat
                       ).status_code == 202
         r = c.post(f"{URL}/{cid}/views", json={})
         assert r.status_code == 409 and "session" in r.text
+
+
+def test_the_chained_guided_calibration_keeps_the_readme_figures(client):
+    """Seed 7 (not a bench seed), the three steps as the console chains them (each
+    activated before the next): every error within 1.5× the README's worst
+    (``bench/results/guided_calibration.json``), and the fx error within 3 of its σ."""
+    import json
+    from pathlib import Path
+
+    results = json.loads((Path(__file__).parents[2] / "bench" / "results" /
+                          "guided_calibration.json").read_text())["guided"]
+    worst = {k: max(r[k] for r in results.values()) for k in (
+        "principal_px", "focal_pct", "plane_deg", "plane_mm", "hand_eye_deg", "hand_eye_mm")}
+    rig = default_rig()
+    solved = {}
+    for step, views in (("intrinsics", 15), ("laser", 8), ("stage", 10)):
+        cid = client.post(URL, json={"step": step, "seed": 7}).json()["id"]
+        for _ in range(views):
+            client.post(f"{URL}/{cid}/views", json={})
+        solved[step] = client.post(f"{URL}/{cid}/solve").json()
+        assert client.post(f"/api/calibration/versions/{solved[step]['version']}/activate"
+                           ).status_code == 200
+    i, cam = solved["intrinsics"]["intrinsics"], rig.camera
+    got = {"principal_px": max(abs(i["cx"] - cam.cx), abs(i["cy"] - cam.cy)),
+           "focal_pct": 100 * max(abs(i["fx"] / cam.fx - 1), abs(i["fy"] / cam.fy - 1))}
+    assert abs(i["fx"] - cam.fx) <= 3 * solved["intrinsics"]["std"]["fx"]
+    errors = _plane_errors(solved["laser"], rig.laser_planes)
+    got["plane_deg"] = max(a for a, _ in errors)
+    got["plane_mm"] = max(d for _, d in errors)
+    got["hand_eye_deg"], got["hand_eye_mm"] = _pose_errors(
+        np.array(solved["stage"]["T_world_camera"]), rig.T_world_camera)
+    for k, v in got.items():
+        assert v <= 1.5 * worst[k], (k, v, worst[k])

@@ -71,7 +71,7 @@ def panel_errors(event) -> list[str]:
 def test_the_intrinsics_show_their_uncertainty_map(app_client):  # noqa: F811
     from frontend.tabs.calibrate import uncertainty_image
 
-    client, console = app_client
+    _, console = app_client
     (panel, browser) = open_test_panel(console)
     tab, event = panel.calibrate, FakeEvent(client=browser)
     assert panel.run(tab.on_open, event), browser.errors
