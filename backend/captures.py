@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import cv2
 import numpy as np
@@ -38,6 +38,7 @@ from sqlalchemy.orm import Session
 
 from backend import calibrations
 from backend.errors import Busy, Conflict, Invalid, NotFound
+from backend.schemas.captures import MAX_VIEWS, Source, Step
 from backend.teaching.service import TeachingService
 from calibration.board import Chessboard, find_corners
 from calibration.coverage import coverage
@@ -53,12 +54,9 @@ from core.formats.untrusted import check_image_size
 from core.teach.preview import PreviewState
 
 MAX_SESSIONS = 4
-MAX_VIEWS = 60
 #: how long a camera view waits for fresh frames (s)
 CAMERA_WAIT_S = 5.0
 
-Step = Literal["intrinsics", "laser", "stage", "robot"]
-Source = Literal["simulated", "upload", "camera"]
 #: the quality keys each step writes (a step's new version drops the old ones)
 STEP_KEYS: dict[str, tuple[str, ...]] = {
     "intrinsics": ("reprojection_rms_px", "intrinsics_views", "intrinsics_view_names",

@@ -3,11 +3,15 @@ capture of one step, add a view, the robot's pose file."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from backend.captures import MAX_VIEWS, Source, Step
+#: the calibration steps a capture guides, and where its frames come from
+Step = Literal["intrinsics", "laser", "stage", "robot"]
+Source = Literal["simulated", "upload", "camera"]
+#: the views a capture session holds at most
+MAX_VIEWS = 60
 
 
 class CaptureRequest(BaseModel):
