@@ -18,6 +18,7 @@ from backend import datafolder
 from backend.db import repository
 from backend.db.engine import CalibrationRow
 from backend.errors import Busy, Invalid, NotFound
+from backend.schemas import CalibrationVersion
 from backend.teaching.service import TeachingService
 from calibration.compare import calibration_change
 from core.errors import FormatError
@@ -33,7 +34,8 @@ from core.formats.calibfile import (
 #: the figures of a version shown in the history (from the calibration's own keys)
 QUALITY_KEYS = ("reprojection_rms_px", "intrinsics_views", "intrinsics_view_names",
                 "intrinsics_std", "residual_px", "laser_plane_rms_mm",
-                "laser_plane_uncertainty")
+                "laser_plane_uncertainty", "laser_plane_views", "hand_eye",
+                "hand_eye_displacement_rms_mm", "hand_eye_views")
 
 
 def _valid(document: Any) -> Calibration:
@@ -133,3 +135,15 @@ def version_of(db: Session, calibration: Any) -> int | None:
         return None
     found = repository.calibration_by_fingerprint(db, calibration_fingerprint(calibration))
     return None if found is None else found.id
+
+
+def summary(row: CalibrationRow, active: CalibrationRow | None,
+            detail: dict[str, Any] | None = None) -> CalibrationVersion:
+    """A version as the history lists it; with ``detail`` (``{"change": …}``) also its
+    document and its change against the one in use."""
+    return CalibrationVersion(
+        version=row.id, created=row.created, author=row.author, note=row.note,
+        active=active is not None and active.id == row.id, activated=row.activated,
+        fingerprint=row.fingerprint, quality=quality(row.document),
+        change=(detail or {}).get("change"),
+        document=row.document if detail is not None else None)

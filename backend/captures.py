@@ -61,9 +61,9 @@ CAMERA_WAIT_S = 5.0
 STEP_KEYS: dict[str, tuple[str, ...]] = {
     "intrinsics": ("reprojection_rms_px", "intrinsics_views", "intrinsics_view_names",
                    "intrinsics_std", "residual_px", "projection_uncertainty_px"),
-    "laser": ("laser_plane_rms_mm", "laser_plane_uncertainty"),
-    "stage": ("hand_eye", "hand_eye_displacement_rms_mm"),
-    "robot": ("hand_eye", "hand_eye_displacement_rms_mm")}
+    "laser": ("laser_plane_rms_mm", "laser_plane_uncertainty", "laser_plane_views"),
+    "stage": ("hand_eye", "hand_eye_displacement_rms_mm", "hand_eye_views"),
+    "robot": ("hand_eye", "hand_eye_displacement_rms_mm", "hand_eye_views")}
 
 
 @dataclass(frozen=True)
@@ -482,7 +482,8 @@ def _solve_laser(cap: Capture, views: Sequence[View], calibration: Calibration,
              if v.laser is not None]
     result = calibrate_laser_planes(poses, cap.board, calibration.camera)
     quality: dict[str, Any] = {"laser_plane_rms_mm": [round(f.rms_mm, 6)
-                                                      for f in result.planes]}
+                                                      for f in result.planes],
+                               "laser_plane_views": list(result.per_pose)}
     if all(f.uncertainty is not None for f in result.planes):
         quality["laser_plane_uncertainty"] = [
             {k: round(float(x), 6) for k, x in vars(f.uncertainty).items()}
@@ -520,7 +521,9 @@ def _solve_stage(cap: Capture, views: Sequence[View], calibration: Calibration,
                             tool.stage, board_pose(tool.corners, cap.board, cam))
     doc = _document(calibration, "stage", {
         "hand_eye": "stage rig", "hand_eye_displacement_rms_mm":
-        round(result.displacement_rms_mm, 6)}, T_world_camera=result.T_world_camera)
+        round(result.displacement_rms_mm, 6),
+        "hand_eye_views": [v.name for v in grid] + [tool.name]},
+        T_world_camera=result.T_world_camera)
     rejected = _rejected(views)
     rejected.update({v.name: "an older tool-point view (the last one is used)"
                      for v in tools[:-1]})
@@ -551,7 +554,8 @@ def _solve_robot(cap: Capture, views: Sequence[View], calibration: Calibration,
     residuals = robot_residuals(T, flanges, boards)  # type: ignore[arg-type]
     rms = float(np.sqrt(np.mean([r[0] ** 2 for r in residuals])))
     doc = _document(calibration, "robot", {"hand_eye": f"robot flange ({method})",
-                                           "hand_eye_displacement_rms_mm": round(rms, 6)},
+                                           "hand_eye_displacement_rms_mm": round(rms, 6),
+                                           "hand_eye_views": [v.name for v in found]},
                     T_world_camera=T)
     answer = {"T_flange_camera": T.tolist(), "method": method,
               "board_scatter_rms_mm": round(rms, 6),

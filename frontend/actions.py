@@ -200,6 +200,15 @@ class ConsoleActions(Protocol):
         """Solve the step (``POST …/solve``'s answer: a new version, not active)."""
         ...
 
+    def calibration_versions(self, limit: int = 50) -> list[dict[str, Any]]:
+        """The calibration history, newest first (``GET /api/calibration/versions``'s
+        items: version, created, author, note, active, quality)."""
+        ...
+
+    def calibration_version(self, version: int) -> dict[str, Any]:
+        """One version with its ``change`` against the one in use."""
+        ...
+
     def activate_calibration(self, version: int) -> None:
         """Make this calibration version the one in use (refused while a session runs)."""
 

@@ -12,7 +12,6 @@ from backend import calibrations, captures, datafolder
 from backend.api._http import http_errors
 from backend.captures import Captures
 from backend.db import repository
-from backend.db.engine import CalibrationRow
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep
 from backend.errors import Conflict, Invalid
 from backend.schemas import MAX_ID, CalibrationDocument, CalibrationVersion, StoredStr
@@ -25,16 +24,6 @@ router = APIRouter(prefix="/api/calibration", tags=["calibration"])
 Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a calibration version")]
 Author = Annotated[StoredStr, Query(max_length=200, description="who calibrated")]
 Note = Annotated[StoredStr, Query(max_length=2000)]
-
-
-def _summary(row: CalibrationRow, active: CalibrationRow | None,
-             detail: dict[str, Any] | None = None) -> CalibrationVersion:
-    doc = row.document if detail is not None else None
-    return CalibrationVersion(
-        version=row.id, created=row.created, author=row.author, note=row.note,
-        active=active is not None and active.id == row.id, activated=row.activated,
-        fingerprint=row.fingerprint, quality=calibrations.quality(row.document),
-        change=(detail or {}).get("change"), document=doc)
 
 
 @router.get("", response_model=CalibrationDocument)
@@ -72,7 +61,7 @@ def add_version(document: CalibrationDocument, settings: SettingsDep, db: DbDep,
         row = calibrations.store(db, service, settings.calibration_file, document,
                                  author=author, note=note, activate=False)
         change = calibrations.change_to_active(db, settings.calibration_file, row)
-        return _summary(row, calibrations.active(db, settings.calibration_file),
+        return calibrations.summary(row, calibrations.active(db, settings.calibration_file),
                         {"change": change})
 
 
@@ -81,7 +70,7 @@ def list_versions(settings: SettingsDep, db: DbDep,
                   limit: Annotated[int, Query(ge=1, le=500)] = 50) -> list[CalibrationVersion]:
     """The stored versions, newest first (the one in use marked ``active``)."""
     active = calibrations.active(db, settings.calibration_file)
-    return [_summary(r, active) for r in repository.calibration_history(db, limit)]
+    return [calibrations.summary(r, active) for r in repository.calibration_history(db, limit)]
 
 
 @router.get("/versions/{version}", response_model=CalibrationVersion)
@@ -90,7 +79,7 @@ def get_version(version: Version, settings: SettingsDep, db: DbDep) -> Calibrati
     with http_errors():
         row = calibrations.get(db, version)
         change = calibrations.change_to_active(db, settings.calibration_file, row)
-        return _summary(row, calibrations.active(db, settings.calibration_file),
+        return calibrations.summary(row, calibrations.active(db, settings.calibration_file),
                         {"change": change})
 
 
@@ -103,7 +92,7 @@ def activate_version(version: Version, settings: SettingsDep, db: DbDep,
     runs."""
     with http_errors():
         row = calibrations.activate(db, service, settings.calibration_file, version)
-        return _summary(row, row, {"change": None})
+        return calibrations.summary(row, row, {"change": None})
 
 
 

@@ -279,6 +279,22 @@ class ConsoleBridge:
                                   self.captures.get(capture_id), self._calibration(),
                                   method=method)
 
+    def calibration_versions(self, limit: int = 50) -> list[dict[str, Any]]:
+        """The stored versions, newest first (``GET /api/calibration/versions``)."""
+        with self.sessions() as db:
+            current = calibrations.active(db, self.settings.calibration_file)
+            return [calibrations.summary(r, current).model_dump(mode="json")
+                    for r in repository.calibration_history(db, limit)]
+
+    def calibration_version(self, version: int) -> dict[str, Any]:
+        """One version with its change against the one in use (``GET …/versions/{v}``)."""
+        with self.sessions() as db:
+            row = calibrations.get(db, version)
+            change = calibrations.change_to_active(db, self.settings.calibration_file, row)
+            current = calibrations.active(db, self.settings.calibration_file)
+            return calibrations.summary(row, current, {"change": change}).model_dump(
+                mode="json", exclude={"document"})
+
     def activate_calibration(self, version: int) -> None:
         with self.sessions() as db:
             calibrations.activate(db, self.service, self.settings.calibration_file, version)

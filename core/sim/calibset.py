@@ -88,7 +88,8 @@ def guided_poses(rig: SimRig, board: BoardSpec, count: int = 15
     27–33 mm;
     each pose pulled toward the image centre until the board is fully in view."""
     cam = rig.camera
-    spots = [(0.5, 0.5), (0.2, 0.2), (0.8, 0.2), (0.2, 0.8), (0.8, 0.8), (0.5, 0.2),
+    # (the corners aimed far out: a tilted board is pulled in until it fits)
+    spots = [(0.5, 0.5), (0.12, 0.12), (0.88, 0.12), (0.12, 0.88), (0.88, 0.88), (0.5, 0.2),
              (0.2, 0.5), (0.8, 0.5), (0.5, 0.8)]
     out: list[NDArray[np.float64]] = []
     for k in range(count):

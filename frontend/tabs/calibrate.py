@@ -22,6 +22,7 @@ import numpy as np
 import viser
 
 from frontend.fields import set_value
+from frontend.tabs import NONE
 
 if TYPE_CHECKING:
     from frontend.panel import Panel
@@ -156,6 +157,16 @@ class CalibrateTab:
         self.activate = gui.add_button("Activate this calibration", color="red",
                                        icon=viser.Icon.CHECK, disabled=True)
         self.activate.on_click(guard(self.on_activate))
+        # the history: every version, its change against the one in use, rollback
+        self.refresh = gui.add_button("Show the calibration history", icon=viser.Icon.HISTORY)
+        self.refresh.on_click(guard(self.on_refresh))
+        self.history = gui.add_dropdown("Calibration versions", (NONE,))
+        self.history.on_update(guard(self.on_history))
+        self.history_info = gui.add_markdown("")
+        self.rollback = gui.add_button("Activate the chosen version", icon=viser.Icon.RESTORE,
+                                       disabled=True)
+        self.rollback.on_click(guard(self.on_rollback))
+        self._versions: dict[str, int] = {}
         self.capture_id: int | None = None
         self.capture_step = "intrinsics"
         self.capture_source = "simulated"
@@ -241,17 +252,12 @@ class CalibrateTab:
         lines = [f"**version {r['version']}** (not active yet)"]
         lines += getattr(self, f"_{r['step']}_lines")(r)
         lines += [f"⚠ {w}" for w in r["warnings"]] + [f"note: {n}" for n in r["notes"]]
-        ch = r["change"]
-        if ch:
-            against = (f"version {ch['against_version']}" if ch["against_version"]
-                       else "the simulator's calibration")
-            lines.append(f"against {against} in use: focal length {ch['focal_pct']:+.3f} % · "
-                         f"principal point {ch['principal_px']:.2f} px · planes "
-                         f"{ch['plane_deg']:.3f}° / {ch['plane_mm']:.4f} mm · hand-eye "
-                         f"{ch['hand_eye_deg']:.3f}° / {ch['hand_eye_mm']:.4f} mm")
+        if r["change"]:
+            lines.append(change_text(r["change"]))
         self.result.content = "  \n".join(lines)
         self.residuals.content = residuals_markdown(r)
         self.activate.disabled = False
+        self.on_refresh(event)
         self.panel.notify(event.client, "Calibration solved",
                           f"version {r['version']}: activate it to use it")
 
@@ -296,5 +302,70 @@ class CalibrateTab:
             raise ValueError("calibration: solve first")
         self.panel.actions.activate_calibration(self.version)
         self.activate.disabled = True
+        self.on_refresh(event)
         self.panel.notify(event.client, "Calibration activated",
                           f"version {self.version} is in use")
+
+    def on_refresh(self, _: viser.GuiEvent) -> None:
+        versions = self.panel.actions.calibration_versions()
+        self._versions = {version_label(v): v["version"] for v in versions}
+        self.history.options = (NONE, *self._versions)
+        set_value(self.history, NONE)
+        self.history_info.content = f"{len(versions)} stored version(s)"
+        self.rollback.disabled = True
+
+    def on_history(self, _: viser.GuiEvent) -> None:
+        version = self._versions.get(self.history.value)
+        self.rollback.disabled = version is None
+        if version is None:
+            self.history_info.content = ""
+            return
+        v = self.panel.actions.calibration_version(version)
+        self.history_info.content = version_markdown(v)
+        self.rollback.disabled = bool(v["active"])
+
+    def on_rollback(self, event: viser.GuiEvent) -> None:
+        version = self._versions.get(self.history.value)
+        if version is None:
+            raise ValueError("calibration versions: choose one")
+        self.panel.actions.activate_calibration(version)
+        self.on_refresh(event)
+        self.panel.notify(event.client, "Calibration activated",
+                          f"version {version} is in use")
+
+
+def change_text(ch: dict[str, Any]) -> str:
+    """A calibration's change against the one in use, in words."""
+    against = (f"version {ch['against_version']}" if ch["against_version"]
+               else "the simulator's calibration")
+    return (f"against {against} in use: focal length {ch['focal_pct']:+.3f} % · principal "
+            f"point {ch['principal_px']:.2f} px · planes {ch['plane_deg']:.3f}° / "
+            f"{ch['plane_mm']:.4f} mm · hand-eye {ch['hand_eye_deg']:.3f}° / "
+            f"{ch['hand_eye_mm']:.4f} mm")
+
+
+def version_label(v: dict[str, Any]) -> str:
+    """A version as the history's list names it."""
+    note = v["note"] if len(v["note"]) <= 48 else v["note"][:47] + "…"
+    return (f"v{v['version']} · {str(v['created'])[:16].replace('T', ' ')} · "
+            f"{v['author'] or 'no author'} · {note or 'no note'}"
+            + (" (in use)" if v["active"] else ""))
+
+
+def version_markdown(v: dict[str, Any]) -> str:
+    """A chosen version: who and why, its figures, its change against the one in use."""
+    q = v["quality"]
+    lines = [f"**version {v['version']}**" + (" — in use" if v["active"] else "")
+             + f", stored {str(v['created'])[:19].replace('T', ' ')} by "
+             f"{v['author'] or 'no author'}: {v['note'] or 'no note'}"]
+    if "reprojection_rms_px" in q:
+        lines.append(f"intrinsics: RMS {q['reprojection_rms_px']:.3f} px over "
+                     f"{q.get('intrinsics_views', '?')} views")
+    if "laser_plane_rms_mm" in q:
+        lines.append("laser planes: RMS " + " / ".join(
+            f"{x * 1000:.1f} µm" for x in q["laser_plane_rms_mm"]))
+    if "hand_eye" in q:
+        lines.append(f"hand-eye: {q['hand_eye']}")
+    if v.get("change") and not v["active"]:
+        lines.append(change_text(v["change"]))
+    return "  \n".join(lines)

@@ -171,3 +171,36 @@ def test_the_robot_step_takes_the_robots_pose_file(app_client):  # noqa: F811
     # the board scatter stays small: a common shift of the base is not an inconsistency
     assert re.search(r"board scatter ([\d.]+) µm", tab.result.content)
     assert tab.residuals.content.count("°") == 10
+
+
+def test_the_history_shows_each_versions_change_and_rolls_back(app_client):  # noqa: F811
+    client, console = app_client
+    (panel, browser) = open_test_panel(console)
+    tab, event = panel.calibrate, FakeEvent(client=browser)
+    set_value(tab.step, "Laser planes")
+    assert panel.run(tab.on_open, event), browser.errors
+    _take(panel, tab, event, 8)
+    assert panel.run(tab.on_solve, event), browser.errors
+    laser = tab.version
+    assert panel.run(tab.on_activate, event), browser.errors
+    set_value(tab.step, "Hand-eye (stage rig)")
+    assert panel.run(tab.on_open, event), browser.errors
+    _take(panel, tab, event, 10)
+    assert panel.run(tab.on_solve, event), browser.errors
+    assert panel.run(tab.on_activate, event), browser.errors
+    # the list after the activation: the stage version in use, the laser one not
+    labels = [o for o in tab.history.options if o.startswith("v")]
+    in_use = [o for o in labels if o.endswith("(in use)")]
+    assert len(in_use) == 1 and in_use[0].startswith(f"v{tab.version} ")
+    older = next(o for o in labels if o.startswith(f"v{laser} "))
+    set_value(tab.history, older)
+    assert panel.run(tab.on_history, event), browser.errors
+    info = tab.history_info.content
+    assert f"version {laser}" in info and "laser planes: RMS" in info
+    # its change against the one in use: the hand-eye the stage step measured
+    want = client.get(f"/api/calibration/versions/{laser}").json()["change"]["hand_eye_mm"]
+    assert want > 0 and f"{want:.4f} mm" in info
+    assert not tab.rollback.disabled
+    assert panel.run(tab.on_rollback, event), browser.errors
+    assert client.get(f"/api/calibration/versions/{laser}").json()["active"]
+    assert tab.rollback.disabled
