@@ -4,12 +4,16 @@ as frames per second and latency (medians of 3 runs each).
 
 Latency: from the moment the source hands a frame to the session (the grab result
 returned by pylon; the frame read from disk for the replay) to the moment the session
-publishes the fused seam points of that LED frame. It includes the pairing window (an LED
-frame waits for the laser frames of the next 3.5 frame periods), so it is bounded below by
-that wait in wall-clock time: unpaced runs go as fast as frames decode, the paced run
-streams at the recording's frame rate as a camera does.
+publishes the first seam points of that LED frame, median and p99. Two ways of
+publishing, measured in the same run: ``window`` (the baseline: an LED frame waits for
+the laser frames of the next 3.5 frame periods, so its latency is bounded below by that
+wait in wall-clock time) and ``causal`` (the default: fused at once with the laser
+frames already received, moved by the stage's displacement, then replaced by the
+window's fusion when it closes). Unpaced runs go as fast as frames decode, the paced run
+streams at the recording's frame rate as a camera does; the goal is one frame period +
+5 ms.
 
-    python bench/camera.py [--recording DIR]
+    python bench/camera.py [--recording DIR] [--runs 3]
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from core.camera.source import CameraSource
 from core.formats.recording import Recording
 from core.sim.record import record
 from core.sim.workpieces import make_workpiece
-from core.teach.session import TeachingSession
+from core.teach.session import TeachConfig, TeachingSession
 from core.teach.sources import RecordingSource
 
 
@@ -51,10 +55,10 @@ class Timed:
         return frame
 
 
-def _run(source: Any) -> tuple[float, list[float], int]:
+def _run(source: Any, publish: str = "causal") -> tuple[float, list[float], int]:
     """(frames/s, latencies in ms, frames) of one session over ``source``."""
     timed = Timed(source)
-    session = TeachingSession(timed)
+    session = TeachingSession(timed, TeachConfig(publish=publish))  # type: ignore[arg-type]
     published: dict[int, float] = {}
 
     done = threading.Event()
@@ -112,18 +116,23 @@ def main() -> None:
                            ("emulated Basler, unpaced", lambda: _camera(rec, live=False)),
                            (f"emulated Basler, paced {rec.fps:g} fps",
                             lambda: _camera(rec, live=True))):
-            runs = [_run(make()) for _ in range(args.runs)]
-            fps = float(np.median([r[0] for r in runs]))
-            lat = np.concatenate([r[1] for r in runs])
-            rows.append((name, fps, float(np.median(lat)), float(np.percentile(lat, 90)),
-                         runs[0][2]))
-        print(f"{'source':34s} {'frames/s':>9s} {'latency median':>15s} {'p90':>8s} "
-              f"{'frames':>7s}")
-        for name, fps, med, p90, n in rows:
-            print(f"{name:34s} {fps:9.1f} {med:12.1f} ms {p90:5.1f} ms {n:7d}")
-        base = rows[0][1]
-        print(f"ratio emulated unpaced / replay (frames/s): {rows[1][1] / base:.2f}")
-
+            for publish in ("window", "causal"):
+                runs = [_run(make(), publish) for _ in range(args.runs)]
+                fps = float(np.median([r[0] for r in runs]))
+                lat = np.concatenate([r[1] for r in runs])
+                rows.append((name, publish, fps, float(np.median(lat)),
+                             float(np.percentile(lat, 99)), runs[0][2]))
+        print(f"{'source':34s} {'publish':>8s} {'frames/s':>9s} {'latency median':>15s} "
+              f"{'p99':>8s} {'frames':>7s}")
+        for name, publish, fps, med, p99, n in rows:
+            print(f"{name:34s} {publish:>8s} {fps:9.1f} {med:12.1f} ms {p99:5.1f} ms {n:7d}")
+        goal = 1e3 / rec.fps + 5.0
+        print(f"goal: one frame period + 5 ms = {goal:.1f} ms; cores: {os.cpu_count()}")
+        for k in range(0, len(rows), 2):
+            w, c = rows[k], rows[k + 1]
+            print(f"{w[0]}: causal / window latency median {c[3] / w[3]:.2f}, p99 "
+                  f"{c[4] / w[4]:.2f}; frames/s {c[2] / w[2]:.2f}")
+        print(f"ratio emulated unpaced / replay (frames/s, causal): {rows[3][2] / rows[1][2]:.2f}")
 
 if __name__ == "__main__":
     main()

@@ -16,7 +16,7 @@ import traceback
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,6 +49,11 @@ class TeachConfig:
     path: PathParams = field(default_factory=PathParams)
     #: laser frames within this many frame periods of an LED frame are fused with it
     pair_window_frames: float = 3.5
+    #: ``causal``: an LED frame's seam point is published as the frame arrives, fused
+    #: with the laser frames already received (moved by the stage's displacement), and
+    #: replaced by the point fused with the whole window (the later laser frames too)
+    #: when the window closes; ``window``: published only when the window closes
+    publish: Literal["causal", "window"] = "causal"
     #: the session finishes when the groove has been lost over this much travel (mm)
     lost_distance_mm: float = 6.0
     #: before the groove is first found (a seam that starts inside the teaching range),
@@ -125,6 +130,8 @@ class SourceStalled(SourceFailed):
 class _PendingLed:
     frame: Frame
     groove: GrooveDetection
+    #: where its causal point stands in the raw list (None: not published yet)
+    slot: int | None = None
 
 
 class TeachingSession:
@@ -281,6 +288,7 @@ class _Worker:
         self.surface_work = (T[:3, 3] + T[:3, 2] * (-T[2, 3] / T[2, 2]) if abs(T[2, 2]) > 0.1
                              else T[:3, 3] + 30.0 * T[:3, 2], -T[:3, 2].copy())
         self.surface_known = False
+        self.surface_frame = -1  # the LED frame the surface was last taken from
         self.t_start = time.monotonic()
         self.fps = 0.0
 
@@ -382,7 +390,10 @@ class _Worker:
         self.s._publish(led_image=image, groove=g, tracking_error_mm=off.error_mm,
                         tracking=tuple(self.history))
         if g.valid:
-            self.pending.append(_PendingLed(frame, g))
+            item = _PendingLed(frame, g)
+            self.pending.append(item)
+            if self.cfg.publish == "causal":
+                self._publish_early(item)
         limit = self.cfg.lost_distance_mm if self.found_once else self.cfg.search_distance_mm
         if self.lost_since is not None and abs(y - self.lost_since) > limit:
             if not self.found_once:
@@ -401,6 +412,10 @@ class _Worker:
         self.lasers.append((frame.t, np.asarray(frame.stage, float), pts))
         while self.lasers and self.lasers[0][0] < frame.t - 4 * self.window:
             self.lasers.popleft()
+        if self.cfg.publish == "causal":  # LED frames still without a point: now one
+            for item in self.pending:
+                if item.slot is None and frame.t - item.frame.t <= self.window:
+                    self._publish_early(item)
         work, _ = to_workpiece(pts.points_cam, pts.points_cam, self.cal, frame.stage)
         self.laser_recent.append((frame.index, work))
         self.s._publish(laser_image=image, stripes=stripes, laser_work=work,
@@ -416,30 +431,53 @@ class _Worker:
             return R.T @ (p_work - t), R.T @ n_work
         return R.T @ (p_work + s - t), R.T @ n_work
 
+    def _publish_early(self, item: _PendingLed) -> None:
+        """Publish ``item``'s point from the laser frames received so far in its window
+        (before it; or, when there were none or they gave no point, as each later laser
+        frame arrives), to be replaced when the window closes."""
+        near = [(pts, st) for t, st, pts in self.lasers
+                if abs(t - item.frame.t) <= self.window]
+        raw = self._fuse(item, near) if near else None
+        if raw is not None:
+            item.slot = len(self.raw)
+            self.raw.append(raw)
+
     def _fuse_ready(self, now: float, flush: bool = False) -> None:
+        """Fuse the LED frames whose window has closed with every laser frame in it; a
+        causal point published before is replaced by this one."""
         while self.pending and (flush or self.pending[0].frame.t + self.window < now):
             item = self.pending.popleft()
-            t0 = time.perf_counter()
             near = [(pts, st) for t, st, pts in self.lasers
                     if abs(t - item.frame.t) <= self.window]
-            if not near:
+            raw = self._fuse(item, near) if near else None
+            if raw is None:
                 continue
-            pts = laser_near(near, self.cal, item.frame.stage)
-            sp = fuse(item.groove, pts, self.cal, self.cfg.fusion)
-            self._time("fusion", t0)
-            if not sp.valid:
-                self.problem = f"frame {item.frame.index}: {sp.reason}"
-                continue
-            P, N = to_workpiece(sp.points_cam, sp.normals_cam, self.cal, item.frame.stage)
-            k = len(P)
-            self.raw.append(RawPoints(P, N, np.full(k, item.frame.t),
-                                      np.full(k, item.frame.index, np.int64), sp.width_mm,
-                                      sp.weight, sp.confidence,
-                                      sp.step_signed_mm if len(sp.step_signed_mm) == k
-                                      else sp.step_mm))
-            c = sp.centre if sp.centre >= 0 else k // 2
-            self.surface_work = (P[c], N[c])
-            self.surface_known = True
+            if item.slot is None:
+                self.raw.append(raw)
+            else:
+                self.raw[item.slot] = raw
+
+    def _fuse(self, item: _PendingLed, near: list[tuple[LaserPoints, NDArray]]
+              ) -> RawPoints | None:
+        """The seam points of one LED frame fused with the laser frames ``near`` (each
+        moved into the LED frame's camera by the stage's displacement), in the workpiece
+        frame; None (the reason noted) when the fusion finds none."""
+        t0 = time.perf_counter()
+        pts = laser_near(near, self.cal, item.frame.stage)
+        sp = fuse(item.groove, pts, self.cal, self.cfg.fusion)
+        self._time("fusion", t0)
+        if not sp.valid:
+            self.problem = f"frame {item.frame.index}: {sp.reason}"
+            return None
+        P, N = to_workpiece(sp.points_cam, sp.normals_cam, self.cal, item.frame.stage)
+        k = len(P)
+        c = sp.centre if sp.centre >= 0 else k // 2
+        if item.frame.index >= self.surface_frame:  # a refined older frame: not newer
+            self.surface_work, self.surface_frame = (P[c], N[c]), item.frame.index
+        self.surface_known = True
+        return RawPoints(P, N, np.full(k, item.frame.t), np.full(k, item.frame.index, np.int64),
+                         sp.width_mm, sp.weight, sp.confidence,
+                         sp.step_signed_mm if len(sp.step_signed_mm) == k else sp.step_mm)
 
     def finish(self) -> None:
         self._fuse_ready(float("inf"), flush=True)

@@ -342,3 +342,54 @@ def test_a_camera_source_steers_a_stage_through_the_stage_protocol(sample_dir):
     assert not src.at_limit()
     src.close()
     assert [a.command for a in stage.axes] == [0.0, 0.0]
+
+
+class _Watched(ListSource):
+    """A list source that notes, before handing over each frame, which LED frames
+    already have published points (the snapshot a watcher would read)."""
+
+    def __init__(self, frames, calibration) -> None:
+        super().__init__(frames, calibration)
+        self.session: TeachingSession | None = None
+        self.first_seen: dict[int, int] = {}  # LED frame index → frames handed before it
+        self.handed = 0
+
+    def read(self):
+        if self.session is not None:
+            for chunk in self.session.snapshot().raw:
+                self.first_seen.setdefault(int(chunk.frame[0]), self.handed)
+        self.handed += 1
+        return super().read()
+
+
+def test_an_led_frames_point_is_published_with_that_frame_and_refined_later(
+        camera_recording):
+    """Causal publishing: an LED frame's point is out before the next frame is read
+    (fused with the laser frames already received) or, with none before it, when the
+    next laser frame arrives — not after the 3.5-period window; when the window closes
+    the point is replaced by the window's fusion, so the final points are exactly the
+    window mode's (a replay: the same stage positions either way)."""
+    frames, cal = _sample_frames(camera_recording)
+    led = {f.index: k for k, f in enumerate(frames) if f.light == "led"}
+    runs = {}
+    for publish in ("causal", "window"):
+        src = _Watched([f for f in frames], cal)
+        session = TeachingSession(src, TeachConfig(publish=publish))
+        src.session = session
+        runs[publish] = (session.run(), src.first_seen)
+    causal, seen = runs["causal"]
+    window, seen_window = runs["window"]
+    assert causal.state == window.state == "done"
+    published = [i for i in seen if i in led]
+    assert len(published) > 30
+    # frames handed before the point showed: the LED frame itself (k + 1), or the laser
+    # frame after it too (k + 2) when no laser frame came before it
+    lag = [seen[i] - led[i] for i in published]
+    assert max(lag) <= 2 and np.mean(np.array(lag) == 1) > 0.9, lag
+    # the window mode waits: the same frames show 3.5 periods later at the soonest
+    assert min(seen_window[i] - led[i] for i in seen_window if i in led) >= 4
+    a, b = causal.raw_points, window.raw_points
+    order_a, order_b = np.lexsort((a.p[:, 0], a.frame)), np.lexsort((b.p[:, 0], b.frame))
+    assert np.array_equal(a.frame[order_a], b.frame[order_b])
+    assert np.allclose(a.p[order_a], b.p[order_b], atol=1e-12)
+    assert np.allclose(a.n[order_a], b.n[order_b], atol=1e-12)
