@@ -61,6 +61,9 @@ bench: $(STAMP_DEV)
 	$(PY) bench/calibrate.py
 	$(PY) bench/robot_check.py
 	$(PY) bench/inspection.py
+	$(PY) bench/guided_calibration.py
+	$(PY) bench/throughput.py
+	$(PY) bench/fast_teaching.py
 	$(PY) bench/render_pages.py
 
 clean:

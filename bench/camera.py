@@ -28,6 +28,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from _readme import publish as publish_results
 
 from core.camera.basler import BaslerOptions
 from core.camera.emulation import playback
@@ -100,6 +101,7 @@ def main() -> None:
     ap.add_argument("--recording", type=Path, default=None,
                     help="recording to play (default: one recorded here, the S-curve)")
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--no-write", action="store_true", help="print only")
     args = ap.parse_args()
     os.environ.setdefault("PYLON_CAMEMU", "1")  # (before pylon's first enumeration)
     cv2.setNumThreads(1)
@@ -133,6 +135,35 @@ def main() -> None:
             print(f"{w[0]}: causal / window latency median {c[3] / w[3]:.2f}, p99 "
                   f"{c[4] / w[4]:.2f}; frames/s {c[2] / w[2]:.2f}")
         print(f"ratio emulated unpaced / replay (frames/s, causal): {rows[3][2] / rows[1][2]:.2f}")
+        doc = {"fps": rec.fps, "runs": args.runs, "cores": os.cpu_count(), "goal_ms": goal,
+               "rows": [{"source": name, "publish": publish, "fps": fps, "median_ms": med,
+                         "p99_ms": p99, "frames": n}
+                        for name, publish, fps, med, p99, n in rows]}
+        print(paragraph(doc))
+        if not args.no_write:
+            publish_results("camera", doc, paragraph(doc))
+
+
+BEGIN, END = "<!-- camera:begin -->", "<!-- camera:end -->"
+
+
+def paragraph(doc: dict) -> str:
+    """The README's latency lines, from the results (generated, never typed)."""
+    rows = {(r["source"], r["publish"]): r for r in doc["rows"]}
+    paced = next(s for s, _ in rows if s.startswith("emulated Basler, paced"))
+    replay = "replay (frames from disk)"
+    c, w = rows[(paced, "causal")], rows[(paced, "window")]
+    rc, rw = rows[(replay, "causal")], rows[(replay, "window")]
+    return (f"Latency from an LED frame's arrival to its published seam point "
+            f"(`bench/camera.py`, {doc['runs']} runs, {doc['cores']} cores): on pylon's "
+            f"emulation paced at {doc['fps']:g} fps {c['median_ms']:.1f} ms median, "
+            f"{c['p99_ms']:.1f} ms p99 (the goal: one frame period + 5 ms = "
+            f"{doc['goal_ms']:.1f} ms), where waiting for the pairing window took "
+            f"{w['median_ms']:.0f} / {w['p99_ms']:.0f} ms in the same run; on replay "
+            f"{rc['median_ms']:.1f} / {rc['p99_ms']:.1f} ms (window: {rw['median_ms']:.0f} / "
+            f"{rw['p99_ms']:.0f} ms). The point is fused at once with the laser frames "
+            "already received and refined when the window closes: the final path is the "
+            "window's.")
 
 if __name__ == "__main__":
     main()

@@ -23,7 +23,9 @@ BENCHES = {"heavy_session": ("heavy_session", "paragraph", "  "),
            "readme_accuracy": ("accuracy", "paragraph", ""),
            "robot_check": ("robot_check", "table", ""),
            "inspection": ("inspection", "paragraph", ""),
-           "guided_calibration": ("guided_calibration", "paragraph", "")}
+           "guided_calibration": ("guided_calibration", "paragraph", ""),
+           "camera": ("camera", "paragraph", ""), "throughput": ("throughput", "paragraph", ""),
+           "fast_teaching": ("fast_teaching", "paragraph", "")}
 
 
 def main() -> None:

@@ -195,11 +195,11 @@ def test_every_block_in_the_pages_has_its_bench() -> None:
                                                       p.read_text())}
     assert marks == {"heavy-session", "soak", "export", "vision", "start", "api-heavy",
                      "batch", "console", "calibrate", "accuracy", "robot-check",
-                     "inspection", "guided-calibration"}
+                     "inspection", "guided-calibration", "camera", "throughput", "fast-teaching"}
     assert {results.replace("_", "-") for results, _, _ in GENERATED.values()} == marks
     assert "docs/console.png" in (ROOT / "README.md").read_text()
     assert (ROOT / "docs" / "console.png").is_file()
-    assert len((ROOT / "README.md").read_text().splitlines()) < 120  # a first page
+    assert len((ROOT / "README.md").read_text().splitlines()) < 130  # a first page
 
 
 def test_the_benches_show_what_the_readme_claims() -> None:

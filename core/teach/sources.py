@@ -12,6 +12,8 @@ session then ends in ``error`` with that reason and keeps the path taught so far
 
 from __future__ import annotations
 
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -110,20 +112,34 @@ class FrameSource(Protocol):
 
 
 class RecordingSource:
-    """Replay of a recording folder, as fast as the reader asks (no stage)."""
+    """Replay of a recording folder, as fast as the reader asks (no stage). The next
+    ``prefetch`` frames are read and decoded ahead in a pool of ``workers`` threads (PNG
+    decoding leaves Python's lock: the session's vision runs meanwhile); 0: each frame
+    read when asked."""
 
     closed_loop = False
     vy = 0.0
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, prefetch: int = 6, workers: int = 2) -> None:
         self.recording = Recording.open(path)
         self.calibration = self.recording.calibration
         self.fps = self.recording.fps
         self.name = f"recording {self.recording.path.name}"
         self._next = 0
+        self._prefetch = max(0, int(prefetch))
+        self._pool = (ThreadPoolExecutor(max(1, workers), thread_name_prefix="replay-decode")
+                      if self._prefetch else None)
+        self._ahead: deque[Future[tuple[np.ndarray | None, str]]] = deque()
+        self._queued = 0  # frames handed to the pool so far
 
     def __len__(self) -> int:
         return len(self.recording)
+
+    def _load(self, i: int) -> tuple[np.ndarray | None, str]:
+        try:
+            return self.recording.image(i), ""
+        except FormatError as exc:
+            return None, str(exc)
 
     def read(self) -> Frame | None:
         if self._next >= len(self.recording):
@@ -131,10 +147,13 @@ class RecordingSource:
         i = self._next
         self._next += 1
         info = self.recording.frames[i]
-        try:
-            image, error = self.recording.image(i), ""
-        except FormatError as exc:
-            image, error = None, str(exc)
+        if self._pool is None:
+            image, error = self._load(i)
+        else:
+            while self._queued < min(len(self.recording), i + 1 + self._prefetch):
+                self._ahead.append(self._pool.submit(self._load, self._queued))
+                self._queued += 1
+            image, error = self._ahead.popleft().result()
         return Frame(info.index, info.t, info.light, info.stage[:2].copy(), image, error)
 
     def command_velocity(self, vx_mm_s: float, vy_mm_s: float | None = None) -> None:
@@ -145,3 +164,8 @@ class RecordingSource:
 
     def close(self) -> None:
         self._next = len(self.recording)
+        if self._pool is not None:
+            for f in self._ahead:
+                f.cancel()
+            self._ahead.clear()
+            self._pool.shutdown(wait=False, cancel_futures=True)

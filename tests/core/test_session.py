@@ -393,3 +393,34 @@ def test_an_led_frames_point_is_published_with_that_frame_and_refined_later(
     assert np.array_equal(a.frame[order_a], b.frame[order_b])
     assert np.allclose(a.p[order_a], b.p[order_b], atol=1e-12)
     assert np.allclose(a.n[order_a], b.n[order_b], atol=1e-12)
+
+
+def test_a_replay_decodes_ahead_and_hands_the_frames_over_in_order(camera_recording,
+                                                                    tmp_path):
+    """The replay's thread pool decodes ahead: the frames come in their order with the
+    same images as reading each one when asked; a broken file is that frame's error,
+    not the session's end; closing stops the pool."""
+    import cv2
+
+    plain = RecordingSource(camera_recording, prefetch=0)
+    ahead = RecordingSource(camera_recording, prefetch=4, workers=2)
+    n = 0
+    while (a := plain.read()) is not None:
+        b = ahead.read()
+        assert b is not None and b.index == a.index and b.light == a.light
+        assert np.array_equal(a.image, b.image) and np.array_equal(a.stage, b.stage)
+        n += 1
+    assert ahead.read() is None and n == len(plain)
+    broken = tmp_path / "broken"
+    shutil.copytree(camera_recording, broken)
+    rec = Recording.open(broken)
+    bad = broken / rec.frames[3].file
+    bad.write_bytes(bad.read_bytes()[:40] + b"\0" * 64)  # the header whole, no image
+    src = RecordingSource(broken, prefetch=4)
+    frames = [src.read() for _ in range(6)]
+    assert frames[3].image is None and frames[3].error
+    assert all(f.image is not None for k, f in enumerate(frames) if k != 3)
+    src.close()
+    assert src.read() is None and src._pool._shutdown
+    assert cv2.imread(str(broken / rec.frames[4].file)) is not None
+    assert cv2.imread(str(bad)) is None

@@ -88,3 +88,27 @@ def test_replay_of_the_shared_sample_against_its_ground_truth(sample_dir):
         (_root_mean_square(dist), dist.max())
     led = [f.index for f in src.recording.frames if f.light == "led"]
     assert [d.frame for d in session.detections] == led  # one detection per LED frame
+
+
+@pytest.mark.parametrize("name", ["s_curve", "scratched"])
+def test_teaching_at_100_fps_and_6000_mm_min_keeps_the_accuracy(name):
+    """The twin rendered at 100 frames/s, taught closed loop at 6000 mm/min (seed 7, not
+    a bench seed): within the bar (0.005 mm RMS, 0.015 mm worst) and within 1.5× the
+    worst the README reports (``bench/results/fast_teaching.json``)."""
+    import json
+    from pathlib import Path
+
+    from core.sim.source import SimulatedSource
+    from core.sim.workpieces import make_workpiece
+
+    rows = json.loads((Path(__file__).parents[2] / "bench" / "results" /
+                       "fast_teaching.json").read_text())["rows"]
+    figure = max(r["fast"]["rms_mm"] for r in rows)
+    wp = make_workpiece(name, seed=7)
+    st = TeachingSession(SimulatedSource(wp, fps=100.0, speed_mm_min=6000.0, seed=7)).run()
+    assert st.state == "done", st.reason
+    seam, _ = wp.seam_truth()
+    d = polyline_distance(st.path.p, seam)
+    rms = float(np.sqrt(np.mean(d**2)))
+    assert rms <= min(0.005, 1.5 * figure) and d.max() <= 0.015, (rms, d.max(), figure)
+    assert st.path_length_mm > 90
