@@ -10,7 +10,13 @@ from typing import Any
 
 from backend.errors import Busy, NotFound, Unavailable
 from backend.schemas import BaslerSourceSpec, StartTeaching
-from backend.teaching.sources import SourcePlace, camera_preview, open_source, teach_config
+from backend.teaching.sources import (
+    SourcePlace,
+    camera_preview,
+    open_source,
+    sensor_args,
+    teach_config,
+)
 from backend.teaching.spare import SpareSensor
 from core.sim.workpieces import Workpiece
 from core.teach.path import process
@@ -74,7 +80,11 @@ class TeachingService:
                 if not self.session.snapshot().finished:
                     raise Busy("a teaching session is already running; stop it first")
                 self.session.join(5.0)  # it has ended and is releasing its thread
-            spare = self.spare.take() if req.source.kind == "simulated" else None
+            spare = None
+            if req.source.kind == "simulated":
+                spare = self.spare.take()
+                workpiece, kwargs = sensor_args(req)
+                self.spare.expect(workpiece, **kwargs)  # the next spare builds this twin
             opening = open_source(req, self.place, spare=spare,
                                   release_camera=self._release_camera)
             session = opening.session(teach_config(req))

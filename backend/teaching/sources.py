@@ -78,6 +78,15 @@ def _camera_checked(spec: BaslerSourceSpec, place: SourcePlace) -> CameraInfo:
         raise Unavailable(str(exc)) from None
 
 
+def sensor_args(req: StartTeaching) -> tuple[Workpiece, dict[str, Any]]:
+    """The simulated sensor a request asks for: its workpiece and the
+    :class:`core.sim.source.SimulatedSource` arguments."""
+    src = req.source
+    assert isinstance(src, SimulatedSourceSpec)
+    return (make_workpiece(src.workpiece, seed=src.seed),
+            {"fps": req.fps, "speed_mm_min": req.speed_mm_min, "seed": src.seed})
+
+
 def open_source(req: StartTeaching, place: SourcePlace, *, spare: SensorProcess | None = None,
                 release_camera: Callable[[], None] | None = None) -> Opening:
     """The source ``req`` names. What can be checked at once is checked here (the answer
@@ -88,14 +97,13 @@ def open_source(req: StartTeaching, place: SourcePlace, *, spare: SensorProcess 
     idle preview lets go of it)."""
     src = req.source
     if isinstance(src, SimulatedSourceSpec):
-        workpiece = make_workpiece(src.workpiece, seed=src.seed)
+        workpiece, kwargs = sensor_args(req)
 
         def open_sensor() -> FrameSource:
             # rendered in its own process, as a camera delivers frames: the rendering does
             # not compete with the engine for this interpreter
-            return RemoteSimulatedSource(workpiece, process=spare, fps=req.fps,
-                                         speed_mm_min=req.speed_mm_min, seed=src.seed,
-                                         realtime=src.realtime)
+            return RemoteSimulatedSource(workpiece, process=spare, realtime=src.realtime,
+                                         **kwargs)
 
         return Opening(opener=open_sensor, name=f"simulated {workpiece.name}",
                        workpiece=workpiece)

@@ -4,6 +4,7 @@ so a simulated session starts at once (``bench/start.py``)."""
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 from core.sim.remote import SensorProcess
 
@@ -15,16 +16,26 @@ class SpareSensor:
         self._lock = threading.Lock()
         self.process: SensorProcess | None = None
         self.kept = False  # keep a spare ready (the server's warm start)
+        #: the twin the next simulated session is expected to ask for (workpiece, the
+        #: sensor's arguments): the newest session's; a spare builds it ahead
+        self.expected: tuple[Any, dict[str, Any]] | None = None
 
     def keep(self) -> None:
         """Keep a spare ready from now on (one is spawned now)."""
         self.kept = True
         self._spawn()
 
+    def expect(self, workpiece: Any, **kwargs: Any) -> None:
+        """The twin the next simulated session will likely ask for (the one just asked
+        for: an operator re-teaches the same part)."""
+        self.expected = (workpiece, kwargs)
+
     def _spawn(self) -> None:
         with self._lock:
             if self.process is None:
                 self.process = SensorProcess()
+                if self.expected is not None:
+                    self.process.prepare(self.expected[0], **self.expected[1])
 
     def take(self) -> SensorProcess | None:
         """The spare, if one is alive (it is the caller's now), else None."""

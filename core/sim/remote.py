@@ -10,6 +10,7 @@ stage with the latest velocity command received before the frame is read.
 from __future__ import annotations
 
 import multiprocessing
+import pickle
 import time
 from typing import Any
 
@@ -19,14 +20,29 @@ from core.sim.source import SimulatedSource
 from core.teach.sources import Frame
 
 
+def _key(workpiece: Any, kwargs: dict[str, Any]) -> bytes:
+    return pickle.dumps((workpiece, sorted(kwargs.items())))
+
+
 def _serve(conn: Any) -> None:
     try:
-        msg = conn.recv()  # spawned ahead of use: the imports are done while it waits
+        # spawned ahead of use: the imports are done while it waits; asked to prepare, it
+        # builds the twin it expects (its textures take a second or more) before the open
+        prepared: tuple[bytes, SimulatedSource] | None = None
+        msg = conn.recv()
+        if msg[0] == "prepare":
+            try:
+                prepared = (_key(msg[1], msg[2]), SimulatedSource(msg[1], **msg[2]))
+            except Exception:  # a wrong guess only makes the start slower
+                prepared = None
+            msg = conn.recv()
         if msg[0] != "open":
             return
         _, workpiece, kwargs = msg
-        src = SimulatedSource(workpiece, **kwargs)
-        conn.send(("ready", src.calibration, src.vy, src.name))
+        hit = prepared is not None and prepared[0] == _key(workpiece, kwargs)
+        src = prepared[1] if prepared is not None and hit else \
+            SimulatedSource(workpiece, **kwargs)  # (a prepared one, unused: the same)
+        conn.send(("ready", src.calibration, src.vy, src.name, hit))
         sensor, stage = src.sensor, src.stage
         dt = 1.0 / src.fps
 
@@ -67,6 +83,14 @@ class SensorProcess:
         self.proc.start()
         child.close()
 
+    def prepare(self, workpiece: Any, **kwargs: Any) -> None:
+        """Build the twin of ``workpiece`` with the :class:`SimulatedSource` arguments
+        ``kwargs`` now, while nobody waits: an open with the same ones starts at once."""
+        try:
+            self.conn.send(("prepare", workpiece, kwargs))
+        except (BrokenPipeError, OSError):
+            pass  # the open reports it
+
     def close(self, timeout: float = 2.0) -> None:
         """End the process (unused, or when its source closes)."""
         try:
@@ -74,8 +98,9 @@ class SensorProcess:
         except (BrokenPipeError, OSError):
             pass
         self.proc.join(timeout)
-        if self.proc.is_alive():
+        if self.proc.is_alive():  # (busy preparing a twin, say)
             self.proc.terminate()
+            self.proc.join(timeout)
         self.conn.close()
 
 
@@ -102,7 +127,7 @@ class RemoteSimulatedSource:
         msg = self._recv()
         if msg[0] != "ready":
             raise RuntimeError(f"the simulated sensor failed: {msg[1]}")
-        _, self.calibration, self.vy, self.name = msg
+        _, self.calibration, self.vy, self.name, self.prepared = msg
         self.fps = float(kwargs.get("fps", 30.0))
         self.realtime = realtime
         self._at_limit = False

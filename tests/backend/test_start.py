@@ -112,4 +112,13 @@ def test_start_answers_starting_and_a_spare_sensor_process_serves_each_session(t
         assert _wait(lambda: service.spare.process is not None
                      and service.spare.process.proc.is_alive(), 30)
         second = service.spare.process
+        # built ahead: the twin the last session asked for, taken by the same request
+        assert client.post("/api/teach/start", json=body).status_code == 202
+        assert _wait(lambda: client.get("/api/status").json()["state"] == "running")
+        assert service.session.source.prepared is True
+        client.post("/api/teach/stop")
+        assert _wait(lambda: client.get("/api/status").json()["state"] == "done")
+        second = service.spare.process
+        assert _wait(lambda: service.spare.process is not None, 30)
+        second = service.spare.process
     assert not second.proc.is_alive()  # the server's shutdown ends the spare

@@ -31,3 +31,27 @@ def test_remote_sensor_stops_on_close_and_reports_a_dead_child():
     with pytest.raises(RuntimeError, match="ended unexpectedly"):
         src.read()
     src.close()
+
+
+def test_a_spare_process_prepares_the_expected_twin_and_serves_it_unchanged():
+    """Prepared ahead with the twin the next session is expected to ask for, an open with
+    the same arguments takes it (and its frames are exactly a fresh one's); an open with
+    other arguments builds its own."""
+    from core.sim.remote import SensorProcess
+    from core.sim.workpieces import make_workpiece
+
+    kwargs = {"fps": 30.0, "speed_mm_min": 2300.0, "seed": 5}
+    frames = {}
+    for case, expected in (("hit", kwargs), ("fresh", None),
+                           ("miss", {**kwargs, "seed": 6})):
+        process = SensorProcess()
+        if expected is not None:
+            process.prepare(make_workpiece("flat", seed=5), **expected)
+        src = RemoteSimulatedSource(make_workpiece("flat", seed=5), process=process, **kwargs)
+        assert src.prepared is (case == "hit"), case
+        frames[case] = [src.read() for _ in range(3)]
+        src.close()
+    for a, b in zip(frames["hit"], frames["fresh"], strict=True):
+        assert a.index == b.index and np.array_equal(a.image, b.image)
+    assert all(np.array_equal(a.image, b.image) for a, b in zip(frames["miss"], frames["fresh"],
+                                                                 strict=True))
