@@ -1,7 +1,8 @@
 """How fast the controls answer over REST: the start request's own latency, start to
 "running", and stop to "done", medians of N sessions on the simulated sensor, with the
-sensor process spawned ahead of use (the default) against a server that spawns it per
-session (``warm_sensor=False``, the baseline, measured in the same run).
+sensor process spawned ahead of use (the default: imported, and the twin the previous
+session asked for built, before the start) against a server that spawns it per session
+(``warm_sensor=False``, the baseline, measured in the same run).
 
 Writes ``bench/results/start.json`` and the docs' table from it.
 
@@ -41,11 +42,13 @@ def measure(warm: bool, runs: int, workpiece: str) -> dict[str, float]:
         try:
             with httpx.Client(base_url=url, timeout=120) as c:
                 for k in range(runs + 1):  # the first one warms this process up
-                    if warm:  # the spare process of the previous session is ready
+                    if warm:  # the spare process of the previous session is ready:
+                        # imported, and the twin the last session asked for built
                         spare = server.app.state.service
                         while spare.spare.process is None:
                             time.sleep(0.05)
-                        time.sleep(2.0)  # (its imports done)
+                        if not spare.spare.process.wait_ready(60.0):
+                            raise RuntimeError("the spare sensor process is not ready")
                     t0 = time.perf_counter()
                     r = c.post("/api/teach/start", json={
                         "source": {"kind": "simulated", "workpiece": workpiece,
@@ -76,7 +79,9 @@ def table(doc: dict) -> str:
     """The docs' table, from the results (generated, never typed)."""
     lines = [f"`bench/start.py`: simulated `{doc['workpiece']}`, medians of {doc['runs']} "
              f"sessions over REST on {doc['cores']} cores, ms (`bench/results/start.json`); "
-             "the baseline spawns the sensor process per session, measured in the same run.",
+             "the baseline spawns the sensor process per session, measured in the same run; "
+             "ahead, the spare process has imported the simulator and built the twin the "
+             "previous session asked for (the same part again) before the start.",
              "", "| | spawned per session (baseline) | spawned ahead | ratio |",
              "|---|---|---|---|"]
     for key, title in ROWS:

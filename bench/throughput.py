@@ -103,13 +103,14 @@ def measure(rec_dir: Path, runs: int) -> dict:
 
 def paragraph(doc: dict) -> str:
     w, h = doc["image_size"]
-    return (f"Throughput on one core's worth of work ({doc['cores']} cores here; "
-            f"{doc['session_frames']} frames of {w}×{h}, medians of {doc['runs']} runs, "
-            "`bench/throughput.py`): the engine takes "
+    return (f"Throughput (`bench/throughput.py`, {doc['cores']} cores, "
+            f"{doc['session_frames']} frames of {w}×{h}, medians of {doc['runs']} runs): the "
+            "engine, one worker thread, takes "
             f"{doc['in_memory_fps']:.0f} frames/s with the frames in memory; a replay "
             f"from disk runs at {doc['replay_fps']:.0f} frames/s, "
             f"{doc['replay_over_decode']:.2f}× the {doc['decode_fps']:.0f} frames/s at "
-            "which the same PNGs merely decode (decoded ahead in a thread pool; reading "
+            "which the same PNGs merely decode one after another (the replay decodes ahead "
+            "in a thread pool; reading "
             f"each frame when asked gave {doc['baseline_over_decode']:.2f}×).")
 
 

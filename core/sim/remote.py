@@ -29,12 +29,14 @@ def _serve(conn: Any) -> None:
         # spawned ahead of use: the imports are done while it waits; asked to prepare, it
         # builds the twin it expects (its textures take a second or more) before the open
         prepared: tuple[bytes, SimulatedSource] | None = None
+        conn.send(("idle",))  # imported: ready to open
         msg = conn.recv()
         if msg[0] == "prepare":
             try:
                 prepared = (_key(msg[1], msg[2]), SimulatedSource(msg[1], **msg[2]))
             except Exception:  # a wrong guess only makes the start slower
                 prepared = None
+            conn.send(("idle",))  # prepared
             msg = conn.recv()
         if msg[0] != "open":
             return
@@ -82,12 +84,28 @@ class SensorProcess:
                                 name="seamteach-sim-sensor")
         self.proc.start()
         child.close()
+        self._idle = 0  # "idle" messages read: imported (1), prepared (2)
+        self._asked = 0  # asked to prepare a twin
+
+    def wait_ready(self, timeout: float) -> bool:
+        """Wait until the process has imported the simulator and built the twin it was
+        asked to prepare (True), or ``timeout`` s have passed (False)."""
+        deadline = time.monotonic() + timeout
+        while self._idle < 1 + self._asked:
+            left = deadline - time.monotonic()
+            if left <= 0 or not self.conn.poll(left):
+                return False
+            msg = self.conn.recv()
+            if msg[0] == "idle":
+                self._idle += 1
+        return True
 
     def prepare(self, workpiece: Any, **kwargs: Any) -> None:
         """Build the twin of ``workpiece`` with the :class:`SimulatedSource` arguments
         ``kwargs`` now, while nobody waits: an open with the same ones starts at once."""
         try:
             self.conn.send(("prepare", workpiece, kwargs))
+            self._asked = 1
         except (BrokenPipeError, OSError):
             pass  # the open reports it
 
@@ -125,6 +143,8 @@ class RemoteSimulatedSource:
             self._proc.terminate()
             raise RuntimeError("the simulated sensor process did not start")
         msg = self._recv()
+        while msg[0] == "idle":  # (the process's own news that nobody read)
+            msg = self._recv()
         if msg[0] != "ready":
             raise RuntimeError(f"the simulated sensor failed: {msg[1]}")
         _, self.calibration, self.vy, self.name, self.prepared = msg
