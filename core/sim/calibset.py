@@ -87,7 +87,6 @@ def guided_poses(rig: SimRig, board: BoardSpec, count: int = 15
     tilt turning between views (about x, y and the diagonals, 28° each way), depths
     27–33 mm;
     each pose pulled toward the image centre until the board is fully in view."""
-    cam = rig.camera
     # (the corners aimed far out: a tilted board is pulled in until it fits)
     spots = [(0.5, 0.5), (0.12, 0.12), (0.88, 0.12), (0.12, 0.88), (0.88, 0.88), (0.5, 0.2),
              (0.2, 0.5), (0.8, 0.5), (0.5, 0.8)]
@@ -103,15 +102,26 @@ def guided_poses(rig: SimRig, board: BoardSpec, count: int = 15
         R = np.eye(3) if k == 0 else Rotation.from_rotvec(
             axis * np.radians(28.0) * (1 if j % 2 == 0 else -1)).as_matrix()
         z = 27.0 + 6.0 * ((k * 7) % 10) / 9.0
-        for pull in np.linspace(0.0, 1.0, 11):
-            uv = np.array([(fu + (0.5 - fu) * pull) * cam.width,
-                           (fv + (0.5 - fv) * pull) * cam.height])
-            T = transforms.make_transform(R, cam.rays(uv, normalize=False) * z
-                                          - R @ _board_centre(board))
-            if _visible(rig, board, T):
-                out.append(T)
-                break
+        T = _placed(rig, board, R, z, [(fu + (0.5 - fu) * pull, fv + (0.5 - fv) * pull)
+                                       for pull in np.linspace(0.0, 1.0, 11)])
+        if T is not None:
+            out.append(T)
     return out
+
+
+def _placed(rig: SimRig, board: BoardSpec, R: NDArray, z: float,
+            aims: list[tuple[float, float]]) -> NDArray[np.float64] | None:
+    """T_camera_board of the board turned by ``R`` with its centre at depth ``z`` (mm)
+    on the ray of the first of ``aims`` (fractions of the image's width and height)
+    where it is fully in view; None when it is at none."""
+    cam = rig.camera
+    for fu, fv in aims:
+        uv = np.array([fu * cam.width, fv * cam.height])
+        T = transforms.make_transform(R, cam.rays(uv, normalize=False) * z
+                                      - R @ _board_centre(board))
+        if _visible(rig, board, T):
+            return T
+    return None
 
 
 def guided_laser_poses(rig: SimRig, board: BoardSpec, count: int = 8
@@ -120,7 +130,6 @@ def guided_laser_poses(rig: SimRig, board: BoardSpec, count: int = 8
     (near the image centre), its tilt turning between views (about x, y and the
     diagonals, 22°) and its depth stepping through 27–33 mm, so that each plane's points
     span depth and tilt."""
-    cam = rig.camera
     out: list[NDArray[np.float64]] = []
     for k in range(count):
         which, tilt = _GUIDED_TILTS[k % len(_GUIDED_TILTS)]
@@ -129,14 +138,11 @@ def guided_laser_poses(rig: SimRig, board: BoardSpec, count: int = 8
         R = Rotation.from_rotvec(axis * np.radians(22.0 / 28.0 * tilt
                                                    * (1 if k % 2 == 0 else -1))).as_matrix()
         z = 27.0 + 6.0 * ((k * 3) % 7) / 6.0
-        for pull in np.linspace(0.0, 1.0, 6):
-            fu, fv = 0.5 + 0.06 * np.cos(k) * (1 - pull), 0.5 + 0.06 * np.sin(k) * (1 - pull)
-            uv = np.array([fu * cam.width, fv * cam.height])
-            T = transforms.make_transform(R, cam.rays(uv, normalize=False) * z
-                                          - R @ _board_centre(board))
-            if _visible(rig, board, T):
-                out.append(T)
-                break
+        T = _placed(rig, board, R, z, [(0.5 + 0.06 * np.cos(k) * (1 - pull),
+                                        0.5 + 0.06 * np.sin(k) * (1 - pull))
+                                       for pull in np.linspace(0.0, 1.0, 6)])
+        if T is not None:
+            out.append(T)
     return out
 
 
