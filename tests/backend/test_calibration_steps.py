@@ -275,3 +275,22 @@ def test_the_chained_guided_calibration_keeps_the_readme_figures(client):
         np.array(solved["stage"]["T_world_camera"]), rig.T_world_camera)
     for k, v in got.items():
         assert v <= 1.5 * worst[k], (k, v, worst[k])
+
+
+def test_every_capture_write_needs_the_token(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from backend.app import create_app
+    from tests.backend.conftest import make_settings
+
+    with TestClient(create_app(make_settings(tmp_path, api_token="s3cret"))) as c:
+        auth = {"Authorization": "Bearer s3cret"}
+        cid = c.post(URL, json={"step": "robot"}, headers=auth).json()["id"]
+        for method, url, body in (("post", URL, {"step": "laser"}),
+                                  ("post", f"{URL}/{cid}/views", {}),
+                                  ("put", f"{URL}/{cid}/poses", {"poses": []}),
+                                  ("post", f"{URL}/{cid}/solve", None),
+                                  ("delete", f"{URL}/{cid}", None)):
+            r = c.request(method, url, json=body)
+            assert r.status_code == 401, (method, url, r.status_code)
+        assert c.get(f"{URL}/{cid}").status_code == 200  # reading needs none
