@@ -193,6 +193,20 @@ class Captures:
             self._sessions[cap.id] = cap
             return cap
 
+    def open_request(self, body: Any, service: TeachingService) -> Capture:
+        """Open the capture a request asks for (``backend.schemas.captures
+        .CaptureRequest``): the board checked (:class:`Invalid` naming it), a camera's
+        capture only with a camera selected (:class:`Conflict`)."""
+        try:
+            board = Chessboard.parse(body.board, body.square_mm)
+        except ValueError as exc:
+            raise Invalid(f"board: {exc}") from None
+        if board.cols < 3 or board.rows < 3:
+            raise Invalid("board: at least 3×3 inner corners")
+        if body.source == "camera" and service.selected_camera is None:
+            raise Conflict("source: no camera selected (PUT /api/camera)")
+        return self.open(board, body.source, body.step, body.seed)
+
     def get(self, capture_id: int) -> Capture:
         found = self._sessions.get(capture_id)
         if found is None:
@@ -393,15 +407,20 @@ def _twin_view(cap: Capture, k: int, given: ViewInput) -> View:
     return view
 
 
-def set_flange_poses(cap: Capture, calibration: Calibration,
-                     poses: Sequence[NDArray[np.float64]]) -> dict[str, Any]:
+def set_flange_poses(cap: Capture, calibration: Calibration, document: Any,
+                     where: str = "poses") -> dict[str, Any]:
     """The robot's pose file: one T_base_flange (4×4 mm) per view, in the views' order
-    (the robot recorded where it was for each picture)."""
+    (the robot recorded where it was for each picture), in any form
+    :func:`calibration.sets.flange_poses` reads; :class:`Invalid` naming ``where``."""
+    try:
+        poses = flange_poses(document, where)
+    except FormatError as exc:
+        raise Invalid(str(exc)) from None
     with cap.lock:
         if cap.step != "robot":
-            raise Invalid("poses: flange poses belong to a robot step's capture")
+            raise Invalid(f"{where}: flange poses belong to a robot step's capture")
         if len(poses) != len(cap.views):
-            raise Invalid(f"poses: {len(poses)} flange poses for {len(cap.views)} views (one "
+            raise Invalid(f"{where}: {len(poses)} flange poses for {len(cap.views)} views (one "
                           "per view, in their order)")
         for v, T in zip(cap.views, poses, strict=True):
             v.T_base_flange = np.asarray(T, np.float64)

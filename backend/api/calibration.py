@@ -13,12 +13,9 @@ from backend.api._http import http_errors
 from backend.captures import Captures
 from backend.db import repository
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep
-from backend.errors import Conflict, Invalid
+from backend.errors import Conflict
 from backend.schemas import MAX_ID, CalibrationDocument, CalibrationVersion, StoredStr
 from backend.schemas.captures import CaptureRequest, PosesRequest, ViewRequest
-from calibration.board import Chessboard
-from calibration.sets import flange_poses
-from core.errors import FormatError
 
 router = APIRouter(prefix="/api/calibration", tags=["calibration"])
 Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a calibration version")]
@@ -108,17 +105,9 @@ def _captures(request: Request) -> Captures:
 def open_capture(body: CaptureRequest, request: Request, settings: SettingsDep,
                  service: ServiceDep) -> dict[str, Any]:
     """Open a guided capture of one calibration step."""
-    try:
-        board = Chessboard.parse(body.board, body.square_mm)
-    except ValueError as exc:
-        raise HTTPException(422, f"board: {exc}") from None
-    if board.cols < 3 or board.rows < 3:
-        raise HTTPException(422, "board: at least 3×3 inner corners")
-    if body.source == "camera" and service.selected_camera is None:
-        raise HTTPException(409, "source: no camera selected (PUT /api/camera)")
     with http_errors():
-        cal = datafolder.calibration(settings.calibration_file)
-    return _captures(request).open(board, body.source, body.step, body.seed).status(cal)
+        cap = _captures(request).open_request(body, service)
+        return cap.status(datafolder.calibration(settings.calibration_file))
 
 
 @router.get("/captures/{capture_id}")
@@ -148,13 +137,9 @@ def capture_poses(capture_id: CaptureId, body: PosesRequest, request: Request,
                   settings: SettingsDep) -> dict[str, Any]:
     """The robot step's flange poses from the robot's pose file, one per view."""
     with http_errors():
-        try:
-            poses = flange_poses(body.poses)
-        except FormatError as exc:
-            raise Invalid(str(exc)) from None
         return captures.set_flange_poses(_captures(request).get(capture_id),
                                          datafolder.calibration(settings.calibration_file),
-                                         poses)
+                                         body.poses)
 
 
 @router.post("/captures/{capture_id}/solve", dependencies=[Auth])

@@ -40,9 +40,6 @@ from backend.schemas.inspection import (
 )
 from backend.settings import Settings
 from backend.teaching.service import TeachingService
-from calibration.board import Chessboard
-from calibration.sets import flange_poses
-from core.errors import FormatError
 from core.export import FORMATS, ExportResult
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import ProcessedPath
@@ -246,10 +243,7 @@ class ConsoleBridge:
         """A guided capture of one step (``POST /api/calibration/captures``)."""
         body = _valid(CaptureRequest, {"board": board, "square_mm": square_mm,
                                        "step": step, "source": source})
-        chess = Chessboard.parse(body.board, body.square_mm)
-        if body.source == "camera" and self.service.selected_camera is None:
-            raise errors.Conflict("source: no camera selected (the Camera panel)")
-        return self.captures.open(chess, body.source, body.step).status(self._calibration())
+        return self.captures.open_request(body, self.service).status(self._calibration())
 
     def capture_view(self, capture_id: int, given: Mapping[str, Any] | None = None
                      ) -> tuple[dict[str, Any], Any, Any, Any]:
@@ -265,13 +259,9 @@ class ConsoleBridge:
         return status, view.image, view.corners, view.laser
 
     def capture_poses(self, capture_id: int, document: Any) -> dict[str, Any]:
-        """The robot's pose file (``PUT …/poses``; any form :func:`flange_poses` reads)."""
-        try:
-            poses = flange_poses(document, "pose file")
-        except FormatError as exc:
-            raise errors.Invalid(str(exc)) from None
+        """The robot's pose file (``PUT …/poses``)."""
         return captures.set_flange_poses(self.captures.get(capture_id), self._calibration(),
-                                         poses)
+                                         document, "pose file")
 
     def capture_solve(self, capture_id: int, method: str = "park") -> dict[str, Any]:
         with self.sessions() as db:

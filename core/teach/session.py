@@ -132,6 +132,8 @@ class _PendingLed:
     groove: GrooveDetection
     #: where its causal point stands in the raw list (None: not published yet)
     slot: int | None = None
+    #: how many laser frames its published point was fused with
+    fused_with: int = 0
 
 
 class TeachingSession:
@@ -435,9 +437,7 @@ class _Worker:
         """Publish ``item``'s point from the laser frames received so far in its window
         (before it; or, when there were none or they gave no point, as each later laser
         frame arrives), to be replaced when the window closes."""
-        near = [(pts, st) for t, st, pts in self.lasers
-                if abs(t - item.frame.t) <= self.window]
-        raw = self._fuse(item, near) if near else None
+        raw = self._fuse(item)
         if raw is not None:
             item.slot = len(self.raw)
             self.raw.append(raw)
@@ -447,9 +447,9 @@ class _Worker:
         causal point published before is replaced by this one."""
         while self.pending and (flush or self.pending[0].frame.t + self.window < now):
             item = self.pending.popleft()
-            near = [(pts, st) for t, st, pts in self.lasers
-                    if abs(t - item.frame.t) <= self.window]
-            raw = self._fuse(item, near) if near else None
+            if item.slot is not None and len(self._near(item)) == item.fused_with:
+                continue  # no laser frame came since it was published: it stands
+            raw = self._fuse(item)
             if raw is None:
                 continue
             if item.slot is None:
@@ -457,11 +457,18 @@ class _Worker:
             else:
                 self.raw[item.slot] = raw
 
-    def _fuse(self, item: _PendingLed, near: list[tuple[LaserPoints, NDArray]]
-              ) -> RawPoints | None:
-        """The seam points of one LED frame fused with the laser frames ``near`` (each
-        moved into the LED frame's camera by the stage's displacement), in the workpiece
-        frame; None (the reason noted) when the fusion finds none."""
+    def _near(self, item: _PendingLed) -> list[tuple[LaserPoints, NDArray]]:
+        """The laser frames received so far within ``item``'s window (points, stage)."""
+        return [(pts, st) for t, st, pts in self.lasers if abs(t - item.frame.t) <= self.window]
+
+    def _fuse(self, item: _PendingLed) -> RawPoints | None:
+        """The seam points of one LED frame fused with the laser frames received within
+        its window (each moved into the LED frame's camera by the stage's displacement),
+        in the workpiece frame; None (the reason noted, when fused) when there is none."""
+        near = self._near(item)
+        if not near:
+            return None
+        item.fused_with = len(near)
         t0 = time.perf_counter()
         pts = laser_near(near, self.cal, item.frame.stage)
         sp = fuse(item.groove, pts, self.cal, self.cfg.fusion)

@@ -103,12 +103,13 @@ def test_teaching_at_100_fps_and_6000_mm_min_keeps_the_accuracy(name):
 
     rows = json.loads((Path(__file__).parents[2] / "bench" / "results" /
                        "fast_teaching.json").read_text())["rows"]
-    figure = max(r["fast"]["rms_mm"] for r in rows)
+    figure = max(r["fast"]["rms_mm"] for r in rows)  # mm, the README's worst
     wp = make_workpiece(name, seed=7)
     st = TeachingSession(SimulatedSource(wp, fps=100.0, speed_mm_min=6000.0, seed=7)).run()
     assert st.state == "done", st.reason
     seam, _ = wp.seam_truth()
     d = polyline_distance(st.path.p, seam)
-    rms = float(np.sqrt(np.mean(d**2)))
-    assert rms <= min(0.005, 1.5 * figure) and d.max() <= 0.015, (rms, d.max(), figure)
+    distance_rms_mm = float(np.sqrt(np.mean(d**2)))  # the path's distance to the seam
+    assert distance_rms_mm <= min(0.005, 1.5 * figure) and d.max() <= 0.015, (
+        distance_rms_mm, d.max(), figure)
     assert st.path_length_mm > 90
