@@ -31,7 +31,7 @@ from core.formats.calibfile import Calibration
 from core.geometry import transforms
 from core.geometry.camera import CameraModel
 from core.geometry.stage import StagePosition, stage_xyz
-from core.vision import _planefit
+from core.vision import _fusion_kernels as _k
 from core.vision.groove import GrooveDetection
 from core.vision.laser import LaserPoints
 
@@ -177,14 +177,16 @@ def _picked_rays(groove: GrooveDetection, cam: CameraModel, p: FusionParams
     centre_idx = int(np.argmin(np.abs(px[:, 0] - cam.cx)))
     pick = np.arange(0, n_px, every)
     if centre_idx % every:
-        pick = np.sort(np.r_[pick, centre_idx])
-    # one undistortion for the picked pixels and the ends of their gap widths (z = 1 rays)
-    end0, end1 = _gap_ends(groove, pick)
-    all_rays = cam.rays(np.concatenate([px[pick], end0, end1]), normalize=False)
-    rays, ends0, ends1 = np.split(all_rays, 3)
-    if n_px > 1 and np.any(np.diff(rays[:, 0]) <= 0):
+        at = centre_idx // every + 1
+        pick = np.concatenate((pick[:at], [centre_idx], pick[at:]))
+    # one undistortion for the picked pixels and the ends of their gap widths (z = 1
+    # rays): the picked pixels, then the ends on one side, then on the other
+    k = pick.size
+    all_rays = cam.rays(_k.gap_end_pixels(px, groove.width_px, pick), normalize=False)
+    rays = all_rays[:k]
+    if n_px > 1 and bool((rays[1:, 0] <= rays[:-1, 0]).any()):
         raise _NoPoint("the groove is not a function of the image column")
-    return pick, rays, np.stack([ends0, ends1])
+    return pick, rays, all_rays[k:].reshape(2, k, 3)
 
 
 @dataclass(frozen=True)
@@ -205,33 +207,20 @@ def _near_groove(laser: LaserPoints, rays: NDArray[np.float64], groove: GrooveDe
     the groove's slope): points at the gap's edges are biased (the gap swallows part of
     the stripe's profile), so only points clear of the groove and within the support of
     its rays; then gross outliers dropped."""
-    gx, gy = rays[:, 0], rays[:, 1]  # the groove in normalized coordinates
-    P = laser.points_cam
-    z = P[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x, y = P[:, 0] / z, P[:, 1] / z
-    slope = np.interp(x, 0.5 * (gx[1:] + gx[:-1]), np.diff(gy) / np.diff(gx)) \
-        if len(gx) > 1 else np.zeros_like(x)
-    signed = (y - np.interp(x, gx, gy, left=np.nan, right=np.nan)) / np.sqrt(1.0 + slope**2)
-    across = np.abs(signed)
     width = groove.median_width_px
     clearance = (p.groove_clearance_px + (0.5 * width if width == width else 0.0)) / cam.fy \
         if p.groove_clearance_px > 0 else -1.0
     reach = min(p.support_mm, 3.0 * p.sigma_mm)  # no weight beyond 3σ
-    keep = (across > clearance) & (across * z <= 1.2 * reach) & (z > 0)
-    P, x, signed = P[keep], x[keep], signed[keep]
-    if len(P) < p.min_points:
-        raise _NoPoint(f"too few laser points near the groove ({len(P)})")
-    order = np.argsort(x)
-    P, x, signed = P[order], x[order], signed[order]
-    # gross outliers (a stray reflection triangulated mm off the surface): points far
-    # from a robust quadratic surface through all of them (depth over the normalized
-    # image coordinates; curved parts stay well inside the limit over one view)
-    if len(P) >= 15:
-        sane = _depth_inliers(P, p.gross_outlier_mm)
-        P, x, signed = P[sane], x[sane], signed[sane]
-        if len(P) < p.min_points:
-            raise _NoPoint(f"too few laser points near the groove ({len(P)})")
+    # (compiled; then, from 15 points on, the gross outliers — a stray reflection
+    # triangulated mm off the surface — dropped: points far from a robust quadratic
+    # surface through all of them, depth over the normalized image coordinates; curved
+    # parts stay well inside the limit over one view)
+    P, x, signed, n_near = _k.near_groove(laser.points_cam, rays[:, 0].copy(),
+                                          rays[:, 1].copy(), clearance, reach,
+                                          p.gross_outlier_mm, p.min_points)
+    for count in (n_near, len(P)):
+        if count < p.min_points:
+            raise _NoPoint(f"too few laser points near the groove ({count})")
     return _Near(P, x, signed, reach)
 
 
@@ -259,27 +248,23 @@ def _plane_fits(near: _Near, pick: NDArray[np.intp], rays: NDArray[np.float64],
     weighted robust plane fit per pixel (two plates across a high-low step)."""
     P, x = near.P, near.x
     gx = rays[:, 0]
-    origin = P.mean(axis=0)  # moments are taken about a point near the data (conditioning)
+    # moments are taken about a point near the data (conditioning)
+    origin = np.add.reduce(P, axis=0) / len(P)
     reach_x = 1.2 * near.reach / origin[2]
-    # each picked pixel's candidates: the points within reach along the groove
-    lo = np.searchsorted(x, gx - reach_x, side="left")
-    hi = np.searchsorted(x, gx + reach_x, side="right")
-    supported = hi - lo >= p.min_points
-    if p.two_sided_support:
-        # laser points on both sides along the groove: beyond the end of the laser's
-        # coverage a fit is one-sided and its tilt extrapolated
-        mid = np.searchsorted(x, gx)
-        supported &= (mid - lo >= 3) & (hi - mid >= 3)
-    index = np.flatnonzero(supported)
+    # each picked pixel's candidates: the points within reach along the groove; with
+    # ``two_sided_support`` laser points on both sides along the groove (beyond the end
+    # of the laser's coverage a fit is one-sided and its tilt extrapolated)
+    index, lo, hi = _k.supported(x, rays[:, 0].copy(), reach_x, p.min_points,
+                                 p.two_sided_support)
     if index.size == 0:
         raise _NoPoint("no groove pixel has enough laser points near its ray")
     pick, rays, ends = pick[index], rays[index], ends[:, index]
-    unit = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    c, n, var, var1, wsum, count = _planefit.plane_fits(
-        P, P - origin, lo[index], hi[index], unit, near.reach, p.sigma_mm,
-        p.robust_iterations, p.min_outlier_mm)
+    unit = rays / np.sqrt((rays * rays).sum(axis=1))[:, None]
+    c, n, var, var1, wsum, count = _k.plane_fits(
+        P, P - origin, lo, hi, unit, near.reach, p.sigma_mm, p.robust_iterations,
+        p.min_outlier_mm)
     c += origin
-    denom = np.einsum("ij,ij->i", n, rays)
+    denom = (n * rays).sum(axis=1)
     with np.errstate(invalid="ignore"):
         # (fits down to field_min_weight support the normal field; points need min_weight)
         good = ((count >= p.min_points) & (var1 >= p.min_spread_mm**2)
@@ -293,7 +278,7 @@ def _plane_fits(near: _Near, pick: NDArray[np.intp], rays: NDArray[np.float64],
     if p.max_centroid_offset_mm is not None:
         # support lopsided along the groove (the end of the laser's coverage): the
         # height at the ray would rest on an extrapolated tilt, so no point there
-        off_ray = np.linalg.norm(c - np.einsum("ij,ij->i", c, unit)[:, None] * unit, axis=1)
+        off_ray = _k.off_ray(c, unit)
         with np.errstate(invalid="ignore"):
             good &= off_ray <= p.max_centroid_offset_mm
     else:
@@ -312,28 +297,18 @@ def _seam_points(groove: GrooveDetection, cam: CameraModel, pick: NDArray[np.int
     """Each good fit's ray met with its plane (the smoothed normal field's where asked),
     the outermost normals kept from extrapolating, gap widths and confidences."""
     good = fit.good
-    c, rays_g = fit.c[good], rays[good]
-    X = rays_g * (np.einsum("ij,ij->i", fit.n[good], c)
-                  / np.einsum("ij,ij->i", fit.n[good], rays_g))[:, None]
-    pick, normals, wsum, step = pick[good], fit.n[good], fit.wsum[good], fit.step[good]
+    pick, wsum, step = pick[good], fit.wsum[good], fit.step[good]
     rms = np.sqrt(np.maximum(fit.var[good], 0.0))
-    if p.normal_field_mm:
-        normals = _planefit.normal_field(c, normals, X, wsum, p.normal_field_mm, 0.05, 6)
-        # the ray meets the plane of the smoothed normal through each fit's centroid: a
-        # fit's own tilt (few or biased points, one-sided support across a step) would
-        # move the point by the tilt times the centroid's distance from the ray
-        sg = fit.stepped[good] | p.refit_with_field
-        if np.any(sg):
-            r_s, c_s, n_s = rays_g[sg], c[sg], normals[sg]
-            X[sg] = r_s * (np.einsum("ij,ij->i", n_s, c_s)
-                           / np.einsum("ij,ij->i", n_s, r_s))[:, None]
-    # at the ends of the laser's coverage the normal field extrapolates: an outermost
-    # point whose support is off its ray takes the normal of its inner neighbour
-    lop = fit.off_ray[good]
-    if len(normals) >= 2:
-        for e, inner in ((0, 1), (len(normals) - 1, len(normals) - 2)):
-            if lop[e] > p.edge_centroid_offset_mm:
-                normals[e] = normals[inner]
+    # (compiled) with the normal field, the ray meets the plane of the smoothed normal
+    # through each fit's centroid: a fit's own tilt (few or biased points, one-sided
+    # support across a step) would move the point by the tilt times the centroid's
+    # distance from the ray; at the ends of the laser's coverage the normal field
+    # extrapolates: an outermost point whose support is off its ray takes the normal of
+    # its inner neighbour
+    X, normals = _k.ray_points(fit.c[good], fit.n[good], rays[good], wsum,
+                               fit.stepped[good], fit.off_ray[good],
+                               float(p.normal_field_mm or 0.0), p.refit_with_field,
+                               p.edge_centroid_offset_mm)
     out = wsum >= p.min_weight
     if not np.any(out):
         raise _NoPoint("no groove pixel has enough laser weight near its ray")
@@ -351,24 +326,6 @@ def _seam_points(groove: GrooveDetection, cam: CameraModel, pick: NDArray[np.int
                       conf, step)
 
 
-def _depth_inliers(P: NDArray, limit_mm: float, rounds: int = 4) -> NDArray[np.bool_]:
-    """Mask of the points (N×3, camera frame) within ``limit_mm`` of a depth surface
-    z = quadratic(x/z, y/z) fitted robustly (each round refits to the points within
-    max(3 × the inliers' median deviation, ``limit_mm``) of the last fit)."""
-    u, v = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
-    A = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
-    # start from the median depth (a least-squares start would lean toward the outliers)
-    dev = np.abs(P[:, 2] - np.median(P[:, 2]))
-    keep = dev <= max(3.0 * float(np.median(dev)), limit_mm)
-    for _ in range(rounds):
-        if np.count_nonzero(keep) < 6:
-            break
-        coef, *_ = np.linalg.lstsq(A[keep], P[keep, 2], rcond=None)
-        dev = np.abs(A @ coef - P[:, 2])
-        keep = dev <= max(3.0 * float(np.median(dev[keep])), limit_mm)
-    return dev <= limit_mm
-
-
 def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: NDArray,
                 reach_x: float, unit: NDArray, reach: float, p: FusionParams, c: NDArray,
                 n: NDArray, good: NDArray, var: NDArray, rays: NDArray
@@ -382,80 +339,11 @@ def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: ND
     normals, good, the signed step mm (the plate beside the groove's larger image y less
     the other, along their mean normal; NaN without support on both sides), residual
     variance, mask of the pixels placed by this rule)."""
-    half = max(p.min_points // 2, 6)
-    fits, sides = [], []
-    for side in (signed < 0, signed > 0):
-        Ps, xs = P[side], x[side]
-        lo = np.searchsorted(xs, gx - reach_x, side="left")
-        hi = np.searchsorted(xs, gx + reach_x, side="right")
-        sides.append((Ps, Ps - origin, lo, hi))
-        cs, ns, vs, v1s, ws, ks = _planefit.plane_fits(
-            Ps, Ps - origin, lo, hi, unit, reach, p.sigma_mm, p.robust_iterations,
-            p.min_outlier_mm)
-        with np.errstate(invalid="ignore"):  # one side spans half the support
-            ok = (ks >= half) & (v1s >= (0.5 * p.min_spread_mm) ** 2) & (
-                ws >= p.step_side_weight)
-        fits.append((cs + origin, ns, vs, ok))
-    (ca, na, va, oka), (cb, nb, vb, okb) = fits
-    both = oka & okb
-    # where both sides have support: parallel plates, one normal from both sides' points
-    n2, c2a, c2b, v2 = _planefit.stepped_fits(*sides[0], *sides[1], unit, reach, p.sigma_mm)
-    pooled = both & np.isfinite(n2[:, 0])
-    na, nb = na.copy(), nb.copy()
-    na[pooled], nb[pooled] = n2[pooled], n2[pooled]
-    ca, cb = ca.copy(), cb.copy()
-    ca[pooled], cb[pooled] = c2a[pooled] + origin, c2b[pooled] + origin
-    va, vb = va.copy(), vb.copy()
-    va[pooled], vb[pooled] = v2[pooled], v2[pooled]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        xa = rays * (np.einsum("ij,ij->i", na, ca) / np.einsum("ij,ij->i", na, rays))[:, None]
-        xb = rays * (np.einsum("ij,ij->i", nb, cb) / np.einsum("ij,ij->i", nb, rays))[:, None]
-        nm = na + nb
-        nm /= np.linalg.norm(nm, axis=1, keepdims=True)
-        signed_step = np.where(both, np.einsum("ij,ij->i", nm, xb - xa), np.nan)
-    step = signed_step.copy()
-    none = np.zeros(len(c), bool)
-    if np.count_nonzero(both) < 2:
-        return c, n, good, step, var, none
-    frame_step = float(np.median(signed_step[both]))
-    if abs(frame_step) <= (p.step_threshold_mm or 0.0):
-        return c, n, good, step, var, none
-    c, n, var = c.copy(), n.copy(), var.copy()
-    only_a, only_b = oka & ~okb, okb & ~oka
-    # points on the mid-plane (for parallel plates: the centroids' midpoint)
-    c[both] = 0.5 * (ca[both] + cb[both])
-    n[both] = nm[both]
-    var[both] = 0.5 * (va[both] + vb[both])
-    c[only_a] = ca[only_a] + 0.5 * frame_step * na[only_a]
-    n[only_a] = na[only_a]
-    var[only_a] = va[only_a]
-    c[only_b] = cb[only_b] - 0.5 * frame_step * nb[only_b]
-    n[only_b] = nb[only_b]
-    var[only_b] = vb[only_b]
-    # a point is only as good as its support is centred: where the centroids lie more
-    # than σ from the ray (the end of the laser's coverage) the height would come from
-    # an extrapolated tilt, so there is no point there
-    placed = both if p.step_two_sided_only else oka | okb
-    r_hat = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    off_ray = np.linalg.norm(c - np.einsum("ij,ij->i", c, r_hat)[:, None] * r_hat, axis=1)
-    placed &= off_ray <= p.sigma_mm
-    step[~both & (oka | okb)] = frame_step
-    return c, n, placed, step, var, placed
+    return _k.two_plates(P, x, signed, origin, gx, reach_x, unit, reach, p.sigma_mm,
+                         p.robust_iterations, p.min_outlier_mm, p.min_points,
+                         p.min_spread_mm, p.step_side_weight, p.step_threshold_mm or 0.0,
+                         p.step_two_sided_only, c, n, good, var, rays)
 
-
-def _gap_ends(groove: GrooveDetection, pick: NDArray) -> tuple[NDArray, NDArray]:
-    """The two pixels half a gap width to either side of each picked groove pixel,
-    across the groove (the pixel itself where the width was not measured)."""
-    px = groove.pixels
-    last = len(px) - 1
-    t = px[np.minimum(pick + 1, last)] - px[np.maximum(pick - 1, 0)] if last else \
-        np.array([[1.0, 0.0]])
-    w = groove.width_px[pick]
-    scale = np.where(np.isfinite(w), 0.5 * w, 0.0) / np.maximum(np.hypot(t[:, 0], t[:, 1]),
-                                                                1e-9)
-    half = np.empty_like(t)
-    half[:, 0], half[:, 1] = -t[:, 1] * scale, t[:, 0] * scale
-    return px[pick] - half, px[pick] + half
 
 def _gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals: NDArray,
                 step_signed: NDArray) -> NDArray[np.float64]:
@@ -467,22 +355,8 @@ def _gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals
     X: a ray off the image centre meets the two plates' heights at points apart along the
     seam too). The plate beside the groove's larger image y
     is the one the step is signed toward (``_two_plates``)."""
-    k = np.einsum("ij,ij->i", normals, X)
-    half = 0.5 * np.asarray(step_signed, float)
-    e0_low_y = e0[:, 1] / e0[:, 2] < e1[:, 1] / e1[:, 2]  # e0 on the smaller-y plate
-    k0 = np.where(e0_low_y, k - half, k + half)
-    k1 = np.where(e0_low_y, k + half, k - half)
-    q0 = e0 * (k0 / np.einsum("ij,ij->i", e0, normals))[:, None]
-    q1 = e1 * (k1 / np.einsum("ij,ij->i", e1, normals))[:, None]
-    d = q1 - q0
-    d -= np.einsum("ij,ij->i", d, normals)[:, None] * normals
-    if len(X) >= 2:  # across the seam: the two edges' distance, not along them
-        t = np.gradient(X, axis=0)
-        t -= np.einsum("ij,ij->i", t, normals)[:, None] * normals
-        norm = np.linalg.norm(t, axis=1, keepdims=True)
-        t = np.where(norm > 1e-9, t / np.maximum(norm, 1e-12), 0.0)
-        d -= np.einsum("ij,ij->i", d, t)[:, None] * t
-    return np.where(np.isfinite(width_px), np.linalg.norm(d, axis=1), np.nan)
+    return _k.gap_widths(np.asarray(width_px, float), e0, e1, X, normals,
+                         np.asarray(step_signed, float))
 
 
 def laser_near(frames: Sequence[tuple[LaserPoints, StagePosition]],

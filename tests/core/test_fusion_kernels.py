@@ -1,9 +1,9 @@
-"""The compiled plane-fit kernels against a direct numpy evaluation of the same formulas."""
+"""The compiled fusion kernels against a direct numpy evaluation of the same formulas."""
 
 import numpy as np
 import pytest
 
-from core.vision import _planefit
+from core.vision import _fusion_kernels as kernels
 
 
 def _reference(P, unit, reach, sigma):
@@ -34,7 +34,7 @@ def test_plane_fits_match_eigh(seed):
     unit = rays / np.linalg.norm(rays, axis=1, keepdims=True)
     lo, hi = np.zeros(8, np.int64), np.full(8, len(P), np.int64)
     origin = P.mean(axis=0)
-    C, N, var0, var1, wsum, count = _planefit.plane_fits(P, P - origin, lo, hi, unit,
+    C, N, var0, var1, wsum, count = kernels.plane_fits(P, P - origin, lo, hi, unit,
                                                           1.8, 0.6, 0, 0.02)
     for j, (c, n, l0, l1, ws, cnt) in enumerate(_reference(P, unit, 1.8, 0.6)):
         assert count[j] == cnt
@@ -53,8 +53,8 @@ def test_plane_fits_robust_refit_drops_an_outlier_cluster():
     unit = np.array([[0.0, 0.0, 1.0]])
     lo, hi = np.array([0]), np.array([len(P)])
     args = (P, P - P.mean(axis=0), lo, hi, unit, 1.8, 0.6)
-    _, _, var_plain, *_ = _planefit.plane_fits(*args, 0, 0.02)
-    C1, N1, var_robust, *_ = _planefit.plane_fits(*args, 1, 0.02)
+    _, _, var_plain, *_ = kernels.plane_fits(*args, 0, 0.02)
+    C1, N1, var_robust, *_ = kernels.plane_fits(*args, 1, 0.02)
     assert np.sqrt(var_robust[0]) < 0.004 < np.sqrt(var_plain[0])
     assert abs(C1[0, 2] + P[:, 2].mean() - 30.0) < 0.001  # the cluster no longer pulls
     np.testing.assert_allclose(N1[0], [0, 0, -1], atol=1e-3)
@@ -76,8 +76,69 @@ def test_normal_field_is_exact_on_a_sphere():
     C = on_sphere(s + rng.uniform(-1, 1, s.size), rng.uniform(-1, 1, s.size))
     N = (centre - C) / R  # toward the camera
     truth = (centre - X) / R
-    out = _planefit.normal_field(C, N, X, np.ones(s.size), 3.0, 1e-6, 6)
+    out = kernels.normal_field(C, N, X, np.ones(s.size), 3.0, 1e-6, 6)
     err_fits = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", N, truth), -1, 1)))
     err = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", out, truth), -1, 1)))
     assert np.median(err_fits) > 0.3  # the fits' own normals are off by offset / R
     assert err.max() < 0.005
+
+
+def _near_reference(P, gx, gy, clearance, reach):
+    """The points near the groove as numpy expressions: (P, x, signed), sorted by x."""
+    z = P[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x, y = P[:, 0] / z, P[:, 1] / z
+    slope = np.interp(x, 0.5 * (gx[1:] + gx[:-1]), np.diff(gy) / np.diff(gx))
+    signed = (y - np.interp(x, gx, gy, left=np.nan, right=np.nan)) / np.sqrt(1 + slope**2)
+    across = np.abs(signed)
+    with np.errstate(invalid="ignore"):
+        keep = (across > clearance) & (across * z <= 1.2 * reach) & (z > 0)
+    order = np.argsort(x[keep], kind="stable")
+    return P[keep][order], x[keep][order], signed[keep][order]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_near_groove_matches_numpy(seed):
+    """Points on both sides of a curved groove, some beyond its ends, behind the camera,
+    on it, in no particular order (odd seeds) or along the groove as a stripe's are:
+    the same points, distances and order as numpy's interp/argsort give."""
+    rng = np.random.default_rng(seed)
+    gx = np.sort(rng.uniform(-0.3, 0.3, 30))
+    gy = 0.05 * np.sin(6 * gx) + 0.01
+    n = 3000
+    P = np.empty((n, 3))
+    P[:, 2] = rng.uniform(80, 120, n)
+    P[:, 0] = rng.uniform(-0.35, 0.35, n) * P[:, 2]  # some beyond the groove's ends
+    P[:, 1] = (0.05 * np.sin(6 * P[:, 0] / P[:, 2]) + 0.01
+               + rng.uniform(-0.04, 0.04, n)) * P[:, 2]
+    P[:40, 2] *= -1  # behind the camera
+    P[40:60, 1] = (0.05 * np.sin(6 * P[40:60, 0] / P[40:60, 2]) + 0.01) * P[40:60, 2]
+    if seed % 2:
+        rng.shuffle(P)
+    else:
+        P = P[np.argsort(P[:, 0] / np.abs(P[:, 2]))]
+    clearance, reach = 0.002, 1.8
+    Pk, xk, sk, count = kernels.near_groove(P, gx, gy, clearance, reach, np.inf, 10**9)
+    Pr, xr, sr = _near_reference(P, gx, gy, clearance, reach)
+    assert count == len(Pr) and 100 < len(Pr) < n - 100  # (a real selection)
+    np.testing.assert_array_equal(Pk, Pr)
+    np.testing.assert_allclose(xk, xr, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(sk, sr, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_depth_inliers_drop_the_injected_outliers(seed):
+    """A curved surface seen as a strip along a groove (nearly collinear monomials),
+    with stray points 1.5–5 mm off it: exactly those are dropped at a 1 mm limit."""
+    rng = np.random.default_rng(seed)
+    n = 2000
+    u = rng.uniform(-0.3, 0.3, n)
+    v = 0.12 + rng.uniform(-0.02, 0.02, n)
+    z = 100 + 8 * u + 30 * v + 20 * u * u - 5 * u * v + rng.normal(0, 0.01, n)
+    stray = rng.choice(n, 60, replace=False)
+    z[stray] += rng.choice([-1, 1], 60) * rng.uniform(1.5, 5.0, 60)
+    P = np.stack([u * z, v * z, z], axis=1)
+    keep = kernels.depth_inliers(P, 1.0, 4)
+    expected = np.ones(n, bool)
+    expected[stray] = False
+    np.testing.assert_array_equal(keep, expected)
