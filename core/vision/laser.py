@@ -26,7 +26,7 @@ from scipy.ndimage import median_filter
 
 from core.formats.calibfile import Calibration
 from core.vision._fits import Quadratic
-from core.vision.columns import brightest_rows
+from core.vision.columns import stripe_peaks
 
 
 @dataclass(frozen=True)
@@ -87,45 +87,6 @@ def expected_slopes(calibration: Calibration) -> NDArray[np.float64]:
         du, dv = -n[1] * cam.fx, n[0] * cam.fy
         out.append(dv / du if abs(du) > 1e-9 else np.inf)
     return np.array(out)
-
-
-def _column_peaks(image: np.ndarray, cols: np.ndarray, p: StripeParams
-                  ) -> tuple[np.ndarray, ...]:
-    """Two brightest, separated peaks per sampled column: (index into ``cols``, centre
-    row, peak value, rows above half the peak).
-
-    The peaks are searched on every ``search_row_step``-th row (a stripe is several
-    pixels wide), their centroids computed on the full-resolution column around them.
-    """
-    h = image.shape[0]
-    n = cols.size
-    rs = max(int(p.search_row_step), 1)
-    idx = np.arange(n)
-    out_c, out_v, out_i, out_w = [], [], [], []
-    win_half = p.window
-    offs = np.arange(-win_half, win_half + 1)
-    offs32 = offs.astype(np.float32)
-    flat = image.reshape(-1) if image.flags.c_contiguous else None
-    first = brightest_rows(image, cols, rs)
-    # the second peak: the brightest sample farther than separation_px from the first
-    second = brightest_rows(image, cols, rs, first, p.separation_px)
-    for found in (first, second):
-        # (a window cut by the border would be biased; its centre is dropped below)
-        rows = np.clip(found, win_half, h - 1 - win_half)
-        win = rows[:, None] + offs[None, :]
-        vals = (flat[win * image.shape[1] + cols[:, None]] if flat is not None
-                else image[win, cols[:, None]]).astype(np.float32)
-        peak = vals.max(axis=1)
-        wts = np.maximum(vals - 0.5 * peak[:, None], 0.0)
-        centre = rows + (wts @ offs32) / np.maximum(wts.sum(axis=1), 1e-6)
-        # a centroid window cut by the image border is biased: no centre there
-        inside = (centre >= win_half) & (centre < h - 1 - win_half) & (found >= 0)
-        out_c.append(idx[inside])
-        out_v.append(centre[inside])
-        out_i.append(peak[inside])
-        out_w.append(np.count_nonzero(wts > 0, axis=1)[inside])
-    return (np.concatenate(out_c), np.concatenate(out_v).astype(np.float64),
-            np.concatenate(out_i), np.concatenate(out_w))
 
 
 def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
@@ -261,7 +222,12 @@ def _strong_peaks(image: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]:
     scale = 255.0 / np.iinfo(image.dtype).max
     step = max(int(p.column_step), 1)
     u_cols = np.arange(0, image.shape[1], step, dtype=np.float64)
-    c, v, peak, width = _column_peaks(image, u_cols.astype(np.intp), p)
+    # two brightest, separated peaks per sampled column, searched on every
+    # ``search_row_step``-th row (a stripe is several pixels wide), their centroids on
+    # the full-resolution column around them (compiled)
+    c, v, peak, width = stripe_peaks(image, u_cols.astype(np.intp),
+                                     max(int(p.search_row_step), 1), p.separation_px,
+                                     p.window)
     peak = peak * scale
     k90 = int(0.9 * (peak.size - 1))
     level = float(np.partition(peak, k90)[k90]) if peak.size else 0.0  # 90th percentile

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core.vision.columns import brightest_rows, dark_candidates
+from core.vision.columns import dark_candidates, stripe_peaks
 
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
@@ -21,15 +21,31 @@ def test_scans_match_numpy(dtype, row_step, layout):
     # one candidate, nothing excluded as unlit: the darkest sample (the first on ties)
     rows, _ = dark_candidates(image, cols, row_step, 1, 6, 18, 0.0)
     np.testing.assert_array_equal(rows[:, 0], row_step * np.argmin(samples, axis=0))
-    first = brightest_rows(image, cols, row_step)
-    np.testing.assert_array_equal(first, row_step * np.argmax(samples, axis=0))
+    # the stripes' peaks: the brightest sample, then the brightest more than 12 rows away
+    first = row_step * np.argmax(samples, axis=0)
     rows = np.arange(0, image.shape[0], row_step)[:, None]
-    masked = np.where(np.abs(rows - first[None, :]) <= 12, -1, samples)
-    np.testing.assert_array_equal(brightest_rows(image, cols, row_step, first, 12),
-                                  row_step * np.argmax(masked, axis=0))
+    second = row_step * np.argmax(np.where(np.abs(rows - first[None, :]) <= 12, -1, samples),
+                                  axis=0)
+    idx, centre, peak, width = stripe_peaks(image, cols, row_step, 12, 5)
+    expected = []
+    for found in (first, second):
+        for j, r in enumerate(found):
+            r0 = min(max(r, 5), image.shape[0] - 6)
+            vals = image[r0 - 5:r0 + 6, cols[j]].astype(np.float64)
+            w = np.maximum(vals - 0.5 * vals.max(), 0.0)
+            c = r0 + (w @ np.arange(-5, 6)) / max(w.sum(), 1e-6)
+            if 5 <= c < image.shape[0] - 6:
+                expected.append((j, c, vals.max(), int((w > 0).sum())))
+    assert len(expected) > 5
+    np.testing.assert_array_equal(idx, [e[0] for e in expected])
+    np.testing.assert_allclose(centre, [e[1] for e in expected], rtol=0, atol=1e-3)
+    np.testing.assert_array_equal(peak, [e[2] for e in expected])
+    np.testing.assert_array_equal(width, [e[3] for e in expected])
 
 
-def test_a_column_with_every_sample_excluded_reports_none():
-    image = np.zeros((20, 4), np.uint8)
-    out = brightest_rows(image, np.arange(4), 2, np.full(4, 10), 50)
-    np.testing.assert_array_equal(out, -1)
+def test_a_column_with_every_sample_excluded_has_no_second_peak():
+    image = np.zeros((40, 4), np.uint8)
+    image[20] = 200
+    idx, centre, _, _ = stripe_peaks(image, np.arange(4), 2, 50, 5)
+    np.testing.assert_array_equal(idx, np.arange(4))  # the first peaks only
+    np.testing.assert_allclose(centre, 20.0)
