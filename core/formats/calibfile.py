@@ -62,6 +62,17 @@ class LaserPlane:
         """Signed distance (mm) of points ``p_cam`` (…×3, camera frame) from the plane."""
         return np.asarray(p_cam, dtype=np.float64) @ self.normal - self.d
 
+    def ray_scale(self, rays_cam: ArrayLike) -> NDArray[np.float64]:
+        """Per ray direction S (…×3, camera frame) the factor ``d / (nᵀ S)`` that takes
+        it to the plane; NaN for rays parallel to the plane or meeting it behind the
+        camera."""
+        S = np.asarray(rays_cam, dtype=np.float64)
+        denom = S @ self.normal
+        scale = np.full(denom.shape, np.nan)
+        np.divide(self.d, denom, out=scale, where=np.abs(denom) > 1e-12)
+        scale[~(scale > 0)] = np.nan
+        return scale
+
     def intersect_rays(self, rays_cam: ArrayLike) -> NDArray[np.float64]:
         """Points (…×3, mm, camera frame) where rays from the optical centre meet the plane.
 
@@ -69,11 +80,7 @@ class LaserPlane:
         meeting it behind the camera give NaN.
         """
         S = np.asarray(rays_cam, dtype=np.float64)
-        denom = S @ self.normal
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scale = self.d / denom
-        scale = np.where((np.abs(denom) > 1e-12) & (scale > 0), scale, np.nan)
-        return S * scale[..., None]
+        return S * self.ray_scale(S)[..., None]
 
 
 @dataclass(frozen=True)

@@ -70,89 +70,98 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
 
 
 @_jit
-def _window_centres(image: np.ndarray, cols: np.ndarray, found: np.ndarray, win: int,
+def _window_centres(image: np.ndarray, step: int, found: np.ndarray, win: int,
                     idx: np.ndarray, centre: np.ndarray, peak: np.ndarray,
                     width: np.ndarray, m: int) -> int:
-    """Append, for each column with a peak row ``found[j]``, the centroid of the pixels
-    above half the window's maximum (float32 sums, exact for 8-bit images) if the
-    window is not cut by the border; returns the new count."""
+    """Append, for each sampled column j (``step`` px apart) with a peak row
+    ``found[j]``, the centroid of the pixels above half the window's maximum (float32
+    sums, exact for 8-bit images) if the window is not cut by the border; returns the
+    new count."""
     h = image.shape[0]
     half = np.float32(0.5)
-    for j in range(cols.size):
+    for j in range(found.size):
         if found[j] < 0:
             continue
+        c = j * step
         r0 = min(max(found[j], win), h - 1 - win)
         top = np.float32(0.0)
         for o in range(-win, win + 1):
-            top = max(top, np.float32(image[r0 + o, cols[j]]))
+            top = max(top, np.float32(image[r0 + o, c]))
         num = np.float32(0.0)
         den = np.float32(0.0)
         cnt = 0
         for o in range(-win, win + 1):
-            w = max(np.float32(image[r0 + o, cols[j]]) - half * top, np.float32(0.0))
+            w = max(np.float32(image[r0 + o, c]) - half * top, np.float32(0.0))
             if w > 0:
                 cnt += 1
             num += w * np.float32(o)
             den += w
-        c = float(r0) + float(num / max(den, np.float32(1e-6)))
-        if c >= win and c < h - 1 - win:
-            idx[m], centre[m], peak[m], width[m] = j, c, top, cnt
+        y = float(r0) + float(num / max(den, np.float32(1e-6)))
+        if y >= win and y < h - 1 - win:
+            idx[m], centre[m], peak[m], width[m] = j, y, top, cnt
             m += 1
     return m
 
 
 @_jit
-def _stripe_peaks(image: np.ndarray, cols: np.ndarray, row_step: int, separation: int,
-                  win: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    n = cols.size
-    h = image.shape[0]
+def _stripe_peaks(image: np.ndarray, step: int, row_step: int, separation: int, win: int,
+                  proto: np.ndarray, shift: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    h, w = image.shape
+    n = (w + step - 1) // step
     ns = (h + row_step - 1) // row_step
-    # a sample's key: its value above its sample index counted down, so that the largest
-    # key is the brightest sample and, on ties, the first (branch-free: vectorized)
-    low = np.int64(1 << 20)
-    samples = np.empty((ns, n), image.dtype)  # (read once, in memory order)
-    key = np.full(n, -1, np.int64)
+    # a sample's key: its value above (``shift`` bits) its sample index counted down, so
+    # that the largest key is the brightest sample and, on ties, the first (branch-free
+    # and of ``proto``'s integer type: vectorized); the keys are kept for the second
+    # pass (read once from the image, in memory order)
+    low = (1 << shift) - 1
+    keys = np.empty((ns, n), proto.dtype)
+    best = np.zeros(n, proto.dtype)
     for s in range(ns):
         row = image[s * row_step]
-        out = samples[s]
-        t = low - 1 - s
+        out = keys[s]
+        t = low - s
         for j in range(n):
-            x = row[cols[j]]
-            out[j] = x
-            key[j] = max(key[j], (np.int64(x) << 20) | t)
+            k = (proto.dtype.type(row[j * step]) << shift) | t
+            out[j] = k
+            best[j] = max(best[j], k)
     first = np.empty(n, np.int64)
     for j in range(n):
-        first[j] = (low - 1 - (key[j] & (low - 1))) * row_step if key[j] >= 0 else -1
-        key[j] = -1
+        first[j] = (low - (best[j] & low)) * row_step
+        best[j] = -1
     for s in range(ns):
         r = s * row_step
-        t = low - 1 - s
-        row_s = samples[s]
+        ks = keys[s]
         for j in range(n):
-            k = (np.int64(row_s[j]) << 20) | t
-            key[j] = max(key[j], k if abs(r - first[j]) > separation else -1)
+            d = r - first[j]
+            best[j] = max(best[j], ks[j] if d > separation or d < -separation else -1)
     second = np.empty(n, np.int64)
     for j in range(n):
-        second[j] = (low - 1 - (key[j] & (low - 1))) * row_step if key[j] >= 0 else -1
+        second[j] = (low - (best[j] & low)) * row_step if best[j] >= 0 else -1
     idx = np.empty(2 * n, np.int64)
     centre = np.empty(2 * n)
     peak = np.empty(2 * n, np.float32)
     width = np.empty(2 * n, np.int64)
-    m = _window_centres(image, cols, first, win, idx, centre, peak, width, 0)
-    m = _window_centres(image, cols, second, win, idx, centre, peak, width, m)
+    m = _window_centres(image, step, first, win, idx, centre, peak, width, 0)
+    m = _window_centres(image, step, second, win, idx, centre, peak, width, m)
     return idx[:m], centre[:m], peak[:m], width[:m]
 
 
-def stripe_peaks(image: np.ndarray, cols: NDArray[np.intp], row_step: int, separation: int,
+def stripe_peaks(image: np.ndarray, column_step: int, row_step: int, separation: int,
                  window: int) -> tuple[NDArray[np.int64], NDArray[np.float64],
                                        NDArray[np.float32], NDArray[np.int64]]:
-    """The two brightest, separated peaks of each column ``cols[j]`` (laser stripes):
-    the brightest of every ``row_step``-th row (the first on ties), then the brightest
-    more than ``separation`` rows from it; each refined to the centroid of the pixels
-    above half the maximum of the full-resolution column within ±``window`` rows
-    (dropped where that window would be cut by the image's border). Returns, first for
-    the brightest peaks then for the second ones, in column order: the index j, the
-    centre row (px), the peak value (image units) and the number of rows above half
-    of it."""
-    return _stripe_peaks(image, np.asarray(cols, np.int64), int(row_step), int(separation),
-                         int(window))
+    """The two brightest, separated peaks of every ``column_step``-th column (laser
+    stripes): the brightest of every ``row_step``-th row (the first on ties), then the
+    brightest more than ``separation`` rows from it; each refined to the centroid of
+    the pixels above half the maximum of the full-resolution column within ±``window``
+    rows (dropped where that window would be cut by the image's border). Returns,
+    first for the brightest peaks then for the second ones, in column order: the
+    sampled column's index j (column j·``column_step``), the centre row (px), the peak
+    value (image units) and the number of rows above half of it."""
+    if image.shape[0] // max(int(row_step), 1) >= 1 << 15:
+        raise ValueError(f"image too tall for the stripe scan: {image.shape}")
+    # keys of 32 bits for 8-bit images (half the memory traffic), 64 for 16-bit ones
+    wide = image.dtype.itemsize > 1
+    return _stripe_peaks(image, int(column_step), int(row_step), int(separation),
+                         int(window), np.zeros(0, np.int64 if wide else np.int32),
+                         20 if wide else 16)

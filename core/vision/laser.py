@@ -22,10 +22,9 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import median_filter
 
 from core.formats.calibfile import Calibration
-from core.vision._fits import Quadratic
+from core.vision._fits import Quadratic, local_median, refit_quadratic
 from core.vision.columns import stripe_peaks
 
 
@@ -115,13 +114,9 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
     uf, vf = u[free], v[free]
     inl = np.abs(uf * np.cos(theta) + vf * np.sin(theta) - rho) <= 3 * p.hough_rho_px
     tol0 = p.fit_tolerance_px
-    quad = None
-    for tol in (6 * tol0, 2 * tol0, tol0):
-        if np.count_nonzero(inl) < 6:
-            return none
-        quad = Quadratic.fit(uf[inl], vf[inl])
-        inl = np.abs(quad(uf) - vf) <= tol
-    return free[inl], quad
+    inl, u0, a, b, c, ok = refit_quadratic(uf, vf, inl, np.array([6 * tol0, 2 * tol0, tol0]),
+                                           6)
+    return (free[inl], Quadratic(u0, a, b, c)) if ok else none
 
 
 def _bright_enough(peak: np.ndarray, p: StripeParams) -> np.ndarray:
@@ -131,7 +126,7 @@ def _bright_enough(peak: np.ndarray, p: StripeParams) -> np.ndarray:
     profile the centre is biased by pixels."""
     if peak.size < 5:
         return np.ones(peak.size, bool)
-    return peak >= p.min_local_peak * median_filter(peak, size=9, mode="nearest")
+    return peak >= p.min_local_peak * local_median(peak, 4)
 
 
 def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: Quadratic,
@@ -225,9 +220,8 @@ def _strong_peaks(image: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]:
     # two brightest, separated peaks per sampled column, searched on every
     # ``search_row_step``-th row (a stripe is several pixels wide), their centroids on
     # the full-resolution column around them (compiled)
-    c, v, peak, width = stripe_peaks(image, u_cols.astype(np.intp),
-                                     max(int(p.search_row_step), 1), p.separation_px,
-                                     p.window)
+    c, v, peak, width = stripe_peaks(image, step, max(int(p.search_row_step), 1),
+                                     p.separation_px, p.window)
     peak = peak * scale
     k90 = int(0.9 * (peak.size - 1))
     level = float(np.partition(peak, k90)[k90]) if peak.size else 0.0  # 90th percentile
@@ -344,9 +338,11 @@ def triangulate(stripes: StripeSet, calibration: Calibration) -> LaserPoints:
     uv = np.concatenate([s.uv for s in parts])
     plane = np.concatenate([np.full(len(s.uv), s.plane, np.intp) for s in parts])
     rays = calibration.camera.rays(uv, normalize=False)
-    q = np.full_like(rays, np.nan)
-    for s in parts:
-        sel = plane == s.plane
-        q[sel] = calibration.laser_planes[s.plane].intersect_rays(rays[sel])
-    ok = np.all(np.isfinite(q), axis=1)
-    return LaserPoints(q[ok], plane[ok], uv[ok])
+    scale = np.empty(len(uv))
+    start = 0
+    for s in parts:  # (each stripe's points one block of the rays)
+        stop = start + len(s.uv)
+        scale[start:stop] = calibration.laser_planes[s.plane].ray_scale(rays[start:stop])
+        start = stop
+    ok = np.isfinite(scale)
+    return LaserPoints(rays[ok] * scale[ok, None], plane[ok], uv[ok])

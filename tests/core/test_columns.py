@@ -21,12 +21,15 @@ def test_scans_match_numpy(dtype, row_step, layout):
     # one candidate, nothing excluded as unlit: the darkest sample (the first on ties)
     rows, _ = dark_candidates(image, cols, row_step, 1, 6, 18, 0.0)
     np.testing.assert_array_equal(rows[:, 0], row_step * np.argmin(samples, axis=0))
-    # the stripes' peaks: the brightest sample, then the brightest more than 12 rows away
-    first = row_step * np.argmax(samples, axis=0)
+    # the stripes' peaks (every 4th column): the brightest sample, then the brightest
+    # more than 12 rows away, each refined to its window's centroid
+    idx, centre, peak, width = stripe_peaks(image, 4, row_step, 12, 5)
     rows = np.arange(0, image.shape[0], row_step)[:, None]
+    cols = np.arange(0, image.shape[1], 4)
+    samples = image[::row_step][:, cols].astype(np.int64)
+    first = row_step * np.argmax(samples, axis=0)
     second = row_step * np.argmax(np.where(np.abs(rows - first[None, :]) <= 12, -1, samples),
                                   axis=0)
-    idx, centre, peak, width = stripe_peaks(image, cols, row_step, 12, 5)
     expected = []
     for found in (first, second):
         for j, r in enumerate(found):
@@ -46,6 +49,6 @@ def test_scans_match_numpy(dtype, row_step, layout):
 def test_a_column_with_every_sample_excluded_has_no_second_peak():
     image = np.zeros((40, 4), np.uint8)
     image[20] = 200
-    idx, centre, _, _ = stripe_peaks(image, np.arange(4), 2, 50, 5)
+    idx, centre, _, _ = stripe_peaks(image, 1, 2, 50, 5)
     np.testing.assert_array_equal(idx, np.arange(4))  # the first peaks only
     np.testing.assert_allclose(centre, 20.0)
