@@ -387,3 +387,170 @@ def refine_corners(u: np.ndarray, v: np.ndarray, turn: np.ndarray, k: int, min_t
                         near[a] = True
         i = j
     return v, near
+
+
+@_jit
+def _line_fit(u: np.ndarray, v: np.ndarray, idx: np.ndarray) -> tuple[float, float, float]:
+    """Least-squares line v = slope·u + icpt through the points ``idx``: (slope, icpt,
+    RMS residual)."""
+    m = idx.size
+    um = vm = 0.0
+    for i in idx:
+        um += u[i]
+        vm += v[i]
+    um /= m
+    vm /= m
+    sxx = sxy = 0.0
+    for i in idx:
+        sxx += (u[i] - um) ** 2
+        sxy += (u[i] - um) * (v[i] - vm)
+    slope = sxy / sxx if sxx > 0 else 0.0
+    icpt = vm - slope * um
+    r2 = 0.0
+    for i in idx:
+        r2 += (slope * u[i] + icpt - v[i]) ** 2
+    return slope, icpt, np.sqrt(r2 / m)
+
+
+@_jit
+def repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int, skip: int,
+                    w0: np.ndarray, hat: np.ndarray, limit: float, row_lo: float,
+                    row_hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """The outlier repair of ``core.vision.groove._repair_outliers`` (which documents
+    it): each point of a uniformly spaced stretch against the quadratic through its
+    neighbours at offsets ±(skip+1..half) (``w0``: the weights of its value at offset 0,
+    ``hat``: of its values at the neighbours, both from the same least squares), then
+    the end zones against a line through the measured points inside them. Returns the
+    repaired v and the mask of the repaired points."""
+    n = u.size
+    bad = np.zeros(n, np.bool_)
+    out = v.copy()
+    if n < 2 * half + 1:
+        return out, bad
+    step = np.median(np.diff(u))
+    nn = 2 * (half - skip)
+    neigh = np.empty(nn)
+    for i in range(half, n - half):
+        if keep[i] or not abs((u[i + half] - u[i - half]) - 2 * half * step) < 1e-6 * step:
+            continue
+        m = 0
+        for o in range(-half, half + 1):
+            if abs(o) > skip:
+                neigh[m] = v[i + o]
+                m += 1
+        pred = 0.0
+        for a in range(nn):
+            pred += neigh[a] * w0[a]
+        r2 = 0.0
+        for b in range(nn):
+            fit = 0.0
+            for a in range(nn):
+                fit += neigh[a] * hat[a, b]
+            r2 += (neigh[b] - fit) ** 2
+        if np.sqrt(r2 / nn) < 0.35 and abs(v[i] - pred) > limit:
+            bad[i] = True
+            out[i] = pred
+    # the first and last ``half`` points: a line through the 8 measured points just
+    # inside the end zone (a scratch crossing at the image's edge can cover the zone)
+    z = min(2 * half, n // 3)
+    for side in range(2):
+        ref = np.empty(8, np.int64)
+        m = 0
+        for t in range(n - z):
+            i = z + t if side == 0 else n - z - 1 - t
+            if not keep[i]:
+                ref[m] = i
+                m += 1
+                if m == 8:
+                    break
+        if m < 5:
+            continue
+        slope, icpt, rms = _line_fit(u, out, ref[:m])
+        if rms >= 0.35:
+            continue
+        for t in range(z):
+            i = t if side == 0 else n - z + t
+            if keep[i] or not (out[i] >= row_lo and out[i] <= row_hi):
+                continue
+            line = slope * u[i] + icpt
+            if abs(out[i] - line) > limit:
+                bad[i] = True
+                out[i] = line
+    return out, bad
+
+
+@_jit
+def tracklets(tid: np.ndarray, depth: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                         np.ndarray]:
+    """The tracklets of :func:`link_tracks` (``tid`` n×k, −1: none; ``depth`` n×k) stored
+    flat, by id and along the columns: (column index j and slot q of every point,
+    start and size of each tracklet with ≥ 2 points, its strength Σ(1 − depth) and mean
+    depth)."""
+    n, k = tid.shape
+    n_t = 0
+    for j in range(n):
+        for q in range(k):
+            n_t = max(n_t, tid[j, q] + 1)
+    count = np.zeros(n_t, np.int64)
+    for j in range(n):
+        for q in range(k):
+            if tid[j, q] >= 0:
+                count[tid[j, q]] += 1
+    first = np.zeros(n_t + 1, np.int64)  # counting sort by id, stable along the columns
+    for t in range(n_t):
+        first[t + 1] = first[t] + count[t]
+    fill = first[:n_t].copy()
+    jj = np.empty(first[n_t], np.int64)
+    qq = np.empty(first[n_t], np.int64)
+    for j in range(n):
+        for q in range(k):
+            t = tid[j, q]
+            if t >= 0:
+                jj[fill[t]], qq[fill[t]] = j, q
+                fill[t] += 1
+    m = 0
+    for t in range(n_t):
+        m += count[t] >= 2
+    start = np.empty(m, np.int64)
+    size = np.empty(m, np.int64)
+    strength = np.zeros(m)
+    mean_depth = np.empty(m)
+    r = 0
+    for t in range(n_t):
+        if count[t] < 2:
+            continue
+        start[r], size[r] = first[t], count[t]
+        for i in range(first[t], first[t + 1]):
+            strength[r] += 1.0 - depth[jj[i], qq[i]]
+        mean_depth[r] = 1.0 - strength[r] / count[t]
+        r += 1
+    return jj, qq, start, size, strength, mean_depth
+
+
+@_jit
+def strongest_chain(seeds: np.ndarray, start: np.ndarray, size: np.ndarray,
+                    depth: np.ndarray, J: np.ndarray, U: np.ndarray, V: np.ndarray,
+                    dark: np.ndarray, link_tol: float, step: float) -> np.ndarray:
+    """Of the chains grown from the tracklets ``seeds`` (:func:`grow_chain`), the
+    strongest — Σ darkness (``dark`` per flat point) less 8 per unit of the joins'
+    misfit: its flat point indices in order along u."""
+    best = np.zeros(0, np.int64)
+    best_s = -np.inf
+    for a in seeds:
+        ids, los, his, misfit = grow_chain(a, start, size, depth, J, U, V, link_tol, step)
+        m = 0
+        for p in range(ids.size):
+            m += his[p] - los[p]
+        flat = np.empty(m, np.int64)
+        m = 0
+        s = 0.0
+        for p in range(ids.size):
+            for i in range(start[ids[p]] + los[p], start[ids[p]] + his[p]):
+                flat[m] = i
+                s += dark[i]
+                m += 1
+        s -= 8.0 * misfit
+        if s > best_s:
+            best, best_s = flat, s
+    return best

@@ -35,6 +35,13 @@ def _median(a: np.ndarray) -> float:
 
 
 @_jit
+def _sorted_median(a: np.ndarray) -> float:
+    """Median of a long array (selection: the insertion sort of :func:`_median` is
+    quadratic)."""
+    return np.median(a)
+
+
+@_jit
 def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.ndarray,
              row_step: int, base_gap: int, base_rows: int, window: int, full_scale: float,
              max_depth: float) -> np.ndarray:
@@ -223,17 +230,41 @@ def _own_darkness(d: np.ndarray, w: int, hw: float, cen: float) -> float:
 
 @_jit
 def local_median(x: np.ndarray, half: int) -> np.ndarray:
-    """Median of x over ±half neighbours (the ends use what they have)."""
+    """Median of x over ±half neighbours (the ends use what they have): a sorted window
+    slid along x, one value out and one in per step."""
     n = x.size
     out = np.empty(n)
     buf = np.empty(2 * half + 1)
+    m = 0
+    for i in range(min(half, n)):  # the first window, but for its last value
+        m = _insert(buf, m, x[i])
     for i in range(n):
-        lo, hi = max(i - half, 0), min(i + half + 1, n)
-        m = hi - lo
-        for k in range(m):
-            buf[k] = x[lo + k]
-        out[i] = _median(buf[:m])
+        if i + half < n:
+            m = _insert(buf, m, x[i + half])
+        if i - half - 1 >= 0:
+            m = _remove(buf, m, x[i - half - 1])
+        out[i] = 0.5 * (buf[(m - 1) // 2] + buf[m // 2])
     return out
+
+
+@_jit
+def _insert(buf: np.ndarray, m: int, y: float) -> int:
+    k = m - 1
+    while k >= 0 and buf[k] > y:
+        buf[k + 1] = buf[k]
+        k -= 1
+    buf[k + 1] = y
+    return m + 1
+
+
+@_jit
+def _remove(buf: np.ndarray, m: int, y: float) -> int:
+    k = 0
+    while k < m - 1 and buf[k] != y:
+        k += 1
+    for t in range(k, m - 1):
+        buf[t] = buf[t + 1]
+    return m - 1
 
 
 @_jit
@@ -253,9 +284,9 @@ def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: 
     out = np.zeros(n)
     if n == 0:
         return out
-    med_w = _median(fwhm.copy())
-    med_i = _median(integral.copy())
-    med_d = _median(depth.copy())
+    med_w = _sorted_median(fwhm)
+    med_i = _sorted_median(integral)
+    med_d = _sorted_median(depth)
     loc_w = local_median(fwhm, half)
     loc_i = local_median(integral, half)
     for i in range(n):

@@ -182,17 +182,7 @@ class _Tracks:
 
 def _tracks(tid: np.ndarray, depth: np.ndarray) -> _Tracks:
     """The tracklets of :func:`core.vision._chain_kernels.link_tracks` with ≥ 2 points."""
-    jj, qq = np.nonzero(tid >= 0)
-    ids = tid[jj, qq]
-    order = np.lexsort((jj, ids))
-    jj, qq, ids = jj[order], qq[order], ids[order]
-    starts = np.r_[0, np.flatnonzero(np.diff(ids)) + 1] if ids.size else np.zeros(0, np.intp)
-    sizes = np.diff(np.r_[starts, ids.size])
-    strength = np.add.reduceat(1.0 - depth[jj, qq], starts) if ids.size else np.zeros(0)
-    keep = sizes >= 2
-    return _Tracks(jj.astype(np.int64), qq.astype(np.int64), starts[keep].astype(np.int64),
-                   sizes[keep].astype(np.int64), strength[keep],
-                   1.0 - strength[keep] / np.maximum(sizes[keep], 1))
+    return _Tracks(*_chain_kernels.tracklets(tid, depth))  # (compiled)
 
 
 def _endline_fit(u: np.ndarray, v: np.ndarray, left: bool, k: int = 6) -> tuple[float, float]:
@@ -222,17 +212,10 @@ def _chain(tracks: _Tracks, u: np.ndarray, v: np.ndarray, depth: np.ndarray,
     V = v[tracks.j, tracks.q]
     dark = 1.0 - depth[tracks.j, tracks.q]
     step = float(u[1] - u[0]) if u.size > 1 else 1.0
-    best, best_s = None, -np.inf
-    for a in np.argsort(-tracks.strength)[: p.seeds]:
-        ids, los, his, misfit = _chain_kernels.grow_chain(int(a), tracks.start, tracks.size,
-                                               tracks.depth, tracks.j, U, V,
-                                               p.link_tolerance_px, step)
-        flat = np.concatenate([np.arange(tracks.start[t] + lo, tracks.start[t] + hi)
-                               for t, lo, hi in zip(ids, los, his, strict=True)])
-        strength = float(dark[flat].sum()) - 8.0 * misfit
-        if strength > best_s:
-            best, best_s = flat, strength
-    assert best is not None
+    seeds = np.argsort(-tracks.strength)[: p.seeds]
+    best = _chain_kernels.strongest_chain(seeds.astype(np.int64), tracks.start, tracks.size,
+                                          tracks.depth, tracks.j, U, V, dark,
+                                          p.link_tolerance_px, step)
     return tracks.j[best].astype(np.intp), tracks.q[best].astype(np.intp)
 
 
@@ -340,43 +323,9 @@ def _repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int =
     off the curve is replaced by the fit. The chain's first and last ``half`` points are
     checked against a line through the 8 points just inside them, unless they lie outside
     ``rows`` (v range where a centroid is not clipped by the image's border)."""
-    n = u.size
-    bad = np.zeros(n, bool)
-    if n < 2 * half + 1:
-        return v, bad
     w0, hat = _quadratic_operators(half, skip)
-    win = np.lib.stride_tricks.sliding_window_view(v, 2 * half + 1)
-    # uniformly spaced window: its two ends are 2·half steps apart
-    step = np.median(np.diff(u))
-    uniform = np.abs((u[2 * half:] - u[: n - 2 * half]) - 2 * half * step) < 1e-6 * step
-    neigh = np.concatenate([win[:, :half - skip], win[:, half + 1 + skip:]], axis=1)
-    pred = neigh @ w0
-    resid = neigh - neigh @ hat
-    quiet = np.sqrt(np.mean(resid**2, axis=1)) < 0.35
-    centre = np.arange(half, n - half)
-    off_curve = (np.abs(v[centre] - pred) > limit_px) & uniform & quiet & ~keep[centre]
-    bad[centre[off_curve]] = True
-    v = v.copy()
-    v[centre[off_curve]] = pred[off_curve]
-    # the first and last ``half`` points have no neighbours on one side: a line through
-    # the 8 measured points just inside the end zone (a scratch crossing at the image's
-    # edge can cover the whole zone and bridge the points next to it)
-    measured = ~keep
-    z = min(2 * half, n // 3)  # the end zone: a crossing's merged stretch near the edge
-    for zone, inner in ((np.arange(z), np.arange(z, n)),
-                        (np.arange(n - z, n), np.arange(n - z - 1, -1, -1))):
-        ref = inner[measured[inner]][:8]
-        if ref.size < 5:
-            continue
-        slope, icpt = line_fit(u[ref], v[ref])
-        if float(np.sqrt(np.mean((slope * u[ref] + icpt - v[ref]) ** 2))) >= 0.35:
-            continue
-        zone = zone[measured[zone] & (v[zone] >= rows[0]) & (v[zone] <= rows[1])]
-        line = slope * u[zone] + icpt
-        hit = np.abs(v[zone] - line) > limit_px
-        bad[zone[hit]] = True
-        v[zone[hit]] = line[hit]
-    return v, bad
+    return _chain_kernels.repair_outliers(u, v, keep, half, skip, w0, hat, limit_px,
+                                          float(rows[0]), float(rows[1]))  # (compiled)
 
 
 def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.ndarray,
