@@ -554,3 +554,29 @@ def strongest_chain(seeds: np.ndarray, start: np.ndarray, size: np.ndarray,
         if s > best_s:
             best, best_s = flat, s
     return best
+
+
+@_jit
+def gradient(f: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``np.gradient(f, x)`` (≥ 2 points): second-order central differences inside (the
+    uniform-spacing formula where every step of x is equal, as numpy chooses), first-
+    order one-sided ones at the ends."""
+    n = f.size
+    out = np.empty(n)
+    uniform = True
+    for i in range(1, n - 1):
+        if x[i + 1] - x[i] != x[1] - x[0]:
+            uniform = False
+            break
+    for i in range(1, n - 1):
+        if uniform:
+            out[i] = (f[i + 1] - f[i - 1]) / (2.0 * (x[1] - x[0]))
+        else:
+            dx1, dx2 = x[i] - x[i - 1], x[i + 1] - x[i]
+            a = -dx2 / (dx1 * (dx1 + dx2))
+            b = (dx2 - dx1) / (dx1 * dx2)
+            c = dx1 / (dx2 * (dx1 + dx2))
+            out[i] = a * f[i - 1] + b * f[i] + c * f[i + 1]
+    out[0] = (f[1] - f[0]) / (x[1] - x[0])
+    out[n - 1] = (f[n - 1] - f[n - 2]) / (x[n - 1] - x[n - 2])
+    return out

@@ -275,7 +275,7 @@ def _ramp(x: float, start: float, width: float) -> float:
 @_jit
 def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: np.ndarray,
                base_asym: np.ndarray, half: int = 5) -> np.ndarray:
-    """Per chain point, 0..1 (see :func:`core.vision.groove._confidence`): 1 up to 1.3× the
+    """Per chain point, 0..1 (0 where a figure is NaN; see :func:`core.vision.groove._confidence`): 1 up to 1.3× the
     reference half-darkness width, 1.35× the reference integral, 0.25 px asymmetry, 0.2
     shallower than the groove's median depth and 15 % light imbalance, falling linearly
     to 0 at 1.8×, 1.95×, 0.75 px, 0.5 and 45 %. The references: the narrower of the local
@@ -294,4 +294,6 @@ def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: 
         ri = integral[i] / max(min(loc_i[i], med_i), 0.2)
         out[i] = (_ramp(rw, 1.3, 0.5) * _ramp(ri, 1.35, 0.6) * _ramp(asym[i], 0.25, 0.5)
                   * _ramp(depth[i] - med_d, 0.2, 0.3) * _ramp(base_asym[i], 0.15, 0.3))
+        if out[i] != out[i]:
+            out[i] = 0.0  # a NaN figure: no confidence
     return out

@@ -108,15 +108,19 @@ class GrooveDetection:
     def median_width_px(self) -> float:
         """Median measured gap width (px), NaN when none was measured."""
         w = self.width_px[np.isfinite(self.width_px)]
-        if not w.size:
-            return float("nan")
-        k = w.size // 2  # (np.partition: a fraction of np.median's overhead)
-        part = np.partition(w, [k - 1, k] if w.size % 2 == 0 else [k])
-        return float(0.5 * (part[k - 1] + part[k])) if w.size % 2 == 0 else float(part[k])
+        return _median(w) if w.size else float("nan")
 
     @staticmethod
     def failed(reason: str) -> GrooveDetection:
         return GrooveDetection(False, np.zeros((0, 2)), np.zeros(0, bool), np.zeros(0), reason)
+
+
+def _median(x: np.ndarray) -> float:
+    """np.median of a 1-D array without NaN, by np.partition (a fraction of np.median's
+    overhead on the few hundred values of a frame)."""
+    k = x.size // 2
+    part = np.partition(x, [k - 1, k] if x.size % 2 == 0 else [k])
+    return float(0.5 * (part[k - 1] + part[k])) if x.size % 2 == 0 else float(part[k])
 
 
 def _check_image(image: np.ndarray) -> np.ndarray:
@@ -231,7 +235,7 @@ def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
     # narrowing gap only ever gets narrower)
     conf = _profile_kernels.confidence(c.fwhm[js, qs], c.integral[js, qs], c.depth[js, qs],
                           c.asym[js, qs], c.base_asym[js, qs])
-    return np.nan_to_num(conf, nan=0.0)
+    return conf  # (0 where a figure is NaN)
 
 
 def _seam_end(image: np.ndarray, u_end: float, slope: float, v_end: float, direction: int,
@@ -403,7 +407,7 @@ def _chained(image: np.ndarray, p: GrooveParams) -> _Chain:
                         "dark enough candidate")
     darkest = np.where(ok, c.depth, np.inf).argmin(axis=1)
     has = ok.any(axis=1)
-    ref_w = float(np.median(c.fwhm[has, darkest[has]]))
+    ref_w = _median(c.fwhm[has, darkest[has]])
     track_ok = ok & (c.fwhm <= p.max_width_factor * ref_w + 2.0)
     v = np.where(np.isfinite(c.centre), c.centre, 0.0)
     tid = _chain_kernels.link_tracks(u_all, v, track_ok, p.link_tolerance_px, 1.0, p.max_slope, 2)
@@ -457,7 +461,7 @@ def _curve(height: int, chain: _Chain, measured: NDArray[np.bool_], p: GroovePar
     v_span = _bridge(u_span, u_span[m], v_span[m], m)
     conf_full = np.zeros(u_all.size)
     conf_full[js] = chain.conf
-    slope = np.gradient(v_span, u_span) if span.size > 1 else np.zeros(1)
+    slope = _chain_kernels.gradient(v_span, u_span) if span.size > 1 else np.zeros(1)
     width_col = np.full(u_all.size, np.nan)
     width_col[js] = np.where(c.saturated[js, qs] > 0.2, np.nan, c.integral[js, qs])
     depth_col = np.full(u_all.size, np.nan)
@@ -494,7 +498,7 @@ def _add_end(image: np.ndarray, chain: _Chain, curve: _Curve, side: int, p: Groo
         return False  # the chain runs to the image's border
     if (direction < 0 and span[0] != js[0]) or (direction > 0 and span[-1] != js[-1]):
         return False  # the chain goes on beyond, unmeasured (bridged): not the seam's end
-    darkness = 1.0 - float(np.median(c.depth[js, qs]))
+    darkness = 1.0 - _median(c.depth[js, qs])
     sl, v_first = _endline_fit(u_span[sel], v_span[sel], left=True)
     v_at = v_first + sl * (u_span[end_i] - u_span[sel[0]])
     plate = float(np.median(c.base[js[-6:], qs[-6:]] if direction > 0
