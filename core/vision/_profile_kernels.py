@@ -19,11 +19,63 @@ FIELDS = ("centre", "depth", "fwhm", "integral", "asym", "base", "base_asym", "s
 
 
 @_jit
+def _median12(a: np.ndarray) -> float:
+    """Median of 12 values by a sorting network (39 comparators in 9 layers; its middle
+    outputs are right for every 0-1 input, hence for every input — tested): branch-free,
+    where a sort's unpredictable branches cost more than reading the bands."""
+    x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = (a[0], a[1], a[2], a[3], a[4], a[5],
+                                                         a[6], a[7], a[8], a[9], a[10], a[11])
+    x0, x8 = min(x0, x8), max(x0, x8)
+    x1, x7 = min(x1, x7), max(x1, x7)
+    x2, x6 = min(x2, x6), max(x2, x6)
+    x3, x11 = min(x3, x11), max(x3, x11)
+    x4, x10 = min(x4, x10), max(x4, x10)
+    x5, x9 = min(x5, x9), max(x5, x9)
+    x0, x1 = min(x0, x1), max(x0, x1)
+    x2, x5 = min(x2, x5), max(x2, x5)
+    x3, x4 = min(x3, x4), max(x3, x4)
+    x6, x9 = min(x6, x9), max(x6, x9)
+    x7, x8 = min(x7, x8), max(x7, x8)
+    x10, x11 = min(x10, x11), max(x10, x11)
+    x0, x2 = min(x0, x2), max(x0, x2)
+    x1, x6 = min(x1, x6), max(x1, x6)
+    x5, x10 = min(x5, x10), max(x5, x10)
+    x9, x11 = min(x9, x11), max(x9, x11)
+    x0, x3 = min(x0, x3), max(x0, x3)
+    x1, x2 = min(x1, x2), max(x1, x2)
+    x4, x6 = min(x4, x6), max(x4, x6)
+    x5, x7 = min(x5, x7), max(x5, x7)
+    x8, x11 = min(x8, x11), max(x8, x11)
+    x9, x10 = min(x9, x10), max(x9, x10)
+    x1, x4 = min(x1, x4), max(x1, x4)
+    x3, x5 = min(x3, x5), max(x3, x5)
+    x6, x8 = min(x6, x8), max(x6, x8)
+    x7, x10 = min(x7, x10), max(x7, x10)
+    x1, x3 = min(x1, x3), max(x1, x3)
+    x2, x5 = min(x2, x5), max(x2, x5)
+    x6, x9 = min(x6, x9), max(x6, x9)
+    x8, x10 = min(x8, x10), max(x8, x10)
+    x2, x3 = min(x2, x3), max(x2, x3)
+    x4, x5 = min(x4, x5), max(x4, x5)
+    x6, x7 = min(x6, x7), max(x6, x7)
+    x8, x9 = min(x8, x9), max(x8, x9)
+    x4, x6 = min(x4, x6), max(x4, x6)
+    x5, x7 = min(x5, x7), max(x5, x7)
+    x3, x4 = min(x3, x4), max(x3, x4)
+    x5, x6 = min(x5, x6), max(x5, x6)
+    x7, x8 = min(x7, x8), max(x7, x8)
+    return 0.5 * (x5 + x6)
+
+
+@_jit
 def _median(a: np.ndarray) -> float:
-    """Median of a short buffer, sorted in place (insertion sort: no allocation)."""
+    """Median of a short buffer (12 values by :func:`_median12`, others sorted in place
+    by insertion sort: no allocation)."""
     m = a.size
     if m == 0:
         return np.nan
+    if m == 12:
+        return _median12(a)
     for i in range(1, m):
         x = a[i]
         k = i - 1

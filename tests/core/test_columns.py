@@ -1,4 +1,4 @@
-"""The compiled column scans against numpy's argmin/argmax on the same samples."""
+"""The compiled column scans and profile kernels against numpy on the same samples."""
 
 import numpy as np
 import pytest
@@ -52,3 +52,17 @@ def test_a_column_with_every_sample_excluded_has_no_second_peak():
     idx, centre, _, _ = stripe_peaks(image, 1, 2, 50, 5)
     np.testing.assert_array_equal(idx, np.arange(4))  # the first peaks only
     np.testing.assert_allclose(centre, 20.0)
+
+
+def test_median_of_twelve_by_its_network():
+    """The bands' median network against np.median: every 0-1 input (by the 0-1
+    principle, then right for every input), and random ones with ties."""
+    from core.vision._profile_kernels import _median12
+
+    for bits in range(1 << 12):
+        a = np.array([(bits >> i) & 1 for i in range(12)], np.float64)
+        assert _median12(a.copy()) == np.median(a)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = rng.integers(0, 6, 12).astype(np.float64)
+        assert _median12(a.copy()) == np.median(a)
