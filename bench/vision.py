@@ -36,6 +36,7 @@ STAGES = (("read", "read pass: image.min(axis=0)"),
           ("groove", "LED: groove detection (improved)"),
           ("paper", "LED: groove detection (paper mode)"),
           ("stripes", "laser: stripes + triangulation"),
+          ("fusion1", "fusion (1 laser frame)"),
           ("fusion", "fusion (4 motion-compensated frames)"))
 
 
@@ -84,8 +85,12 @@ def measure(workpiece: str, frames_wanted: int, rounds: int) -> dict[str, float]
         near = [(pts[j], laser[j].stage) for j in range(max(i - 1, 0), i + 3)]
         inputs.append((detect_groove(f.image), laser_near(near, cal, f.stage)))
     fusion = _median_ms(lambda gp: fuse(gp[0], gp[1], cal, FusionParams()), inputs, rounds)
+    # one laser frame, the next (what a causal fusion has as soon as the LED frame is in)
+    single = [(g, laser_near([(pts[i], laser[i].stage)], cal, f.stage))
+              for i, (f, (g, _)) in enumerate(zip(led, inputs, strict=False))]
+    fusion1 = _median_ms(lambda gp: fuse(gp[0], gp[1], cal, FusionParams()), single, rounds)
     return {"read": read, "groove_fresh": groove_fresh, "groove": groove, "paper": paper,
-            "stripes": stripes, "fusion": fusion, "led_frames": len(led),
+            "stripes": stripes, "fusion": fusion, "fusion1": fusion1, "led_frames": len(led),
             "laser_frames": len(laser)}
 
 
@@ -102,6 +107,9 @@ def table(doc: dict) -> str:
         cells = []
         for n in names:
             m = doc["workpieces"][n]
+            if key not in m:
+                cells.append("–")
+                continue
             cells.append(f"{m[key]:.3f}" if key == "read"
                          else f"{m[key]:.2f} ({m[key] / m['read']:.1f}×)")
         lines.append(f"| {title} | " + " | ".join(cells) + " |")

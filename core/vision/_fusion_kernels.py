@@ -47,22 +47,31 @@ def _unit(v0: float, v1: float, v2: float) -> tuple[float, float, float]:
 @_jit
 def _fit(P: NDArray, Q: NDArray, lo: int, hi: int, r0: float, r1: float, r2: float,
          reach2: float, inv2s2: float, n0: float, n1: float, n2: float, cn: float,
-         limit: float, out: NDArray) -> int:
+         limit: float, out: NDArray, wbuf: NDArray, reuse: bool) -> int:
     """Weighted moments of the points within ``reach2`` of ray r (and, if limit > 0,
     within ``limit`` of the plane n·q = cn): out = [Σw, cx, cy, cz, S00, S01, S02, S11,
-    S12, S22] (centroid and covariance, of Q). Returns the number of points used."""
+    S12, S22] (centroid and covariance, of Q). Returns the number of points used. Each
+    point's weight goes into ``wbuf[i − lo]`` (−1 beyond reach); with ``reuse`` they are
+    read from there (a refit of the same ray: the same weights, no exp again)."""
     sw = sx = sy = sz = sxx = sxy = sxz = syy = syz = szz = 0.0
     count = 0
     for i in range(lo, hi):
-        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
-        t = px * r0 + py * r1 + pz * r2
-        d2 = px * px + py * py + pz * pz - t * t
-        if d2 > reach2:
-            continue
+        if reuse:
+            w = wbuf[i - lo]
+            if w < 0.0:
+                continue
+        else:
+            px, py, pz = P[i, 0], P[i, 1], P[i, 2]
+            t = px * r0 + py * r1 + pz * r2
+            d2 = px * px + py * py + pz * pz - t * t
+            if d2 > reach2:
+                wbuf[i - lo] = -1.0
+                continue
+            w = np.exp(-d2 * inv2s2)
+            wbuf[i - lo] = w
         qx, qy, qz = Q[i, 0], Q[i, 1], Q[i, 2]
         if limit > 0.0 and abs(qx * n0 + qy * n1 + qz * n2 - cn) > limit:
             continue
-        w = np.exp(-d2 * inv2s2)
         sw += w
         sx += w * qx
         sy += w * qy
@@ -86,6 +95,15 @@ def _fit(P: NDArray, Q: NDArray, lo: int, hi: int, r0: float, r1: float, r2: flo
     out[8] = syz / sw - cy * cz
     out[9] = szz / sw - cz * cz
     return count
+
+
+@_jit
+def _window_buffer(lo: NDArray, hi: NDArray) -> NDArray:
+    """Room for the weights of the longest point window ``lo[j]:hi[j]``."""
+    longest = 1
+    for j in range(lo.size):
+        longest = max(longest, hi[j] - lo[j])
+    return np.empty(longest)
 
 
 @_jit
@@ -117,12 +135,13 @@ def plane_fits(P: NDArray, Q: NDArray, lo: NDArray, hi: NDArray, unit: NDArray,
     wsum = np.zeros(m)
     counts = np.zeros(m, np.int64)
     mom = np.empty(10)
+    wbuf = _window_buffer(lo, hi)
     reach2 = reach * reach
     inv2s2 = 0.5 / (sigma * sigma)
     for j in range(m):
         r0, r1, r2 = unit[j, 0], unit[j, 1], unit[j, 2]
         counts[j] = _fit(P, Q, lo[j], hi[j], r0, r1, r2, reach2, inv2s2, 0.0, 0.0, 0.0,
-                         0.0, 0.0, mom)
+                         0.0, 0.0, mom, wbuf, False)
         if counts[j] < 3 or mom[0] <= 0.0:
             continue
         n0, n1, n2 = -r0, -r1, -r2
@@ -132,7 +151,7 @@ def plane_fits(P: NDArray, Q: NDArray, lo: NDArray, hi: NDArray, unit: NDArray,
                 limit = max(3.0 * np.sqrt(max(lam0, 0.0)), min_outlier)
                 cn = mom[1] * n0 + mom[2] * n1 + mom[3] * n2
                 _fit(P, Q, lo[j], hi[j], r0, r1, r2, reach2, inv2s2, n0, n1, n2, cn,
-                     limit, mom)
+                     limit, mom, wbuf, True)
                 if mom[0] <= 0.0:
                     break
             s00, s01, s02, s11, s12, s22 = mom[4], mom[5], mom[6], mom[7], mom[8], mom[9]
@@ -241,14 +260,16 @@ def stepped_fits(PA: NDArray, QA: NDArray, loA: NDArray, hiA: NDArray, PB: NDArr
     var0 = np.full(m, np.nan)
     ma = np.empty(10)
     mb = np.empty(10)
+    wa = _window_buffer(loA, hiA)
+    wb = _window_buffer(loB, hiB)
     reach2 = reach * reach
     inv2s2 = 0.5 / (sigma * sigma)
     for j in range(m):
         r0, r1, r2 = unit[j, 0], unit[j, 1], unit[j, 2]
         ka = _fit(PA, QA, loA[j], hiA[j], r0, r1, r2, reach2, inv2s2, 0.0, 0.0, 0.0, 0.0,
-                  0.0, ma)
+                  0.0, ma, wa, False)
         kb = _fit(PB, QB, loB[j], hiB[j], r0, r1, r2, reach2, inv2s2, 0.0, 0.0, 0.0, 0.0,
-                  0.0, mb)
+                  0.0, mb, wb, False)
         if ka < 3 or kb < 3 or ma[0] <= 0.0 or mb[0] <= 0.0:
             continue
         fa = ma[0] / (ma[0] + mb[0])
