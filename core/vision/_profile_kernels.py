@@ -327,11 +327,12 @@ def _ramp(x: float, start: float, width: float) -> float:
 @_jit
 def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: np.ndarray,
                base_asym: np.ndarray, half: int = 5) -> np.ndarray:
-    """Per chain point, 0..1 (0 where a figure is NaN; see :func:`core.vision.groove._confidence`): 1 up to 1.3× the
-    reference half-darkness width, 1.35× the reference integral, 0.25 px asymmetry, 0.2
-    shallower than the groove's median depth and 15 % light imbalance, falling linearly
-    to 0 at 1.8×, 1.95×, 0.75 px, 0.5 and 45 %. The references: the narrower of the local
-    (±``half`` points) and the whole chain's median."""
+    """Per chain point, 0..1 (0 where a figure is NaN; see
+    :func:`core.vision.groove._confidence`): 1 up to 1.3× the reference half-darkness
+    width, 1.35× the reference integral, 0.25 px asymmetry, 0.2 shallower than the
+    groove's median depth and 15 % light imbalance, falling linearly to 0 at 1.8×,
+    1.95×, 0.75 px, 0.5 and 45 %. The references: the narrower of the local (±``half``
+    points) and the whole chain's median."""
     n = fwhm.size
     out = np.zeros(n)
     if n == 0:
