@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from core.formats.calibfile import Calibration
 from core.vision._fits import Quadratic, local_median, refit_quadratic
+from core.vision._stripe_kernels import second_piece
 from core.vision.columns import stripe_peaks
 
 
@@ -165,43 +166,9 @@ def _second_piece(u: np.ndarray, v: np.ndarray, first: np.ndarray, quad: Quadrat
     piece parallel to the first piece's end (±3°), offset across it by 2 px to
     ``max_jump_px``, that starts where the first piece ends (overlapping it by at most
     ``max_jump_px`` along the stripe) and holds at least 8 peaks. Empty when none."""
-    none = np.zeros(0, np.intp)
-    free = np.flatnonzero(~taken)
-    if free.size < 8 or first.size < 8:
-        return none
-    uf, vf = u[free], v[free]
-    ends = u[first].min(), u[first].max()
-    best = none
-    for end in ends:
-        slope = float(quad.slope(np.array(end)))
-        d = np.array([1.0, slope]) / np.hypot(1.0, slope)  # along the stripe
-        nrm = np.array([-d[1], d[0]])
-        origin = np.array([end, float(quad(np.array(end)))])
-        rel = np.stack([uf - origin[0], vf - origin[1]], axis=1)
-        along, across = rel @ d, rel @ nrm
-        outward = along if end == ends[1] else -along
-        cand = (outward > -p.max_jump_px) & (np.abs(across) <= p.max_jump_px) & (
-            np.abs(across) >= 2.0)
-        if np.count_nonzero(cand) < 8:
-            continue
-        # the offset most peaks share (a histogram of 2 px bins), then a line fit
-        a_c = across[cand]
-        bins = np.round(a_c / 2.0)
-        vals, counts = np.unique(bins, return_counts=True)
-        k = int(np.argmax(counts + np.r_[counts[1:], 0] + np.r_[0, counts[:-1]]))
-        sel = np.flatnonzero(cand)[np.abs(a_c - 2.0 * vals[k]) <= 4.0]
-        for _ in range(2):
-            if sel.size < 8:
-                break
-            coef = np.polyfit(along[sel], across[sel], 1)
-            if abs(coef[0]) > np.tan(np.radians(3.0)):
-                sel = none
-                break
-            resid = np.abs(np.polyval(coef, along) - across)
-            sel = np.flatnonzero(cand & (resid <= p.piece_tolerance_px))
-        if sel.size >= 8 and sel.size > best.size:
-            best = free[sel]
-    return best
+    return second_piece(u, v, np.asarray(first, np.int64), taken, quad.u0, quad.a, quad.b,
+                        quad.c, p.max_jump_px, p.piece_tolerance_px,
+                        float(np.tan(np.radians(3.0))))  # (compiled)
 
 
 def _check_image(image: np.ndarray) -> None:

@@ -12,8 +12,10 @@ import numpy as np
 from numba.core.registry import CPUDispatcher
 import core.geometry._lens, core.vision._chain_kernels, core.vision._fits
 import core.vision._fusion_kernels, core.vision._profile_kernels, core.vision.columns
+import core.vision._stripe_kernels
 MODULES = [core.geometry._lens, core.vision._chain_kernels, core.vision._fits,
-           core.vision._fusion_kernels, core.vision._profile_kernels, core.vision.columns]
+           core.vision._fusion_kernels, core.vision._profile_kernels, core.vision.columns,
+           core.vision._stripe_kernels]
 
 def compiled():
     return {f"{m.__name__}.{k}": len(v.signatures) for m in MODULES
