@@ -25,7 +25,8 @@ BENCHES = {"heavy_session": ("heavy_session", "paragraph", "  "),
            "inspection": ("inspection", "paragraph", ""),
            "guided_calibration": ("guided_calibration", "paragraph", ""),
            "camera": ("camera", "paragraph", ""), "throughput": ("throughput", "paragraph", ""),
-           "fast_teaching": ("fast_teaching", "paragraph", "")}
+           "fast_teaching": ("fast_teaching", "paragraph", ""),
+           "memory": ("memory", "paragraph", "")}
 
 
 def main() -> None:

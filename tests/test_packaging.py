@@ -195,7 +195,8 @@ def test_every_block_in_the_pages_has_its_bench() -> None:
                                                       p.read_text())}
     assert marks == {"heavy-session", "soak", "export", "vision", "start", "api-heavy",
                      "batch", "console", "calibrate", "accuracy", "robot-check",
-                     "inspection", "guided-calibration", "camera", "throughput", "fast-teaching"}
+                     "inspection", "guided-calibration", "camera", "throughput", "fast-teaching",
+                     "memory"}
     assert {results.replace("_", "-") for results, _, _ in GENERATED.values()} == marks
     assert "docs/console.png" in (ROOT / "README.md").read_text()
     assert (ROOT / "docs" / "console.png").is_file()

@@ -5,6 +5,7 @@ How the processed path is made from the raw points is :mod:`core.teach.path`."""
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -101,7 +102,7 @@ class Detection:
     seam_px: NDArray[np.float64]
 
 
-def path_document(path: ProcessedPath, detections: list[Detection], raw: RawPoints | None,
+def path_document(path: ProcessedPath, detections: Iterable[Detection], raw: RawPoints | None,
                   meta: dict[str, Any] | None = None) -> dict[str, Any]:
     """The ``seamteach-path/1`` document (formats.md), with tangent, gap width, groove
     confidence, high-low step and the raw points as extra keys."""

@@ -26,6 +26,7 @@ from core.formats.pathfile import Detection, ProcessedPath, RawPoints
 from core.geometry.stage import stage_xyz
 from core.teach.path import PathParams, process
 from core.teach.sources import Frame, FrameSource, SourceFailed
+from core.teach.spool import DetectionLog
 from core.teach.tracking import PIController, TrackingParams, seam_offset
 from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
 from core.vision.groove import GrooveDetection, GrooveParams, detect_groove
@@ -153,7 +154,7 @@ class TeachingSession:
         self.config = config or TeachConfig()
         self.calibration = source.calibration if source is not None else None
         self.recorder = recorder
-        self.detections: list[Detection] = []
+        self.detections = DetectionLog()  # (on disk: a long run holds no curve per frame)
         self._state = SessionState(source=source.name if source is not None else name)
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -518,4 +519,4 @@ def result_document(session: TeachingSession, state: SessionState | None = None,
                "spacing_mm": session.config.path.spacing_mm,
                "window_mm": session.config.path.window_mm}}
     doc.update(meta or {})
-    return path_document(path, list(session.detections), st.raw_points, doc)
+    return path_document(path, session.detections, st.raw_points, doc)

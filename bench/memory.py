@@ -1,0 +1,124 @@
+"""Memory of a long teaching run: the process's resident memory (RSS) while the twin is
+taught slowly at 100 frames/s (many frames over one plate), sampled as frames arrive,
+and the growth after the first 10 % of the frames (a bounded run stays flat there), with
+what the session keeps per LED frame (the detections on disk, the raw points in memory)
+and what building the taught path's document costs at the end.
+
+Writes ``bench/results/memory.json`` and the docs' paragraph.
+
+    python bench/memory.py [--speed 150] [--fps 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import time
+
+import numpy as np
+from _readme import publish
+
+from core.sim.source import SimulatedSource
+from core.sim.workpieces import make_workpiece
+from core.teach.session import TeachingSession, result_document
+
+BEGIN, END = "<!-- memory:begin -->", "<!-- memory:end -->"
+PAGE = os.sysconf("SC_PAGE_SIZE")
+
+
+def rss_mb() -> float:
+    """This process's resident memory now (MB)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * PAGE / 1e6
+
+
+def _held_bytes(session: TeachingSession) -> tuple[int, int]:
+    """Bytes of the detections the session logged (on disk) and of the raw points it
+    keeps (in memory)."""
+    det = sum(d.seam_px.nbytes for d in session.detections)
+    st = session.snapshot()
+    raw = sum(sum(np.asarray(getattr(c, f)).nbytes for f in ("p", "n", "t", "frame", "width",
+                                                           "weight", "confidence", "step"))
+              for c in st.raw)
+    return det, raw
+
+
+def measure(speed: float, fps: float, seed: int, in_memory: bool = False) -> dict:
+    """One run; ``in_memory``: the detections kept in a list, as before the log (the
+    baseline)."""
+    wp = make_workpiece("flat", seed=seed)
+    session = TeachingSession(SimulatedSource(wp, fps=fps, speed_mm_min=speed, seed=seed))
+    if in_memory:
+        session.detections = []  # type: ignore[assignment]
+    samples: list[tuple[int, float]] = [(0, rss_mb())]
+    session.start()
+    while session.alive:
+        time.sleep(0.25)
+        samples.append((session.snapshot().frames, rss_mb()))
+    session.join()
+    st = session.snapshot()
+    assert st.state == "done", st.reason
+    frames = np.array([s[0] for s in samples], float)
+    rss = np.array([s[1] for s in samples])
+    after = frames >= 0.1 * st.frames
+    slope = float(np.polyfit(frames[after], rss[after], 1)[0]) if after.sum() > 3 else 0.0
+    det, raw = _held_bytes(session)
+    before_doc = rss_mb()
+    t0 = time.perf_counter()
+    text = json.dumps(result_document(session, st), separators=(",", ":"))
+    doc_s = time.perf_counter() - t0
+    return {"frames": st.frames, "led_frames": st.led_frames, "speed_mm_min": speed,
+            "fps": fps, "rss_start_mb": float(rss[0]),
+            "rss_at_10pct_mb": float(rss[after][0]) if after.any() else float(rss[-1]),
+            "rss_end_mb": float(rss[-1]), "growth_mb_per_1000_frames": 1e3 * slope,
+            "detections_bytes_per_led_frame": det / max(st.led_frames, 1),
+            "raw_bytes_per_led_frame": raw / max(st.led_frames, 1),
+            "document_mb": len(text) / 1e6, "document_seconds": doc_s,
+            "rss_after_document_mb": rss_mb(), "rss_before_document_mb": before_doc,
+            "samples": [[int(f), round(r, 1)] for f, r in samples]}
+
+
+def paragraph(doc: dict) -> str:
+    m = doc["run"]
+    per_50k = m["growth_mb_per_1000_frames"] * 50.0
+    doc_50k = m["document_mb"] * 50_000 / max(m["frames"], 1)
+    return (f"Memory of a long run (`bench/memory.py`, {doc['cores']} cores: the flat plate "
+            f"taught at {m['speed_mm_min']:g} mm/min and {m['fps']:g} frames/s, "
+            f"{m['frames']} frames): resident memory {m['rss_at_10pct_mb']:.0f} MB after the "
+            f"first 10 % of the frames, {m['rss_end_mb']:.0f} MB at the end — "
+            f"{m['growth_mb_per_1000_frames']:.2f} MB more per 1000 frames, "
+            f"{per_50k:.0f} MB over 50 000 (with the detections kept in memory, as before, "
+            f"{doc['baseline']['growth_mb_per_1000_frames']:.2f} MB per 1000 frames in the "
+            f"same run). Per LED frame the session writes "
+            f"{m['detections_bytes_per_led_frame'] / 1e3:.1f} kB of detected groove to its "
+            f"log on disk and keeps {m['raw_bytes_per_led_frame'] / 1e3:.1f} kB of raw "
+            f"points in memory; the taught path's document, built at the end, is "
+            f"{m['document_mb']:.1f} MB ({doc_50k:.0f} MB at 50 000 frames; "
+            f"{m['rss_after_document_mb'] - m['rss_before_document_mb']:.0f} MB more "
+            f"resident memory while it was built, in {m['document_seconds']:.1f} s).")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--speed", type=float, default=150.0, help="mm/min")
+    ap.add_argument("--fps", type=float, default=100.0)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--no-write", action="store_true", help="print only")
+    args = ap.parse_args()
+    # each run in a fresh process: memory freed by one run would hide the other's growth
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(1, maxtasksperchild=1) as pool:
+        base = pool.apply(measure, (args.speed, args.fps, args.seed, True))
+        run = pool.apply(measure, (args.speed, args.fps, args.seed))
+    doc = {"cores": os.cpu_count(), "baseline": base, "run": run}
+    for key in ("baseline", "run"):
+        print(key, json.dumps({k: v for k, v in doc[key].items() if k != "samples"}, indent=1))
+    print(paragraph(doc))
+    if not args.no_write:
+        publish("memory", doc, paragraph(doc))
+
+
+if __name__ == "__main__":
+    main()
