@@ -90,8 +90,7 @@ def second_piece(u: NDArray, v: NDArray, first: NDArray, taken: NDArray, u0: flo
                 counts[i - 1] if i > 0 else 0)
             if s > top:
                 top, top_k = s, i
-        sel_l = [i for i in idx if abs(across[i] - 2.0 * vals[top_k]) <= 4.0]
-        sel = np.array(sel_l, np.int64) if len(sel_l) else none
+        sel = idx[np.abs(across[idx] - 2.0 * vals[top_k]) <= 4.0]
         for _ in range(2):
             if sel.size < 8:
                 break
@@ -99,9 +98,7 @@ def second_piece(u: NDArray, v: NDArray, first: NDArray, taken: NDArray, u0: flo
             if abs(tilt) > max_tilt:
                 sel = none
                 break
-            sel_l = [i for i in range(free.size)
-                     if cand[i] and abs(tilt * along[i] + icpt - across[i]) <= tolerance]
-            sel = np.array(sel_l, np.int64) if len(sel_l) else none
+            sel = np.flatnonzero(cand & (np.abs(tilt * along + icpt - across) <= tolerance))
         if sel.size >= 8 and sel.size > best.size:
             best = free[sel]
     return best
