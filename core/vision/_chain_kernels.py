@@ -1,7 +1,7 @@
 """Compiled kernels of the improved groove detector's chaining: candidates linked into
 tracklets along the columns, a chain grown from the strongest tracklet across gaps
-(preferring the straight continuation), runs of unmeasured points bridged, corners
-refined. Private to :mod:`core.vision.groove`, which documents the method.
+(preferring the straight continuation), corners refined, outliers repaired. Private to
+:mod:`core.vision.groove`, which documents the method.
 """
 
 from __future__ import annotations
@@ -298,57 +298,6 @@ def _best_join(cost: np.ndarray, gap: np.ndarray, step: float) -> int:
             best_c = c
             best = a
     return best
-
-
-@_jit
-def bridge_runs(u: np.ndarray, v: np.ndarray, measured: np.ndarray, u_meas: np.ndarray,
-                v_meas: np.ndarray, side: int) -> None:
-    """In place: across each run of unmeasured points of ``v`` (at ``u``), a quadratic
-    through up to ``side`` measurements (``u_meas``, ``v_meas``, increasing u) on either
-    side, when there are at least 3 on each (see :func:`core.vision.groove._bridge`)."""
-    n = u.size
-    m = u_meas.size
-    i = 0
-    while i < n:
-        if measured[i]:
-            i += 1
-            continue
-        j = i
-        while j < n and not measured[j]:
-            j += 1
-        # measurements before the run: those with u_meas < u[i]
-        k = np.searchsorted(u_meas, u[i])
-        lo, hi = max(k - side, 0), min(k + side, m)
-        if k - lo >= 3 and hi - k >= 3:
-            u0 = 0.0
-            for a in range(lo, hi):
-                u0 += u_meas[a]
-            u0 /= hi - lo
-            s0 = s1 = s2 = s3 = s4 = b0 = b1 = b2 = 0.0
-            for a in range(lo, hi):
-                t = u_meas[a] - u0
-                t2 = t * t
-                s0 += 1.0
-                s1 += t
-                s2 += t2
-                s3 += t2 * t
-                s4 += t2 * t2
-                b0 += v_meas[a]
-                b1 += t * v_meas[a]
-                b2 += t2 * v_meas[a]
-            m00 = s2 * s0 - s1 * s1
-            m01 = s3 * s0 - s1 * s2
-            m02 = s3 * s1 - s2 * s2
-            det = s4 * m00 - s3 * m01 + s2 * m02
-            if abs(det) > 1e-12 * max(s4 * s2 * s0, 1e-300):
-                qa = (b2 * m00 - s3 * (b1 * s0 - s1 * b0) + s2 * (b1 * s1 - s2 * b0)) / det
-                qb = (s4 * (b1 * s0 - s1 * b0) - b2 * m01 + s2 * (s3 * b0 - b1 * s2)) / det
-                qc = (s4 * (s2 * b0 - s1 * b1) - s3 * (s3 * b0 - s1 * b2)
-                      + s2 * (s3 * b1 - s2 * b2)) / det
-                for r in range(i, j):
-                    t = u[r] - u0
-                    v[r] = (qa * t + qb) * t + qc
-        i = j
 
 
 @_jit

@@ -1,8 +1,8 @@
 """Closed-form least-squares fits of short point runs (a line, a quadratic): numpy's
 ``polyfit`` costs tens of µs per call in scaling and LAPACK, these a few (the quadratic
-compiled: one pass over the points, and the shrinking-tolerance refit of a stripe's
-points in one call). Private to the detectors (:mod:`core.vision.groove`,
-:mod:`core.vision.laser`)."""
+compiled: one pass over the points, the shrinking-tolerance refit of a stripe's points
+in one call, the groove's unmeasured runs bridged by it). Private to the detectors
+(:mod:`core.vision.groove`, :mod:`core.vision.laser`)."""
 
 from __future__ import annotations
 
@@ -16,10 +16,11 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
-def _quadratic(u: NDArray, v: NDArray, mask: NDArray) -> tuple[float, float, float, float]:
-    """(u0, a, b, c) of the least-squares v = a·t² + b·t + c, t = u − u0 (u0 the mean u)
-    over the points where ``mask`` (normal equations by Cramer's rule; all u (nearly)
-    equal: a = b = 0, c the mean v)."""
+def _quadratic(u: NDArray, v: NDArray, mask: NDArray
+               ) -> tuple[float, float, float, float, bool]:
+    """(u0, a, b, c, ok) of the least-squares v = a·t² + b·t + c, t = u − u0 (u0 the mean
+    u) over the points where ``mask`` (normal equations by Cramer's rule; all u (nearly)
+    equal: not ok, a = b = 0, c the mean v)."""
     n = 0
     su = 0.0
     for i in range(u.size):
@@ -44,11 +45,11 @@ def _quadratic(u: NDArray, v: NDArray, mask: NDArray) -> tuple[float, float, flo
     m00, m01, m02 = s2 * s0 - s1 * s1, s3 * s0 - s1 * s2, s3 * s1 - s2 * s2
     det = s4 * m00 - s3 * m01 + s2 * m02
     if abs(det) < 1e-12 * max(s4 * s2 * s0, 1e-300):
-        return u0, 0.0, 0.0, b0 / max(s0, 1.0)
+        return u0, 0.0, 0.0, b0 / max(s0, 1.0), False
     a = (b2 * m00 - s3 * (b1 * s0 - s1 * b0) + s2 * (b1 * s1 - s2 * b0)) / det
     b = (s4 * (b1 * s0 - s1 * b0) - b2 * m01 + s2 * (s3 * b0 - b1 * s2)) / det
     c = (s4 * (s2 * b0 - s1 * b1) - s3 * (s3 * b0 - s1 * b2) + s2 * (s3 * b1 - s2 * b2)) / det
-    return u0, a, b, c
+    return u0, a, b, c, True
 
 
 @_jit
@@ -62,11 +63,40 @@ def refit_quadratic(u: NDArray, v: NDArray, inliers: NDArray, tolerances: NDArra
     for tol in tolerances:
         if np.count_nonzero(mask) < min_points:
             return mask, u0, a, b, c, False
-        u0, a, b, c = _quadratic(u, v, mask)
+        u0, a, b, c, _ = _quadratic(u, v, mask)
         for i in range(u.size):
             t = u[i] - u0
             mask[i] = abs((a * t + b) * t + c - v[i]) <= tol
     return mask, u0, a, b, c, True
+
+
+@_jit
+def bridge_runs(u: NDArray, v: NDArray, measured: NDArray, u_meas: NDArray,
+                v_meas: NDArray, side: int) -> None:
+    """In place: across each run of unmeasured points of ``v`` (at ``u``), a quadratic
+    through up to ``side`` measurements (``u_meas``, ``v_meas``, increasing u) on either
+    side, when there are at least 3 on each (see :func:`core.vision.groove._bridge`)."""
+    n = u.size
+    m = u_meas.size
+    i = 0
+    while i < n:
+        if measured[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and not measured[j]:
+            j += 1
+        # measurements before the run: those with u_meas < u[i]
+        k = np.searchsorted(u_meas, u[i])
+        lo, hi = max(k - side, 0), min(k + side, m)
+        if k - lo >= 3 and hi - k >= 3:
+            u0, a, b, c, ok = _quadratic(u_meas[lo:hi], v_meas[lo:hi],
+                                         np.ones(hi - lo, np.bool_))
+            if ok:
+                for r in range(i, j):
+                    t = u[r] - u0
+                    v[r] = (a * t + b) * t + c
+        i = j
 
 
 @_jit
@@ -111,7 +141,8 @@ class Quadratic:
     def fit(u: np.ndarray, v: np.ndarray) -> Quadratic:
         """Least squares from the normal equations (compiled, one pass)."""
         u = np.asarray(u, np.float64)
-        return Quadratic(*_quadratic(u, np.asarray(v, np.float64), np.ones(u.size, np.bool_)))
+        u0, a, b, c, _ = _quadratic(u, np.asarray(v, np.float64), np.ones(u.size, np.bool_))
+        return Quadratic(u0, a, b, c)
 
     def __call__(self, u: np.ndarray) -> np.ndarray:
         t = u - self.u0

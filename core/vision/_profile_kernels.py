@@ -87,13 +87,6 @@ def _median(a: np.ndarray) -> float:
 
 
 @_jit
-def _sorted_median(a: np.ndarray) -> float:
-    """Median of a long array (selection: the insertion sort of :func:`_median` is
-    quadratic)."""
-    return np.median(a)
-
-
-@_jit
 def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.ndarray,
              row_step: int, base_gap: int, base_rows: int, window: int, full_scale: float,
              max_depth: float) -> np.ndarray:
@@ -337,9 +330,9 @@ def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: 
     out = np.zeros(n)
     if n == 0:
         return out
-    med_w = _sorted_median(fwhm)
-    med_i = _sorted_median(integral)
-    med_d = _sorted_median(depth)
+    med_w = np.median(fwhm)
+    med_i = np.median(integral)
+    med_d = np.median(depth)
     loc_w = local_median(fwhm, half)
     loc_i = local_median(integral, half)
     for i in range(n):

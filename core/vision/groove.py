@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.vision import _chain_kernels, _profile_kernels
-from core.vision._fits import line_fit
+from core.vision._fits import bridge_runs, line_fit
 from core.vision.columns import dark_candidates
 
 
@@ -338,7 +338,7 @@ def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.
     up to ``side`` measurements on either side (follows a curve instead of its chord)."""
     v = np.interp(u, u_meas, v_meas)
     if not measured.all():
-        _chain_kernels.bridge_runs(u, v, measured, u_meas, v_meas, side)  # (compiled)
+        bridge_runs(u, v, measured, u_meas, v_meas, side)  # (compiled)
     return v
 
 
