@@ -23,7 +23,7 @@ from backend import api, calibrations, memory
 from backend.cameras import enable_emulation
 from backend.captures import Captures
 from backend.console import relay
-from backend.console.bridge import ConsoleBridge
+from backend.console.bridge import ConsoleBridge, default_start
 from backend.db.engine import open_database, session_factory
 from backend.idle import IdleSensor
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
@@ -99,8 +99,8 @@ def create_app(settings: Settings | None = None, *,
                                   camera_emulation=settings.camera_emulation,
                                   gentl_producer=settings.gentl_producer)
         app.state.service = service
-        if settings.warm_sensor:
-            service.warm_up()
+        if settings.warm_sensor:  # the console's first twin, as its fields start
+            service.warm_up(default_start(settings))
         console = None
         if settings.viser_enabled:
             # viser on the loopback only: browsers reach it through /console/ (the relay

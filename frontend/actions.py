@@ -96,6 +96,11 @@ class ConsoleActions(Protocol):
         """Start teaching: ``request`` as ``POST /api/teach/start`` takes it (errors name
         the field)."""
 
+    def prepare(self, request: Mapping[str, Any]) -> None:
+        """The start the operator has set up (``request`` as for :meth:`start`): the
+        server may build it ahead (the simulated twin) so that the start is quick; a
+        request it would refuse prepares nothing."""
+
     def stop(self) -> None: ...
 
     # -- choices ------------------------------------------------------------------

@@ -13,7 +13,7 @@ from fastapi.responses import StreamingResponse
 from backend.datafolder import relative_message
 from backend.deps import Auth, ServiceDep
 from backend.errors import Busy, NotFound, OutsideDataFolder, Unavailable
-from backend.schemas import StartTeaching, Status
+from backend.schemas import Prepared, StartTeaching, Status
 from backend.teaching.service import TeachingService
 from core.errors import FormatError
 
@@ -49,6 +49,14 @@ def start(body: StartTeaching, service: ServiceDep) -> Status:
     except Unavailable as exc:
         raise HTTPException(409, f"source: {exc}") from None
     return status_of(service)
+
+
+@router.post("/teach/prepare", response_model=Prepared, status_code=202, dependencies=[Auth])
+def prepare(body: StartTeaching, service: ServiceDep) -> Prepared:
+    """Set up a start without starting: the body of the next ``POST /api/teach/start``.
+    A simulated twin is built ahead in the background (seconds), so that the start with
+    the same body answers at once; nothing is started or reserved."""
+    return Prepared(prepared=service.prepare(body))
 
 
 @router.post("/teach/stop", response_model=Status, dependencies=[Auth])

@@ -53,6 +53,28 @@ _MODELS: dict[str, type[BaseModel]] = {"start": StartTeaching, "export": ExportR
                                        "cell": CellSetupModel, "camera": BaslerSourceSpec}
 
 
+def start_request(settings: Settings, request: Mapping[str, Any]) -> StartTeaching:
+    """``request`` (as ``POST /api/teach/start`` takes it) with the server's frame rate and
+    seed where it gives none, validated (:class:`backend.errors.Invalid` names the field)."""
+    body = {"fps": settings.fps, **request}
+    source = body.get("source")
+    if isinstance(source, Mapping) and source.get("kind", "simulated") == "simulated":
+        body["source"] = {"seed": settings.seed, **source}
+    try:
+        return StartTeaching.model_validate(body)
+    except ValidationError as exc:
+        raise errors.Invalid(first_error(exc)) from None
+
+
+def default_start(settings: Settings) -> StartTeaching | None:
+    """The start the console offers first: the simulated part under the idle sensor."""
+    try:
+        return start_request(settings, {"source": {"kind": "simulated",
+                                                   "workpiece": settings.workpiece}})
+    except errors.Invalid:
+        return None
+
+
 class ConsoleBridge:
     def __init__(self, settings: Settings, service: TeachingService, sessions: sessionmaker,
                  live: IdleSensor | None, captures: Captures | None = None) -> None:
@@ -90,15 +112,17 @@ class ConsoleBridge:
     def start(self, request: Mapping[str, Any]) -> None:
         """Validated by the REST model (errors name the field); the server's frame rate
         and seed unless the request gives them."""
-        body = {"fps": self.settings.fps, **request}
-        source = body.get("source")
-        if isinstance(source, Mapping) and source.get("kind", "simulated") == "simulated":
-            body["source"] = {"seed": self.settings.seed, **source}
+        self.service.start(start_request(self.settings, request))
+
+    def prepare(self, request: Mapping[str, Any]) -> None:
+        """The start the operator has set up (the fields changed): built ahead where it
+        can be (the simulated twin). A request that would be refused prepares nothing
+        (the start names its error)."""
         try:
-            start = StartTeaching.model_validate(body)
-        except ValidationError as exc:
-            raise errors.Invalid(first_error(exc)) from None
-        self.service.start(start)
+            start = start_request(self.settings, request)
+        except errors.Invalid:
+            return
+        self.service.prepare(start)
 
     def stop(self) -> None:
         """Ask the engine to stop and return at once (the worker ends the run; the

@@ -31,6 +31,13 @@ class CameraInfoModel(BaseModel):
     emulated: bool = Field(..., description="pylon's camera emulation, not a camera")
 
 
+class Prepared(BaseModel):
+    """The answer to ``POST /api/teach/prepare``."""
+
+    prepared: bool = Field(..., description="built ahead in the spare sensor process (a "
+                           "simulated twin); false: nothing to build ahead for this source")
+
+
 class CameraList(BaseModel):
     available: bool = Field(..., description="the camera SDK (pypylon) can be used here")
     reason: str = Field("", description="why not, when it cannot")

@@ -25,6 +25,11 @@ from core.teach.truth import TruePart
 from core.vision.warm import warm_kernels
 
 
+#: how long after a simulated session's start the next one's sensor process is spawned (s):
+#: its imports and twin take about 3 s of one core, after the session's own sensor starts
+SPARE_DELAY_S = 1.0
+
+
 class TeachingService:
     def __init__(self, data_dir: Path, preview: Any = None,
                  calibration_file: Path | None = None, *, camera_emulation: Path | None = None,
@@ -43,12 +48,25 @@ class TeachingService:
         self.workpiece: Workpiece | None = None
         self.spare = SpareSensor()
 
-    def warm_up(self) -> None:
+    def warm_up(self, expected: StartTeaching | None = None) -> None:
         """Make the next start quick: a simulated sensor process spawned ahead of use
-        (again after every simulated session) and the vision kernels of this process
-        compiled or loaded from their cache (in a background thread)."""
+        (again during every simulated session, for the next one), the twin of
+        ``expected`` built in it, and the vision kernels of this process compiled or loaded
+        from their cache (in a background thread)."""
+        if expected is not None:
+            self.prepare(expected)
         self.spare.keep()
         threading.Thread(target=warm_kernels, name="seamteach-warm", daemon=True).start()
+
+    def prepare(self, req: StartTeaching) -> bool:
+        """The start the operator has set up (not started): a simulated twin is built
+        ahead in the spare sensor process, so that the start with these settings is quick.
+        False when there is nothing to prepare (another source, no spare kept)."""
+        if req.source.kind != "simulated":
+            return False
+        workpiece, kwargs = sensor_args(req)
+        self.spare.expect(workpiece, **kwargs)
+        return self.spare.kept
 
     @property
     def true_part(self) -> TruePart | None:
@@ -96,6 +114,10 @@ class TeachingService:
             self.session = session
             self.generation += 1
             session.start()
+            if spare is not None or req.source.kind == "simulated":
+                # the next simulated session's sensor: spawned while this one runs (once
+                # its own has started), ready before the operator starts again
+                self.spare.refill(delay_s=SPARE_DELAY_S)
             return session.snapshot()
 
     def running(self) -> bool:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import threading
 from typing import Any
 
-from core.sim.remote import SensorProcess
+from core.sim.remote import SensorProcess, twin_key
 
 
 class SpareSensor:
@@ -17,8 +17,10 @@ class SpareSensor:
         self.process: SensorProcess | None = None
         self.kept = False  # keep a spare ready (the server's warm start)
         #: the twin the next simulated session is expected to ask for (workpiece, the
-        #: sensor's arguments): the newest session's; a spare builds it ahead
+        #: sensor's arguments): the newest session's or the operator's set-up; a spare
+        #: builds it ahead
         self.expected: tuple[Any, dict[str, Any]] | None = None
+        self._expected_key: bytes | None = None
 
     def keep(self) -> None:
         """Keep a spare ready from now on (one is spawned now)."""
@@ -26,9 +28,16 @@ class SpareSensor:
         self._spawn()
 
     def expect(self, workpiece: Any, **kwargs: Any) -> None:
-        """The twin the next simulated session will likely ask for (the one just asked
-        for: an operator re-teaches the same part)."""
-        self.expected = (workpiece, kwargs)
+        """The twin the next simulated session will likely ask for: the one just asked
+        for (an operator re-teaches the same part), or the one the operator has just set
+        up. A spare that is waiting builds it now (if it is not the one it has)."""
+        with self._lock:
+            key = twin_key(workpiece, kwargs)
+            if key == self._expected_key:
+                return
+            self.expected, self._expected_key = (workpiece, kwargs), key
+            if self.process is not None:
+                self.process.prepare(workpiece, **kwargs)
 
     def _spawn(self) -> None:
         with self._lock:
@@ -45,14 +54,26 @@ class SpareSensor:
             spare = None
         return spare
 
-    def refill(self) -> None:
-        """A new spare after one was used (when kept); a failed spawn only makes the next
-        start slower."""
-        if self.kept and self.process is None:
+    def refill(self, delay_s: float = 0.0) -> None:
+        """A new spare after one was used (when kept), spawned ``delay_s`` from now in the
+        background (while a session runs: ready before the operator's next start); a
+        failed spawn only makes the next start slower."""
+        if not self.kept or self.process is not None:
+            return
+
+        def spawn() -> None:
             try:
                 self._spawn()
             except Exception:
                 pass
+
+        if delay_s <= 0:
+            spawn()
+            return
+        timer = threading.Timer(delay_s, spawn)
+        timer.daemon = True
+        timer.name = "seamteach-spare"
+        timer.start()
 
     def close(self) -> None:
         """End the spare process (the server is shutting down)."""

@@ -20,30 +20,60 @@ from core.sim.source import SimulatedSource
 from core.teach.sources import Frame
 
 
-def _key(workpiece: Any, kwargs: dict[str, Any]) -> bytes:
+def twin_key(workpiece: Any, kwargs: dict[str, Any]) -> bytes:
+    """What tells two twins apart: the workpiece and the sensor's arguments, pickled."""
     return pickle.dumps((workpiece, sorted(kwargs.items())))
+
+
+def _build(workpiece: Any, kwargs: dict[str, Any],
+           old: tuple[bytes, SimulatedSource] | None, *, strict: bool = False
+           ) -> tuple[bytes, SimulatedSource] | None:
+    """A twin and its key; the texture of ``old`` is reused when it is the same workpiece
+    (another speed or frame rate: the texture is most of the build). A failure is None
+    (a wrong guess only makes the start slower) unless ``strict``."""
+    albedo = None
+    if old is not None and pickle.dumps(old[1].workpiece) == pickle.dumps(workpiece):
+        albedo = old[1].sensor.renderer.albedo
+    try:
+        return twin_key(workpiece, kwargs), SimulatedSource(workpiece, albedo=albedo, **kwargs)
+    except Exception:
+        if strict:
+            raise
+        return None
 
 
 def _serve(conn: Any) -> None:
     try:
         # spawned ahead of use: the imports are done while it waits; asked to prepare, it
-        # builds the twin it expects (its textures take a second or more) before the open
+        # builds the twin it expects (its textures take a second or more) before the open.
+        # Asked again (the operator changed the part), it builds the newest one asked for
+        # (those asked for meanwhile are skipped) and reports each as done.
         prepared: tuple[bytes, SimulatedSource] | None = None
-        conn.send(("idle",))  # imported: ready to open
+        conn.send(("idle", None))  # imported: ready to open
         msg = conn.recv()
-        if msg[0] == "prepare":
-            try:
-                prepared = (_key(msg[1], msg[2]), SimulatedSource(msg[1], **msg[2]))
-            except Exception:  # a wrong guess only makes the start slower
-                prepared = None
-            conn.send(("idle",))  # prepared
-            msg = conn.recv()
+        while msg[0] == "prepare":
+            asked = 1
+            while conn.poll(0):  # only the newest of those waiting is built
+                later = conn.recv()
+                if later[0] != "prepare":
+                    break
+                msg, asked, later = later, asked + 1, None
+            else:
+                later = None
+            key = twin_key(msg[1], msg[2])
+            if prepared is None or prepared[0] != key:
+                prepared = _build(msg[1], msg[2], prepared)
+            for _ in range(asked):
+                conn.send(("idle", key))  # prepared
+            msg = later if later is not None else conn.recv()
         if msg[0] != "open":
             return
         _, workpiece, kwargs = msg
-        hit = prepared is not None and prepared[0] == _key(workpiece, kwargs)
-        src = prepared[1] if prepared is not None and hit else \
-            SimulatedSource(workpiece, **kwargs)  # (a prepared one, unused: the same)
+        hit = prepared is not None and prepared[0] == twin_key(workpiece, kwargs)
+        if not hit:
+            prepared = _build(workpiece, kwargs, prepared, strict=True)
+        assert prepared is not None
+        src = prepared[1]
         conn.send(("ready", src.calibration, src.vy, src.name, hit))
         sensor, stage = src.sensor, src.stage
         dt = 1.0 / src.fps
@@ -84,28 +114,36 @@ class SensorProcess:
                                 name="seamteach-sim-sensor")
         self.proc.start()
         child.close()
-        self._idle = 0  # "idle" messages read: imported (1), prepared (2)
-        self._asked = 0  # asked to prepare a twin
+        self._imported = False  # the process has imported the simulator
+        self._asked = 0  # twins asked to prepare
+        self._prepared = 0  # of them, reported done
 
     def wait_ready(self, timeout: float) -> bool:
         """Wait until the process has imported the simulator and built the twin it was
-        asked to prepare (True), or ``timeout`` s have passed (False)."""
+        asked to prepare last (True), or ``timeout`` s have passed (False)."""
         deadline = time.monotonic() + timeout
-        while self._idle < 1 + self._asked:
+        while not self._imported or self._prepared < self._asked:
             left = deadline - time.monotonic()
             if left <= 0 or not self.conn.poll(left):
                 return False
-            msg = self.conn.recv()
+            try:
+                msg = self.conn.recv()
+            except (EOFError, OSError):
+                return False  # (ended: the open reports it)
             if msg[0] == "idle":
-                self._idle += 1
+                if msg[1] is None:
+                    self._imported = True
+                else:
+                    self._prepared += 1
         return True
 
     def prepare(self, workpiece: Any, **kwargs: Any) -> None:
         """Build the twin of ``workpiece`` with the :class:`SimulatedSource` arguments
-        ``kwargs`` now, while nobody waits: an open with the same ones starts at once."""
+        ``kwargs`` now, while nobody waits: an open with the same ones starts at once.
+        Called again before the open (the part changed), the newest twin replaces it."""
         try:
             self.conn.send(("prepare", workpiece, kwargs))
-            self._asked = 1
+            self._asked += 1
         except (BrokenPipeError, OSError):
             pass  # the open reports it
 

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from core.sim.render import FrameTruth, Light, RenderConfig, Renderer
 from core.sim.rig import SimRig, default_rig
 from core.sim.stage import SimStage
+from core.sim.texture import AlbedoMap
 from core.sim.workpieces import Workpiece
 from core.teach.sources import FRAME_RATE_FPS
 
@@ -47,7 +48,7 @@ class SimSensor:
 
     def __init__(self, workpiece: Workpiece, stage: SimStage, rig: SimRig | None = None,
                  fps: float = FRAME_RATE_FPS, phase: int = 0, config: RenderConfig | None = None,
-                 seed: int = 0) -> None:
+                 seed: int = 0, albedo: AlbedoMap | None = None) -> None:
         if fps <= 0:
             raise ValueError("fps must be positive")
         self.rig = rig or default_rig()
@@ -56,7 +57,7 @@ class SimSensor:
         self.fps = float(fps)
         self.phase = int(phase)
         self.seed = int(seed)
-        self.renderer = Renderer(self.rig, workpiece, config, seed=seed)
+        self.renderer = Renderer(self.rig, workpiece, config, seed=seed, albedo=albedo)
         self.index = 0
 
     def light_of(self, index: int) -> Light:

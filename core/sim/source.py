@@ -10,6 +10,7 @@ from core.sim.render import RenderConfig
 from core.sim.rig import SimRig, default_rig
 from core.sim.sensor import SimFrame, SimSensor
 from core.sim.stage import SimStage
+from core.sim.texture import AlbedoMap
 from core.sim.workpieces import Workpiece
 from core.teach.sources import FRAME_RATE_FPS, TRAVEL_SPEED_MM_MIN, Frame
 
@@ -19,6 +20,9 @@ class SimulatedSource:
     stage; the run starts ``lead_in_mm`` before the workpiece's teaching range with the
     seam centred under the camera and ends ``overrun_mm`` after it (or at a travel
     limit), so that the taught path covers the whole range.
+
+    ``albedo``: the workpiece's texture, if already made (:func:`core.sim.texture.make_albedo`
+    of this workpiece: another twin of it, at another speed, say).
 
     ``realtime``: frames are delivered at the frame rate when the machine keeps up;
     otherwise (or with ``realtime=False``) simulated time advances one frame period per
@@ -31,7 +35,8 @@ class SimulatedSource:
                  speed_mm_min: float = TRAVEL_SPEED_MM_MIN, seed: int = 0, realtime: bool = False,
                  rig: SimRig | None = None,
                  start_offset_mm: float = 0.0, lead_in_mm: float = 6.0,
-                 overrun_mm: float = 6.0, config: RenderConfig | None = None) -> None:
+                 overrun_mm: float = 6.0, config: RenderConfig | None = None,
+                 albedo: AlbedoMap | None = None) -> None:
         if fps <= 0 or speed_mm_min <= 0:
             raise ValueError("fps and speed must be positive")
         self.rig = rig or default_rig()
@@ -43,7 +48,7 @@ class SimulatedSource:
         self.name = f"simulated {workpiece.name}"
         self.stage = SimStage()
         self.sensor = SimSensor(workpiece, self.stage, rig=self.rig, fps=fps, seed=seed,
-                                config=config)
+                                config=config, albedo=albedo)
         # fused points need laser frames on both sides: start a little before the range
         start = start_stage(self.sensor.renderer, workpiece.y_range[0] - lead_in_mm)
         start[0] += start_offset_mm  # an initial tracking error, if asked for

@@ -46,6 +46,7 @@ class TeachTab:
         self.device = number_field(gui, "GenICam device (experimental)", start,
                                    "source.device", 1, visible=False)
         self.speed = number_field(gui, "Speed (mm/min)", start, "speed_mm_min", 10.0)
+        self.speed.on_update(guard(self.on_setup))
         self.start = gui.add_button("Start teaching", color="green", icon=viser.Icon.PLAYER_PLAY)
         self.start.on_click(guard(self.on_start))
         self.stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP, disabled=True)
@@ -74,6 +75,13 @@ class TeachTab:
         elif actions.cameras().selected is not None:
             actions.select_camera(None)  # the simulated twin again
         self.panel.released = True  # setting up the next job: the idle sensor again
+        self.on_setup(_)
+
+    def on_setup(self, _: viser.GuiEvent) -> None:
+        """The operator set up a start (part, speed): the server builds it ahead where
+        it can (the simulated twin), so that Start answers at once."""
+        if self.source.value == "simulated":
+            self.panel.actions.prepare(self.start_request("simulated"))
 
     def _list_cameras(self) -> None:
         """The camera dropdown from what the server enumerates now (serial and model)."""
@@ -113,6 +121,10 @@ class TeachTab:
             return {"kind": kind, **self.camera_settings()}
         return {"kind": kind, "device": int(self.device.value)}
 
+    def start_request(self, kind: str) -> dict[str, Any]:
+        """The start as ``POST /api/teach/start`` takes it."""
+        return {"source": self.source_request(kind), "speed_mm_min": float(self.speed.value)}
+
     def on_start(self, event: viser.GuiEvent) -> None:
         kind = self.source.value
         if kind == "recording" and self.recording.value == NONE:
@@ -120,8 +132,7 @@ class TeachTab:
         self.start.disabled = True
         self.panel.headline.content = "**Starting…**  \nstarting"
         try:
-            self.panel.actions.start({"source": self.source_request(kind),
-                                      "speed_mm_min": float(self.speed.value)})
+            self.panel.actions.start(self.start_request(kind))
         except Exception:
             self.start.disabled = False
             raise

@@ -94,11 +94,13 @@ def test_a_source_that_cannot_be_opened_is_an_error_state_with_the_reason() -> N
 
 
 def test_start_answers_starting_and_a_spare_sensor_process_serves_each_session(tmp_path):
-    settings = make_settings(tmp_path, warm_sensor=True)
+    settings = make_settings(tmp_path, warm_sensor=True, workpiece="corner")
     with TestClient(create_app(settings)) as client:
         service = client.app.state.service
         spare = service.spare.process
         assert spare is not None and spare.proc.is_alive()  # spawned at startup
+        # ... with the console's first twin (the idle sensor's part) built in it
+        assert spare.wait_ready(60.0)
         body = {"source": {"kind": "simulated", "workpiece": "flat", "realtime": False},
                 "speed_mm_min": 2300}
         r = client.post("/api/teach/start", json=body)
@@ -106,19 +108,47 @@ def test_start_answers_starting_and_a_spare_sensor_process_serves_each_session(t
         assert r.json()["state"] in ("starting", "running")  # never waits for the twin
         assert service.spare.process is None or service.spare.process is not spare  # taken
         assert _wait(lambda: client.get("/api/status").json()["state"] == "running")
-        client.post("/api/teach/stop")
-        assert _wait(lambda: client.get("/api/status").json()["state"] == "done")
-        # the next session's sensor process is spawned once this one has ended
+        assert service.session.source.prepared is False  # (another part was built ahead)
+        # the next session's sensor process is spawned while this one runs
         assert _wait(lambda: service.spare.process is not None
                      and service.spare.process.proc.is_alive(), 30)
+        assert client.get("/api/status").json()["state"] == "running"
         second = service.spare.process
-        # built ahead: the twin the last session asked for, taken by the same request
-        assert client.post("/api/teach/start", json=body).status_code == 202
-        assert _wait(lambda: client.get("/api/status").json()["state"] == "running")
-        assert service.session.source.prepared is True
         client.post("/api/teach/stop")
         assert _wait(lambda: client.get("/api/status").json()["state"] == "done")
-        second = service.spare.process
+        assert second.wait_ready(60.0)  # built ahead: the twin the last session asked for
+        assert client.post("/api/teach/start", json=body).status_code == 202
+        assert _wait(lambda: client.get("/api/status").json()["state"] == "running")
+        assert service.session.source.prepared is True  # taken by the same request
+        client.post("/api/teach/stop")
+        assert _wait(lambda: client.get("/api/status").json()["state"] == "done")
         assert _wait(lambda: service.spare.process is not None, 30)
-        second = service.spare.process
-    assert not second.proc.is_alive()  # the server's shutdown ends the spare
+        third = service.spare.process
+    assert not third.proc.is_alive()  # the server's shutdown ends the spare
+
+
+def test_a_prepared_start_is_built_ahead_and_the_same_start_takes_it(tmp_path):
+    """``POST /api/teach/prepare`` (what the console sends as its fields change): the
+    operator's next start is built in the spare process, the start with that body takes
+    it; authorised and validated as the start is, and it starts nothing."""
+    settings = make_settings(tmp_path, warm_sensor=True, api_token="s3cret")
+    auth = {"Authorization": "Bearer s3cret"}
+    body = {"source": {"kind": "simulated", "workpiece": "narrowing", "realtime": False},
+            "speed_mm_min": 900}
+    with TestClient(create_app(settings)) as client:
+        service = client.app.state.service
+        assert client.post("/api/teach/prepare", json=body).status_code == 401
+        r = client.post("/api/teach/prepare", json={**body, "speed_mm_min": -1}, headers=auth)
+        assert r.status_code == 422 and "speed_mm_min" in str(r.json()["detail"])
+        r = client.post("/api/teach/prepare", headers=auth, json={
+            "source": {"kind": "recording", "path": "recordings/x"}})
+        assert r.status_code == 202 and r.json() == {"prepared": False}
+        r = client.post("/api/teach/prepare", json=body, headers=auth)
+        assert r.status_code == 202 and r.json() == {"prepared": True}
+        assert client.get("/api/status").json()["state"] == "idle"  # nothing started
+        assert service.spare.process.wait_ready(60.0)
+        assert client.post("/api/teach/start", json=body, headers=auth).status_code == 202
+        assert _wait(lambda: client.get("/api/status").json()["state"] == "running")
+        assert service.session.source.prepared is True
+        client.post("/api/teach/stop", headers=auth)
+        assert _wait(lambda: client.get("/api/status").json()["state"] == "done")

@@ -320,3 +320,26 @@ def test_the_console_teaches_on_the_emulated_basler_camera_as_the_replay_does(
     ref = np.array([p["p"] for p in json.loads(out.read_text())["points"]])
     got = np.array([p["p"] for p in doc["points"]])
     assert got.shape == ref.shape and float(np.linalg.norm(got - ref, axis=1).max()) < 0.001
+
+
+def test_the_parts_and_speed_the_operator_sets_up_are_built_ahead_for_the_start(tmp_path) -> None:
+    """Choosing the workpiece and the speed in *Teach* prepares that start in the spare
+    sensor process: Start then takes the twin built ahead (issue 31, the operator's wait)."""
+    settings = make_settings(tmp_path, viser_enabled=True, viser_port=free_port(),
+                             warm_sensor=True)
+    with TestClient(create_app(settings)) as client:
+        console, service = client.app.state.console, client.app.state.service
+        panel, _browser = open_test_panel(console)
+        event = FakeEvent()
+        panel.teach.workpiece.value = "s_curve"
+        panel.teach.on_source(event)
+        panel.teach.speed.value = 1200.0
+        panel.teach.on_setup(event)
+        workpiece, kwargs = service.spare.expected
+        assert workpiece.name == "s_curve" and kwargs["speed_mm_min"] == 1200.0
+        assert service.spare.process.wait_ready(120.0)
+        assert panel.run(panel.teach.on_start, event), _browser.errors
+        wait_state(client, ("running",))
+        assert service.session.source.prepared is True
+        assert panel.run(panel.teach.on_stop, event)
+        wait_state(client, ("done",))

@@ -55,3 +55,31 @@ def test_a_spare_process_prepares_the_expected_twin_and_serves_it_unchanged():
         assert a.index == b.index and np.array_equal(a.image, b.image)
     assert all(np.array_equal(a.image, b.image) for a, b in zip(frames["miss"], frames["fresh"],
                                                                  strict=True))
+
+
+def test_a_spare_asked_again_builds_the_newest_twin_and_reuses_the_texture_of_its_part():
+    """The operator changes the part, then the speed, before starting: the spare builds
+    the newest twin asked for (ready only once it has), and a speed change on the same part
+    reuses the part's texture — its frames are exactly those of a twin built afresh."""
+    from core.sim.remote import SensorProcess
+    from core.sim.workpieces import make_workpiece
+
+    flat, saddle = make_workpiece("flat", seed=5), make_workpiece("saddle", seed=5)
+    slow = {"fps": 30.0, "speed_mm_min": 600.0, "seed": 5}
+    process = SensorProcess()
+    process.prepare(saddle, **slow)
+    process.prepare(flat, fps=30.0, speed_mm_min=2300.0, seed=5)
+    assert process.wait_ready(120.0)
+    process.prepare(flat, **slow)  # the speed changed: the same texture
+    assert process.wait_ready(120.0)
+    src = RemoteSimulatedSource(flat, process=process, **slow)
+    assert src.prepared is True
+    reused = [src.read() for _ in range(4)]
+    src.close()
+    fresh_src = RemoteSimulatedSource(flat, **slow)
+    fresh = [fresh_src.read() for _ in range(4)]
+    fresh_src.close()
+    for a, b in zip(reused, fresh, strict=True):
+        assert a.index == b.index and a.light == b.light
+        assert np.array_equal(a.stage, b.stage) and np.array_equal(a.image, b.image)
+    assert reused[2].stage[1] - reused[0].stage[1] == pytest.approx(-600.0 / 60 * 2 / 30, abs=1e-3)
