@@ -11,6 +11,7 @@ frame its name says. The path and the cloud arrive in chunks (:mod:`core.teach.l
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
 from typing import Any
 
 import cv2
@@ -261,7 +262,7 @@ class SceneView:
         self.accumulated = 0
         self._cloud_pending = set()
 
-    def update_path(self, raw: tuple[RawPoints, ...]) -> list[PathChunk]:
+    def update_path(self, raw: Sequence[RawPoints]) -> list[PathChunk]:
         """Take the session's raw chunks so far; send the path chunks that changed."""
         if self.final:
             return []

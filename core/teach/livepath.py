@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from core.formats.pathfile import ProcessedPath, RawPoints
 from core.teach.path import PathParams, process
+from core.teach.spool import concat_chunks
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,10 @@ class LivePath:
     """Incremental processing of a growing list of raw chunks (see the module).
 
     ``update(raw)`` takes the session's raw chunks so far (append-only: the first ones
-    must be the ones seen before) and returns the path chunks that changed, in y order.
+    must be the ones seen before, or their refinements) and returns the path chunks that
+    changed, in y order. Only the newest sequence is kept (a
+    :class:`core.teach.spool.RawChunks` reads the older chunks back from disk): what is
+    held per raw chunk is its y extent.
     """
 
     def __init__(self, params: PathParams | None = None, chunk_mm: float = 20.0,
@@ -79,7 +83,8 @@ class LivePath:
         self.chunk_mm = float(chunk_mm)
         self.margin_mm = (max(4.0 * self.params.window_mm, 3.0) if margin_mm is None
                           else float(margin_mm))
-        self._raw: list[RawPoints] = []
+        self._raw: Sequence[RawPoints] = ()
+        self._seen = 0
         self._lo = np.zeros(0)
         self._hi = np.zeros(0)
         self.chunks: dict[int, PathChunk] = {}
@@ -87,7 +92,7 @@ class LivePath:
     @property
     def seen(self) -> int:
         """Raw chunks consumed so far."""
-        return len(self._raw)
+        return self._seen
 
     @property
     def points(self) -> int:
@@ -106,9 +111,9 @@ class LivePath:
         return [self.chunks[k] for k in sorted(self.chunks)]
 
     def update(self, raw: Sequence[RawPoints]) -> list[PathChunk]:
-        added = list(raw[len(self._raw):])
+        added = list(raw[self._seen:])
         new = [r for r in added if len(r)]
-        self._raw.extend(added)
+        self._raw, self._seen = raw, self._seen + len(added)
         if not added:
             return []
         self._lo = np.r_[self._lo, [r.p[:, 1].min() if len(r) else math.inf for r in added]]
@@ -150,7 +155,7 @@ class LivePath:
         sel = np.flatnonzero((self._hi >= y0 - self.margin_mm) & (self._lo < y1 + self.margin_mm))
         if not sel.size:
             return None
-        raw = RawPoints.concat([self._raw[i] for i in sel])
+        raw = concat_chunks(self._raw, sel)
         keep = (raw.p[:, 1] >= y0 - self.margin_mm) & (raw.p[:, 1] < y1 + self.margin_mm)
         raw = RawPoints(raw.p[keep], raw.n[keep], raw.t[keep], raw.frame[keep],
                         raw.width[keep], raw.weight[keep], raw.confidence[keep],

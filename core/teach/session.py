@@ -14,7 +14,7 @@ import threading
 import time
 import traceback
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -26,7 +26,7 @@ from core.formats.pathfile import Detection, ProcessedPath, RawPoints
 from core.geometry.stage import stage_xyz
 from core.teach.path import PathParams, process
 from core.teach.sources import Frame, FrameSource, SourceFailed
-from core.teach.spool import DetectionLog
+from core.teach.spool import DetectionLog, RawChunks, RawLog, concat_chunks
 from core.teach.tracking import PIController, TrackingParams, seam_offset
 from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
 from core.vision.groove import GrooveDetection, GrooveParams, detect_groove
@@ -70,8 +70,9 @@ class TeachConfig:
 class SessionState:
     """What the console and the API show. Arrays are never modified after publication.
 
-    ``raw``: the fused points so far as chunks (one per fused LED frame, workpiece frame),
-    so a viewer can send only the new ones; ``path``: the processed path once done;
+    ``raw``: the fused points so far as chunks (one per fused LED frame, workpiece frame;
+    a :class:`core.teach.spool.RawChunks`, the older ones on disk), so a viewer can send
+    only the new ones; ``path``: the processed path once done;
     ``laser_work``: the latest laser frame's points (workpiece frame, N×3 mm);
     ``laser_recent``: (frame index, points) of the last few laser frames, newest last, so
     a viewer that reads less often than frames arrive still sees every frame;
@@ -97,13 +98,13 @@ class SessionState:
     laser_recent: tuple[tuple[int, NDArray[np.float64]], ...] = ()
     tracking_error_mm: float = float("nan")
     tracking: tuple[tuple[float, float], ...] = ()
-    raw: tuple[RawPoints, ...] = ()
+    raw: Sequence[RawPoints] = ()
     path: ProcessedPath | None = None
     stage: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
 
     @property
     def raw_points(self) -> RawPoints:
-        return RawPoints.concat(list(self.raw))
+        return concat_chunks(self.raw)
 
     @property
     def finished(self) -> bool:
@@ -112,6 +113,8 @@ class SessionState:
     @property
     def raw_count(self) -> int:
         """Fused points so far."""
+        if isinstance(self.raw, RawChunks):
+            return self.raw.points
         return sum(len(c) for c in self.raw)
 
     @property
@@ -273,7 +276,7 @@ class _Worker:
         self.window = self.cfg.pair_window_frames / session.source.fps
         self.pending: deque[_PendingLed] = deque()
         self.lasers: deque[tuple[float, NDArray, LaserPoints]] = deque()
-        self.raw: list[RawPoints] = []
+        self.raw = RawLog()  # (on disk once final: a long run holds no points in memory)
         self.path: ProcessedPath | None = None
         self.current: int | None = None
         self.last_index = -1
@@ -298,7 +301,7 @@ class _Worker:
     def counters(self) -> dict[str, Any]:
         return {"frames": self.frames, "led_frames": self.led, "laser_frames": self.laser,
                 "dropped": self.dropped, "last_problem": self.problem,
-                "timings_ms": dict(self.timings), "raw": tuple(self.raw), "fps": self.fps}
+                "timings_ms": dict(self.timings), "raw": self.raw.view(), "fps": self.fps}
 
     def _time(self, name: str, t0: float) -> None:
         ms = 1e3 * (time.perf_counter() - t0)
@@ -440,8 +443,7 @@ class _Worker:
         frame arrives), to be replaced when the window closes."""
         raw = self._fuse(item)
         if raw is not None:
-            item.slot = len(self.raw)
-            self.raw.append(raw)
+            item.slot = self.raw.append(raw, final=False)
 
     def _fuse_ready(self, now: float, flush: bool = False) -> None:
         """Fuse the LED frames whose window has closed with every laser frame in it; a
@@ -449,14 +451,13 @@ class _Worker:
         while self.pending and (flush or self.pending[0].frame.t + self.window < now):
             item = self.pending.popleft()
             if item.slot is not None and len(self._near(item)) == item.fused_with:
-                continue  # no laser frame came since it was published: it stands
+                self.raw.replace(item.slot)  # no laser frame came since it was published:
+                continue  # it stands
             raw = self._fuse(item)
-            if raw is None:
-                continue
-            if item.slot is None:
+            if item.slot is not None:
+                self.raw.replace(item.slot, raw)  # (None: the one published stands)
+            elif raw is not None:
                 self.raw.append(raw)
-            else:
-                self.raw[item.slot] = raw
 
     def _near(self, item: _PendingLed) -> list[tuple[LaserPoints, NDArray]]:
         """The laser frames received so far within ``item``'s window (points, stage)."""
@@ -490,7 +491,7 @@ class _Worker:
     def finish(self) -> None:
         self._fuse_ready(float("inf"), flush=True)
         t0 = time.perf_counter()
-        self.path = process(RawPoints.concat(self.raw), self.cfg.path)
+        self.path = process(self.raw.view().concat(), self.cfg.path)
         self._time("path", t0)
 
 
