@@ -28,6 +28,10 @@ WORKER_ENV = {"MALLOC_MMAP_THRESHOLD_": str(32 << 20), "MALLOC_TRIM_THRESHOLD_":
               "OMP_NUM_THREADS": "1"}
 
 
+#: decode threads of a batch task (0: in the worker's own thread, one core per worker)
+WORKER_DECODE_THREADS = 0
+
+
 def local_cluster(workers: int | None = None, *, dashboard: bool = True) -> Any:
     """A ``LocalCluster`` of single-threaded worker processes (default one per core), with
     :data:`WORKER_ENV`; its dashboard on a free loopback port."""
@@ -122,8 +126,10 @@ def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = No
             client.run(prepare_worker)
             if on_start is not None:
                 on_start(run, len(todo))
+            # a worker is one core (one thread, OpenCV's one too): it decodes its frames
+            # itself — a decode pool per worker would put two workers' threads on each core
             futures = [client.submit(reteach_into, str(out), str(archive), rel, overrides,
-                                     key=f"reteach-{settings_key(overrides, archive / rel)}"
+                                     WORKER_DECODE_THREADS, key=f"reteach-{settings_key(overrides, archive / rel)}"
                                          f"-{i}", pure=False)
                        for i, rel in enumerate(todo)]
             for future in as_completed(futures):

@@ -1,10 +1,13 @@
 """Archive re-evaluation throughput: a serial loop (one recording after the other, in this
-process, as ``seamteach replay`` in a shell loop would) against ``seamteach batch`` on a
-Dask ``LocalCluster`` with 1 and 2 worker processes, on the same generated archive in one
-run: recordings/s, frames/s, the ratio to the serial loop (median of 3 runs each).
+process, as ``seamteach replay`` in a shell loop would: its frames decoded ahead in a pool
+of 2 threads) against ``seamteach batch`` on a Dask ``LocalCluster`` with 1 and 2 worker
+processes (each one core: it decodes its own frames), on the same generated archive in
+one run: recordings/s, frames/s, the ratios to the serial loop and to one worker (median
+of 3 runs each).
 
-The scheduler's overhead per recording: the 1-worker cluster's time over the serial loop's
-(the same work, one core), minus 1 — cluster start-up excluded (a batch pays it once).
+The scheduler's overhead per recording: the 1-worker cluster's time over a serial loop
+that also decodes in its own thread (the same work, one core), minus 1 — cluster
+start-up excluded (a batch pays it once).
 
 Writes ``bench/results/batch.json`` and the docs' table from it.
 
@@ -23,18 +26,19 @@ from pathlib import Path
 import numpy as np
 from _readme import publish
 
-from backend.batch import local_cluster, run_batch
+from backend.batch import WORKER_DECODE_THREADS, local_cluster, run_batch
 from core.archive.results import ResultsFolder, prepare_worker, reteach_into
 from core.archive.reteach import find_recordings
 from core.sim.record import record
 from core.sim.workpieces import make_workpiece
 
 
-def _serial(archive: Path, out: Path) -> tuple[float, int]:
+def _serial(archive: Path, out: Path, decode_threads: int) -> tuple[float, int]:
     t0 = time.perf_counter()
     frames = 0
     for rel in find_recordings(archive):
-        frames += int(reteach_into(str(out), str(archive), rel, {})["frames"] or 0)
+        frames += int(reteach_into(str(out), str(archive), rel, {}, decode_threads)["frames"]
+                      or 0)
     return time.perf_counter() - t0, frames
 
 
@@ -45,7 +49,8 @@ def _cluster(archive: Path, out: Path, workers: int) -> tuple[float, int]:
         client.run(prepare_worker)  # as seamteach batch does, before the first task
         rels = find_recordings(archive)
         t0 = time.perf_counter()
-        futures = [client.submit(reteach_into, str(out), str(archive), rel, {}, pure=False)
+        futures = [client.submit(reteach_into, str(out), str(archive), rel, {},
+                                 WORKER_DECODE_THREADS, pure=False)  # as seamteach batch does
                    for rel in rels]
         wait(futures)
         elapsed = time.perf_counter() - t0
@@ -71,7 +76,8 @@ def main() -> None:
         print(f"archive: {n} recordings × {args.frames} frames (1600×1200 PNG); "
               f"{args.runs} runs each, medians; {os.cpu_count()} cores")
         rows = []
-        for label, fn in (("serial loop", lambda out: _serial(archive, out)),
+        for label, fn in (("serial loop (decode pool of 2)", lambda out: _serial(archive, out, 2)),
+                          ("serial loop, one core", lambda out: _serial(archive, out, 0)),
                           ("LocalCluster, 1 worker", lambda out: _cluster(archive, out, 1)),
                           ("LocalCluster, 2 workers", lambda out: _cluster(archive, out, 2))):
             times, frames = [], 0
@@ -82,14 +88,15 @@ def main() -> None:
                 assert len(ResultsFolder(out).rows()) == n
                 shutil.rmtree(out)
             rows.append((label, float(np.median(times)), frames))
-        base = rows[0][1]
-        print(f"{'':26s} {'seconds':>8s} {'recordings/s':>13s} {'frames/s':>9s} "
-              f"{'× serial':>9s}")
+        base, one_core, one = rows[0][1], rows[1][1], rows[2][1]
+        print(f"{'':32s} {'seconds':>8s} {'recordings/s':>13s} {'frames/s':>9s} "
+              f"{'× serial':>9s} {'× 1 worker':>10s}")
         for label, t, frames in rows:
-            print(f"{label:26s} {t:8.2f} {n / t:13.2f} {frames / t:9.1f} {base / t:9.2f}")
-        overhead = rows[1][1] / base - 1.0
-        print(f"scheduler overhead per recording (1 worker vs serial): {100 * overhead:+.1f} %"
-              f" ({1e3 * (rows[1][1] - base) / n:+.0f} ms a recording)")
+            print(f"{label:32s} {t:8.2f} {n / t:13.2f} {frames / t:9.1f} {base / t:9.2f} "
+                  f"{one / t:10.2f}")
+        overhead = one / one_core - 1.0
+        print(f"scheduler overhead per recording (1 worker vs the one-core serial loop): "
+              f"{100 * overhead:+.1f} % ({1e3 * (one - one_core) / n:+.0f} ms a recording)")
         # the whole entry point (what `seamteach batch replay` runs), then resumed
         out = Path(tmp) / "results"
         first = run_batch(archive, out)
@@ -119,24 +126,25 @@ BEGIN, END = "<!-- batch:begin -->", "<!-- batch:end -->"
 def table(doc: dict) -> str:
     """The docs' table, from the results (generated, never typed)."""
     n, base = doc["recordings"], doc["rows"][0]["seconds"]
+    one_core, one = doc["rows"][1]["seconds"], doc["rows"][2]["seconds"]
     lines = [f"`bench/batch.py` on {doc['cores']} cores: {n} recordings × {doc['frames']} "
              f"frames (1600×1200 PNG), medians of {doc['runs']} runs, against a serial loop "
-             "in one process (the baseline, same run; `bench/results/batch.json`).", "",
-             "| | seconds | recordings/s | frames/s | × serial |", "|---|---|---|---|---|"]
+             "in one process that decodes ahead in a pool of 2 threads (the baseline, same "
+             "run; `bench/results/batch.json`); a batch worker is one core (it decodes its "
+             "own frames).", "",
+             "| | seconds | recordings/s | frames/s | × serial | × 1 worker |",
+             "|---|---|---|---|---|---|"]
     for r in doc["rows"]:
         t = r["seconds"]
         lines.append(f"| {r['label']} | {t:.2f} | {n / t:.2f} | {r['frames'] / t:.1f} | "
-                     f"{base / t:.2f} |")
+                     f"{base / t:.2f} | {one / t:.2f} |")
     b = doc["batch"]
-    over = doc["rows"][1]["seconds"] / base - 1.0
-    lines += ["", f"Scheduler overhead per recording (1 worker vs serial): {100 * over:+.1f} %. "
+    over = one / one_core - 1.0
+    lines += ["", f"Scheduler overhead per recording (1 worker vs the one-core serial loop): "
+              f"{100 * over:+.1f} %. "
               f"`seamteach batch replay`: {b['taught']} re-taught, {b['failed']} failed in "
               f"{b['seconds']:.1f} s (cluster start included); rerun: {b['rerun_skipped']} "
               f"skipped, {b['rerun_taught']} re-taught in {b['rerun_seconds']:.1f} s; RMS "
               f"against the ground truth over {b['scored']} recordings: median "
               f"{b['median_rms_mm']:.4f} mm, worst {b['worst_mm']:.4f} mm."]
     return "\n".join(lines)
-
-
-if __name__ == "__main__":
-    main()

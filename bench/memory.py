@@ -1,8 +1,9 @@
 """Memory of a long teaching run: the process's resident memory (RSS) while the twin is
 taught slowly at 100 frames/s (many frames over one plate), sampled as frames arrive,
 and the growth after the first 10 % of the frames (a bounded run stays flat there), with
-what the session keeps per LED frame (the detections on disk, the raw points in memory)
-and what building the taught path's document costs at the end.
+what the session logs per LED frame on disk (the detections, the raw points) and what
+building the taught path's document costs at the end. The baseline keeps the detections
+in memory, as before the log (the raw points in memory, as before theirs, is gone).
 
 Writes ``bench/results/memory.json`` and the docs' paragraph.
 
@@ -35,13 +36,9 @@ def rss_mb() -> float:
 
 
 def _held_bytes(session: TeachingSession) -> tuple[int, int]:
-    """Bytes of the detections the session logged (on disk) and of the raw points it
-    keeps (in memory)."""
+    """Bytes of the detections and of the raw points the session logged (on disk)."""
     det = sum(d.seam_px.nbytes for d in session.detections)
-    st = session.snapshot()
-    raw = sum(sum(np.asarray(getattr(c, f)).nbytes for f in ("p", "n", "t", "frame", "width",
-                                                           "weight", "confidence", "step"))
-              for c in st.raw)
+    raw = session.snapshot().raw_count * 14 * 8  # (a row of 14 float64 per point)
     return det, raw
 
 
@@ -93,8 +90,9 @@ def paragraph(doc: dict) -> str:
             f"{doc['baseline']['growth_mb_per_1000_frames']:.2f} MB per 1000 frames in the "
             f"same run). Per LED frame the session writes "
             f"{m['detections_bytes_per_led_frame'] / 1e3:.1f} kB of detected groove to its "
-            f"log on disk and keeps {m['raw_bytes_per_led_frame'] / 1e3:.1f} kB of raw "
-            f"points in memory; the taught path's document, built at the end, is "
+            f"log on disk and {m['raw_bytes_per_led_frame'] / 1e3:.1f} kB of fused raw "
+            f"points to another (the few not yet final stay in memory); the taught path's "
+            f"document, built at the end, is "
             f"{m['document_mb']:.1f} MB ({doc_50k:.0f} MB at 50 000 frames; "
             f"{m['rss_after_document_mb'] - m['rss_before_document_mb']:.0f} MB more "
             f"resident memory while it was built, in {m['document_seconds']:.1f} s).")

@@ -155,13 +155,14 @@ def regression_csv(rows: list[dict[str, Any]]) -> str:
     return to_csv(flat, REGRESSION_COLUMNS)
 
 
-def reteach_into(results: str, archive: str, relative: str,
-                 overrides: dict[str, str]) -> dict[str, Any]:
+def reteach_into(results: str, archive: str, relative: str, overrides: dict[str, str],
+                 decode_threads: int = 2) -> dict[str, Any]:
     """One batch task: re-teach ``archive/relative`` and store its path and row under
-    ``results`` (on the machine that decodes the frames; only the row travels back)."""
+    ``results`` (on the machine that decodes the frames; only the row travels back);
+    ``decode_threads`` as :func:`core.archive.reteach.reteach` takes it."""
     from core.archive.reteach import reteach
 
-    result = reteach(Path(archive), relative, overrides)
+    result = reteach(Path(archive), relative, overrides, decode_threads=decode_threads)
     ResultsFolder(Path(results)).store(result)
     return result.row
 

@@ -112,8 +112,11 @@ class Reteached:
     document: dict[str, Any] | None
 
 
-def reteach(archive: Path, relative: str, overrides: Mapping[str, str]) -> Reteached:
-    """Re-teach the recording ``archive / relative`` with ``overrides`` (see the module)."""
+def reteach(archive: Path, relative: str, overrides: Mapping[str, str], *,
+            decode_threads: int = 2) -> Reteached:
+    """Re-teach the recording ``archive / relative`` with ``overrides`` (see the module).
+    ``decode_threads``: the frames are decoded ahead in that many threads (0: each when
+    it is needed, in this thread — a batch worker that is one core of a cluster)."""
     folder = archive / relative
     key = settings_key(overrides, folder)
     row: dict[str, Any] = dict.fromkeys(COLUMNS)
@@ -121,7 +124,8 @@ def reteach(archive: Path, relative: str, overrides: Mapping[str, str]) -> Retea
     t0 = time.perf_counter()
     try:
         config = apply_overrides(TeachConfig(), overrides)
-        src = RecordingSource(folder)
+        src = RecordingSource(folder, workers=decode_threads,
+                              prefetch=6 if decode_threads > 0 else 0)
         gt = src.recording.ground_truth()
         session = TeachingSession(src, config)
         st = session.run()
