@@ -1,9 +1,9 @@
 """Archive re-evaluation throughput: a serial loop (one recording after the other, in this
 process, as ``seamteach replay`` in a shell loop would: its frames decoded ahead in a pool
 of 2 threads) against ``seamteach batch`` on a Dask ``LocalCluster`` with 1 and 2 worker
-processes (each one core: it decodes its own frames), on the same generated archive in
-one run: recordings/s, frames/s, the ratios to the serial loop and to one worker (median
-of 3 runs each).
+processes (each one core: it decodes its own frames; and, as before, each decoding ahead
+in a pool of 2 threads), on the same generated archive in one run: recordings/s, frames/s,
+the ratios to the serial loop and to one worker (median of 3 runs each).
 
 The scheduler's overhead per recording: the 1-worker cluster's time over a serial loop
 that also decodes in its own thread (the same work, one core), minus 1 — cluster
@@ -42,7 +42,8 @@ def _serial(archive: Path, out: Path, decode_threads: int) -> tuple[float, int]:
     return time.perf_counter() - t0, frames
 
 
-def _cluster(archive: Path, out: Path, workers: int) -> tuple[float, int]:
+def _cluster(archive: Path, out: Path, workers: int,
+             decode_threads: int = WORKER_DECODE_THREADS) -> tuple[float, int]:
     from distributed import Client, wait
 
     with local_cluster(workers, dashboard=False) as cluster, Client(cluster) as client:
@@ -50,7 +51,7 @@ def _cluster(archive: Path, out: Path, workers: int) -> tuple[float, int]:
         rels = find_recordings(archive)
         t0 = time.perf_counter()
         futures = [client.submit(reteach_into, str(out), str(archive), rel, {},
-                                 WORKER_DECODE_THREADS, pure=False)  # as seamteach batch does
+                                 decode_threads, pure=False)  # as seamteach batch does
                    for rel in rels]
         wait(futures)
         elapsed = time.perf_counter() - t0
@@ -79,7 +80,9 @@ def main() -> None:
         for label, fn in (("serial loop (decode pool of 2)", lambda out: _serial(archive, out, 2)),
                           ("serial loop, one core", lambda out: _serial(archive, out, 0)),
                           ("LocalCluster, 1 worker", lambda out: _cluster(archive, out, 1)),
-                          ("LocalCluster, 2 workers", lambda out: _cluster(archive, out, 2))):
+                          ("LocalCluster, 2 workers", lambda out: _cluster(archive, out, 2)),
+                          ("2 workers, each a decode pool of 2 (before)",
+                           lambda out: _cluster(archive, out, 2, 2))):
             times, frames = [], 0
             for run in range(args.runs):
                 out = Path(tmp) / f"out-{len(rows)}-{run}"
@@ -89,10 +92,10 @@ def main() -> None:
                 shutil.rmtree(out)
             rows.append((label, float(np.median(times)), frames))
         base, one_core, one = rows[0][1], rows[1][1], rows[2][1]
-        print(f"{'':32s} {'seconds':>8s} {'recordings/s':>13s} {'frames/s':>9s} "
+        print(f"{'':44s} {'seconds':>8s} {'recordings/s':>13s} {'frames/s':>9s} "
               f"{'× serial':>9s} {'× 1 worker':>10s}")
         for label, t, frames in rows:
-            print(f"{label:32s} {t:8.2f} {n / t:13.2f} {frames / t:9.1f} {base / t:9.2f} "
+            print(f"{label:44s} {t:8.2f} {n / t:13.2f} {frames / t:9.1f} {base / t:9.2f} "
                   f"{one / t:10.2f}")
         overhead = one / one_core - 1.0
         print(f"scheduler overhead per recording (1 worker vs the one-core serial loop): "
@@ -148,3 +151,7 @@ def table(doc: dict) -> str:
               f"against the ground truth over {b['scored']} recordings: median "
               f"{b['median_rms_mm']:.4f} mm, worst {b['worst_mm']:.4f} mm."]
     return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()
