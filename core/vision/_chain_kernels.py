@@ -529,3 +529,65 @@ def gradient(f: np.ndarray, x: np.ndarray) -> np.ndarray:
     out[0] = (f[1] - f[0]) / (x[1] - x[0])
     out[n - 1] = (f[n - 1] - f[n - 2]) / (x[n - 1] - x[n - 2])
     return out
+
+
+@_jit
+def track_candidates(prof: np.ndarray, max_depth: float, min_base: float,
+                     max_width_factor: float
+                     ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """The candidates that may form tracklets, from their profiles ``prof`` (n×k×8, the
+    fields of :func:`core.vision._profile_kernels.profiles`): dark enough (depth ≤
+    ``max_depth``) on lit metal (base ≥ ``min_base``) with a centre, and no wider than
+    ``max_width_factor`` × the median half-darkness width of each column's darkest such
+    candidate + 2 px (a scratch over the gap, a tack's rim across it). Returns (columns
+    with a dark enough candidate, n×k usable mask, n×k rows with 0 where there is no
+    centre, n×k depths with 1 where there is none)."""
+    n, k = prof.shape[0], prof.shape[1]
+    ok = np.zeros((n, k), np.bool_)
+    v = np.zeros((n, k))
+    depth = np.ones((n, k))
+    widths = np.empty(n)
+    n_dark = 0
+    for j in range(n):
+        best = -1
+        best_d = np.inf
+        for q in range(k):
+            cen, d = prof[j, q, 0], prof[j, q, 1]
+            if np.isfinite(cen):
+                v[j, q] = cen
+            if np.isfinite(d):
+                depth[j, q] = d
+            if d <= max_depth and prof[j, q, 5] >= min_base and np.isfinite(cen):
+                ok[j, q] = True
+                if d < best_d:
+                    best, best_d = q, d
+        if best >= 0:
+            widths[n_dark] = prof[j, best, 2]
+            n_dark += 1
+    if n_dark == 0:
+        return 0, ok, v, depth
+    limit = max_width_factor * np.median(widths[:n_dark]) + 2.0
+    for j in range(n):
+        for q in range(k):
+            if ok[j, q] and not prof[j, q, 2] <= limit:
+                ok[j, q] = False
+    return n_dark, ok, v, depth
+
+
+@_jit
+def corners(u: np.ndarray, v: np.ndarray, k: int, min_turn: float, arm: int
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`refine_corners` where the chain (``u``, ``v`` px, n) changes direction by
+    more than ``min_turn`` (rad) between the chords ``k`` points back and ahead (0 near
+    the ends): (v, mask near a corner); v unchanged where nothing turns."""
+    n = u.size
+    turn = np.zeros(n)
+    sharp = False
+    for i in range(k, n - k):
+        back = np.arctan2(v[i] - v[i - k], u[i] - u[i - k])
+        ahead = np.arctan2(v[i + k] - v[i], u[i + k] - u[i])
+        turn[i] = abs(ahead - back)
+        sharp |= turn[i] > min_turn
+    if not sharp:
+        return v.copy(), np.zeros(n, np.bool_)
+    return refine_corners(u, v, turn, k, min_turn, arm)

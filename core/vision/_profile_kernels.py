@@ -343,3 +343,15 @@ def confidence(fwhm: np.ndarray, integral: np.ndarray, depth: np.ndarray, asym: 
         if out[i] != out[i]:
             out[i] = 0.0  # a NaN figure: no confidence
     return out
+
+
+@_jit
+def chain_confidence(prof: np.ndarray, js: np.ndarray, qs: np.ndarray) -> np.ndarray:
+    """:func:`confidence` of the chain's points (column ``js[i]``, slot ``qs[i]`` of the
+    n×k×8 profiles ``prof``)."""
+    m = js.size
+    f = np.empty((5, m))
+    for i in range(m):
+        o = prof[js[i], qs[i]]
+        f[0, i], f[1, i], f[2, i], f[3, i], f[4, i] = o[2], o[3], o[1], o[4], o[6]
+    return confidence(f[0], f[1], f[2], f[3], f[4])

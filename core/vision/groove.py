@@ -41,8 +41,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from core.vision import _chain_kernels, _profile_kernels
-from core.vision._fits import bridge_runs, line_fit
+from core.vision import _chain_kernels, _curve_kernels, _profile_kernels
+from core.vision._fits import line_fit
 from core.vision.columns import dark_candidates
 
 
@@ -148,8 +148,9 @@ def detect_groove(image: np.ndarray, params: GrooveParams | None = None) -> Groo
 @dataclass(frozen=True)
 class _Candidates:
     """Per sampled column (n) × slot (k): the profile figures of
-    :mod:`core.vision._profile_kernels`."""
+    :mod:`core.vision._profile_kernels` (``prof`` n×k×8, the others its fields)."""
 
+    prof: np.ndarray
     centre: np.ndarray
     depth: np.ndarray
     fwhm: np.ndarray
@@ -167,7 +168,7 @@ def _candidates(image: np.ndarray, cols: np.ndarray, p: GrooveParams) -> _Candid
                                p.min_base_fraction * full)
     prof = _profile_kernels.profiles(image, cols, rows, ratio, p.row_step, p.base_gap, p.base_rows,
                         p.window, 0.98 * full, p.max_depth_ratio)
-    return _Candidates(*(prof[..., i] for i in range(len(_profile_kernels.FIELDS))))
+    return _Candidates(prof, *(prof[..., i] for i in range(len(_profile_kernels.FIELDS))))
 
 
 @dataclass(frozen=True)
@@ -233,9 +234,7 @@ def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
     # (compiled: against the narrower of the local and the whole chain's width — a
     # scratch running beside the gap over many columns widens the local median too; a
     # narrowing gap only ever gets narrower)
-    conf = _profile_kernels.confidence(c.fwhm[js, qs], c.integral[js, qs], c.depth[js, qs],
-                          c.asym[js, qs], c.base_asym[js, qs])
-    return conf  # (0 where a figure is NaN)
+    return _profile_kernels.chain_confidence(c.prof, js, qs)  # (0 where a figure is NaN)
 
 
 def _seam_end(image: np.ndarray, u_end: float, slope: float, v_end: float, direction: int,
@@ -283,28 +282,16 @@ def _seam_end(image: np.ndarray, u_end: float, slope: float, v_end: float, direc
     return None
 
 
-def _turning(u: np.ndarray, v: np.ndarray, k: int) -> np.ndarray:
-    """Change of direction (rad) at each point between the chords k points back and ahead
-    (0 near the ends)."""
-    out = np.zeros(u.size)
-    if u.size > 2 * k:
-        back = np.arctan2(v[k:-k] - v[:-2 * k], u[k:-k] - u[:-2 * k])
-        ahead = np.arctan2(v[2 * k:] - v[k:-k], u[2 * k:] - u[k:-k])
-        out[k:-k] = np.abs(ahead - back)
-    return out
-
-
 def _refine_corners(u: np.ndarray, v: np.ndarray, k: int = 3, min_turn_deg: float = 8.0,
                     arm: int = 10) -> tuple[np.ndarray, np.ndarray]:
     """Sharp corners inside the image: near a kink the column centroids are pulled toward
-    the inside, so the points within ``k`` samples of it are replaced by the two arms'
-    lines, which meet at the corner. Returns (v, mask of the points near a corner)."""
-    turn = _turning(u, v, k)
-    if not np.any(turn > np.radians(min_turn_deg)):
-        return v, np.zeros(u.size, bool)
+    the inside, so the points within ``k`` samples of it (a change of direction over
+    ``min_turn_deg`` between the chords ``k`` points back and ahead) are replaced by the
+    two arms' lines, which meet at the corner. Returns (v, mask of the points near a
+    corner)."""
     # (compiled; a short arm at the image's edge is as likely a crossing scratch: an arm
     # needs 6 points)
-    return _chain_kernels.refine_corners(u, v, turn, k, float(np.radians(min_turn_deg)), arm)
+    return _chain_kernels.corners(u, v, k, float(np.radians(min_turn_deg)), arm)
 
 
 @functools.cache
@@ -315,31 +302,6 @@ def _quadratic_operators(half: int, skip: int) -> tuple[np.ndarray, np.ndarray]:
     A = np.stack([np.ones_like(offs), offs, offs**2], axis=1)
     pinv = np.linalg.pinv(A)
     return pinv[0], (A @ pinv).T
-
-
-def _repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int = 6,
-                     skip: int = 1, limit_px: float = 0.7,
-                     rows: tuple[float, float] = (-np.inf, np.inf)
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Check each point against a quadratic through its neighbours 2..``half`` samples
-    away on each side (so up to three bad points in a row do not hide each other;
-    uniformly spaced stretches only): a point that a crossing scratch or a speck pulled
-    off the curve is replaced by the fit. The chain's first and last ``half`` points are
-    checked against a line through the 8 points just inside them, unless they lie outside
-    ``rows`` (v range where a centroid is not clipped by the image's border)."""
-    w0, hat = _quadratic_operators(half, skip)
-    return _chain_kernels.repair_outliers(u, v, keep, half, skip, w0, hat, limit_px,
-                                          float(rows[0]), float(rows[1]))  # (compiled)
-
-
-def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.ndarray,
-            side: int = 10) -> np.ndarray:
-    """v at every u: measurements where measured, and across each gap a quadratic through
-    up to ``side`` measurements on either side (follows a curve instead of its chord)."""
-    v = np.interp(u, u_meas, v_meas)
-    if not measured.all():
-        bridge_runs(u, v, measured, u_meas, v_meas, side)  # (compiled)
-    return v
 
 
 class _NoGroove(Exception):
@@ -399,19 +361,15 @@ def _chained(image: np.ndarray, p: GrooveParams) -> _Chain:
     u_all = np.arange(0, w, step, dtype=np.float64)
     c = _candidates(image, u_all.astype(np.int64), p)
     full = float(np.iinfo(image.dtype).max)
-    ok = (c.depth <= p.max_depth_ratio) & (c.base >= p.min_base_fraction * full)
-    ok &= np.isfinite(c.centre)
-    n_dark = int(np.count_nonzero(ok.any(axis=1)))
+    # (compiled: usable candidates, dark enough on lit metal and not too wide; rows and
+    # depths filled where there is no candidate)
+    n_dark, track_ok, v, depth = _chain_kernels.track_candidates(
+        c.prof, p.max_depth_ratio, p.min_base_fraction * full, p.max_width_factor)
     if n_dark < max(3, p.min_chain_fraction * u_all.size):
         raise _NoGroove(f"no dark groove: only {n_dark} of {u_all.size} columns have a "
                         "dark enough candidate")
-    darkest = np.where(ok, c.depth, np.inf).argmin(axis=1)
-    has = ok.any(axis=1)
-    ref_w = _median(c.fwhm[has, darkest[has]])
-    track_ok = ok & (c.fwhm <= p.max_width_factor * ref_w + 2.0)
-    v = np.where(np.isfinite(c.centre), c.centre, 0.0)
     tid = _chain_kernels.link_tracks(u_all, v, track_ok, p.link_tolerance_px, 1.0, p.max_slope, 2)
-    tracks = _tracks(tid, np.where(np.isfinite(c.depth), c.depth, 1.0))
+    tracks = _tracks(tid, depth)
     js, qs = _chain(tracks, u_all, v, c.depth, p)
     if js.size < p.min_chain_fraction * u_all.size:
         raise _NoGroove(f"no continuous groove: the longest chain covers {js.size} of "
@@ -424,52 +382,40 @@ def _chained(image: np.ndarray, p: GrooveParams) -> _Chain:
 def _measured(chain: _Chain, p: GrooveParams) -> NDArray[np.bool_]:
     """Which chain points are measurements: confident, and clearly good beside a flagged
     one (a blob's blurred edge)."""
-    conf = chain.conf
-    measured = conf >= p.min_confidence
-    beside = np.zeros_like(measured)
-    beside[1:] |= ~measured[:-1]
-    beside[:-1] |= ~measured[1:]
-    measured &= ~beside | (conf >= 0.8)
+    measured = _curve_kernels.measured_points(chain.conf, p.min_confidence)  # (compiled)
     if np.count_nonzero(measured) < 3:
         raise _NoGroove("no groove column passed the profile checks")
     return measured
 
 
+#: the outlier check: neighbours 2..6 samples away on each side (up to three bad points
+#: in a row do not hide each other), a point off their quadratic by more than 0.7 px
+_REPAIR_HALF, _REPAIR_SKIP, _REPAIR_LIMIT_PX = 6, 1, 0.7
+#: measurements on either side of an unmeasured run that its quadratic bridge goes through
+_BRIDGE_SIDE = 10
+
+
 def _curve(height: int, chain: _Chain, measured: NDArray[np.bool_], p: GrooveParams
            ) -> _Curve:
-    """The curve through the measured points: a measured point off the curve through its
-    neighbours (bridged stretches filled in first) is no measurement either; it runs from
-    the first to the last measured point (never extrapolated); widths across the groove
-    (the darkness integral shortened by the local slope; none where a saturated base
-    clips the profile)."""
-    u_all, c, js, qs = chain.u_all, chain.c, chain.js, chain.qs
-    c_u = u_all[js]
-    span = np.arange(js[0], js[-1] + 1)
-    u_span = u_all[span]
-    meas_full = np.zeros(u_all.size, bool)
-    meas_full[js[measured]] = True
-    v_span = _bridge(u_span, c_u[measured], chain.c_v[measured], meas_full[span])
-    keep = ~meas_full[span]
-    keep[np.searchsorted(span, js[chain.kink])] = True
-    v_span, repaired = _repair_outliers(u_span, v_span, keep, rows=(
-        p.window + 1.0, height - 2.0 - p.window))
-    meas_full[span[repaired]] = False
-    inside = np.flatnonzero(meas_full[span])
-    trim = slice(int(inside[0]), int(inside[-1]) + 1)
-    span, u_span, v_span = span[trim], u_span[trim], v_span[trim]
-    m = meas_full[span]
-    v_span = _bridge(u_span, u_span[m], v_span[m], m)
-    conf_full = np.zeros(u_all.size)
-    conf_full[js] = chain.conf
-    slope = _chain_kernels.gradient(v_span, u_span) if span.size > 1 else np.zeros(1)
-    width_col = np.full(u_all.size, np.nan)
-    width_col[js] = np.where(c.saturated[js, qs] > 0.2, np.nan, c.integral[js, qs])
-    depth_col = np.full(u_all.size, np.nan)
-    depth_col[js] = c.depth[js, qs]
-    return _Curve(span=span, pix=np.stack([u_span, v_span], axis=1), interp=~m,
-                  width=np.where(m, width_col[span] / np.sqrt(1.0 + slope**2), np.nan),
-                  depth=np.where(m, depth_col[span], np.nan),
-                  conf=np.where(m, conf_full[span], 0.0))
+    """The curve through the measured points, then through what is left of them. Each
+    unmeasured run is bridged by a quadratic through up to 10 measurements on either side
+    (it follows a curve instead of its chord). A measured point off the curve through its
+    neighbours is no measurement either: on uniformly spaced stretches each point is
+    checked against the quadratic through its neighbours 2..6 samples away on each side
+    (a crossing scratch or a speck pulled it off), the chain's first and last 6 points
+    against a line through the 8 measured points just inside them, unless their rows are
+    where a centroid is clipped by the image's border. The curve runs from the first to
+    the last measured point (never extrapolated); widths across the groove are the
+    darkness integral shortened by the local slope (none where a saturated base clips the
+    profile). (Compiled: :func:`core.vision._curve_kernels.curve`.)"""
+    w0, hat = _quadratic_operators(_REPAIR_HALF, _REPAIR_SKIP)
+    ok, span, pix, interp, width, depth, conf = _curve_kernels.curve(
+        chain.u_all, chain.js, chain.qs, chain.c_v, measured, chain.kink, chain.c.prof,
+        chain.conf, _REPAIR_HALF, _REPAIR_SKIP, w0, hat, _REPAIR_LIMIT_PX, p.window + 1.0,
+        height - 2.0 - p.window, _BRIDGE_SIDE)
+    if not ok:
+        raise _NoGroove("no groove column passed the profile checks")
+    return _Curve(span=span, pix=pix, interp=interp, width=width, depth=depth, conf=conf)
 
 
 def _add_end(image: np.ndarray, chain: _Chain, curve: _Curve, side: int, p: GrooveParams
