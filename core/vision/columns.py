@@ -22,24 +22,39 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
     apart, among every ``row_step``-th row (−1 for an unused slot), of those on lit
     metal: the brighter of the pixels ``probe`` rows above and below reaches
     ``min_lit`` (a dark fixture beyond a plate's edge has no dark spots). n×k int64,
-    and n×k float64 of each spot's value over that brighter pixel (its rough depth)."""
+    and n×k float64 of each spot's value over that brighter pixel (its rough depth).
+
+    Per row, the samples darker than the brightest spot their column keeps are listed
+    first, then their probe pixels read in one loop (independent loads, in flight
+    together: they are on rows the scan does not read), then each is kept or not."""
     n = cols.size
     h = image.shape[0]
     rows = np.full((n, k), -1, np.int64)
     vals = np.full((n, k), np.iinfo(np.int64).max, np.int64)
     ratio = np.full((n, k), np.inf)
     worst = np.full(n, np.iinfo(np.int64).max, np.int64)
+    pass_j = np.empty(n, np.int64)
+    pass_x = np.empty(n, np.int64)
+    pass_lit = np.empty(n)
     for r in range(0, image.shape[0], row_step):
         line = image[r]
+        m = 0
         for j in range(n):
             x = np.int64(line[cols[j]])
-            if x >= worst[j]:
-                continue
+            if x < worst[j]:
+                pass_j[m] = j
+                pass_x[m] = x
+                m += 1
+        for a in range(m):
+            c = cols[pass_j[a]]
             lit = 0.0
             if r >= probe:
-                lit = max(lit, float(image[r - probe, cols[j]]))
+                lit = max(lit, float(image[r - probe, c]))
             if r + probe < h:
-                lit = max(lit, float(image[r + probe, cols[j]]))
+                lit = max(lit, float(image[r + probe, c]))
+            pass_lit[a] = lit
+        for a in range(m):
+            j, x, lit = pass_j[a], pass_x[a], pass_lit[a]
             if lit < min_lit:
                 continue
             near = -1
