@@ -479,11 +479,22 @@ def tracklets(tid: np.ndarray, depth: np.ndarray
 
 @_jit
 def strongest_chain(seeds: np.ndarray, start: np.ndarray, size: np.ndarray,
-                    depth: np.ndarray, J: np.ndarray, U: np.ndarray, V: np.ndarray,
-                    dark: np.ndarray, link_tol: float, step: float) -> np.ndarray:
-    """Of the chains grown from the tracklets ``seeds`` (:func:`grow_chain`), the
-    strongest — Σ darkness (``dark`` per flat point) less 8 per unit of the joins'
-    misfit: its flat point indices in order along u."""
+                    depth: np.ndarray, J: np.ndarray, Q: np.ndarray, u: np.ndarray,
+                    v: np.ndarray, cand_depth: np.ndarray, link_tol: float, step: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Of the chains grown from the tracklets ``seeds`` (:func:`grow_chain`; the flat
+    points' columns ``J`` and slots ``Q`` into the candidates' rows ``v`` and depths
+    ``cand_depth``, n×k, at columns ``u``), the strongest — Σ darkness (1 − depth) less 8
+    per unit of the joins' misfit: the column indices and slots of its points in order
+    along u."""
+    m = J.size
+    U = np.empty(m)
+    V = np.empty(m)
+    dark = np.empty(m)
+    for i in range(m):
+        U[i] = u[J[i]]
+        V[i] = v[J[i], Q[i]]
+        dark[i] = 1.0 - cand_depth[J[i], Q[i]]
     best = np.zeros(0, np.int64)
     best_s = -np.inf
     for a in seeds:
@@ -502,7 +513,11 @@ def strongest_chain(seeds: np.ndarray, start: np.ndarray, size: np.ndarray,
         s -= 8.0 * misfit
         if s > best_s:
             best, best_s = flat, s
-    return best
+    js = np.empty(best.size, np.int64)
+    qs = np.empty(best.size, np.int64)
+    for i in range(best.size):
+        js[i], qs[i] = J[best[i]], Q[best[i]]
+    return js, qs
 
 
 @_jit

@@ -213,15 +213,11 @@ def _chain(tracks: _Tracks, u: np.ndarray, v: np.ndarray, depth: np.ndarray,
     meet)."""
     if tracks.start.size == 0:
         return np.zeros(0, np.intp), np.zeros(0, np.intp)
-    U = u[tracks.j]
-    V = v[tracks.j, tracks.q]
-    dark = 1.0 - depth[tracks.j, tracks.q]
     step = float(u[1] - u[0]) if u.size > 1 else 1.0
     seeds = np.argsort(-tracks.strength)[: p.seeds]
-    best = _chain_kernels.strongest_chain(seeds.astype(np.int64), tracks.start, tracks.size,
-                                          tracks.depth, tracks.j, U, V, dark,
+    return _chain_kernels.strongest_chain(seeds.astype(np.int64), tracks.start, tracks.size,
+                                          tracks.depth, tracks.j, tracks.q, u, v, depth,
                                           p.link_tolerance_px, step)
-    return tracks.j[best].astype(np.intp), tracks.q[best].astype(np.intp)
 
 
 def _confidence(c: _Candidates, js: np.ndarray, qs: np.ndarray, p: GrooveParams
@@ -431,6 +427,10 @@ def _add_end(image: np.ndarray, chain: _Chain, curve: _Curve, side: int, p: Groo
     n_span = span.size
     # (the points of the curve before the other end's points were added)
     first = 0 if side == 0 else curve.pix.shape[0] - n_span
+    if (direction < 0 and span[0] == 0) or (direction > 0 and span[-1] == chain.u_all.size - 1):
+        return False  # the chain runs to the image's border
+    if (direction < 0 and span[0] != js[0]) or (direction > 0 and span[-1] != js[-1]):
+        return False  # the chain goes on beyond, unmeasured (bridged): not the seam's end
     u_span = curve.pix[first:first + n_span, 0]
     v_span = curve.pix[first:first + n_span, 1]
     idx = np.flatnonzero(~curve.interp[first:first + n_span])
@@ -440,10 +440,6 @@ def _add_end(image: np.ndarray, chain: _Chain, curve: _Curve, side: int, p: Groo
     end_i = int(sel[0] if direction < 0 else sel[-1])
     if end_i != (0 if direction < 0 else n_span - 1):
         return False  # the chain's end is bridged: no measured end
-    if (direction < 0 and span[0] == 0) or (direction > 0 and span[-1] == chain.u_all.size - 1):
-        return False  # the chain runs to the image's border
-    if (direction < 0 and span[0] != js[0]) or (direction > 0 and span[-1] != js[-1]):
-        return False  # the chain goes on beyond, unmeasured (bridged): not the seam's end
     darkness = 1.0 - _median(c.depth[js, qs])
     sl, v_first = _endline_fit(u_span[sel], v_span[sel], left=True)
     v_at = v_first + sl * (u_span[end_i] - u_span[sel[0]])
