@@ -66,3 +66,55 @@ def test_median_of_twelve_by_its_network():
     for _ in range(200):
         a = rng.integers(0, 6, 12).astype(np.float64)
         assert _median12(a.copy()) == np.median(a)
+
+
+def _dark_reference(image, cols, row_step, k, sep, probe, min_lit):
+    """dark_candidates as its docstring states it, one column at a time in plain Python:
+    down the sampled rows, a lit sample darker than the brightest kept spot replaces the
+    kept spot within ``sep`` rows above it if darker than that one, else the brightest."""
+    h = image.shape[0]
+    rows = np.full((cols.size, k), -1)
+    for j, c in enumerate(cols):
+        kept = [[None, None] for _ in range(k)]  # [value, row]
+        for r in range(0, h, row_step):
+            x = int(image[r, c])
+            if all(v is not None for v, _ in kept) and x >= max(v for v, _ in kept):
+                continue
+            lit = 0.0
+            if r >= probe:
+                lit = max(lit, float(image[r - probe, c]))
+            if r + probe < h:
+                lit = max(lit, float(image[r + probe, c]))
+            if lit < min_lit:
+                continue
+            near = next((q for q, (v, rr) in enumerate(kept)
+                         if rr is not None and r - rr <= sep), None)
+            if near is not None:
+                if x < kept[near][0]:
+                    kept[near] = [x, r]
+                continue
+            free = [q for q, (v, _) in enumerate(kept) if v is None]
+            q = free[0] if free else max(range(k), key=lambda q: (kept[q][0], -q))
+            kept[q] = [x, r]
+        rows[j] = [rr if rr is not None else -1 for _, rr in kept]
+    return rows
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+def test_dark_candidates_keep_separated_lit_spots(dtype):
+    """Two candidates per column, spots closer than ``sep`` merged, samples beside an
+    unlit fixture excluded: against the plain reference."""
+    rng = np.random.default_rng(7)
+    top = 60000 if dtype == np.uint16 else 250
+    image = rng.integers(top // 2, top, (200, 130)).astype(dtype)
+    image[:, 90:] //= 20  # a dark fixture beyond the plate's edge
+    image[rng.integers(0, 200, 300), rng.integers(0, 130, 300)] //= 4  # dark specks
+    cols = np.arange(0, 130, 3)
+    for k, sep in ((2, 6), (3, 2), (1, 0)):
+        rows, ratio = dark_candidates(image, cols, 2, k, sep, 9, 0.3 * top)
+        expected = _dark_reference(image, cols, 2, k, sep, 9, 0.3 * top)
+        plate = cols < 90
+        assert np.all(expected[plate] >= 0) and np.all(expected[~plate] < 0)
+        np.testing.assert_array_equal(np.sort(rows, axis=1), np.sort(expected, axis=1))
+        used = rows >= 0
+        assert np.all(np.isfinite(ratio[used])) and np.all(np.isinf(ratio[~used]))
