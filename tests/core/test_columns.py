@@ -109,7 +109,13 @@ def test_dark_candidates_keep_separated_lit_spots(dtype):
     image = rng.integers(top // 2, top, (200, 130)).astype(dtype)
     image[:, 90:] //= 20  # a dark fixture beyond the plate's edge
     image[rng.integers(0, 200, 300), rng.integers(0, 130, 300)] //= 4  # dark specks
+    # two dark streaks 6 rows apart (one spot at sep = 6), and 8 rows apart (two)
+    image[40, :90], image[46, :60], image[48, 60:90] = top // 50, top // 60, top // 60
     cols = np.arange(0, 130, 3)
+    rows, _ = dark_candidates(image, cols, 2, 2, 6, 9, 0.3 * top)
+    merged = rows[cols < 60]
+    assert np.all((merged == 46).any(axis=1)) and not np.any(merged == 40)
+    assert np.all(np.sort(rows[(cols >= 60) & (cols < 90)], axis=1) == [40, 48])
     for k, sep in ((2, 6), (3, 2), (1, 0)):
         rows, ratio = dark_candidates(image, cols, 2, k, sep, 9, 0.3 * top)
         expected = _dark_reference(image, cols, 2, k, sep, 9, 0.3 * top)
