@@ -107,10 +107,11 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
 
     Darkness is 1 − value / base(r), the base interpolated linearly between the two
     bands (so a brightness gradient across the gap — a glare edge — does not tilt it).
-    NaN where the slot is unused, or where the spot is clearly not dark enough: its
-    rough depth ``ratio`` (from :func:`dark_candidates`) above ``max_depth`` + 0.25, or
-    its refined value over the brighter of the two pixels ``base_gap + base_rows // 2``
-    rows away above ``max_depth`` + 0.15 (most texture candidates: no profile needed).
+    NaN where the slot is unused, or where the spot is not dark enough: its rough depth
+    ``ratio`` (from :func:`dark_candidates`) above ``max_depth`` + 0.25, its refined
+    value over the brighter of the two pixels ``base_gap + base_rows // 2`` rows away
+    above ``max_depth`` + 0.15, or its depth against the bands above ``max_depth`` (most
+    texture candidates: no profile needed).
     """
     n, k = rows.shape
     out = np.full((n, k, 8), np.nan)
@@ -135,7 +136,12 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
             bl = _median(lo[:nl]) if nl else bu
             bu = max(bu, 1.0)
             bl = max(bl, 1.0)
-            peak = _darkness(image, c, rmin, bu, bl, -(base_gap + 0.5 * (base_rows + 1)), d)
+            cu = -(base_gap + 0.5 * (base_rows + 1))
+            # the depth as _darkness gives it: a spot not dark enough is no candidate
+            # (nothing downstream reads its figures; most texture spots end here)
+            if 1.0 - (1.0 - vmin / (bu + (bl - bu) * (0 - cu) / (-cu - cu))) > max_depth:
+                continue
+            peak = _darkness(image, c, rmin, bu, bl, cu, d)
             xl, xr = _half_crossings(d, w, 0.5 * peak)
             mid = 0.5 * (xl + xr)
             hw = max(0.5 * (xr - xl) + 1.0, 2.0)
