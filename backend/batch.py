@@ -129,8 +129,9 @@ def run_batch(archive: Path, out: Path, *, overrides: dict[str, str] | None = No
             # a worker is one core (one thread, OpenCV's one too): it decodes its frames
             # itself — a decode pool per worker would put two workers' threads on each core
             futures = [client.submit(reteach_into, str(out), str(archive), rel, overrides,
-                                     WORKER_DECODE_THREADS, key=f"reteach-{settings_key(overrides, archive / rel)}"
-                                         f"-{i}", pure=False)
+                                     WORKER_DECODE_THREADS, pure=False,
+                                     key=f"reteach-{settings_key(overrides, archive / rel)}"
+                                         f"-{i}")
                        for i, rel in enumerate(todo)]
             for future in as_completed(futures):
                 try:

@@ -24,7 +24,6 @@ from core.teach.session import SessionState, TeachingSession, result_document
 from core.teach.truth import TruePart
 from core.vision.warm import warm_kernels
 
-
 #: how long after a simulated session's start the next one's sensor process is spawned (s):
 #: its imports and twin take about 3 s of one core, after the session's own sensor starts
 SPARE_DELAY_S = 1.0

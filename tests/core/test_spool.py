@@ -7,7 +7,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from core.formats.pathfile import Detection
+from core.formats.pathfile import Detection, RawPoints
 from core.teach.spool import DetectionLog
 
 
@@ -69,9 +69,7 @@ def test_memory_does_not_grow_with_the_records():
     assert len(log) == 5100
 
 
-def _chunk(k: int, rng: np.random.Generator) -> "RawPoints":
-    from core.formats.pathfile import RawPoints
-
+def _chunk(k: int, rng: np.random.Generator) -> RawPoints:
     n = 0 if k % 11 == 5 else int(rng.integers(1, 30))
     step = np.where(rng.random(n) < 0.3, np.nan, rng.normal(0, 0.2, n))
     return RawPoints(rng.normal(0, 100, (n, 3)), rng.normal(0, 1, (n, 3)),
