@@ -365,7 +365,7 @@ def _line_fit(u: np.ndarray, v: np.ndarray, idx: np.ndarray) -> tuple[float, flo
 def repair_outliers(u: np.ndarray, v: np.ndarray, keep: np.ndarray, half: int, skip: int,
                     w0: np.ndarray, hat: np.ndarray, limit: float, row_lo: float,
                     row_hi: float) -> tuple[np.ndarray, np.ndarray]:
-    """The outlier repair of ``core.vision.groove._repair_outliers`` (which documents
+    """The outlier repair of ``core.vision.groove._curve`` (which documents
     it): each point of a uniformly spaced stretch against the quadratic through its
     neighbours at offsets ±(skip+1..half) (``w0``: the weights of its value at offset 0,
     ``hat``: of its values at the neighbours, both from the same least squares), then

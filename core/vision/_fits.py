@@ -75,7 +75,7 @@ def bridge_runs(u: NDArray, v: NDArray, measured: NDArray, u_meas: NDArray,
                 v_meas: NDArray, side: int) -> None:
     """In place: across each run of unmeasured points of ``v`` (at ``u``), a quadratic
     through up to ``side`` measurements (``u_meas``, ``v_meas``, increasing u) on either
-    side, when there are at least 3 on each (see :func:`core.vision.groove._bridge`)."""
+    side, when there are at least 3 on each (see :func:`core.vision.groove._curve`)."""
     n = u.size
     m = u_meas.size
     i = 0
