@@ -45,6 +45,8 @@ def link_tracks(u: np.ndarray, v: np.ndarray, ok: np.ndarray, tol: float, tol_sl
     n_open = 0
     n_tracks = 0
     cost = np.zeros((cap, k))
+    taken_q = np.zeros(k, np.bool_)  # (per column, reset: no allocation in the loop)
+    taken_a = np.zeros(cap, np.bool_)
     for j in range(n):
         # close stale tracks
         m = 0
@@ -65,8 +67,8 @@ def link_tracks(u: np.ndarray, v: np.ndarray, ok: np.ndarray, tol: float, tol_sl
                     continue
                 e = abs(v[j, q] - pred)
                 cost[a, q] = e if e <= allow else np.inf
-        taken_q = np.zeros(k, np.bool_)
-        taken_a = np.zeros(n_open, np.bool_)
+        taken_q[:] = False
+        taken_a[:n_open] = False
         while True:
             best = np.inf
             ba = -1

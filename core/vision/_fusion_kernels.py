@@ -188,12 +188,16 @@ def normal_field(C: NDArray, N: NDArray, X: NDArray, weight: NDArray, radius: fl
     m = C.shape[0]
     out = N.copy()
     r2 = radius * radius
+    d = np.zeros(3)  # (reset per point: no allocation in the loop)
+    nb = np.zeros(3)
+    dd = np.zeros((3, 3))
+    dn = np.zeros((3, 3))
     for j in range(m):
         k0 = 0.0
-        d = np.zeros(3)
-        nb = np.zeros(3)
-        dd = np.zeros((3, 3))
-        dn = np.zeros((3, 3))
+        d[:] = 0.0
+        nb[:] = 0.0
+        dd[:] = 0.0
+        dn[:] = 0.0
         count = 0
         for i in range(m):
             e0, e1, e2 = C[i, 0] - X[j, 0], C[i, 1] - X[j, 1], C[i, 2] - X[j, 2]
