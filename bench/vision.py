@@ -1,7 +1,7 @@
 """Speed of the vision core on simulated 1600×1200 frames, one core.
 
-Medians over N frames of: groove detection on a fresh frame (one call per frame, the
-frame not in the cache, as in teaching), groove detection (improved and paper mode), stripes +
+Medians over N frames of: groove detection on a fresh frame (every call on a frame not
+in the cache, as in teaching), groove detection (improved and paper mode), stripes +
 triangulation, fusion; and, measured in the same run as the baseline, one read pass
 over the image (``image.min(axis=0)``), with each stage's ratio to it. Every stage makes
 ``--rounds`` passes over all its frames and a frame counts its fastest pass (this VM's
@@ -73,7 +73,11 @@ def measure(workpiece: str, frames_wanted: int, rounds: int) -> dict[str, float]
         detect_groove(f.image)
         return time.perf_counter() - t
 
-    groove_fresh = 1e3 * float(np.median([fresh(f) for f in led]))
+    best = np.full(len(led), np.inf)  # (each call fresh; a frame counts its fastest)
+    for _ in range(rounds):
+        for k, f in enumerate(led):
+            best[k] = min(best[k], fresh(f))
+    groove_fresh = 1e3 * float(np.median(best))
     groove = _median_ms(lambda f: detect_groove(f.image), led, rounds)
     paper = _median_ms(lambda f: detect_groove(f.image, GrooveParams.paper()), led, rounds)
     stripes = _median_ms(lambda f: triangulate(extract_stripes(f.image, cal), cal), laser,
