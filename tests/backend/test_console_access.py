@@ -6,6 +6,7 @@ server reachable from other machines needs a token."""
 from __future__ import annotations
 
 import asyncio
+import time
 
 import pytest
 import websockets
@@ -158,7 +159,10 @@ def _attack(console, port: int, path: str = "/") -> bool:
                 return False
             panel = console.panels[(set(console.panels) - before).pop()]
             await ws.send(click(panel.paths.delete._impl.uuid))
-            await settle(ws, 1.0)
+            for _ in range(30):  # the confirmation, if the click is taken (a busy server)
+                await settle(ws, 0.1)
+                if panel.modal_buttons.get("Delete") is not None:
+                    break
             confirm = panel.modal_buttons.get("Delete")
             if confirm is not None:
                 await ws.send(click(confirm._impl.uuid))
@@ -186,6 +190,10 @@ def test_a_raw_websocket_client_cannot_delete_without_the_token(tmp_path, token)
         assert api.get(f"/api/paths/{pid}").status_code == 200
         assert _attack(console, srv.port, "/console/")  # through the relay: a panel
         if token is None:  # the unprotected default: the loopback acts (documented)
+            deadline = time.monotonic() + 10.0  # (the deletion commits on its own thread)
+            while api.get(f"/api/paths/{pid}").status_code != 404 and \
+                    time.monotonic() < deadline:
+                time.sleep(0.1)
             assert api.get(f"/api/paths/{pid}").status_code == 404
         else:  # not logged in: refused (already the first click), the path stays
             assert api.get(f"/api/paths/{pid}").status_code == 200
