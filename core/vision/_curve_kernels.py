@@ -40,10 +40,7 @@ def _bridge(u: np.ndarray, u_meas: np.ndarray, v_meas: np.ndarray, measured: np.
     across each run of unmeasured points (``measured`` False) a quadratic through up to
     ``side`` measurements on either side (it follows a curve instead of its chord)."""
     v = np.interp(u, u_meas, v_meas)
-    for i in range(measured.size):
-        if not measured[i]:
-            bridge_runs(u, v, measured, u_meas, v_meas, side)
-            break
+    bridge_runs(u, v, measured, u_meas, v_meas, side)  # (only the unmeasured runs change)
     return v
 
 

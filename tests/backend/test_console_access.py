@@ -121,8 +121,6 @@ def _attack(console, port: int, path: str = "/") -> bool:
     """A raw websocket client presses the buttons of its own panel the way the browser
     does (the attack of the issue: GuiUpdateMessages for Delete, then for the modal's
     Delete), at ``port`` (the relay's, or viser's own); whether it got a panel."""
-    import time
-
     import msgspec
     from viser import _messages
 
