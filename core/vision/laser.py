@@ -19,13 +19,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from core.formats.calibfile import Calibration
-from core.vision._fits import Quadratic, local_median, refit_quadratic
-from core.vision._stripe_kernels import second_piece
+from core.vision._fits import Quadratic
+from core.vision._stripe_kernels import (
+    clear_of,
+    fit_stripe,
+    gather_uv,
+    on_planes,
+    plane_stripe,
+    weak_peaks,
+)
 from core.vision.columns import stripe_peaks
 
 
@@ -96,79 +102,27 @@ def _fit_stripe(u: np.ndarray, v: np.ndarray, slope: float, p: StripeParams,
 
     A Hough search over lines within ±``angle_range_deg`` of the expected direction (the
     real direction depends on the surface) finds the stripe; a quadratic fitted with
-    shrinking tolerance then follows its bend on curved parts.
+    shrinking tolerance then follows its bend on curved parts (compiled; the Hough
+    search only seeds the fit: every other peak and 2° steps are plenty).
     """
-    none = np.zeros(0, np.intp), None
-    free = np.flatnonzero(~taken)
-    if free.size < 6:
-        return none
-    # the Hough search only seeds the fit: every other peak and 2° steps are plenty
-    pts = np.stack([u[free[::2]], v[free[::2]]], axis=1).astype(np.float32).reshape(-1, 1, 2)
+    lo, hi = _theta_range(slope, p)
+    inl, u0, a, b, c, ok = fit_stripe(u, v, taken, lo, hi, image_diag, p.hough_rho_px,
+                                      3 * p.hough_rho_px, _tolerances(p))
+    return (inl, Quadratic(u0, a, b, c)) if ok else (inl, None)
+
+
+def _theta_range(slope: float, p: StripeParams) -> tuple[float, float]:
+    """The Hough search's normal angles (rad): ±``angle_range_deg`` around the normal of
+    a line of image slope ``slope``, within [0, π]."""
     theta0 = (np.arctan(slope) + np.pi / 2) % np.pi
     span = np.radians(p.angle_range_deg)
-    lo, hi = max(theta0 - span, 0.0), min(theta0 + span, np.pi)
-    lines = cv2.HoughLinesPointSet(pts, 1, 1, -image_diag, image_diag, p.hough_rho_px,
-                                   lo, hi, np.radians(2.0))
-    if lines is None or lines.size == 0:
-        return none
-    _votes, rho, theta = lines.reshape(-1, 3)[0]
-    uf, vf = u[free], v[free]
-    inl = np.abs(uf * np.cos(theta) + vf * np.sin(theta) - rho) <= 3 * p.hough_rho_px
-    tol0 = p.fit_tolerance_px
-    inl, u0, a, b, c, ok = refit_quadratic(uf, vf, inl, np.array([6 * tol0, 2 * tol0, tol0]),
-                                           6)
-    return (free[inl], Quadratic(u0, a, b, c)) if ok else none
+    return max(theta0 - span, 0.0), min(theta0 + span, np.pi)
 
 
-def _bright_enough(peak: np.ndarray, p: StripeParams) -> np.ndarray:
-    """Mask of a stripe's points (in order along it) whose peak reaches
-    ``min_local_peak`` of the median of their neighbours along the stripe: where the
-    stripe runs over a dark scratch it dims, and where the scratch covers part of its
-    profile the centre is biased by pixels."""
-    if peak.size < 5:
-        return np.ones(peak.size, bool)
-    return peak >= p.min_local_peak * local_median(peak, 4)
-
-
-def _longest_run(u: np.ndarray, v: np.ndarray, inl: np.ndarray, quad: Quadratic,
-                 p: StripeParams, taken: np.ndarray, max_gap_px: float = 64.0
-                 ) -> tuple[np.ndarray, Quadratic]:
-    """A fit that straddles the two pieces of a stripe broken by a high-low step keeps
-    the outer ends of both with a hole between: keep the longest run of inliers (no hole
-    over ``max_gap_px`` along u), refit it and take the free peaks on its curve."""
-    order = inl[np.argsort(u[inl])]
-    holes = np.flatnonzero(np.diff(u[order]) > max_gap_px)
-    if holes.size == 0:
-        return inl, quad
-    runs = np.split(order, holes + 1)
-    run = max(runs, key=lambda r: float(np.ptp(u[r])) if r.size else -1.0)
-    if run.size < 6:
-        return inl, quad
-    quad = Quadratic.fit(u[run], v[run])
-    free = np.flatnonzero(~taken)
-    near = free[np.abs(quad(u[free]) - v[free]) <= p.piece_tolerance_px]
-    near = near[np.argsort(u[near])]
-    # only the peaks that continue the run without a hole
-    pos = np.searchsorted(u[near], [u[run[0]], u[run[-1]]])
-    lo, hi = int(pos[0]), int(pos[1])
-    gaps = np.diff(u[near]) > max_gap_px
-    while lo > 0 and not gaps[lo - 1]:
-        lo -= 1
-    while hi < near.size - 1 and not gaps[hi]:
-        hi += 1
-    keep = near[lo:hi + 1] if near.size else run
-    return (keep, Quadratic.fit(u[keep], v[keep])) if keep.size >= 6 else (run, quad)
-
-
-def _second_piece(u: np.ndarray, v: np.ndarray, first: np.ndarray, quad: Quadratic,
-                  p: StripeParams, taken: np.ndarray) -> np.ndarray:
-    """Indices of the free peaks that continue a stripe beyond a high-low step: a straight
-    piece parallel to the first piece's end (±3°), offset across it by 2 px to
-    ``max_jump_px``, that starts where the first piece ends (overlapping it by at most
-    ``max_jump_px`` along the stripe) and holds at least 8 peaks. Empty when none."""
-    return second_piece(u, v, np.asarray(first, np.int64), taken, quad.u0, quad.a, quad.b,
-                        quad.c, p.max_jump_px, p.piece_tolerance_px,
-                        float(np.tan(np.radians(3.0))))  # (compiled)
+def _tolerances(p: StripeParams) -> np.ndarray:
+    """The shrinking inlier distances (px) of a stripe's quadratic refit."""
+    tol = p.fit_tolerance_px
+    return np.array([6 * tol, 2 * tol, tol])
 
 
 def _check_image(image: np.ndarray) -> None:
@@ -190,14 +144,11 @@ def _strong_peaks(image: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]:
     c, v, peak, width = stripe_peaks(image, step, max(int(p.search_row_step), 1),
                                      p.separation_px, p.window)
     peak = peak * scale
-    k90 = int(0.9 * (peak.size - 1))
-    level = float(np.partition(peak, k90)[k90]) if peak.size else 0.0  # 90th percentile
-    strong = peak >= max(p.min_peak, p.min_relative_peak * level)
-    # a profile cut on one side (the stripe running over a dark scratch's edge) is
-    # narrower than the stripe, and its centre biased: not a stripe point
-    if np.count_nonzero(strong) >= 10:
-        strong &= width >= p.min_width_fraction * float(np.median(width[strong]))
-    return u_cols[c], v, peak, ~strong
+    # faint peaks (against the frame's stripe level), and profiles cut on one side (the
+    # stripe running over a dark scratch's edge: narrower than the stripe, its centre
+    # biased) are not stripe points (compiled)
+    weak = weak_peaks(peak, width, p.min_peak, p.min_relative_peak, p.min_width_fraction)
+    return u_cols[c], v, peak, weak
 
 
 def extract_stripes(image: np.ndarray, calibration: Calibration,
@@ -211,27 +162,28 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
                          f"{calibration.image_size[0]}×{calibration.image_size[1]}")
     u, v, peak, taken = _strong_peaks(image, p)
     slopes = expected_slopes(calibration)
-    stripes: list[Stripe] = []
+    orders: dict[int, np.ndarray] = {}
     curves: dict[int, Quadratic] = {}
     reasons: dict[int, str] = {}
     # a fixed order (steepest expected stripe first); the planes share no peaks, as the
     # taken ones are removed and the crossing is dropped below
+    diag, tolerances = float(np.hypot(w, h)), _tolerances(p)
+    tilt = float(np.tan(np.radians(3.0)))  # a second piece's largest tilt (slope)
     for i in np.argsort(-np.abs(slopes)):
-        inl, quad = _fit_stripe(u, v, float(slopes[i]), p, taken, float(np.hypot(w, h)))
-        if quad is None:
-            reasons[int(i)] = "no stripe of this plane's direction in the image"
+        # the Hough seed, the fit, the longest run, a second piece beyond a high-low
+        # step, then the points dimmer than their neighbours dropped (compiled)
+        lo, hi = _theta_range(float(slopes[i]), p)
+        order, u0, a, b, c, ok = plane_stripe(
+            u, v, peak, taken, lo, hi, diag, p.hough_rho_px, 3 * p.hough_rho_px,
+            tolerances, p.piece_tolerance_px, 64.0, p.max_jump_px, tilt, p.min_local_peak)
+        orders[int(i)] = order
+        if ok:
+            curves[int(i)] = Quadratic(u0, a, b, c)
         else:
-            inl, quad = _longest_run(u, v, inl, quad, p, taken)
-            curves[int(i)] = quad
-            taken[inl] = True
-            inl = np.concatenate([inl, _second_piece(u, v, inl, quad, p, taken)])
-        taken[inl] = True
-        order = inl[np.argsort(u[inl])]
-        order = order[_bright_enough(peak[order], p)]
-        stripes.append(Stripe(int(i), np.stack([u[order], v[order]], axis=1), peak[order]))
-    stripes.sort(key=lambda s: s.plane)
-    if len(curves) == 2:
-        stripes = _drop_crossing(stripes, curves, 1.5 * p.separation_px)
+            reasons[int(i)] = "no stripe of this plane's direction in the image"
+    if len(curves) >= 2:  # (the stripes' crossing dropped from both)
+        orders = _clear_of_crossing(u, v, orders, curves, 1.5 * p.separation_px)
+    stripes = [Stripe(i, gather_uv(u, v, orders[i]), peak[orders[i]]) for i in sorted(orders)]
     return StripeSet(tuple(stripes), reasons)
 
 
@@ -253,24 +205,25 @@ def extract_lines(image: np.ndarray, n_lines: int = 2, params: StripeParams | No
         taken[inl] = True
         found.append((inl[np.argsort(u[inl])], quad))
     found.sort(key=lambda f: float(np.arctan(f[1].slope(u[f[0]]).mean())))
-    stripes = [Stripe(k, np.stack([u[i], v[i]], axis=1), peak[i])
-               for k, (i, _) in enumerate(found)]
-    if len(stripes) == 2:
-        stripes = _drop_crossing(stripes, {k: q for k, (_, q) in enumerate(found)},
-                                 1.5 * p.separation_px)
-    return stripes
+    orders = {k: i for k, (i, _) in enumerate(found)}
+    if len(found) >= 2:
+        orders = _clear_of_crossing(u, v, orders, {k: q for k, (_, q) in enumerate(found)},
+                                    1.5 * p.separation_px)
+    return [Stripe(k, gather_uv(u, v, i), peak[i]) for k, i in orders.items()]
 
 
-def _drop_crossing(stripes: list[Stripe], curves: dict[int, Quadratic],
-                   clearance_px: float) -> list[Stripe]:
-    """Where the two stripes cross their profiles merge and the centres are biased:
-    drop each stripe's points within ``clearance_px`` of the other stripe's curve."""
-    out = []
-    for s, other in ((stripes[0], stripes[1]), (stripes[1], stripes[0])):
-        curve, u = curves[other.plane], s.uv[:, 0]
-        dist = np.abs(s.uv[:, 1] - curve(u)) / np.sqrt(1 + curve.slope(u) ** 2)
-        keep = dist > clearance_px
-        out.append(Stripe(s.plane, s.uv[keep], s.intensity[keep]))
+def _clear_of_crossing(u: np.ndarray, v: np.ndarray, orders: dict[int, np.ndarray],
+                       curves: dict[int, Quadratic], clearance_px: float
+                       ) -> dict[int, np.ndarray]:
+    """Where two stripes cross their profiles merge and the centres are biased: each
+    stripe's peaks (``orders[plane]``, indices of ``u``, ``v``) without those within
+    ``clearance_px`` of another stripe's curve (``curves``, by plane)."""
+    out = {}
+    for k, idx in orders.items():
+        for other, q in curves.items():
+            if other != k:
+                idx = idx[clear_of(u, v, idx, q.u0, q.a, q.b, q.c, clearance_px)]
+        out[k] = idx
     return out
 
 
@@ -303,13 +256,11 @@ def triangulate(stripes: StripeSet, calibration: Calibration) -> LaserPoints:
     if not parts:
         return LaserPoints.concat([])
     uv = np.concatenate([s.uv for s in parts])
-    plane = np.concatenate([np.full(len(s.uv), s.plane, np.intp) for s in parts])
-    rays = calibration.camera.rays(uv, normalize=False)
-    scale = np.empty(len(uv))
-    start = 0
-    for s in parts:  # (each stripe's points one block of the rays)
-        stop = start + len(s.uv)
-        scale[start:stop] = calibration.laser_planes[s.plane].ray_scale(rays[start:stop])
-        start = stop
-    ok = np.isfinite(scale)
-    return LaserPoints(rays[ok] * scale[ok, None], plane[ok], uv[ok])
+    plane = np.repeat(np.array([s.plane for s in parts], np.intp), [len(s.uv) for s in parts])
+    normals = np.array([p.normal for p in calibration.laser_planes], np.float64)
+    offsets = np.array([p.d for p in calibration.laser_planes], np.float64)
+    # each ray (x, y, 1) through the undistorted centre scaled onto its plane (compiled)
+    points, ok = on_planes(calibration.camera.normalized(uv), plane, normals, offsets)
+    if ok.all():
+        return LaserPoints(points, plane, uv)
+    return LaserPoints(points[ok], plane[ok], uv[ok])
