@@ -622,10 +622,16 @@ def two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: NDA
                step_side_weight: float, step_threshold: float, two_sided_only: bool,
                c: NDArray, n: NDArray, good: NDArray, var: NDArray, rays: NDArray
                ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
-    """Each plate's plane on its own side of the gap and the step between them at each
-    ray (see ``core.vision.fusion._two_plates``, which documents the rule). Returns
-    (points' planes' centroids, normals, good, signed step mm, residual variance, placed
-    by the rule); ``c``, ``n``, ``good``, ``var`` unchanged when the plates are level."""
+    """Each plate's plane fitted on its own side of the gap, and the step between them
+    at each ray (signed along their mean normal). When the frame's median step exceeds
+    the threshold, the plates are misaligned: where both sides have support the
+    mid-plane replaces the joint fit (point between the two planes, normal their mean);
+    where only one side has, that plate's plane moved by half the frame's step toward
+    the other. ``P``/``x``/``signed`` sorted by x. Returns (points' planes' centroids,
+    normals, good, the signed step mm (the plate beside the groove's larger image y less
+    the other, along their mean normal; NaN without support on both sides), residual
+    variance, mask of the pixels placed by this rule); ``c``, ``n``, ``good``, ``var``
+    unchanged when the plates are level."""
     k = gx.size
     half = max(min_points // 2, 6)
     min_var1 = (0.5 * min_spread) ** 2
@@ -711,7 +717,15 @@ def off_ray(c: NDArray, unit: NDArray) -> NDArray:
 @_jit
 def gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals: NDArray,
                step_signed: NDArray) -> NDArray:
-    """Gap width (mm) per point (see ``core.vision.fusion._gap_widths``)."""
+    """Gap width (mm) per point: the rays ``e0``, ``e1`` (K×3, camera frame, z = 1)
+    through the two ends of the groove's width (``width_px`` K; NaN: not measured, no
+    width), each met with the surface of its own plate — the local plane through the
+    fused point X (K×3 mm, normal K×3, in groove order) moved by half the signed step
+    (``step_signed`` K mm, 0: level plates) toward that plate —, and their distance
+    across the seam (within the plates' plane, perpendicular to the seam's direction
+    through the X: a ray off the image centre meets the two plates' heights at points
+    apart along the seam too). The plate beside the groove's larger image y is the one
+    the step is signed toward (:func:`two_plates`)."""
     m = X.shape[0]
     out = np.full(m, np.nan)
     d = np.empty(3)
@@ -773,3 +787,108 @@ def ray_points(c: NDArray, n: NDArray, rays: NDArray, wsum: NDArray, stepped: ND
                 for a in range(3):
                     normals[e, a] = normals[inner, a]
     return X, normals
+
+
+@_jit
+def fuse_rays(points: NDArray, rays: NDArray, ends: NDArray, width_px: NDArray,
+              all_widths: NDArray, fy: float, clearance_px: float, reach: float,
+              gross_outlier: float, min_points: int, two_sided: bool, sigma: float,
+              robust: int, min_outlier: float, min_spread: float, field_min_weight: float,
+              min_weight: float, use_step: bool, step_side_weight: float,
+              step_threshold: float, step_two_sided_only: bool, use_offset: bool,
+              max_offset: float, field_mm: float, refit_with_field: bool,
+              edge_offset: float) -> tuple[int, int, NDArray, NDArray, NDArray, NDArray,
+                                           NDArray, NDArray, NDArray]:
+    """The stages of ``core.vision.fusion.fuse`` after the picked pixels' rays, in one
+    call: the laser points near the groove, the rays they support, a plane fit per ray
+    (one per plate across a step), the rays met with the planes, the gap widths.
+
+    ``points`` N×3 laser points (camera frame, mm); ``rays`` K×3 (z = 1) of the picked
+    groove pixels, ``ends`` 2×K×3 the rays of the ends of their gap widths, ``width_px``
+    K their widths and ``all_widths`` the whole groove's (px, NaN: not measured; their
+    median widens the clearance ``clearance_px``, ≤ 0: none); ``fy`` px. The other
+    arguments are ``FusionParams``' (``use_step``/``use_offset`` False where it has
+    None). Returns (status: 0 a result, 1 too few points near the groove — ``count`` of
+    them —, 2 no ray supported, 3 no fit spans a surface, 4 no point with the weight;
+    count; the picked rays kept (K′ indices), their points K′×3, normals K′×3, weight
+    sums, residual RMS (mm), gap widths (mm), signed steps (mm, NaN: one plate))."""
+    z1 = np.zeros(0)
+    z3 = np.zeros((0, 3))
+    zi = np.zeros(0, np.int64)
+    clearance = -1.0
+    if clearance_px > 0:
+        finite = all_widths[np.isfinite(all_widths)]
+        half = 0.5 * np.median(finite) if finite.size else 0.0
+        clearance = (clearance_px + half) / fy
+    gx = rays[:, 0].copy()
+    P, x, signed, n_near = near_groove(points, gx, rays[:, 1].copy(), clearance, reach,
+                                       gross_outlier, min_points)
+    if n_near < min_points or P.shape[0] < min_points:
+        return 1, min(n_near, P.shape[0]), zi, z3, z3, z1, z1, z1, z1
+    m = P.shape[0]
+    origin = np.zeros(3)
+    for i in range(m):
+        for a in range(3):
+            origin[a] += P[i, a]
+    origin /= m
+    Q = P - origin
+    reach_x = 1.2 * reach / origin[2]
+    index, lo, hi = supported(x, gx, reach_x, min_points, two_sided)
+    s = index.size
+    if s == 0:
+        return 2, 0, zi, z3, z3, z1, z1, z1, z1
+    r = np.empty((s, 3))
+    unit = np.empty((s, 3))
+    for j in range(s):
+        for a in range(3):
+            r[j, a] = rays[index[j], a]
+        norm = np.sqrt(r[j, 0] * r[j, 0] + r[j, 1] * r[j, 1] + r[j, 2] * r[j, 2])
+        for a in range(3):
+            unit[j, a] = r[j, a] / norm
+    c, n, var, var1, wsum, count = plane_fits(P, Q, lo, hi, unit, reach, sigma, robust,
+                                              min_outlier)
+    good = np.empty(s, np.bool_)
+    any_count = False
+    fit_weight = min(field_min_weight, min_weight)
+    for j in range(s):
+        for a in range(3):
+            c[j, a] += origin[a]
+        denom = n[j, 0] * r[j, 0] + n[j, 1] * r[j, 1] + n[j, 2] * r[j, 2]
+        good[j] = (count[j] >= min_points and var1[j] >= min_spread * min_spread
+                   and wsum[j] >= fit_weight and abs(denom) > 1e-6)
+        any_count = any_count or count[j] >= min_points
+    step = np.full(s, np.nan)
+    stepped = np.zeros(s, np.bool_)
+    if use_step:
+        c, n, good, step, var, stepped = two_plates(
+            P, x, signed, origin, gx[index], reach_x, unit, reach, sigma, robust,
+            min_outlier, min_points, min_spread, step_side_weight, step_threshold,
+            step_two_sided_only, c, n, good, var, r)
+    off = off_ray(c, unit) if use_offset else np.zeros(s)
+    if use_offset:
+        for j in range(s):
+            good[j] = good[j] and off[j] <= max_offset
+    if not any_count:
+        return 2, 0, zi, z3, z3, z1, z1, z1, z1
+    g = np.flatnonzero(good)
+    if g.size == 0:
+        return 3, 0, zi, z3, z3, z1, z1, z1, z1
+    X, normals = ray_points(c[g], n[g], r[g], wsum[g], stepped[g], off[g], field_mm,
+                            refit_with_field, edge_offset)
+    out = np.flatnonzero(wsum[g] >= min_weight)
+    if out.size == 0:
+        return 4, 0, zi, z3, z3, z1, z1, z1, z1
+    keep = g[out]  # (of the supported rays)
+    X, normals = X[out], normals[out]
+    step_k = step[keep]
+    rms = np.sqrt(np.maximum(var[keep], 0.0))
+    picked = index[keep]
+    e0 = np.empty((keep.size, 3))
+    e1 = np.empty((keep.size, 3))
+    for i in range(keep.size):
+        for a in range(3):
+            e0[i, a] = ends[0, picked[i], a]
+            e1[i, a] = ends[1, picked[i], a]
+    level = np.where(np.isfinite(step_k), step_k, 0.0)
+    widths = gap_widths(width_px[picked], e0, e1, X, normals, level)
+    return 0, keep.size, picked, X, normals, wsum[keep], rms, widths, step_k

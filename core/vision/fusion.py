@@ -131,10 +131,6 @@ def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser
     return LaserPoints(points.points_cam + shift_cam, points.plane, points.uv)
 
 
-class _NoPoint(Exception):
-    """A stage of :func:`fuse` found no seam point; the reason is the result's."""
-
-
 def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
          params: FusionParams | None = None) -> SeamPoints:
     """3D seam points for the groove pixels that have laser support (camera frame).
@@ -156,20 +152,59 @@ def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
     if len(laser) < p.min_points:
         return SeamPoints.failed(f"too few laser points ({len(laser)})")
     cam = calibration.camera
-    try:
-        pick, rays, ends = _picked_rays(groove, cam, p)
-        near = _near_groove(laser, rays, groove, cam, p)
-        pick, rays, ends, fit = _plane_fits(near, pick, rays, ends, p)
-        return _seam_points(groove, cam, pick, rays, ends, fit, p)
-    except _NoPoint as exc:
-        return SeamPoints.failed(str(exc))
+    pick, rays, ends = _picked_rays(groove, cam, p)
+    if pick is None:
+        return SeamPoints.failed("the groove is not a function of the image column")
+    # (compiled, one call) the laser points clear of the gap's edges (the gap swallows
+    # part of the stripe's profile: biased) and within the support of the rays, sorted
+    # along the groove, less the gross outliers — a stray reflection triangulated mm off
+    # the surface: far from a robust quadratic depth surface through all of them (from
+    # 15 points on; curved parts stay well inside the limit over one view); the rays
+    # with enough points near them along the groove (on both sides of the ray with
+    # ``two_sided_support``: beyond the end of the laser's coverage a fit is one-sided
+    # and its tilt extrapolated); a Gaussian-weighted robust plane fit per ray (fits
+    # down to ``field_min_weight`` support the normal field, points need
+    # ``min_weight``), one per plate across a high-low step (``_k.two_plates``); no
+    # point where the support's centroid is off the ray (lopsided support along the
+    # groove rests on an extrapolated tilt); each good fit's ray met with its plane —
+    # with the normal field, the plane of the smoothed normal through the fit's centroid
+    # (a fit's own tilt, from few or biased points or one-sided support across a step,
+    # would move the point by the tilt times the centroid's distance from the ray), an
+    # outermost point whose support is off its ray taking its inner neighbour's normal —;
+    # and the gap widths, each end of the width on its own plate (``_k.gap_widths``)
+    status, count, kept, X, normals, wsum, rms, widths, step = _k.fuse_rays(
+        laser.points_cam, rays, ends, groove.width_px[pick], groove.width_px, cam.fy,
+        p.groove_clearance_px, min(p.support_mm, 3.0 * p.sigma_mm), p.gross_outlier_mm,
+        p.min_points, p.two_sided_support, p.sigma_mm, p.robust_iterations,
+        p.min_outlier_mm, p.min_spread_mm, p.field_min_weight, p.min_weight,
+        p.step_threshold_mm is not None, p.step_side_weight, p.step_threshold_mm or 0.0,
+        p.step_two_sided_only, p.max_centroid_offset_mm is not None,
+        p.max_centroid_offset_mm or 0.0, float(p.normal_field_mm or 0.0),
+        p.refit_with_field, p.edge_centroid_offset_mm)
+    if status:
+        return SeamPoints.failed(_FAILURES[status].format(count=count))
+    pick = pick[kept]
+    px = groove.pixels
+    centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
+    conf = groove.confidence[pick] if len(groove.confidence) == len(px) else np.where(
+        groove.interpolated[pick], 0.0, 1.0)
+    return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre, "", np.abs(step),
+                      conf, step)
+
+
+#: why ``_k.fuse_rays`` found no seam point, by its status
+_FAILURES = {1: "too few laser points near the groove ({count})",
+             2: "no groove pixel has enough laser points near its ray",
+             3: "the laser points near the groove do not span a surface (a single stripe)",
+             4: "no groove pixel has enough laser weight near its ray"}
 
 
 def _picked_rays(groove: GrooveDetection, cam: CameraModel, p: FusionParams
-                 ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+                 ) -> tuple[NDArray[np.intp] | None, NDArray[np.float64], NDArray[np.float64]]:
     """The groove pixels evaluated (indices K: every ``pixel_step``-th px and the one
     nearest the centre column), their rays (K×3, z = 1, camera frame) and the rays of
-    the ends of their gap widths (2×K×3)."""
+    the ends of their gap widths (2×K×3); indices None when the rays do not increase
+    in x (the groove is not a function of the image column)."""
     px = groove.pixels
     n_px = len(px)
     spacing = (px[-1, 0] - px[0, 0]) / (n_px - 1) if n_px > 1 else 1.0
@@ -184,179 +219,10 @@ def _picked_rays(groove: GrooveDetection, cam: CameraModel, p: FusionParams
     k = pick.size
     all_rays = cam.rays(_k.gap_end_pixels(px, groove.width_px, pick), normalize=False)
     rays = all_rays[:k]
+    ends = all_rays[k:].reshape(2, k, 3)
     if n_px > 1 and bool((rays[1:, 0] <= rays[:-1, 0]).any()):
-        raise _NoPoint("the groove is not a function of the image column")
-    return pick, rays, all_rays[k:].reshape(2, k, 3)
-
-
-@dataclass(frozen=True)
-class _Near:
-    """The laser points near the groove, sorted along it: ``P`` N×3 (camera frame, mm),
-    ``x`` N (normalized image x), ``signed`` N (distance across the groove, normalized),
-    ``reach`` (mm: no weight beyond)."""
-
-    P: NDArray[np.float64]
-    x: NDArray[np.float64]
-    signed: NDArray[np.float64]
-    reach: float
-
-
-def _near_groove(laser: LaserPoints, rays: NDArray[np.float64], groove: GrooveDetection,
-                 cam: CameraModel, p: FusionParams) -> _Near:
-    """Each laser point's distance across the groove (normalized units, foreshortened by
-    the groove's slope): points at the gap's edges are biased (the gap swallows part of
-    the stripe's profile), so only points clear of the groove and within the support of
-    its rays; then gross outliers dropped."""
-    width = groove.median_width_px
-    clearance = (p.groove_clearance_px + (0.5 * width if width == width else 0.0)) / cam.fy \
-        if p.groove_clearance_px > 0 else -1.0
-    reach = min(p.support_mm, 3.0 * p.sigma_mm)  # no weight beyond 3σ
-    # (compiled; then, from 15 points on, the gross outliers — a stray reflection
-    # triangulated mm off the surface — dropped: points far from a robust quadratic
-    # surface through all of them, depth over the normalized image coordinates; curved
-    # parts stay well inside the limit over one view)
-    P, x, signed, n_near = _k.near_groove(laser.points_cam, rays[:, 0].copy(),
-                                          rays[:, 1].copy(), clearance, reach,
-                                          p.gross_outlier_mm, p.min_points)
-    for count in (n_near, len(P)):
-        if count < p.min_points:
-            raise _NoPoint(f"too few laser points near the groove ({count})")
-    return _Near(P, x, signed, reach)
-
-
-@dataclass(frozen=True)
-class _Fit:
-    """A plane per supported pixel (K): centroid ``c`` K×3 and unit normal ``n`` K×3
-    (camera frame, mm), residual variance ``var`` K (mm²), weight ``wsum`` K, ``good``
-    K (a usable fit), the step height ``step`` K (mm, NaN: one plate), ``stepped`` K
-    (fitted per plate) and the centroid's distance from the ray ``off_ray`` K (mm)."""
-
-    c: NDArray[np.float64]
-    n: NDArray[np.float64]
-    var: NDArray[np.float64]
-    wsum: NDArray[np.float64]
-    good: NDArray[np.bool_]
-    step: NDArray[np.float64]
-    stepped: NDArray[np.bool_]
-    off_ray: NDArray[np.float64]
-
-
-def _plane_fits(near: _Near, pick: NDArray[np.intp], rays: NDArray[np.float64],
-                ends: NDArray[np.float64], p: FusionParams
-                ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], _Fit]:
-    """The picked pixels with enough points near them along the groove, and a Gaussian-
-    weighted robust plane fit per pixel (two plates across a high-low step)."""
-    P, x = near.P, near.x
-    gx = rays[:, 0]
-    # moments are taken about a point near the data (conditioning)
-    origin = np.add.reduce(P, axis=0) / len(P)
-    reach_x = 1.2 * near.reach / origin[2]
-    # each picked pixel's candidates: the points within reach along the groove; with
-    # ``two_sided_support`` laser points on both sides along the groove (beyond the end
-    # of the laser's coverage a fit is one-sided and its tilt extrapolated)
-    index, lo, hi = _k.supported(x, rays[:, 0].copy(), reach_x, p.min_points,
-                                 p.two_sided_support)
-    if index.size == 0:
-        raise _NoPoint("no groove pixel has enough laser points near its ray")
-    pick, rays, ends = pick[index], rays[index], ends[:, index]
-    unit = rays / np.sqrt((rays * rays).sum(axis=1))[:, None]
-    c, n, var, var1, wsum, count = _k.plane_fits(
-        P, P - origin, lo, hi, unit, near.reach, p.sigma_mm, p.robust_iterations,
-        p.min_outlier_mm)
-    c += origin
-    denom = (n * rays).sum(axis=1)
-    with np.errstate(invalid="ignore"):
-        # (fits down to field_min_weight support the normal field; points need min_weight)
-        good = ((count >= p.min_points) & (var1 >= p.min_spread_mm**2)
-                & (wsum >= min(p.field_min_weight, p.min_weight)) & (np.abs(denom) > 1e-6))
-    step = np.full(len(pick), np.nan)
-    stepped = np.zeros(len(pick), bool)
-    if p.step_threshold_mm is not None:
-        c, n, good, step, var, stepped = _two_plates(P, x, near.signed, origin, gx[index],
-                                                     reach_x, unit, near.reach, p, c, n,
-                                                     good, var, rays)
-    if p.max_centroid_offset_mm is not None:
-        # support lopsided along the groove (the end of the laser's coverage): the
-        # height at the ray would rest on an extrapolated tilt, so no point there
-        off_ray = _k.off_ray(c, unit)
-        with np.errstate(invalid="ignore"):
-            good &= off_ray <= p.max_centroid_offset_mm
-    else:
-        off_ray = np.zeros(len(c))
-    if not np.any(count >= p.min_points):
-        raise _NoPoint("no groove pixel has enough laser points near its ray")
-    if not np.any(good):
-        raise _NoPoint("the laser points near the groove do not span a surface "
-                       "(a single stripe)")
-    return pick, rays, ends, _Fit(c, n, var, wsum, good, step, stepped, off_ray)
-
-
-def _seam_points(groove: GrooveDetection, cam: CameraModel, pick: NDArray[np.intp],
-                 rays: NDArray[np.float64], ends: NDArray[np.float64], fit: _Fit,
-                 p: FusionParams) -> SeamPoints:
-    """Each good fit's ray met with its plane (the smoothed normal field's where asked),
-    the outermost normals kept from extrapolating, gap widths and confidences."""
-    good = fit.good
-    pick, wsum, step = pick[good], fit.wsum[good], fit.step[good]
-    rms = np.sqrt(np.maximum(fit.var[good], 0.0))
-    # (compiled) with the normal field, the ray meets the plane of the smoothed normal
-    # through each fit's centroid: a fit's own tilt (few or biased points, one-sided
-    # support across a step) would move the point by the tilt times the centroid's
-    # distance from the ray; at the ends of the laser's coverage the normal field
-    # extrapolates: an outermost point whose support is off its ray takes the normal of
-    # its inner neighbour
-    X, normals = _k.ray_points(fit.c[good], fit.n[good], rays[good], wsum,
-                               fit.stepped[good], fit.off_ray[good],
-                               float(p.normal_field_mm or 0.0), p.refit_with_field,
-                               p.edge_centroid_offset_mm)
-    out = wsum >= p.min_weight
-    if not np.any(out):
-        raise _NoPoint("no groove pixel has enough laser weight near its ray")
-    X, normals, pick, wsum, step, rms = X[out], normals[out], pick[out], wsum[out], \
-        step[out], rms[out]
-    ends0, ends1 = ends[0][good][out], ends[1][good][out]
-    # each end of the gap's width on its own plate wherever both plates were measured
-    widths = _gap_widths(groove.width_px[pick], ends0, ends1, X, normals,
-                         np.where(np.isfinite(step), step, 0.0))
-    px = groove.pixels
-    centre = int(np.argmin(np.abs(px[pick, 0] - cam.cx)))
-    conf = groove.confidence[pick] if len(groove.confidence) == len(px) else np.where(
-        groove.interpolated[pick], 0.0, 1.0)
-    return SeamPoints(True, X, normals, px[pick], wsum, rms, widths, centre, "", np.abs(step),
-                      conf, step)
-
-
-def _two_plates(P: NDArray, x: NDArray, signed: NDArray, origin: NDArray, gx: NDArray,
-                reach_x: float, unit: NDArray, reach: float, p: FusionParams, c: NDArray,
-                n: NDArray, good: NDArray, var: NDArray, rays: NDArray
-                ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
-    """Each plate's plane fitted on its own side of the gap, and the step between them at
-    each ray (signed along their mean normal). When the frame's median step exceeds the
-    threshold, the plates are misaligned: where both sides have support the mid-plane
-    replaces the joint fit (point between the two planes, normal their mean); where
-    only one side has, that plate's plane moved by half the frame's step toward the
-    other. ``P``/``x``/``signed`` sorted by x. Returns (points on the seam's plane,
-    normals, good, the signed step mm (the plate beside the groove's larger image y less
-    the other, along their mean normal; NaN without support on both sides), residual
-    variance, mask of the pixels placed by this rule)."""
-    return _k.two_plates(P, x, signed, origin, gx, reach_x, unit, reach, p.sigma_mm,
-                         p.robust_iterations, p.min_outlier_mm, p.min_points,
-                         p.min_spread_mm, p.step_side_weight, p.step_threshold_mm or 0.0,
-                         p.step_two_sided_only, c, n, good, var, rays)
-
-
-def _gap_widths(width_px: NDArray, e0: NDArray, e1: NDArray, X: NDArray, normals: NDArray,
-                step_signed: NDArray) -> NDArray[np.float64]:
-    """Gap width (mm): the rays ``e0``, ``e1`` (K×3, camera frame, z = 1) through the two
-    ends of the groove's width, each met with the surface of its own plate — the local
-    plane through the fused point X (K×3 mm, normal n K×3, in groove order) moved by half
-    the signed step (K mm, 0: level plates) toward that plate —, and their distance across
-    the seam (within the plates' plane, perpendicular to the seam's direction through the
-    X: a ray off the image centre meets the two plates' heights at points apart along the
-    seam too). The plate beside the groove's larger image y
-    is the one the step is signed toward (``_two_plates``)."""
-    return _k.gap_widths(np.asarray(width_px, float), e0, e1, X, normals,
-                         np.asarray(step_signed, float))
+        return None, rays, ends
+    return pick, rays, ends
 
 
 def laser_near(frames: Sequence[tuple[LaserPoints, StagePosition]],

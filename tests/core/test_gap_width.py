@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.vision.fusion import _gap_widths
+from core.vision._fusion_kernels import gap_widths as _gap_widths
 
 
 def _rays(x_mm: np.ndarray, gap: float, step: float, z0: float = 120.0, y_c: float = 0.0):

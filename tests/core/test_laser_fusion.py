@@ -1,5 +1,7 @@
 """Laser stripes, triangulation and fusion against the simulator's ground truth."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -130,3 +132,20 @@ def test_fusion_failure_modes() -> None:
     assert "too few laser points" in fuse(g, empty, CAL).reason
     blank = detect_groove(np.full((1200, 1600), 200, np.uint8))
     assert not fuse(blank, empty, CAL).valid
+    # each stage's failure, with its reason, from a real LED frame and its laser frame
+    frames = open_loop_frames("flat")
+    k = next(i for i, f in enumerate(frames) if f.light == "led" and i + 1 < len(frames))
+    g = detect_groove(frames[k].image)
+    pts = triangulate(extract_stripes(frames[k + 1].image, CAL), CAL)
+    assert fuse(g, pts, CAL).valid
+    far = LaserPoints(pts.points_cam + np.array([0.0, 40.0, 0.0]), pts.plane, pts.uv)
+    assert fuse(g, far, CAL).reason == "too few laser points near the groove (0)"
+    one = LaserPoints(pts.points_cam[pts.plane == 0], pts.plane[pts.plane == 0],
+                      pts.uv[pts.plane == 0])
+    assert "do not span a surface" in fuse(g, one, CAL).reason
+    heavy = FusionParams(min_weight=1e9)
+    assert fuse(g, pts, CAL, heavy).reason == (
+        "no groove pixel has enough laser weight near its ray")
+    backwards = replace(g, pixels=g.pixels[::-1].copy())
+    assert fuse(backwards, pts, CAL).reason == (
+        "the groove is not a function of the image column")

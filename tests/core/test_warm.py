@@ -54,6 +54,6 @@ def test_after_the_warm_up_real_frames_compile_nothing():
     # the stages' kernels are among those the warm-up loaded
     warm = {k for k, v in result["warm"].items() if v}
     for name in ("core.vision._profile_kernels.profiles", "core.vision.columns._stripe_peaks",
-                 "core.vision._fusion_kernels.two_plates",
+                 "core.vision._fusion_kernels.fuse_rays",
                  "core.vision._stripe_kernels.plane_stripe", "core.geometry._lens.undistort"):
         assert name in warm
