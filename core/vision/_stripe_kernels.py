@@ -295,8 +295,10 @@ def plane_stripe(u: NDArray, v: NDArray, peak: NDArray, taken: NDArray, min_thet
                  ) -> tuple[NDArray, float, float, float, float, bool]:
     """One light plane's stripe among the peaks not ``taken`` (marks its peaks taken):
     :func:`fit_stripe`, :func:`longest_run`, :func:`second_piece` beyond a step; its
-    peaks in increasing u, without those dimmer than ``min_local_peak`` of their
-    neighbours' median peak along it; and its quadratic (u0, a, b, c, ok)."""
+    peaks in increasing u (equal u in index order), without those dimmer than
+    ``min_local_peak`` of the median peak of their ±4 neighbours along it (where the
+    stripe runs over a dark scratch it dims, and where the scratch covers part of its
+    profile the centre is biased by pixels); and its quadratic (u0, a, b, c, ok)."""
     inl, u0, a, b, c, ok = fit_stripe(u, v, taken, min_theta, max_theta, diag, rho_step,
                                       seed_tolerance, tolerances)
     if ok:

@@ -35,6 +35,11 @@ from core.vision._stripe_kernels import (
 from core.vision.columns import stripe_peaks
 
 
+#: a hole along u (px) that splits a stripe's inliers into runs (a fit straddling the two
+#: pieces of a stripe broken by a high-low step keeps the outer ends of both)
+_MAX_HOLE_PX = 64.0
+
+
 @dataclass(frozen=True)
 class StripeParams:
     column_step: int = 4
@@ -175,7 +180,8 @@ def extract_stripes(image: np.ndarray, calibration: Calibration,
         lo, hi = _theta_range(float(slopes[i]), p)
         order, u0, a, b, c, ok = plane_stripe(
             u, v, peak, taken, lo, hi, diag, p.hough_rho_px, 3 * p.hough_rho_px,
-            tolerances, p.piece_tolerance_px, 64.0, p.max_jump_px, tilt, p.min_local_peak)
+            tolerances, p.piece_tolerance_px, _MAX_HOLE_PX, p.max_jump_px, tilt,
+            p.min_local_peak)
         orders[int(i)] = order
         if ok:
             curves[int(i)] = Quadratic(u0, a, b, c)
