@@ -34,7 +34,6 @@ from core.vision._stripe_kernels import (
 )
 from core.vision.columns import stripe_peaks
 
-
 #: a hole along u (px) that splits a stripe's inliers into runs (a fit straddling the two
 #: pieces of a stripe broken by a high-low step keeps the outer ends of both)
 _MAX_HOLE_PX = 64.0
