@@ -13,12 +13,15 @@ import numba
 import numpy as np
 
 _jit = numba.njit(cache=True, nogil=True)
+#: the profile's steps, inlined into it (no call, no reference counting of the arrays
+#: per candidate)
+_step = numba.njit(cache=True, nogil=True, inline="always")
 
 #: per-candidate figures returned by :func:`profiles`, in this column order
 FIELDS = ("centre", "depth", "fwhm", "integral", "asym", "base", "base_asym", "saturated")
 
 
-@_jit
+@_step
 def _median12(a: np.ndarray) -> float:
     """Median of 12 values by a sorting network (39 comparators in 9 layers; its middle
     outputs are right for every 0-1 input, hence for every input — tested): branch-free,
@@ -67,7 +70,7 @@ def _median12(a: np.ndarray) -> float:
     return 0.5 * (x5 + x6)
 
 
-@_jit
+@_step
 def _median(a: np.ndarray) -> float:
     """Median of a short buffer (12 values by :func:`_median12`, others sorted in place
     by insertion sort: no allocation)."""
@@ -158,7 +161,7 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
     return out
 
 
-@_jit
+@_step
 def _darkest_row(image: np.ndarray, c: int, r0: int, row_step: int) -> tuple[int, float]:
     """The full-resolution minimum of column ``c`` among the rows between the coarse
     samples around ``r0``: (its row, its value)."""
@@ -172,7 +175,7 @@ def _darkest_row(image: np.ndarray, c: int, r0: int, row_step: int) -> tuple[int
     return rmin, float(vmin)
 
 
-@_jit
+@_step
 def _lit_beside(image: np.ndarray, c: int, rmin: int, probe: int) -> float:
     """The brighter of the two pixels ``probe`` rows either side of ``rmin`` (≥ 1)."""
     h = image.shape[0]
@@ -184,7 +187,7 @@ def _lit_beside(image: np.ndarray, c: int, rmin: int, probe: int) -> float:
     return lit
 
 
-@_jit
+@_step
 def _bands(image: np.ndarray, c: int, rmin: int, base_gap: int, full_scale: float,
            up: np.ndarray, lo: np.ndarray) -> tuple[int, int, int]:
     """The bright bands above (into ``up``) and below (``lo``) the spot, ``base_gap``
@@ -208,7 +211,7 @@ def _bands(image: np.ndarray, c: int, rmin: int, base_gap: int, full_scale: floa
     return nu, nl, sat
 
 
-@_jit
+@_step
 def _darkness(image: np.ndarray, c: int, rmin: int, bu: float, bl: float, cu: float,
               d: np.ndarray) -> float:
     """Darkness 1 − value / base(r) into ``d`` (rows rmin ± w, w = d.size // 2; 0 outside
@@ -231,7 +234,7 @@ def _darkness(image: np.ndarray, c: int, rmin: int, bu: float, bl: float, cu: fl
     return peak
 
 
-@_jit
+@_step
 def _half_crossings(d: np.ndarray, w: int, half: float) -> tuple[float, float]:
     """Where the darkness crosses ``half`` either side of the minimum (rows, interpolated;
     ±w when it does not)."""
@@ -250,7 +253,7 @@ def _half_crossings(d: np.ndarray, w: int, half: float) -> tuple[float, float]:
     return xl, xr
 
 
-@_jit
+@_step
 def _centroid(d: np.ndarray, w: int, hw: float, start: float) -> float:
     """The centroid of the darkness in a window of half-width ``hw`` (fractional edges),
     re-centred on it three times from ``start``: rows from the minimum."""
@@ -269,7 +272,7 @@ def _centroid(d: np.ndarray, w: int, hw: float, start: float) -> float:
     return cen
 
 
-@_jit
+@_step
 def _own_darkness(d: np.ndarray, w: int, hw: float, cen: float) -> float:
     """The darkness integral over the gap's own width and its blur (2 px either side;
     texture and specks farther out would add to it)."""
