@@ -133,10 +133,11 @@ class Console:
         with self.lock:
             panel = Panel(gui if gui is not None else client.gui, client, self.actions,
                           self.scene, self.lock, self, admitted=self.admitted)
-            self.panels[getattr(client, "client_id", id(client))] = panel
             panel.show_paths(self.actions.paths())
             panel.inspection.show_specs()
             self._show_panel(panel, *self.actions.session())
+            # listed once it shows the state: a click before that would act on an empty list
+            self.panels[getattr(client, "client_id", id(client))] = panel
         return panel
 
     @property

@@ -117,10 +117,11 @@ def test_a_taken_console_port_fails_instead_of_moving(tmp_path):
             Console(None, port=port, start=False)  # type: ignore[arg-type]
 
 
-def _attack(console, port: int, path: str = "/") -> bool:
+def _attack(console, port: int, path: str = "/") -> str:
     """A raw websocket client presses the buttons of its own panel the way the browser
     does (the attack of the issue: GuiUpdateMessages for Delete, then for the modal's
-    Delete), at ``port`` (the relay's, or viser's own); whether it got a panel."""
+    Delete), at ``port`` (the relay's, or viser's own); how far it got: "no panel",
+    "panel" (the click asked nothing) or "confirmed" (the modal's Delete pressed)."""
     import msgspec
     from viser import _messages
 
@@ -143,7 +144,7 @@ def _attack(console, port: int, path: str = "/") -> bool:
             except TimeoutError:
                 return
 
-    async def go() -> bool:
+    async def go() -> str:
         before = set(console.panels)
         async with websockets.connect(f"ws://127.0.0.1:{port}{path}",
                                       subprotocols=["viser-v1.1.1"], open_timeout=10,
@@ -154,7 +155,7 @@ def _attack(console, port: int, path: str = "/") -> bool:
                 if set(console.panels) - before:
                     break
             else:
-                return False
+                return "no panel"
             panel = console.panels[(set(console.panels) - before).pop()]
             await ws.send(click(panel.paths.delete._impl.uuid))
             for _ in range(30):  # the confirmation, if the click is taken (a busy server)
@@ -165,7 +166,8 @@ def _attack(console, port: int, path: str = "/") -> bool:
             if confirm is not None:
                 await ws.send(click(confirm._impl.uuid))
                 await settle(ws, 1.0)
-        return True
+                return "confirmed"
+        return "panel"
 
     return asyncio.run(go())
 
@@ -186,12 +188,14 @@ def test_a_raw_websocket_client_cannot_delete_without_the_token(tmp_path, token)
         with pytest.raises(websockets.exceptions.ConnectionClosed):
             _attack(console, console.port)
         assert api.get(f"/api/paths/{pid}").status_code == 200
-        assert _attack(console, srv.port, "/console/")  # through the relay: a panel
+        got = _attack(console, srv.port, "/console/")  # through the relay: a panel
         if token is None:  # the unprotected default: the loopback acts (documented)
+            assert got == "confirmed"
             deadline = time.monotonic() + 10.0  # (the deletion commits on its own thread)
             while api.get(f"/api/paths/{pid}").status_code != 404 and \
                     time.monotonic() < deadline:
                 time.sleep(0.1)
             assert api.get(f"/api/paths/{pid}").status_code == 404
         else:  # not logged in: refused (already the first click), the path stays
+            assert got == "panel"
             assert api.get(f"/api/paths/{pid}").status_code == 200

@@ -343,3 +343,27 @@ def test_the_parts_and_speed_the_operator_sets_up_are_built_ahead_for_the_start(
         assert service.session.source.prepared is True
         assert panel.run(panel.teach.on_stop, event)
         wait_state(client, ("done",))
+
+
+def test_a_panel_is_listed_only_once_it_shows_the_saved_paths(app_client) -> None:
+    """A browser's clicks reach its panel as soon as the panel is listed: listed before its
+    path list was filled (a slow database), a Delete would act on an empty list."""
+    client, console = app_client
+    doc = {"format": "seamteach-path/1", "points": [
+        {"p": [0.0, float(y), 0.0], "n": [0.0, 0.0, 1.0]} for y in range(5)]}
+    assert client.post("/api/paths", json={"name": "kept", "document": doc}).status_code == 201
+    listed_while_loading: list[bool] = []
+    paths = console.actions.paths
+
+    def slow_paths():  # what the panel's opening sees while the database answers
+        listed_while_loading.append(7 in console.panels)
+        return paths()
+
+    console.actions.paths = slow_paths
+    try:
+        panel, _ = open_test_panel(console, client_id=7)
+    finally:
+        console.actions.paths = paths
+    assert listed_while_loading == [False]
+    assert console.panels[7] is panel
+    assert panel.paths.saved.value != NONE and not panel.paths.delete.disabled
