@@ -3,7 +3,8 @@ among every ``row_step``-th row, the rows of the darkest spots on lit metal (the
 candidates) or of the two brightest separated peaks (the laser stripes'), refined.
 
 Compiled (numba) row-major loops: the image is read once, in memory order, without the
-strided copy and transpose that an ``argmin`` along columns needs in numpy.
+strided copy and transpose that an ``argmin`` along columns needs in numpy; the rows two
+samples ahead are prefetched while a row is compared (:mod:`core.vision._prefetch`).
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from core.vision._prefetch import LINE_BYTES, prefetch
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -26,9 +29,12 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
 
     Per row, the samples darker than the brightest spot their column keeps are listed
     first, then their probe pixels read in one loop (independent loads, in flight
-    together: they are on rows the scan does not read), then each is kept or not."""
+    together: they are on rows the scan does not read), then each is kept or not; the
+    row two samples ahead is prefetched first."""
     n = cols.size
     h = image.shape[0]
+    ahead = 2 * row_step
+    line_px = max(LINE_BYTES // image.itemsize, 1)
     rows = np.full((n, k), -1, np.int64)
     vals = np.full((n, k), np.iinfo(np.int64).max, np.int64)
     ratio = np.full((n, k), np.inf)
@@ -37,6 +43,10 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
     pass_x = np.empty(n, np.int64)
     pass_lit = np.empty(n)
     for r in range(0, image.shape[0], row_step):
+        if r + ahead < h:
+            later = image[r + ahead]
+            for c in range(0, later.size, line_px):
+                prefetch(later, c)
         line = image[r]
         m = 0
         for j in range(n):
@@ -132,7 +142,12 @@ def _stripe_peaks(image: np.ndarray, step: int, row_step: int, separation: int, 
     low = (1 << shift) - 1
     keys = np.empty((ns, n), proto.dtype)
     best = np.zeros(n, proto.dtype)
+    line_px = max(LINE_BYTES // image.itemsize, 1)
     for s in range(ns):
+        if s + 2 < ns:  # the row two samples ahead, fetched while this one is read
+            later = image[(s + 2) * row_step]
+            for c in range(0, later.size, line_px):
+                prefetch(later, c)
         row = image[s * row_step]
         out = keys[s]
         t = low - s
