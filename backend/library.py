@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import io
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 
 from backend import calibrations
 from backend.db import repository
-from backend.db.engine import TaughtPathRow
+from backend.db.engine import JsonText, TaughtPathRow
 from backend.errors import Conflict, Invalid, NameTaken, NotFound, Unavailable
 from backend.schemas import (
     CellSetupModel,
@@ -33,7 +33,7 @@ from core.export import CellSetup, ExportError, ExportOptions, ExportResult, exp
 from core.export.cell import ROBOT_MODELS
 from core.export.motion import ExportCancelled
 from core.formats.calibfile import calibration_fingerprint
-from core.formats.pathfile import ProcessedPath, path_from_document
+from core.formats.pathfile import Detection, ProcessedPath, document_text, path_from_document
 from core.robots import ProgramCheck, RobotModel, RobotUnavailable, load_model
 from core.robots.program import ROBOT_FORMATS, check_program, export_checked, runs_on
 from core.teach.compare import Comparison, compare_paths
@@ -90,9 +90,11 @@ def save(db: Session, service: TeachingService, name: str, notes: str = "",
     existing = repository.by_name(db, name)
     if existing is not None and not replace:
         raise NameTaken(name, existing.id, free_name(db, name))
+    detections: Iterable[Detection] | None = None
     if document is None:
-        try:
-            document = service.current_document()
+        try:  # (its detections streamed from the session's log into the stored text)
+            document = service.current_document(detections=False)
+            detections = service.current_detections()
         except NotFound:
             raise Conflict("no teaching session to save: post a document") from None
         if not document.get("points"):
@@ -101,9 +103,11 @@ def save(db: Session, service: TeachingService, name: str, notes: str = "",
         if isinstance(document, dict) else None
     if version is not None and "calibration_version" not in document:
         document = {**document, "calibration_version": version}  # the document records it
+    text = None if detections is None else JsonText("".join(document_text(document,
+                                                                          detections)))
     try:
         saved = repository.save(db, name, notes, document, replace=existing,
-                                seam=None if seam is None else seam.strip())
+                                seam=None if seam is None else seam.strip(), text=text)
         saved.calibration_version = version
         db.commit()
         return saved

@@ -16,6 +16,7 @@ from backend.errors import Busy, NotFound, OutsideDataFolder, Unavailable
 from backend.schemas import Prepared, StartTeaching, Status
 from backend.teaching.service import TeachingService
 from core.errors import FormatError
+from core.formats.pathfile import document_text
 
 router = APIRouter(prefix="/api", tags=["teaching"])
 
@@ -69,13 +70,19 @@ def stop(service: ServiceDep) -> Status:
     return status_of(service)
 
 
-@router.get("/teach/current")
-def current(service: ServiceDep) -> dict[str, Any]:
-    """The current session's path so far, as a seamteach-path/1 document."""
+@router.get("/teach/current", response_class=StreamingResponse,
+            responses={200: {"content": {"application/json": {}},
+                             "description": "a seamteach-path/1 document"}})
+def current(service: ServiceDep) -> StreamingResponse:
+    """The current session's path so far, as a seamteach-path/1 document (streamed: its
+    detections are read from the session's log one at a time)."""
     try:
-        return service.current_document()
+        doc = service.current_document(detections=False)
+        detections = service.current_detections()
     except NotFound as exc:
         raise HTTPException(404, str(exc)) from None
+    pieces = (piece.encode("utf-8") for piece in document_text(doc, detections))
+    return StreamingResponse(pieces, media_type="application/json")
 
 
 @router.get("/teach/events", response_class=StreamingResponse,

@@ -71,7 +71,8 @@ def _write(session, st, out: Path) -> None:
     from core.formats.pathfile import save_path
     from core.teach.session import result_document
 
-    save_path(result_document(session, st), out)
+    # (the detections streamed from the session's log: a long run's would not fit)
+    save_path(result_document(session, st, detections=False), out, session.detections)
 
 
 #: the start model's fields as this command's options

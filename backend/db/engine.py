@@ -5,6 +5,7 @@ schema migrations (Alembic, run to head at start-up)."""
 from __future__ import annotations
 
 import errno
+import json
 import logging
 import os
 import shutil
@@ -35,6 +36,16 @@ from core.formats.atomic import fsync_directory
 log = logging.getLogger("seamteach.db")
 
 MIGRATIONS = Path(__file__).with_name("migrations")
+
+
+class JsonText(str):
+    """A JSON document already serialized (a taught path streamed from its session's
+    log): a JSON column stores this text as it is instead of serializing it again."""
+
+
+def _dumps(value: Any) -> str:
+    """The engine's JSON serializer: :class:`JsonText` as it is, anything else by json."""
+    return str.__str__(value) if isinstance(value, JsonText) else json.dumps(value)
 
 
 class Base(DeclarativeBase):
@@ -131,7 +142,7 @@ def make_engine(url: str) -> Engine:
     kwargs: dict[str, Any] = {"connect_args": {"check_same_thread": False, "timeout": 30}} \
         if is_sqlite else {"pool_pre_ping": True}
     # documents are large: the fast parser, without collector pauses
-    engine = create_engine(url, json_deserializer=loads, **kwargs)
+    engine = create_engine(url, json_deserializer=loads, json_serializer=_dumps, **kwargs)
     if is_sqlite:
         @event.listens_for(engine, "connect")
         def _pragmas(dbapi_conn: Any, _record: Any) -> None:

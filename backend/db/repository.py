@@ -15,18 +15,22 @@ from backend.db.engine import (
     CellSetupRow,
     ExportRow,
     JointSpecRow,
+    JsonText,
     TaughtPathRow,
 )
 from core.formats.pathfile import path_from_document
 
 
 def save(db: Session, name: str, notes: str, document: dict[str, Any],
-         replace: TaughtPathRow | None = None, seam: str | None = None) -> TaughtPathRow:
+         replace: TaughtPathRow | None = None, seam: str | None = None,
+         text: JsonText | None = None) -> TaughtPathRow:
     """Validate ``document`` (FormatError names the field) and store it in one
     transaction: a crash mid-write leaves no partial row. With ``replace``, that row takes
     the new document (same id, its export history kept) instead of a new row. ``seam``:
     the seam it is a part of (default: the name; a replaced row keeps its own). A name
-    already used raises IntegrityError (the column is unique)."""
+    already used raises IntegrityError (the column is unique). ``text``: the document
+    as JSON text, stored instead of ``document`` (which is then read for the row's fields
+    only and may lack its detections: a long session's, streamed into the text)."""
     path = path_from_document(document, "document")
     stats = document.get("statistics") if isinstance(document.get("statistics"), dict) else {}
 
@@ -35,8 +39,8 @@ def save(db: Session, name: str, notes: str, document: dict[str, Any],
     fields = {"name": name, "notes": notes, "source": str(document.get("source", ""))[:300],
               "calibration": document.get("calibration")
               if isinstance(document.get("calibration"), dict) else None,
-              "document": document, "statistics": stats, "points": len(path.p),
-              "length_mm": length}
+              "document": document if text is None else text, "statistics": stats,
+              "points": len(path.p), "length_mm": length}
     if seam is not None or replace is None:
         fields["seam"] = seam if seam is not None else name
     try:
@@ -52,6 +56,8 @@ def save(db: Session, name: str, notes: str, document: dict[str, Any],
     except Exception:
         db.rollback()
         raise
+    if text is not None:  # read back as a document when asked, never as the text
+        db.expire(row, ["document"])
     return row
 
 

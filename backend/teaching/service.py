@@ -5,6 +5,7 @@ REST API and the console (thread-safe; every read is a snapshot). Its sources co
 from __future__ import annotations
 
 import threading
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from backend.teaching.sources import (
     teach_config,
 )
 from backend.teaching.spare import SpareSensor
+from core.formats.pathfile import Detection
 from core.sim.workpieces import Workpiece
 from core.teach.path import process
 from core.teach.session import SessionState, TeachingSession, result_document
@@ -142,8 +144,10 @@ class TeachingService:
         session = self.session
         return session.snapshot() if session is not None else None
 
-    def current_document(self) -> dict[str, Any]:
-        """The path so far (processed from the raw points) as a path document."""
+    def current_document(self, *, detections: bool = True) -> dict[str, Any]:
+        """The path so far (processed from the raw points) as a path document; without
+        ``detections`` their entry is empty (a writer streams them from
+        :meth:`current_detections`)."""
         session = self.session
         if session is None:
             raise NotFound("no teaching session")
@@ -154,7 +158,14 @@ class TeachingService:
             from dataclasses import replace
 
             st = replace(st, path=process(st.raw_points, session.config.path))
-        return result_document(session, st)
+        return result_document(session, st, detections=detections)
+
+    def current_detections(self) -> Iterable[Detection]:
+        """The current session's detections, read from its log one at a time."""
+        session = self.session
+        if session is None:
+            raise NotFound("no teaching session")
+        return session.detections
 
     def shutdown(self) -> None:
         session = self.session

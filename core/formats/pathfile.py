@@ -5,7 +5,7 @@ How the processed path is made from the raw points is :mod:`core.teach.path`."""
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.errors import FormatError, check_format_version
-from core.formats.atomic import atomic_write_text
+from core.formats.atomic import atomic_write_text, atomic_writer
 from core.formats.jsonvalues import check_depth, integer, number, numbers
 from core.formats.untrusted import read_json_file
 
@@ -123,8 +123,7 @@ def path_document(path: ProcessedPath, detections: Iterable[Detection], raw: Raw
          "width_mm": opt(path.width[i]), "confidence": round(float(conf[i]), 3),
          "step_mm": opt(step[i])}
         for i in range(len(path))]
-    doc["detections"] = [{"frame": d.frame, "valid": bool(d.valid),
-                          "seam_px": r(d.seam_px, 2) if d.valid else []} for d in detections]
+    doc["detections"] = [detection_entry(d) for d in detections]
     if raw is not None:
         doc["raw_points"] = {"p": r(raw.p), "n": r(raw.n, 6), "t": r(raw.t, 6),
                              "frame": raw.frame.tolist(),
@@ -134,9 +133,49 @@ def path_document(path: ProcessedPath, detections: Iterable[Detection], raw: Raw
     return doc
 
 
-def save_path(doc: dict[str, Any], out: str | Path) -> Path:
-    """Write a path document atomically."""
-    atomic_write_text(Path(out), json.dumps(doc, separators=(",", ":")))
+def detection_entry(d: Detection) -> dict[str, Any]:
+    """A detection as the document's ``detections`` entry (pixels to 0.01 px)."""
+    return {"frame": d.frame, "valid": bool(d.valid),
+            "seam_px": np.round(d.seam_px, 2).tolist() if d.valid else []}
+
+
+def document_text(doc: dict[str, Any], detections: Iterable[Detection]) -> Iterator[str]:
+    """The compact JSON text of ``doc`` with its ``detections`` entry taken from
+    ``detections``, one detection at a time: pieces whose concatenation is
+    ``json.dumps({**doc, "detections": [...]}, separators=(",", ":"))`` (the entry where
+    ``doc`` has one, e.g. empty from :func:`path_document`, else last), while only one
+    detection's lists are in memory — a long run's (tens of thousands of frames) would
+    take ten times the text as Python objects."""
+    def dumps(value: Any) -> str:
+        return json.dumps(value, separators=(",", ":"))
+
+    keys = list(doc) + ([] if "detections" in doc else ["detections"])
+    yield "{"
+    for i, key in enumerate(keys):
+        if not isinstance(key, str):
+            raise TypeError(f"document keys are strings, not {key!r}")
+        yield ("," if i else "") + dumps(key) + ":"
+        if key == "detections":
+            yield "["
+            for k, d in enumerate(detections):
+                yield ("," if k else "") + dumps(detection_entry(d))
+            yield "]"
+        else:
+            yield dumps(doc[key])
+    yield "}"
+
+
+def save_path(doc: dict[str, Any], out: str | Path,
+              detections: Iterable[Detection] | None = None) -> Path:
+    """Write a path document atomically; with ``detections``, its ``detections`` entry
+    written from them one at a time (:func:`document_text`: memory for one detection,
+    not the whole list)."""
+    if detections is None:
+        atomic_write_text(Path(out), json.dumps(doc, separators=(",", ":")))
+        return Path(out)
+    with atomic_writer(out) as f:
+        for piece in document_text(doc, detections):
+            f.write(piece.encode("utf-8"))
     return Path(out)
 
 

@@ -496,9 +496,13 @@ class _Worker:
 
 
 def result_document(session: TeachingSession, state: SessionState | None = None,
-                    meta: dict[str, Any] | None = None) -> dict[str, Any]:
+                    meta: dict[str, Any] | None = None, *, detections: bool = True
+                    ) -> dict[str, Any]:
     """The taught path of a finished session as a ``seamteach-path/1`` document, with
-    one ``detections`` entry per LED frame, the raw points, and statistics."""
+    one ``detections`` entry per LED frame, the raw points, and statistics. Without
+    ``detections``, that entry is left empty, for a writer that streams them from
+    ``session.detections`` (:func:`core.formats.pathfile.document_text`: a long run's
+    detections as Python lists are ten times their text)."""
     from core.formats.pathfile import path_document
 
     st = state or session.snapshot()
@@ -520,4 +524,4 @@ def result_document(session: TeachingSession, state: SessionState | None = None,
                "spacing_mm": session.config.path.spacing_mm,
                "window_mm": session.config.path.window_mm}}
     doc.update(meta or {})
-    return path_document(path, session.detections, st.raw_points, doc)
+    return path_document(path, session.detections if detections else (), st.raw_points, doc)

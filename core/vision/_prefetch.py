@@ -10,7 +10,8 @@ samples ahead while the current one is compared hides that wait.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, cast
 
 from llvmlite import ir
 from numba import types
@@ -22,7 +23,7 @@ LINE_BYTES = 64
 
 
 @intrinsic
-def prefetch(typingctx: Any, row: Any, index: Any) -> Any:
+def _prefetch(typingctx: Any, row: Any, index: Any) -> Any:
     """``prefetch(row, i)`` in an ``njit`` function: fetch the cache line of ``row[i]``
     (a 1-D array, any strides) for reading; returns nothing and changes nothing."""
     if not (isinstance(row, types.Array) and row.ndim == 1
@@ -44,3 +45,7 @@ def prefetch(typingctx: Any, row: Any, index: Any) -> Any:
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+#: (typed as it is called from compiled code: the intrinsic's typing context is numba's)
+prefetch = cast("Callable[[Any, int], None]", _prefetch)

@@ -311,3 +311,20 @@ def test_ids_beyond_the_databases_integer_are_refused_naming_them(client):
     assert r.status_code == 422
     r = client.post("/api/paths/compare", json={"reference": 1, "other": 2**31})
     assert r.status_code == 422 and "other" in r.text
+
+
+def test_the_saved_and_the_streamed_current_path_are_the_session_document_built_whole(client):
+    """``/api/teach/current`` and a saved session stream the detections from the session's
+    log: the same document as the one built whole in memory, one detection per LED frame."""
+    done = _teach(client)
+    service = client.app.state.service
+    whole = json.loads(json.dumps(service.current_document()))  # built whole, as before
+    assert len(whole["detections"]) == done["led_frames"] > 50
+    r = client.get("/api/teach/current")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/json"
+    assert r.json() == whole
+    saved = client.post("/api/paths", json={"name": "streamed"}).json()
+    stored = client.get(f"/api/paths/{saved['id']}").json()["document"]
+    version = stored.pop("calibration_version", None)
+    assert stored == whole and version == saved.get("calibration_version", version)
+    assert saved["points"] == len(whole["points"])
