@@ -1,9 +1,10 @@
 """Memory of a long teaching run: the process's resident memory (RSS) while the twin is
 taught slowly at 100 frames/s (many frames over one plate), sampled as frames arrive,
 and the growth after the first 10 % of the frames (a bounded run stays flat there), with
-what the session logs per LED frame on disk (the detections, the raw points) and what
-building the taught path's document costs at the end. The baseline keeps the detections
-in memory, as before the log (the raw points in memory, as before theirs, is gone).
+what the session logs per LED frame on disk (the detections, the raw points) and the
+peak of Python's allocations while the taught path's file is written at the end (the
+detections streamed from the log; the document built whole, as before, beside it). The
+run's baseline keeps the detections in memory, as before the log.
 
 Writes ``bench/results/memory.json`` and the docs' paragraph.
 
@@ -13,17 +14,24 @@ Writes ``bench/results/memory.json`` and the docs' paragraph.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import multiprocessing
 import os
+import tempfile
 import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from _readme import publish
 
+from core.formats.pathfile import save_path
 from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
-from core.teach.session import TeachingSession, result_document
+from core.teach.session import SessionState, TeachingSession, result_document
 
 BEGIN, END = "<!-- memory:begin -->", "<!-- memory:end -->"
 PAGE = os.sysconf("SC_PAGE_SIZE")
@@ -40,6 +48,36 @@ def _held_bytes(session: TeachingSession) -> tuple[int, int]:
     det = sum(d.seam_px.nbytes for d in session.detections)
     raw = session.snapshot().raw_count * 14 * 8  # (a row of 14 float64 per point)
     return det, raw
+
+
+def _peak_mb(write: Callable[[], object]) -> tuple[float, float]:
+    """The peak of Python's allocations (tracemalloc, MB) while ``write`` runs, and its
+    duration (s; traced, so slower than untraced)."""
+    gc.collect()
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    write()
+    seconds = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 1e6, seconds
+
+
+def _write_peaks(session: TeachingSession, st: SessionState) -> dict[str, Any]:
+    """The taught path's file written the way the console and the CLI write it (the
+    detections streamed from the session's log) and, as the baseline, from the document
+    built whole in memory, as before: the peak of each, and the same bytes."""
+    with tempfile.TemporaryDirectory() as tmp:
+        streamed, whole = Path(tmp, "streamed.json"), Path(tmp, "whole.json")
+        peak, seconds = _peak_mb(lambda: save_path(
+            result_document(session, st, detections=False), streamed, session.detections))
+        base_peak, base_seconds = _peak_mb(
+            lambda: save_path(result_document(session, st), whole))
+        same = streamed.read_bytes() == whole.read_bytes()
+        size = streamed.stat().st_size
+    return {"document_mb": size / 1e6, "document_identical": same,
+            "document_peak_mb": peak, "document_seconds": seconds,
+            "document_peak_whole_mb": base_peak, "document_seconds_whole": base_seconds}
 
 
 def measure(speed: float, fps: float, seed: int, in_memory: bool = False) -> dict:
@@ -62,18 +100,13 @@ def measure(speed: float, fps: float, seed: int, in_memory: bool = False) -> dic
     after = frames >= 0.1 * st.frames
     slope = float(np.polyfit(frames[after], rss[after], 1)[0]) if after.sum() > 3 else 0.0
     det, raw = _held_bytes(session)
-    before_doc = rss_mb()
-    t0 = time.perf_counter()
-    text = json.dumps(result_document(session, st), separators=(",", ":"))
-    doc_s = time.perf_counter() - t0
+    written = _write_peaks(session, st)
     return {"frames": st.frames, "led_frames": st.led_frames, "speed_mm_min": speed,
             "fps": fps, "rss_start_mb": float(rss[0]),
             "rss_at_10pct_mb": float(rss[after][0]) if after.any() else float(rss[-1]),
             "rss_end_mb": float(rss[-1]), "growth_mb_per_1000_frames": 1e3 * slope,
             "detections_bytes_per_led_frame": det / max(st.led_frames, 1),
-            "raw_bytes_per_led_frame": raw / max(st.led_frames, 1),
-            "document_mb": len(text) / 1e6, "document_seconds": doc_s,
-            "rss_after_document_mb": rss_mb(), "rss_before_document_mb": before_doc,
+            "raw_bytes_per_led_frame": raw / max(st.led_frames, 1), **written,
             "samples": [[int(f), round(r, 1)] for f, r in samples]}
 
 
@@ -91,12 +124,15 @@ def paragraph(doc: dict) -> str:
             f"same run). Per LED frame the session writes "
             f"{m['detections_bytes_per_led_frame'] / 1e3:.1f} kB of detected groove to its "
             f"log on disk and {m['raw_bytes_per_led_frame'] / 1e3:.1f} kB of fused raw "
-            f"points to another (the few not yet final stay in memory); the taught path's "
-            f"document, built at the end, is "
-            f"{m['document_mb']:.1f} MB ({doc_50k:.0f} MB at 50 000 frames; "
-            f"{m['rss_after_document_mb'] - m['rss_before_document_mb']:.0f} MB more "
-            f"resident memory while it was built, in {m['document_seconds']:.1f} s).")
-
+            f"points to another (the few not yet final stay in memory). The taught path's "
+            f"file, {m['document_mb']:.1f} MB ({doc_50k:.0f} MB at 50 000 frames), is "
+            f"written with the detections streamed from the log: Python's allocations "
+            f"peaked at {m['document_peak_mb']:.1f} MB while it was written "
+            f"({m['document_peak_mb'] / m['document_mb']:.1f}× the file; built whole in "
+            f"memory, as before, {m['document_peak_whole_mb']:.1f} MB, "
+            f"{m['document_peak_whole_mb'] / m['document_mb']:.1f}× — "
+            f"{m['document_peak_whole_mb'] * 50_000 / max(m['frames'], 1) / 1e3:.1f} GB at "
+            f"50 000 frames; the same bytes: {'yes' if m['document_identical'] else 'NO'}).")
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
