@@ -4,13 +4,16 @@ running median, the confidence of a measured point. Private to
 :mod:`core.vision.groove`, which documents the method.
 
 Numba loops: only the few rows around each candidate are read (a few thousand pixels
-per frame).
+per frame), those of the candidates two columns ahead prefetched while a column's are
+measured (each is a cache line of its own, mostly of rows the column scan did not read).
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
+
+from core.vision._prefetch import prefetch
 
 _jit = numba.njit(cache=True, nogil=True)
 #: the profile's steps, inlined into it (no call, no reference counting of the arrays
@@ -123,8 +126,12 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
     up = np.zeros(base_rows)
     lo = np.zeros(base_rows)
     probe = base_gap + base_rows // 2
+    reach = base_gap + base_rows + row_step  # the rows a profile may read, either side
     for j in range(n):
         c = cols[j]
+        if j + 2 < n:
+            _prefetch_column(image, cols[j + 2], rows[j + 2], ratio[j + 2],
+                             max_depth + 0.25, reach)
         for q in range(k):
             r0 = rows[j, q]
             if r0 < 0 or ratio[j, q] > max_depth + 0.25:
@@ -159,6 +166,20 @@ def profiles(image: np.ndarray, cols: np.ndarray, rows: np.ndarray, ratio: np.nd
             o[6] = abs(bu - bl) / max(bu, bl)
             o[7] = sat / max(nu + nl, 1)
     return out
+
+
+@_step
+def _prefetch_column(image: np.ndarray, c: int, rows: np.ndarray, ratio: np.ndarray,
+                     max_ratio: float, reach: int) -> None:
+    """Prefetch the rows within ``reach`` of each candidate of column ``c`` that will be
+    measured (``rows`` k, −1 unused; ``ratio`` k, above ``max_ratio``: skipped)."""
+    h = image.shape[0]
+    for q in range(rows.size):
+        r0 = rows[q]
+        if r0 < 0 or ratio[q] > max_ratio:
+            continue
+        for r in range(max(r0 - reach, 0), min(r0 + reach + 1, h)):
+            prefetch(image[r], c)
 
 
 @_step

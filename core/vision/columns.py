@@ -30,7 +30,8 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
     Per row, the samples darker than the brightest spot their column keeps are listed
     first, then their probe pixels read in one loop (independent loads, in flight
     together: they are on rows the scan does not read), then each is kept or not; the
-    row two samples ahead is prefetched first."""
+    row two samples ahead is prefetched first, and the row the probes below will read
+    two samples later (the probes above read rows prefetched so before)."""
     n = cols.size
     h = image.shape[0]
     ahead = 2 * row_step
@@ -47,14 +48,17 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
             later = image[r + ahead]
             for c in range(0, later.size, line_px):
                 prefetch(later, c)
+        if r + probe + ahead < h:  # and the row its probes will read then (never scanned)
+            below = image[r + probe + ahead]
+            for c in range(0, below.size, line_px):
+                prefetch(below, c)
         line = image[r]
         m = 0
         for j in range(n):
             x = np.int64(line[cols[j]])
-            if x < worst[j]:
-                pass_j[m] = j
-                pass_x[m] = x
-                m += 1
+            pass_j[m] = j  # (listed without a branch: whether it passes is unpredictable)
+            pass_x[m] = x
+            m += x < worst[j]
         for a in range(m):
             c = cols[pass_j[a]]
             lit = 0.0
