@@ -40,6 +40,19 @@ STAGES = (("read", "read pass: image.min(axis=0)"),
           ("fusion", "fusion (4 motion-compensated frames)"))
 
 
+def cpu_model() -> str:
+    """The processor's model name (Linux), empty where it is not known: the ratios to a
+    read pass depend on it (memory against arithmetic)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return ""
+
+
 def _median_ms(fn, items, rounds: int) -> float:
     """Median over ``items`` of each item's fastest of ``rounds`` passes (ms). A round
     goes through all items, so an item is never repeated while it is in the cache."""
@@ -101,7 +114,8 @@ def measure(workpiece: str, frames_wanted: int, rounds: int) -> dict[str, float]
 def table(doc: dict) -> str:
     """The docs' table, from the results (generated, never typed)."""
     names = list(doc["workpieces"])
-    lines = [f"`bench/vision.py` on {doc['cores']} cores, OpenCV threads 1, 1600×1200 "
+    cpu = f" ({doc['cpu']})" if doc.get("cpu") else ""
+    lines = [f"`bench/vision.py` on {doc['cores']} cores{cpu}, OpenCV threads 1, 1600×1200 "
              f"frames, {doc['frames']} LED and laser frames per workpiece, per frame the "
              f"fastest of {doc['rounds']} rounds, medians over frames "
              "(`bench/results/vision.json`): ms per frame (× one read pass of the image, "
@@ -133,6 +147,7 @@ def main() -> None:
     args = ap.parse_args()
     cv2.setNumThreads(1)
     doc: dict = {"frames": args.frames, "rounds": args.rounds, "cores": os.cpu_count(),
+                 "cpu": cpu_model(),
                  "workpieces": {}}
     for name in args.workpieces.split(","):
         m = measure(name, args.frames, args.rounds)
