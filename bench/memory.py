@@ -8,7 +8,10 @@ run's baseline keeps the detections in memory, as before the log.
 
 Writes ``bench/results/memory.json`` and the docs' paragraph.
 
-    python bench/memory.py [--speed 150] [--fps 100]
+Then (unless ``--no-replay``) the same run is recorded (about 1 MB of PNG per frame, in
+``--tmp``) and replayed from disk, with and without the detections in memory.
+
+    python bench/memory.py [--speed 150] [--fps 100] [--no-replay]
 """
 
 from __future__ import annotations
@@ -29,9 +32,11 @@ import numpy as np
 from _readme import publish
 
 from core.formats.pathfile import save_path
+from core.sim.record import record
 from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
 from core.teach.session import SessionState, TeachingSession, result_document
+from core.teach.sources import RecordingSource
 
 BEGIN, END = "<!-- memory:begin -->", "<!-- memory:end -->"
 PAGE = os.sysconf("SC_PAGE_SIZE")
@@ -80,11 +85,17 @@ def _write_peaks(session: TeachingSession, st: SessionState) -> dict[str, Any]:
             "document_peak_whole_mb": base_peak, "document_seconds_whole": base_seconds}
 
 
-def measure(speed: float, fps: float, seed: int, in_memory: bool = False) -> dict:
-    """One run; ``in_memory``: the detections kept in a list, as before the log (the
-    baseline)."""
-    wp = make_workpiece("flat", seed=seed)
-    session = TeachingSession(SimulatedSource(wp, fps=fps, speed_mm_min=speed, seed=seed))
+def measure(speed: float, fps: float, seed: int, in_memory: bool = False,
+            recording: str | None = None) -> dict:
+    """One run of the twin taught live or, with ``recording``, of that recording replayed
+    (from disk, decoded ahead); ``in_memory``: the detections kept in a list, as before
+    the log (the baseline)."""
+    if recording is None:
+        wp = make_workpiece("flat", seed=seed)
+        source: Any = SimulatedSource(wp, fps=fps, speed_mm_min=speed, seed=seed)
+    else:
+        source = RecordingSource(recording)
+    session = TeachingSession(source)
     if in_memory:
         session.detections = []  # type: ignore[assignment]
     samples: list[tuple[int, float]] = [(0, rss_mb())]
@@ -132,13 +143,31 @@ def paragraph(doc: dict) -> str:
             f"memory, as before, {m['document_peak_whole_mb']:.1f} MB, "
             f"{m['document_peak_whole_mb'] / m['document_mb']:.1f}× — "
             f"{m['document_peak_whole_mb'] * 50_000 / max(m['frames'], 1) / 1e3:.1f} GB at "
-            f"50 000 frames; the same bytes: {'yes' if m['document_identical'] else 'NO'}).")
+            f"50 000 frames; the same bytes: {'yes' if m['document_identical'] else 'NO'})."
+            + replay_sentence(doc))
+
+
+def replay_sentence(doc: dict) -> str:
+    r = doc.get("replay")
+    if r is None:
+        return ""
+    return (f" An open-loop recording of the same plate and speed, replayed from disk "
+            f"({r['frames']} frames, {doc['replay_gb']:.1f} GB of PNGs, decoded ahead in a "
+            f"thread pool), held "
+            f"{r['rss_at_10pct_mb']:.0f} MB after the first 10 % of its frames and "
+            f"{r['rss_end_mb']:.0f} MB at the end: {r['growth_mb_per_1000_frames']:.2f} MB "
+            f"more per 1000 frames ({r['growth_mb_per_1000_frames'] * 50:.0f} MB over "
+            f"50 000; with the detections in memory "
+            f"{doc['replay_baseline']['growth_mb_per_1000_frames']:.2f} MB per 1000).")
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--speed", type=float, default=150.0, help="mm/min")
     ap.add_argument("--fps", type=float, default=100.0)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--no-replay", action="store_true",
+                    help="no recording of the run replayed from disk (~1 MB per frame)")
+    ap.add_argument("--tmp", default=None, help="folder for that recording")
     ap.add_argument("--no-write", action="store_true", help="print only")
     args = ap.parse_args()
     # each run in a fresh process: memory freed by one run would hide the other's growth
@@ -146,8 +175,22 @@ def main() -> None:
     with ctx.Pool(1, maxtasksperchild=1) as pool:
         base = pool.apply(measure, (args.speed, args.fps, args.seed, True))
         run = pool.apply(measure, (args.speed, args.fps, args.seed))
-    doc = {"cores": os.cpu_count(), "baseline": base, "run": run}
-    for key in ("baseline", "run"):
+    doc: dict[str, Any] = {"cores": os.cpu_count(), "baseline": base, "run": run}
+    if not args.no_replay:
+        with tempfile.TemporaryDirectory(dir=args.tmp) as tmp:
+            out = Path(tmp, "long")
+            wp = make_workpiece("flat", seed=args.seed)
+            print(f"recording the run ({run['frames']} frames) …", flush=True)
+            record(wp, out, None, speed_mm_min=args.speed, fps=args.fps, seed=args.seed)
+            doc["replay_gb"] = sum(f.stat().st_size for f in out.rglob("*")) / 1e9
+            with ctx.Pool(1, maxtasksperchild=1) as pool:
+                doc["replay_baseline"] = pool.apply(
+                    measure, (args.speed, args.fps, args.seed, True, str(out)))
+                doc["replay"] = pool.apply(
+                    measure, (args.speed, args.fps, args.seed, False, str(out)))
+    for key in ("baseline", "run", "replay_baseline", "replay"):
+        if key not in doc:
+            continue
         print(key, json.dumps({k: v for k, v in doc[key].items() if k != "samples"}, indent=1))
     print(paragraph(doc))
     if not args.no_write:
