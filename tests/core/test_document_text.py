@@ -107,7 +107,7 @@ def test_a_long_runs_document_is_written_in_memory_for_one_detection(tmp_path):
     tracemalloc.stop()
     size = out.stat().st_size
     assert size > 10_000_000
-    assert streamed_peak < 300_000, streamed_peak  # (150 kB measured)
+    assert streamed_peak < 225_000, streamed_peak  # (150 kB measured)
     tracemalloc.start()  # the baseline: the document built whole, then its text
     text = _dumps(path_document(_path(), log, _raw()))
     whole_peak = tracemalloc.get_traced_memory()[1]
