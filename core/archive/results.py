@@ -59,7 +59,7 @@ class ResultsFolder:
         if result.document is not None:
             target = self.path_file(relative)
             target.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(target, json.dumps(result.document))
+            atomic_write_text(target, result.document)
         self.store_row(result.row)
 
     def store_row(self, row: dict[str, Any]) -> None:

@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from core.errors import FormatError
+from core.formats.pathfile import document_text
 from core.formats.untrusted import MAX_JSONL_BYTES, read_regular
 from core.geometry.polyline import polyline_distance
 from core.teach.session import TeachConfig, TeachingSession, result_document
@@ -105,11 +106,13 @@ def settings_key(overrides: Mapping[str, str], recording: Path) -> str:
 
 @dataclass(frozen=True)
 class Reteached:
-    """One recording re-taught: its summary ``row`` (:data:`COLUMNS`) and the path document
-    (None when it failed)."""
+    """One recording re-taught: its summary ``row`` (:data:`COLUMNS`) and the path
+    document's JSON text (compact, None when it failed): text, not the document's
+    objects, which take ten times as much memory on a long recording (its detections are
+    streamed from the session's log into it) and are shipped from a batch worker."""
 
     row: dict[str, Any]
-    document: dict[str, Any] | None
+    document: str | None
 
 
 def reteach(archive: Path, relative: str, overrides: Mapping[str, str], *,
@@ -162,5 +165,6 @@ def reteach(archive: Path, relative: str, overrides: Mapping[str, str], *,
             angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
             row["normal_rms_deg"] = round(float(np.sqrt(np.mean(angle**2))), 4)
     doc = result_document(session, st, {"batch": {"recording": relative, "key": key,
-                                                  "settings": dict(overrides)}})
-    return Reteached(row, doc)
+                                                  "settings": dict(overrides)}},
+                          detections=False)
+    return Reteached(row, "".join(document_text(doc, session.detections)))

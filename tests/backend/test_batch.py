@@ -18,7 +18,7 @@ from core.archive.reteach import COLUMNS, apply_overrides
 from core.formats.pathfile import load_path
 from core.sim.record import record
 from core.sim.workpieces import make_workpiece
-from core.teach.session import TeachConfig, TeachingSession
+from core.teach.session import TeachConfig, TeachingSession, result_document
 from core.teach.sources import RecordingSource
 
 runner = CliRunner()
@@ -68,9 +68,17 @@ def test_an_archive_is_retaught_scored_and_resumed(archive, tmp_path) -> None:
     for rel in ("cell-a/flat-1", "cell-a/s-2", "cell-b/flat-3"):
         row = rows[rel]
         src = RecordingSource(archive / rel)
-        st = TeachingSession(src).run()
+        session = TeachingSession(src)
+        st = session.run()
         path = load_path(out / "paths" / f"{rel}.json")
         assert np.abs(path.p - st.path.p).max() < 1e-4
+        # the worker streamed the detections into the text: the document built whole
+        stored = json.loads((out / "paths" / f"{rel}.json").read_text())
+        whole = json.loads(json.dumps(result_document(session, st,
+                                                      {"batch": stored["batch"]})))
+        for d in (stored, whole):  # (this run's speed)
+            del d["statistics"]["fps"], d["statistics"]["timings_ms"]
+        assert stored == whole and len(stored["detections"]) == st.led_frames > 10
         assert row["frames"] == st.frames and row["points"] == len(st.path)
         seam = np.asarray(src.recording.ground_truth()["seam"], float)
         dist = _segment_distance(st.path.p, seam)
