@@ -241,7 +241,9 @@ class ConsoleBridge:
             if path_id is not None:
                 return inspection.inspect(db, path_id, req)
             try:
-                document = self.service.current_document()
+                # (the verdict reads the points, never the per-frame detections: a long
+                # session's would take ten times its text in memory)
+                document = self.service.current_document(detections=False)
             except errors.NotFound:
                 raise errors.Conflict("no teaching session to inspect") from None
             spec, spec_id, version = inspection.resolve(db, None, req)
