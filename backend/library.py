@@ -93,8 +93,7 @@ def save(db: Session, service: TeachingService, name: str, notes: str = "",
     detections: Iterable[Detection] | None = None
     if document is None:
         try:  # (its detections streamed from the session's log into the stored text)
-            document = service.current_document(detections=False)
-            detections = service.current_detections()
+            document, detections = service.current_streamed()
         except NotFound:
             raise Conflict("no teaching session to save: post a document") from None
         if not document.get("points"):

@@ -77,8 +77,7 @@ def current(service: ServiceDep) -> StreamingResponse:
     """The current session's path so far, as a seamteach-path/1 document (streamed: its
     detections are read from the session's log one at a time)."""
     try:
-        doc = service.current_document(detections=False)
-        detections = service.current_detections()
+        doc, detections = service.current_streamed()
     except NotFound as exc:
         raise HTTPException(404, str(exc)) from None
     pieces = (piece.encode("utf-8") for piece in document_text(doc, detections))

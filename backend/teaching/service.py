@@ -146,11 +146,24 @@ class TeachingService:
 
     def current_document(self, *, detections: bool = True) -> dict[str, Any]:
         """The path so far (processed from the raw points) as a path document; without
-        ``detections`` their entry is empty (a writer streams them from
-        :meth:`current_detections`)."""
+        ``detections`` their entry is empty (see :meth:`current_streamed`)."""
+        return self._document(self._current(), detections=detections)
+
+    def current_streamed(self) -> tuple[dict[str, Any], Iterable[Detection]]:
+        """The path so far as a path document with its ``detections`` entry empty, and
+        those detections read from the same session's log one at a time (for a writer
+        that streams them: :func:`core.formats.pathfile.document_text`)."""
+        session = self._current()
+        return self._document(session, detections=False), session.detections
+
+    def _current(self) -> TeachingSession:
         session = self.session
         if session is None:
             raise NotFound("no teaching session")
+        return session
+
+    @staticmethod
+    def _document(session: TeachingSession, *, detections: bool) -> dict[str, Any]:
         st = session.snapshot()
         if session.calibration is None:
             raise NotFound("no path yet: the session is still opening its source")
@@ -159,13 +172,6 @@ class TeachingService:
 
             st = replace(st, path=process(st.raw_points, session.config.path))
         return result_document(session, st, detections=detections)
-
-    def current_detections(self) -> Iterable[Detection]:
-        """The current session's detections, read from its log one at a time."""
-        session = self.session
-        if session is None:
-            raise NotFound("no teaching session")
-        return session.detections
 
     def shutdown(self) -> None:
         session = self.session
