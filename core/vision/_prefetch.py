@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, cast
 
+import numba
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
@@ -49,3 +50,12 @@ def _prefetch(typingctx: Any, row: Any, index: Any) -> Any:
 
 #: (typed as it is called from compiled code: the intrinsic's typing context is numba's)
 prefetch = cast("Callable[[Any, int], None]", _prefetch)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def prefetch_row(row: Any) -> None:
+    """Prefetch every cache line of ``row`` (a 1-D array, one element per
+    :data:`LINE_BYTES`), in an ``njit`` function."""
+    step = max(LINE_BYTES // row.itemsize, 1)
+    for c in range(0, row.size, step):
+        prefetch(row, c)

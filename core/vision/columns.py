@@ -13,7 +13,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from core.vision._prefetch import LINE_BYTES, prefetch
+from core.vision._prefetch import prefetch_row
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -35,7 +35,6 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
     n = cols.size
     h = image.shape[0]
     ahead = 2 * row_step
-    line_px = max(LINE_BYTES // image.itemsize, 1)
     rows = np.full((n, k), -1, np.int64)
     vals = np.full((n, k), np.iinfo(np.int64).max, np.int64)
     ratio = np.full((n, k), np.inf)
@@ -45,13 +44,9 @@ def dark_candidates(image: np.ndarray, cols: np.ndarray, row_step: int, k: int, 
     pass_lit = np.empty(n)
     for r in range(0, image.shape[0], row_step):
         if r + ahead < h:
-            later = image[r + ahead]
-            for c in range(0, later.size, line_px):
-                prefetch(later, c)
+            prefetch_row(image[r + ahead])
         if r + probe + ahead < h:  # and the row its probes will read then (never scanned)
-            below = image[r + probe + ahead]
-            for c in range(0, below.size, line_px):
-                prefetch(below, c)
+            prefetch_row(image[r + probe + ahead])
         line = image[r]
         m = 0
         for j in range(n):
@@ -146,12 +141,9 @@ def _stripe_peaks(image: np.ndarray, step: int, row_step: int, separation: int, 
     low = (1 << shift) - 1
     keys = np.empty((ns, n), proto.dtype)
     best = np.zeros(n, proto.dtype)
-    line_px = max(LINE_BYTES // image.itemsize, 1)
     for s in range(ns):
         if s + 2 < ns:  # the row two samples ahead, fetched while this one is read
-            later = image[(s + 2) * row_step]
-            for c in range(0, later.size, line_px):
-                prefetch(later, c)
+            prefetch_row(image[(s + 2) * row_step])
         row = image[s * row_step]
         out = keys[s]
         t = low - s

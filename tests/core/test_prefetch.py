@@ -8,7 +8,7 @@ import numba
 import numpy as np
 import pytest
 
-from core.vision._prefetch import prefetch
+from core.vision._prefetch import prefetch, prefetch_row
 
 
 @numba.njit
@@ -20,6 +20,7 @@ def _prefetched_sum(rows: np.ndarray) -> int:
             prefetch(row, i)
             total += row[i]
         prefetch(row, row.size + 1000)  # beyond the row: a hint, never a fault
+        prefetch_row(row)  # (every cache line of it)
     return total
 
 
