@@ -4,7 +4,6 @@ live view and the viser console; routes are thin, one module per resource in ``b
 from __future__ import annotations
 
 import errno
-import json
 import threading
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -14,22 +13,26 @@ from typing import Protocol
 
 from fastapi import FastAPI, Request, Response
 from fastapi.encoders import jsonable_encoder
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi_offline import FastAPIOffline
 from sqlalchemy.exc import OperationalError
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend import api, calibrations, memory
 from backend.cameras import enable_emulation
 from backend.captures import Captures
 from backend.console import relay
 from backend.console.bridge import ConsoleBridge, default_start
+from backend.datafolder import relative_message
 from backend.db.engine import open_database, session_factory
 from backend.idle import IdleSensor
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
 from backend.offload import HeavyLimits
 from backend.settings import Settings
 from backend.teaching.service import TeachingService
+from core.formats.jsonvalues import strict_dumps
 from core.sim.live import LiveSimulation
 from core.sim.workpieces import make_workpiece
 from core.version import package_version
@@ -147,9 +150,20 @@ def _error_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def invalid(_request: Request, exc: RequestValidationError) -> Response:
         """422 naming the field; the echoed input escaped to ASCII (a lone surrogate
-        cannot be written as UTF-8: the default handler failed with a 500)."""
-        body = json.dumps({"detail": jsonable_encoder(exc.errors())}, ensure_ascii=True)
+        cannot be written as UTF-8: the default handler failed with a 500) and strict JSON
+        (an echoed NaN or infinity as a string, never a bare literal)."""
+        body = strict_dumps({"detail": jsonable_encoder(exc.errors())}, ensure_ascii=True)
         return Response(body, 422, media_type="application/json")
+
+    @app.exception_handler(StarletteHTTPException)
+    async def refused(request: Request, exc: StarletteHTTPException) -> Response:
+        """Every refusal's text without the server's paths: inside the data folder
+        relative to it, a configured file outside it by its name (docs/security.md)."""
+        if isinstance(exc.detail, str):
+            st: Settings = app.state.settings
+            exc.detail = relative_message(exc.detail, st.data_dir, files=(
+                st.calibration_file, st.robot_urdf, st.camera_emulation, st.gentl_producer))
+        return await http_exception_handler(request, exc)
 
     @app.exception_handler(OSError)
     async def os_error(_request: Request, exc: OSError) -> JSONResponse:

@@ -34,11 +34,25 @@ def resolve_inside(root: Path, relative: str) -> Path:
     return target
 
 
-def relative_message(message: str, root: Path) -> str:
-    """An error message with the data folder's absolute path left out."""
-    for prefix in {str(root.resolve()), str(root.absolute()), str(root)}:
-        message = message.replace(prefix + "/", "").replace(prefix, ".")
+def relative_message(message: str, root: Path, *, files: tuple[Path | None, ...] = ()
+                     ) -> str:
+    """An error message with the data folder's absolute path left out (paths inside it
+    relative to it); each of ``files`` (configured files that may lie outside it: the
+    calibration, a robot's URDF) named by its file name only."""
+    for f in files:
+        if f is not None and not _inside(f, root):
+            for prefix in sorted({str(f.resolve()), str(f.absolute()), str(f)}, key=len,
+                                 reverse=True):
+                message = message.replace(prefix, f.name)
+    for prefix in sorted({str(root.resolve()), str(root.absolute()), str(root)}, key=len,
+                         reverse=True):
+        if prefix not in ("", "."):
+            message = message.replace(prefix + "/", "").replace(prefix, ".")
     return message
+
+
+def _inside(path: Path, root: Path) -> bool:
+    return path.resolve().is_relative_to(root.resolve())
 
 
 def recordings(data_dir: Path, recordings_dir: Path) -> list[tuple[str, Recording]]:

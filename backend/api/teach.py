@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import asyncio
-import json
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import StreamingResponse
 
 from backend.datafolder import relative_message
@@ -16,6 +15,7 @@ from backend.errors import Busy, NotFound, OutsideDataFolder, Unavailable
 from backend.schemas import Prepared, StartTeaching, Status
 from backend.teaching.service import TeachingService
 from core.errors import FormatError
+from core.formats.jsonvalues import strict_dumps
 from core.formats.pathfile import document_text
 
 router = APIRouter(prefix="/api", tags=["teaching"])
@@ -86,7 +86,10 @@ def current(service: ServiceDep) -> StreamingResponse:
 
 @router.get("/teach/events", response_class=StreamingResponse,
             responses={200: {"content": {"text/event-stream": {}}}})
-async def events(request: Request, service: ServiceDep, interval_s: float = 0.2
+async def events(request: Request, service: ServiceDep,
+                 interval_s: Annotated[float, Query(
+                     gt=0, le=3600, allow_inf_nan=False,
+                     description="seconds between state events (0.05 to 5 in effect)")] = 0.2
                  ) -> StreamingResponse:
     """Server-sent events: ``state`` on every change of state or frame count (at most
     every ``interval_s``), ``points`` with the new fused points (workpiece frame, mm)."""
@@ -105,12 +108,12 @@ async def events(request: Request, service: ServiceDep, interval_s: float = 0.2
             s = status_of(service).model_dump()
             if s != last_status:
                 last_status = s
-                yield f"event: state\ndata: {json.dumps(s)}\n\n"
+                yield f"event: state\ndata: {strict_dumps(s)}\n\n"
             if st is not None and len(st.raw) > sent_chunks:
                 new = st.raw[sent_chunks:]
                 sent_chunks = len(st.raw)
                 pts = np.vstack([c.p for c in new]).round(4).tolist()
-                yield f"event: points\ndata: {json.dumps({'session': generation, 'p': pts})}\n\n"
+                yield f"event: points\ndata: {strict_dumps({'session': generation, 'p': pts})}\n\n"
             for _ in range(steps):
                 if stopping.is_set():
                     return

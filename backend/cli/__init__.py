@@ -158,10 +158,14 @@ def serve(
     overrides: dict[str, Any] = {k: v for k, v in {
         "host": host, "api_port": api_port, "viser_port": viser_port, "workpiece": workpiece,
         "data_dir": data}.items() if v is not None}
+    from pydantic import ValidationError
+
+    from backend.schemas import first_error
+
     try:
         settings = Settings(**overrides)
-    except ValueError as exc:  # e.g. beyond the loopback without a token
-        console.print(f"[red]error:[/] {exc}")
+    except ValidationError as exc:  # beyond the loopback without a token, an empty token
+        console.print(f"[red]error:[/] {first_error(exc)}")  # one line, never a dump
         raise typer.Exit(2) from None
     try:
         canonical_name(settings.workpiece)

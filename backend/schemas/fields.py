@@ -92,9 +92,12 @@ ExportFormat = Literal["json", "csv", "abb", "kuka", "fanuc", "yaskawa", "urscri
 
 
 def first_error(exc: ValidationError) -> str:
-    """A validation error as one line naming the field."""
+    """A validation error as one line naming the field (pydantic's ``Value error, ``
+    prefix dropped: the message of a validator already says what is wrong)."""
     e = exc.errors()[0]
-    return f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}"
+    msg = str(e["msg"]).removeprefix("Value error, ")
+    loc = ".".join(str(x) for x in e["loc"])
+    return f"{loc}: {msg}" if loc and not msg.startswith(f"{loc}:") else msg
 
 
 def option_error(exc: ValidationError, options: dict[str, str]) -> str:

@@ -20,7 +20,13 @@ from core.inspect import (
     iso5817_misalignment,
     laser_butt_window,
 )
-from core.inspect.spec import QUANTITIES
+from core.inspect.spec import (
+    CAP_BOUNDS,
+    COEFFICIENT_BOUNDS,
+    CONSTANT_BOUNDS,
+    QUANTITIES,
+    THICKNESS_BOUNDS,
+)
 
 Quantity = Literal["gap", "step", "offset"]
 Preset = Literal["iso5817", "laser"]
@@ -36,9 +42,12 @@ class LimitModel(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    coefficient: float = Field(0.0, ge=0, le=10, allow_inf_nan=False)
-    constant_mm: float = Field(0.0, ge=0, le=100, allow_inf_nan=False)
-    cap_mm: float | None = Field(None, gt=0, le=100, allow_inf_nan=False)
+    coefficient: float = Field(0.0, ge=COEFFICIENT_BOUNDS.lo, le=COEFFICIENT_BOUNDS.hi,
+                               allow_inf_nan=False)
+    constant_mm: float = Field(0.0, ge=CONSTANT_BOUNDS.lo, le=CONSTANT_BOUNDS.hi,
+                               allow_inf_nan=False)
+    cap_mm: float | None = Field(None, gt=CAP_BOUNDS.lo, le=CAP_BOUNDS.hi,
+                                 allow_inf_nan=False)
 
 
 class JointSpecModel(BaseModel):
@@ -51,7 +60,8 @@ class JointSpecModel(BaseModel):
                     "step": {"coefficient": 0.1}}}]})
 
     name: StoredStr = Field(..., min_length=1, max_length=200, pattern=r"\S")
-    thickness_mm: float = Field(..., gt=0, le=200, allow_inf_nan=False)
+    thickness_mm: float = Field(..., ge=THICKNESS_BOUNDS.lo, le=THICKNESS_BOUNDS.hi,
+                                allow_inf_nan=False)
     process: StoredStr = Field("", max_length=200)
     limits: dict[Quantity, LimitModel] = Field(..., min_length=1)
     source: StoredStr = Field("custom", max_length=500,
@@ -100,7 +110,8 @@ class InlineSpec(BaseModel):
     spot), or the custom limits ``gap_max_mm`` / ``step_max_mm`` / ``offset_max_mm``."""
 
     preset: Preset | None = Field(None, description="iso5817 or laser")
-    thickness_mm: float | None = Field(None, gt=0, le=200, allow_inf_nan=False)
+    thickness_mm: float | None = Field(None, ge=THICKNESS_BOUNDS.lo, le=THICKNESS_BOUNDS.hi,
+                                       allow_inf_nan=False)
     level: Level = Field("B", description="ISO 5817 quality level")
     spot_diameter_mm: float | None = Field(None, gt=0, le=20, allow_inf_nan=False)
     gap_fraction_of_spot: float = Field(0.3, gt=0, le=1, allow_inf_nan=False)

@@ -1,10 +1,13 @@
 """Checks of values parsed from JSON (documents from files or from clients): numbers that
 are finite and in range (a 400-digit integer is refused, never an overflow), integers
 within 64 bits, lists of the right shape, strings that can be stored (UTF-8, no NUL), and
-nesting depth. Each raises :class:`core.errors.FormatError` naming the field."""
+nesting depth. Each raises :class:`core.errors.FormatError` naming the field. And the way
+back: :func:`strict_dumps` writes strict JSON (a non-finite number, which only Python's
+parser takes, becomes the string ``"NaN"`` / ``"Infinity"`` / ``"-Infinity"``)."""
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -77,6 +80,25 @@ def check_depth(doc: Any, where: str, max_depth: int = MAX_DEPTH) -> None:
             stack.extend((v, depth + 1, f"{at}[{i}]") for i, v in enumerate(value))
         elif isinstance(value, str):
             text(value, f"{where}{at} (text)", max_len=10 ** 7)
+
+
+def finite_for_json(value: Any) -> Any:
+    """``value`` (dicts, lists, tuples, scalars) with every non-finite float replaced by
+    its name as a string: what strict JSON can carry of an echoed ``NaN``."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
+    if isinstance(value, dict):
+        return {k: finite_for_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_for_json(v) for v in value]
+    return value
+
+
+def strict_dumps(value: Any, *, ensure_ascii: bool = False) -> str:
+    """Strict JSON text of ``value`` (:func:`finite_for_json` first; ``allow_nan=False``
+    so anything left that strict JSON cannot carry raises)."""
+    return json.dumps(finite_for_json(value), allow_nan=False, ensure_ascii=ensure_ascii,
+                      separators=(",", ":"))
 
 
 def inline_refs(schema: Mapping[str, Any]) -> dict[str, Any]:

@@ -19,11 +19,22 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from core.bounds import Bounds
+
 Quantity = Literal["gap", "step", "offset"]
 #: what each limit bounds: the gap width, the high-low step, the seam's offset from the
 #: reference path (the beam's)
 QUANTITIES: tuple[Quantity, ...] = ("gap", "step", "offset")
 Level = Literal["B", "C", "D"]
+#: sheet thickness (mm): from a 0.05 mm foil to 200 mm plate
+THICKNESS_BOUNDS = Bounds(0.05, 200.0)
+#: the smallest limit a joint can be judged by, at the spec's thickness (mm): 1 µm, below
+#: any measurement's resolution (a smaller one fails every point: it is a typing error)
+LIMIT_MIN_MM = 0.001
+#: a limit's coefficient of t, its constant and its cap (mm)
+COEFFICIENT_BOUNDS = Bounds(0.0, 10.0)
+CONSTANT_BOUNDS = Bounds(0.0, 100.0)
+CAP_BOUNDS = Bounds(0.0, 100.0, lo_open=True)
 
 
 class SpecError(ValueError):
@@ -39,12 +50,10 @@ class Limit:
     cap_mm: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("coefficient", "constant_mm"):
-            v = getattr(self, name)
-            if not math.isfinite(v) or v < 0:
-                raise SpecError(f"{name}: must be a finite number ≥ 0, got {v}")
-        if self.cap_mm is not None and (not math.isfinite(self.cap_mm) or self.cap_mm <= 0):
-            raise SpecError(f"cap_mm: must be a finite number > 0, got {self.cap_mm}")
+        COEFFICIENT_BOUNDS.check(self.coefficient, "coefficient", SpecError)
+        CONSTANT_BOUNDS.check(self.constant_mm, "constant_mm", SpecError)
+        if self.cap_mm is not None:
+            CAP_BOUNDS.check(self.cap_mm, "cap_mm", SpecError)
         if self.coefficient == 0 and self.constant_mm == 0 and self.cap_mm is None:
             raise SpecError("a limit of 0 mm: give a coefficient, a constant or a cap")
 
@@ -67,14 +76,19 @@ class JointSpec:
     source: str = "custom"
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.thickness_mm) or not 0 < self.thickness_mm <= 200:
-            raise SpecError(f"thickness_mm: must be within (0, 200], got {self.thickness_mm}")
+        THICKNESS_BOUNDS.check(self.thickness_mm, "thickness_mm", SpecError)
         unknown = set(self.limits) - set(QUANTITIES)
         if unknown:
             raise SpecError(f"limits: unknown {', '.join(sorted(unknown))} (one of "
                             f"{', '.join(QUANTITIES)})")
         if not self.limits:
             raise SpecError("limits: at least one of " + ", ".join(QUANTITIES))
+        for q, lim in self.limits.items():
+            v = lim.value_mm(self.thickness_mm)
+            if not v >= LIMIT_MIN_MM:
+                raise SpecError(f"limits.{q}: {v:.3g} mm at a thickness of "
+                                f"{self.thickness_mm:g} mm, below the smallest limit that "
+                                f"can be judged ({LIMIT_MIN_MM:g} mm)")
 
     def limit_mm(self, quantity: str) -> float | None:
         """The limit on ``quantity`` at this thickness (mm), None when not judged."""

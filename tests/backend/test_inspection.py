@@ -102,6 +102,18 @@ def test_specifications_are_stored_versioned_and_chosen_per_part(client):
     assert client.put(f"/api/paths/{pid}/spec", json={"spec": 999}).status_code == 404
 
 
+@pytest.mark.parametrize(("body", "field"), [
+    ({"thickness_mm": 1e-300, "limits": {"gap": {"coefficient": 0.1}}}, "thickness_mm"),
+    ({"thickness_mm": 1.0, "limits": {"gap": {"coefficient": 0.1, "cap_mm": 1e-300}}},
+     "limits.gap"),
+    ({"thickness_mm": 0.05, "limits": {"step": {"coefficient": 1e-3}}}, "limits.step"),
+])
+def test_a_spec_with_no_limit_in_effect_is_refused(client, body, field):
+    r = client.post("/api/specs", json={"name": "tiny", **body})
+    assert r.status_code == 422 and field in r.text, r.text
+    assert all(s["name"] != "tiny" for s in client.get("/api/specs").json())
+
+
 def test_presets_are_the_standards_numbers(client):
     r = client.get("/api/specs/presets", params={"thickness_mm": 1.0,
                                                  "spot_diameter_mm": 0.6})

@@ -46,3 +46,19 @@ def test_the_api_answers_the_same_when_the_console_is_off(tmp_path):
     (tmp_path / "calibration.json").write_text("{not json")
     with TestClient(create_app(make_settings(tmp_path))) as c:
         assert c.get("/api/calibration").status_code == 409
+
+
+@pytest.mark.parametrize("outside", [False, True])
+def test_a_bad_stored_calibration_names_no_server_path(tmp_path, outside):
+    data = tmp_path / "data"
+    data.mkdir()
+    cal = (tmp_path / "elsewhere" / "cell-7.json") if outside else data / "calibration.json"
+    cal.parent.mkdir(exist_ok=True)
+    cal.write_text("{not json")
+    extra = {"calibration_path": cal} if outside else {}
+    with TestClient(create_app(make_settings(data, **extra))) as c:
+        r = c.get("/api/calibration")
+    assert r.status_code == 409, r.text
+    detail = r.json()["detail"]
+    assert cal.name in detail and str(tmp_path) not in detail, detail
+    assert "/" + cal.parent.name + "/" not in detail

@@ -113,6 +113,14 @@ def test_bad_specifications_name_the_field():
         Limit(coefficient=float("nan"))
     with pytest.raises(SpecError, match="0.5 mm"):
         iso5817_misalignment(0.3)
+    # a thickness or a cap that leaves a limit of ~0 mm in effect is a typing error
+    with pytest.raises(SpecError, match="thickness_mm"):
+        JointSpec("x", thickness_mm=1e-300, limits={"gap": Limit(coefficient=0.1)})
+    with pytest.raises(SpecError, match="limits.gap"):
+        JointSpec("x", thickness_mm=1.0, limits={"gap": Limit(coefficient=0.1,
+                                                              cap_mm=1e-300)})
+    with pytest.raises(SpecError, match="limits.step"):
+        JointSpec("x", thickness_mm=0.05, limits={"step": Limit(coefficient=0.01)})
     with pytest.raises(SpecError, match="level"):
         iso5817_misalignment(1.0, "A")  # type: ignore[arg-type]
     with pytest.raises(SpecError, match="none of the quantities"):
