@@ -234,14 +234,19 @@ def decode_png(data: str, calibration: Calibration, name: str = "image_png_base6
         check_image_size(width, height, name)
     except ValueError as exc:
         raise Invalid(str(exc)) from None
+    _camera_size(width, height, calibration, name)  # the header, before any decoding
     img = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise Invalid(f"{name}: not an image OpenCV can read")
-    if (img.shape[1], img.shape[0]) != calibration.camera.image_size:
-        raise Invalid(f"{name}: {img.shape[1]}×{img.shape[0]}, the camera's images "
-                      f"are {calibration.camera.image_size[0]}×"
-                      f"{calibration.camera.image_size[1]}")
+    _camera_size(img.shape[1], img.shape[0], calibration, name)
     return img
+
+
+def _camera_size(width: int, height: int, calibration: Calibration, name: str) -> None:
+    if (width, height) != tuple(calibration.camera.image_size):
+        raise Invalid(f"{name}: {width}×{height}, the camera's images are "
+                      f"{calibration.camera.image_size[0]}×"
+                      f"{calibration.camera.image_size[1]}")
 
 
 def view_input(body: Any, calibration: Calibration) -> ViewInput:

@@ -1,8 +1,8 @@
 """The inspection report as CSV, one row per point, for MES: each row carries the
 traceability fields (a row stands on its own when split), the verdict of its point, the
 measured values and the probability of exceeding each limit. A text cell that a
-spreadsheet would run as a formula (starting with = + - @ tab or CR) is quoted with a
-leading apostrophe."""
+spreadsheet would run as a formula is quoted (core.formats.csvcells, as every CSV the
+project writes)."""
 
 from __future__ import annotations
 
@@ -10,13 +10,9 @@ import csv
 import io
 
 from backend.schemas.inspection import InspectionReport
+from core.formats.csvcells import csv_cell
 
-_FORMULA = ("=", "+", "-", "@", "\t", "\r")
 QUANTITY_COLUMNS = ("gap", "step", "offset")
-
-
-def cell_text(value: str) -> str:
-    return "'" + value if value.startswith(_FORMULA) else value
 
 
 def _num(x: float | None) -> str:
@@ -39,7 +35,7 @@ def csv_report(report: InspectionReport) -> bytes:
               *(f"p_exceed_{q}" for q in QUANTITY_COLUMNS)]
     w.writerow(header)
     pts = report.points
-    text = [cell_text(v) for v in fixed.values()]
+    text = [csv_cell(v) for v in fixed.values()]
     for i, s in enumerate(pts.s_mm):
         x, y, z = pts.p_work[i]
         w.writerow([*text, *limits.values(), i, repr(s), repr(x), repr(y), repr(z),

@@ -22,6 +22,7 @@ from typing import Any
 from core.archive.reteach import COLUMNS, Reteached
 from core.errors import FormatError
 from core.formats.atomic import atomic_write_text
+from core.formats.csvcells import csv_cell
 from core.formats.pathfile import load_path
 from core.teach.compare import compare_paths
 
@@ -92,7 +93,7 @@ def to_csv(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
                        lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: "" if r.get(k) is None else r[k] for k in columns})
+        w.writerow({k: csv_cell(r.get(k)) for k in columns})
     return out.getvalue()
 
 

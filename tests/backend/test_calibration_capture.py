@@ -104,3 +104,25 @@ def test_bad_captures_and_the_token(tmp_path, client):
     with TestClient(create_app(make_settings(tmp_path / "t", api_token="s3cret"))) as c:
         assert c.post("/api/calibration/captures", json={}).status_code == 401
         assert c.post("/api/calibration/versions/1/activate").status_code == 401
+
+
+def test_an_upload_of_the_wrong_size_is_refused_from_its_header(monkeypatch):
+    """A PNG declaring 4000×4000 (within the general limits, not the camera's size) is
+    refused before it is decompressed: decoding it is never tried."""
+    from backend import captures
+    from backend.errors import Invalid
+
+    big = cv2.imencode(".png", np.zeros((4000, 4000), np.uint8))[1].tobytes()
+    good = cv2.imencode(".png", np.zeros((1200, 1600), np.uint8))[1].tobytes()
+    calibration = default_rig().calibration()
+    assert tuple(calibration.camera.image_size) == (1600, 1200)
+    decoded: list[int] = []
+    real = cv2.imdecode
+    monkeypatch.setattr(captures.cv2, "imdecode",
+                        lambda *a: decoded.append(1) or real(*a))
+    with pytest.raises(Invalid, match="4000×4000"):
+        captures.decode_png(base64.b64encode(big).decode(), calibration)
+    assert decoded == []
+    assert captures.decode_png(base64.b64encode(good).decode(), calibration).shape \
+        == (1200, 1600)
+    assert decoded == [1]
