@@ -29,9 +29,10 @@ from backend.datafolder import relative_message
 from backend.db.engine import open_database, session_factory
 from backend.idle import IdleSensor
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
-from backend.offload import HeavyLimits
+from backend.offload import HeavyLimits, shared_workers
 from backend.settings import Settings
 from backend.teaching.service import TeachingService
+from core.children import end_children
 from core.formats.jsonvalues import strict_dumps
 from core.sim.live import LiveSimulation
 from core.sim.workpieces import make_workpiece
@@ -104,13 +105,15 @@ def create_app(settings: Settings | None = None, *,
         app.state.service = service
         if settings.warm_sensor:  # the console's first twin, as its fields start
             service.warm_up(default_start(settings))
+            app.state.workers.warm()  # a heavy-work process, imported while nobody waits
         console = None
         if settings.viser_enabled:
             # viser on the loopback only: browsers reach it through /console/ (the relay
             # checks their Origin), and with a token each one logs in
             console = (console_factory or installed_console())(
                 ConsoleBridge(settings, service, app.state.sessions, live,
-                              captures=app.state.captures),
+                              captures=app.state.captures, heavy=app.state.heavy,
+                              workers=app.state.workers),
                 host="127.0.0.1", port=settings.viser_port, token=settings.api_token)
             app.state.console = console
         try:
@@ -120,6 +123,7 @@ def create_app(settings: Settings | None = None, *,
                 console.stop()
             service.shutdown()
             live.stop()
+            end_children("seamteach-sim")  # (a session that did not stop in time)
             engine.dispose()
             trimmer.stop()
 
@@ -131,6 +135,7 @@ def create_app(settings: Settings | None = None, *,
                               "calibration.")
     app.state.settings = settings
     app.state.heavy = HeavyLimits()
+    app.state.workers = shared_workers()  # (the process's: every app here uses them)
     app.state.captures = Captures()
     #: set when the server is asked to stop (SIGTERM): open event streams end at once
     app.state.stopping = threading.Event()

@@ -17,6 +17,11 @@ class Unavailable(RuntimeError):
     """The source cannot be opened here: no camera, no driver (503)."""
 
 
+class NotReady(RuntimeError):
+    """The server is still preparing what a session needs (the vision kernels): 503 with
+    ``Retry-After``; the message says how far it is."""
+
+
 class OutsideDataFolder(ValueError):
     """A path in a request points outside the data folder (422)."""
 

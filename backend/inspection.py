@@ -15,12 +15,14 @@ from backend import library
 from backend.db import repository
 from backend.db.engine import TaughtPathRow
 from backend.errors import Conflict, Invalid, NotFound
+from backend.reports import ReportFile, render
 from backend.schemas.inspection import (
     Chart,
     InspectionReport,
     InspectionRequest,
     JointSpecModel,
     JointSpecVersion,
+    ReportRequest,
     SpcPart,
     SpcReport,
     Traceability,
@@ -180,3 +182,10 @@ def spc(db: Session, path_id: int, req: InspectionRequest) -> SpcReport:
                 values, usl_mm=spec_core.limit_mm(q))))
     return SpcReport(seam=row.seam, spec=JointSpecModel.of(spec_core), parts=parts,
                      charts=charts, parts_left_out=left_out)
+
+
+def report_file(db: Session, path_id: int, req: ReportRequest) -> ReportFile:
+    """The inspection report of a saved path as a file; the HTML one adds the seam's SPC
+    charts."""
+    rep = inspect(db, path_id, req)
+    return render(rep, req.format, spc(db, path_id, req) if req.format == "html" else None)

@@ -23,6 +23,7 @@ from backend.schemas import (
     CellSetupModel,
     CellSetupVersion,
     CheckRequest,
+    ExportPreview,
     ExportRequest,
     ProgramCheckReport,
     RobotInfo,
@@ -351,26 +352,29 @@ def processed(db: Session, path_id: int) -> ProcessedPath:
     return path_from_document(row(db, path_id).document).processed()
 
 
-def compare_size(db: Session, reference: int, other: int) -> int:
-    """The points of the two paths together (404 for a missing one)."""
-    return row(db, reference).points + row(db, other).points
-
-
-def compare_apart(database_url: str, reference: int, other: int) -> Comparison:
-    """:func:`compare` in a process of its own (backend.offload): its own connection."""
-    from sqlalchemy import create_engine
-    from sqlalchemy.orm import Session as DbSession
-
-    engine = create_engine(database_url)
-    try:
-        with DbSession(engine) as db:
-            return compare(db, reference, other)
-    finally:
-        engine.dispose()
-
-
 def compare(db: Session, reference: int, other: int) -> Comparison:
     ref, oth = processed(db, reference), processed(db, other)
     if len(ref.p) < 2 or len(oth.p) < 1:
         raise Invalid("reference: needs at least 2 points; other: at least 1")
     return compare_paths(ref.p, oth.p)
+
+
+# the heavy requests' jobs (backend.offload runs them in a process of their own: what
+# they return is what the route answers, small and picklable)
+
+def check_report(db: Session, path_id: int, req: CheckRequest, robot_urdf: Path | None
+                 ) -> ProgramCheckReport:
+    """:func:`check`'s report (``GET /api/paths/{id}/export/check``)."""
+    return check(db, path_id, req, robot_urdf).report()
+
+
+def export_file(db: Session, path_id: int, req: ExportRequest, record: bool,
+                robot_urdf: Path | None) -> ExportResult:
+    """:func:`export`'s file and notes (not its motion plan)."""
+    return replace(export(db, path_id, req, record=record, robot_urdf=robot_urdf), plan=None)
+
+
+def preview_report(db: Session, path_id: int, req: ExportRequest, robot_urdf: Path | None
+                   ) -> ExportPreview:
+    """:func:`preview` as the REST answer."""
+    return ExportPreview.of(preview(db, path_id, req, robot_urdf=robot_urdf))

@@ -83,6 +83,10 @@ class ConsoleActions(Protocol):
     def preview(self) -> PreviewState | None:
         """The idle sensor's newest frames (None without a preview)."""
 
+    def preparing(self) -> str:
+        """While the vision kernels are being prepared (a first run), how far it is
+        ("preparing the vision kernels 12/73"): no session starts until then; else ""."""
+
     def workpiece(self) -> TruePart | None:
         """The true shape of the part under the sensor, where it is known (a simulated
         part); None for real parts."""

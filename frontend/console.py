@@ -340,8 +340,9 @@ class Console:
 
     def _show_panel(self, panel: Panel, generation: int, st: SessionState | None) -> None:
         live = st is not None and not st.finished
-        panel.sync(st)
-        panel.set_text(panel.headline, "headline", headline(st, generation))
+        preparing = self.actions.preparing()
+        panel.sync(st, preparing=bool(preparing))
+        panel.set_text(panel.headline, "headline", headline(st, generation, preparing))
         preview = not live and self.previewing
         note = "  \n*images: the idle sensor (live preview)*" if preview else \
             "  \n*images: the session's last frames*" if st is not None and st.finished \

@@ -234,9 +234,10 @@ class Panel:
             self._shown[key] = image
             handle.image = image
 
-    def sync(self, st: SessionState | None) -> None:
-        """Enable the controls the state allows."""
-        self.teach.sync(st)
+    def sync(self, st: SessionState | None, *, preparing: bool = False) -> None:
+        """Enable the controls the state allows (no Start while ``preparing`` the
+        vision kernels)."""
+        self.teach.sync(st, preparing=preparing)
         self.paths.sync(st)
 
     def show_tracking(self, history: tuple[tuple[float, float], ...],

@@ -36,9 +36,13 @@ HINTS = {
 }
 
 
-def headline(st: SessionState | None, generation: int) -> str:
+def headline(st: SessionState | None, generation: int, preparing: str = "") -> str:
     """The two lines above the tabs (markdown): what to do next in bold, then the state,
-    the session and its source."""
+    the session and its source; while the vision kernels are prepared (``preparing``:
+    how far), that."""
+    if preparing and (st is None or st.finished):
+        return (f"**{preparing[:1].upper()}{preparing[1:]}…**  \nStart teaching is offered "
+                "once they are ready (a first run only)")
     if st is None:
         return f"**{HINTS['idle']}**  \nidle · no session yet"
     return f"**{HINTS.get(st.state, '')}**  \n{st.state} · session {generation} · {st.source}"

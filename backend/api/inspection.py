@@ -3,20 +3,16 @@ files and the SPC charts of a seam's parts."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Annotated, TypeVar
+from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
-from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, Field
 
 from backend import inspection, library
+from backend.api._heavy import HEAVY_RESPONSES, heavy
 from backend.api._http import http_errors
 from backend.api.paths import PathId
 from backend.deps import Auth, DbDep
-from backend.heavy import quiet_gc
-from backend.offload import Busy, HeavyLimits
-from backend.reports import render
 from backend.schemas import MAX_ID
 from backend.schemas.inspection import (
     InlineSpec,
@@ -104,26 +100,8 @@ def choose_spec(path_id: PathId, body: ChosenSpec, db: DbDep) -> ChosenSpec:
     return body
 
 
-T = TypeVar("T")
-
-
-async def _heavy(request: Request, work: Callable[..., T]) -> T:
-    """``work(db)`` off the event loop, at most one at a time per client and two in all
-    (429 beyond), as comparisons and program checks."""
-    client = request.client.host if request.client else "unknown"
-    limits: HeavyLimits = request.app.state.heavy
-
-    def run() -> T:
-        with quiet_gc(), request.app.state.sessions() as db, http_errors():
-            return work(db)
-    try:
-        with limits.admit(client):
-            return await run_in_threadpool(run)
-    except Busy as exc:
-        raise HTTPException(429, str(exc), headers={"Retry-After": "2"}) from None
-
-
-@router.get("/{path_id}/inspection", response_model=InspectionReport)
+@router.get("/{path_id}/inspection", response_model=InspectionReport,
+            responses=HEAVY_RESPONSES)
 async def inspect_path(path_id: PathId, options: Annotated[InspectionRequest, Query()],
                        request: Request) -> InspectionReport:
     """Is this seam weldable as fitted up? Judged by the stored specification ``spec``,
@@ -132,34 +110,28 @@ async def inspect_path(path_id: PathId, options: Annotated[InspectionRequest, Qu
     point pass / fail / not measured (never pass where the groove was bridged or unsure)
     with the probability of exceeding each limit; per seam go / no-go, the stretches out
     of window, coverage and statistics; with ``reference`` the offset from that path."""
-    return await _heavy(request, lambda db: inspection.inspect(db, path_id, options))
+    return await heavy(request, inspection.inspect, path_id, options)
 
 
-@router.get("/{path_id}/spc", response_model=SpcReport)
+@router.get("/{path_id}/spc", response_model=SpcReport, responses=HEAVY_RESPONSES)
 async def seam_spc(path_id: PathId, options: Annotated[InspectionRequest, Query()],
                    request: Request) -> SpcReport:
     """The parts sharing this path's seam name (the newest 200 within 1 000 000 points
     together, oldest first; ``parts_left_out`` counts the older ones), each judged by
     the same specification, and the individuals / moving-range charts of their
     median gap and step with Cpk against the limit."""
-    return await _heavy(request, lambda db: inspection.spc(db, path_id, options))
+    return await heavy(request, inspection.spc, path_id, options)
 
 
 @router.get("/{path_id}/report", response_class=Response, responses={200: {"content": {
     "application/pdf": {}, "text/html": {}, "text/csv": {}, "application/json": {}}},
-    429: {"description": "too many heavy requests at once"}})
+    **HEAVY_RESPONSES})
 async def report(path_id: PathId, options: Annotated[ReportRequest, Query()],
                  request: Request) -> Response:
     """The inspection as a file (the same options as ``/inspection``): part and seam,
     operator text (``operator``), timestamps, seamteach and calibration versions, the
     specification, the verdict, the plots and the failed stretches; the HTML report adds
     the seam's SPC charts."""
-    def work(db) -> tuple[bytes, str, str]:
-        rep = inspection.inspect(db, path_id, options)
-        spc = inspection.spc(db, path_id, options) if options.format == "html" else None
-        f = render(rep, options.format, spc)
-        return f.content, f.media_type, f.filename
-
-    content, media, filename = await _heavy(request, work)
-    return Response(content, media_type=media, headers={
-        "Content-Disposition": f'attachment; filename="{filename}"'})
+    f = await heavy(request, inspection.report_file, path_id, options)
+    return Response(f.content, media_type=f.media_type, headers={
+        "Content-Disposition": f'attachment; filename="{f.filename}"'})

@@ -2,23 +2,20 @@
 
 from __future__ import annotations
 
-import asyncio
-import threading
-from collections.abc import Callable
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
+from fastapi import APIRouter, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import sessionmaker
 
 from backend import library
+from backend.api._heavy import HEAVY_RESPONSES, heavy
 from backend.api._http import http_errors as _http_errors
 from backend.db import repository
 from backend.deps import Auth, DbDep, ServiceDep, SettingsDep, authorized
 from backend.heavy import loads, quiet_gc
-from backend.offload import OFFLOAD_POINTS, Busy, Cancelled, HeavyLimits, run_apart
 from backend.schemas import (
     MAX_ID,
     CheckRequest,
@@ -33,11 +30,8 @@ from backend.schemas import (
     ProgramCheckReport,
     SavePath,
 )
-from backend.settings import Settings
 from backend.teaching.service import TeachingService
 from core.export import FORMATS
-from core.export.motion import ExportCancelled
-from core.teach.compare import Comparison as CoreComparison
 
 router = APIRouter(prefix="/api/paths", tags=["paths"])
 PathId = Annotated[int, Path(ge=1, le=MAX_ID, description="id of a saved path")]
@@ -120,37 +114,37 @@ def delete_path(path_id: PathId, db: DbDep) -> Response:
 
 
 @router.get("/{path_id}/export", response_class=Response,
-            responses={200: {"content": {"application/octet-stream": {}}}})
+            responses={200: {"content": {"application/octet-stream": {}}}, **HEAVY_RESPONSES})
 async def export(path_id: PathId, options: Annotated[ExportRequest, Query()],
                  request: Request, settings: SettingsDep) -> Response:
     """The path as a robot program / file download (``format``: see ``GET
     /api/export-formats``), with the stored cell setup (``GET /api/cell``). Recorded in
     the path's export history (its newest 100) when the request carries the token (or
-    none is configured); anonymous downloads are not recorded. Planned off the event loop
-    and cancelled when the client goes away."""
-    record = authorized(request, settings)
-    result = await _until_disconnected(request, lambda cancel: _in_session(
-        request, lambda db: library.export(db, path_id, options, record=record,
-                                              cancel=cancel, robot_urdf=settings.robot_urdf)))
+    none is configured); anonymous downloads are not recorded. A heavy request (with a
+    robot in the cell setup it checks the program on it first): admitted as every heavy
+    request, and stopped when the client goes away."""
+    result = await heavy(request, library.export_file, path_id, options,
+                         authorized(request, settings), settings.robot_urdf)
     return Response(result.content, media_type=result.media_type, headers={
         "Content-Disposition": f'attachment; filename="{result.filename}"'})
 
 
-@router.get("/{path_id}/export/preview", response_model=ExportPreview)
+@router.get("/{path_id}/export/preview", response_model=ExportPreview,
+            responses=HEAVY_RESPONSES)
 async def export_preview(path_id: PathId, options: Annotated[ExportRequest, Query()],
                          request: Request, settings: SettingsDep) -> ExportPreview:
     """What the export would write (not recorded): summary (targets, exact stops, blends,
     length, duration), the program's first lines, the torch frames of the targets, and
     the program check's verdict when the cell setup names a robot whose controller runs
-    the format."""
-    return ExportPreview.of(await _until_disconnected(request, lambda cancel: _in_session(
-        request, lambda db: library.preview(db, path_id, options, cancel=cancel,
-                                               robot_urdf=settings.robot_urdf))))
+    the format. A heavy request."""
+    return await heavy(request, library.preview_report, path_id, options,
+                       settings.robot_urdf)
 
 
 @router.get("/{path_id}/export/check", response_model=ProgramCheckReport,
-            responses={503: {"description": "the robot model cannot be loaded here"},
-                       429: {"description": "too many heavy requests at once"}})
+            responses={503: {"description": "the robot model cannot be loaded here, or "
+                             "the check passed the server's limits for heavy work"},
+                       **{k: v for k, v in HEAVY_RESPONSES.items() if k != 503}})
 async def export_check(path_id: PathId, options: Annotated[CheckRequest, Query()],
                        request: Request, settings: SettingsDep) -> ProgramCheckReport:
     """Can the robot run the program? The export's motion (its query options) sampled
@@ -159,85 +153,20 @@ async def export_check(path_id: PathId, options: Annotated[CheckRequest, Query()
     configuration_change, joint_speed), the flagged stretches along the seam, the worst
     margin of each kind, the cycle time, and a work-object rotation that removes what the
     placement causes, where one is found. A heavy request (a numeric model's suggestion
-    searches dozens of placements): at most one at a time per client and two in all (429
-    beyond), as comparisons."""
-    client = request.client.host if request.client else "unknown"
-    limits: HeavyLimits = request.app.state.heavy
-    try:
-        with limits.admit(client):
-            checked = await _until_disconnected(request, lambda cancel: _in_session(
-                request, lambda db: library.check(db, path_id, options, settings.robot_urdf)))
-    except Busy as exc:
-        raise HTTPException(429, str(exc), headers={"Retry-After": "2"}) from None
-    return checked.report()
+    searches dozens of placements)."""
+    return await heavy(request, library.check_report, path_id, options, settings.robot_urdf)
 
 
-T = TypeVar("T")
-
-
-def _in_session(request: Request, work: Callable[[Session], T]) -> T:
-    with quiet_gc(), request.app.state.sessions() as db, _http_errors():
-        return work(db)
-
-
-async def _until_disconnected(request: Request, work: Callable[[Callable[[], bool]], T]
-                              ) -> T:
-    """Run ``work(cancel)`` in a worker thread; ``cancel()`` turns True when the client
-    disconnects (the work stops early and nothing is recorded)."""
-    gone = threading.Event()
-
-    async def watch() -> None:
-        while not gone.is_set():
-            if await request.is_disconnected():
-                gone.set()
-                return
-            await asyncio.sleep(0.2)
-
-    watcher = asyncio.create_task(watch())
-    try:
-        return await run_in_threadpool(work, gone.is_set)
-    except ExportCancelled:
-        raise HTTPException(499, "the client went away: export cancelled") from None
-    finally:
-        gone.set()
-        watcher.cancel()
-
-
-@router.post("/compare", response_model=Comparison,
-             responses={429: {"description": "too many heavy requests at once"}})
-async def compare(body: CompareRequest, request: Request, settings: SettingsDep
-                  ) -> Comparison:
-    """Deviation of one saved path from another, per point and summarized. Large paths
-    are compared in a low-priority process of their own (a live session keeps its frame
-    rate), at most one at a time per client and two in all (429 beyond), and stopped when
-    the client goes away."""
-    client = request.client.host if request.client else "unknown"
-    limits: HeavyLimits = request.app.state.heavy
-    try:
-        with limits.admit(client):
-            c = await _until_disconnected(request, lambda cancel: _compare(
-                request, settings, body, cancel))
-    except Busy as exc:
-        raise HTTPException(429, str(exc), headers={"Retry-After": "2"}) from None
+@router.post("/compare", response_model=Comparison, dependencies=[Auth],
+             responses=HEAVY_RESPONSES)
+async def compare(body: CompareRequest, request: Request) -> Comparison:
+    """Deviation of one saved path from another, per point and summarized. A heavy
+    request: in a low-priority process of its own (a live session keeps its frame rate),
+    admitted as every heavy request, and stopped when the client goes away."""
+    c = await heavy(request, library.compare, body.reference, body.other)
     return Comparison(deviation_mm=c.deviation_mm.round(5).tolist(), max_mm=c.max_mm,
                       rms_mm=c.rms_mm, mean_offset_mm=c.mean_offset_mm.tolist(),
                       rotation_deg=c.rotation_deg, rotation_axis=c.rotation_axis.tolist())
-
-
-def _compare(request: Request, settings: Settings, body: CompareRequest,
-             cancel: Callable[[], bool]) -> CoreComparison:
-    with request.app.state.sessions() as db, _http_errors():
-        size = library.compare_size(db, body.reference, body.other)
-        if size <= OFFLOAD_POINTS:
-            with quiet_gc():
-                return library.compare(db, body.reference, body.other)
-    with _http_errors():
-        try:
-            result: CoreComparison = run_apart(library.compare_apart, settings.database,
-                                               body.reference, body.other, cancel=cancel)
-        except Cancelled:
-            raise HTTPException(499, "the client went away: comparison stopped") from None
-        return result
 
 
 formats_router = APIRouter(prefix="/api", tags=["paths"])

@@ -11,8 +11,8 @@ from fastapi.responses import StreamingResponse
 
 from backend.datafolder import relative_message
 from backend.deps import Auth, ServiceDep
-from backend.errors import Busy, NotFound, OutsideDataFolder, Unavailable
-from backend.schemas import Prepared, StartTeaching, Status
+from backend.errors import Busy, NotFound, NotReady, OutsideDataFolder, Unavailable
+from backend.schemas import KernelStatus, Prepared, StartTeaching, Status
 from backend.teaching.service import TeachingService
 from core.errors import FormatError
 from core.formats.jsonvalues import strict_dumps
@@ -22,7 +22,9 @@ router = APIRouter(prefix="/api", tags=["teaching"])
 
 
 def status_of(service: TeachingService) -> Status:
-    return Status.of(service.generation, service.snapshot())
+    k = service.kernels.progress
+    return Status.of(service.generation, service.snapshot()).model_copy(update={
+        "kernels": KernelStatus(state=k.state, done=k.done, total=k.total, text=k.text)})
 
 
 @router.get("/status", response_model=Status)
@@ -33,13 +35,17 @@ async def status(service: ServiceDep) -> Status:
 
 @router.post("/teach/start", response_model=Status, status_code=202, dependencies=[Auth],
              responses={409: {"description": "a session is already running, or the "
-                                              "source cannot be opened here"}})
+                                              "source cannot be opened here"},
+                        503: {"description": "the vision kernels are still being prepared "
+                                             "(first run): try again (Retry-After)"}})
 def start(body: StartTeaching, service: ServiceDep) -> Status:
     """Start a teaching session on the simulated sensor or a recording."""
     try:
         service.start(body)
     except Busy as exc:
         raise HTTPException(409, str(exc)) from None
+    except NotReady as exc:
+        raise HTTPException(503, str(exc), headers={"Retry-After": "5"}) from None
     except OutsideDataFolder as exc:
         raise HTTPException(400, f"source.path: {exc}") from None
     except NotFound as exc:

@@ -6,7 +6,8 @@ session started over REST shows live in the browser."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from typing import Any, Literal, TypeVar
 
 from pydantic import BaseModel, ValidationError
@@ -15,9 +16,12 @@ from sqlalchemy.orm import sessionmaker
 from backend import calibrations, cameras, captures, datafolder, errors, inspection, library
 from backend.captures import Captures
 from backend.db import repository
+from backend.db.engine import in_session
 from backend.errors import Busy, Unavailable
 from backend.idle import IdleSensor
-from backend.reports import ReportFile, render
+from backend.offload import Busy as Full
+from backend.offload import HeavyLimits, TooHeavy, Workers, shared_workers
+from backend.reports import ReportFile
 from backend.schemas import (
     BaslerSourceSpec,
     CameraList,
@@ -77,13 +81,44 @@ def default_start(settings: Settings) -> StartTeaching | None:
 
 class ConsoleBridge:
     def __init__(self, settings: Settings, service: TeachingService, sessions: sessionmaker,
-                 live: IdleSensor | None, captures: Captures | None = None) -> None:
+                 live: IdleSensor | None, captures: Captures | None = None, *,
+                 heavy: HeavyLimits | None = None, workers: Workers | None = None) -> None:
         self.settings, self.service, self.sessions, self.live = settings, service, sessions, live
         self.captures = captures or Captures()
+        #: the server's admission of heavy work (the console is one more client of it)
+        self.heavy = heavy or HeavyLimits()
+        self.workers = workers or shared_workers()
+
+    def _heavy(self, job: Callable[..., R], *args: Any) -> R:
+        """``job(db, *args)`` as the REST's heavy requests run it: admitted (the console
+        is the client "console"), in a heavy-work process, past the limits stopped."""
+        try:
+            with self.heavy.admit("console"):
+                result: R = self.workers.run(in_session, self.settings.database, job, *args,
+                                             cancel=lambda: False)
+                return result
+        except Full as exc:
+            raise errors.Busy(str(exc)) from None
+        except TooHeavy as exc:
+            raise errors.Invalid(str(exc)) from None
+
+    @contextmanager
+    def _admitted(self) -> Iterator[None]:
+        """Heavy work that stays in this process (its result holds the robot model the
+        scene draws), admitted as the rest."""
+        try:
+            with self.heavy.admit("console"):
+                yield
+        except Full as exc:
+            raise errors.Busy(str(exc)) from None
 
     # -- the engine ---------------------------------------------------------------
     def session(self) -> tuple[int, SessionState | None]:
         return self.service.generation, self.service.snapshot()
+
+    def preparing(self) -> str:
+        kernels = self.service.kernels
+        return kernels.progress.text if kernels.preparing else ""
 
     def preview(self) -> PreviewState | None:
         """The idle sensor's newest frames; asking keeps it rendering (a browser
@@ -184,13 +219,12 @@ class ConsoleBridge:
             repository.delete(db, library.row(db, path_id))
 
     def export(self, path_id: int, fmt: str, options: dict[str, Any]) -> ExportResult:
-        with self.sessions() as db:
-            return library.export(db, path_id, _request(fmt, options),
-                                  robot_urdf=self.settings.robot_urdf)
+        return self._heavy(library.export_file, path_id, _request(fmt, options), True,
+                           self.settings.robot_urdf)
 
     def preview_export(self, path_id: int, fmt: str, options: dict[str, Any]
                        ) -> library.ProgramPreview:
-        with self.sessions() as db:
+        with self._admitted(), self.sessions() as db:
             return library.preview(db, path_id, _request(fmt, options),
                                    robot_urdf=self.settings.robot_urdf)
 
@@ -201,7 +235,7 @@ class ConsoleBridge:
             req = CheckRequest.model_validate({"format": fmt, "robot": robot, **options})
         except ValidationError as exc:
             raise errors.Invalid(first_error(exc)) from None
-        with self.sessions() as db:
+        with self._admitted(), self.sessions() as db:
             return library.check(db, path_id, req, self.settings.robot_urdf)
 
     def cell(self) -> CellSetupVersion:
@@ -217,8 +251,7 @@ class ConsoleBridge:
             return library.put_cell(db, model)
 
     def compare(self, reference: int, other: int) -> Comparison:
-        with self.sessions() as db:
-            return library.compare(db, reference, other)
+        return self._heavy(library.compare, reference, other)
 
 
     # -- joint inspection ---------------------------------------------------------------
@@ -237,9 +270,9 @@ class ConsoleBridge:
 
     def inspect(self, path_id: int | None, request: Mapping[str, Any]) -> InspectionReport:
         req = _valid(InspectionRequest, request)
-        with self.sessions() as db:
-            if path_id is not None:
-                return inspection.inspect(db, path_id, req)
+        if path_id is not None:
+            return self._heavy(inspection.inspect, path_id, req)
+        with self._admitted(), self.sessions() as db:
             try:
                 # (the verdict reads the points, never the per-frame detections: a long
                 # session's would take ten times its text in memory)
@@ -251,16 +284,11 @@ class ConsoleBridge:
                                                spec_id=spec_id, spec_version=version)
 
     def spc(self, path_id: int, request: Mapping[str, Any]) -> SpcReport:
-        req = _valid(InspectionRequest, request)
-        with self.sessions() as db:
-            return inspection.spc(db, path_id, req)
+        return self._heavy(inspection.spc, path_id, _valid(InspectionRequest, request))
 
     def report(self, path_id: int, request: Mapping[str, Any], fmt: str) -> ReportFile:
-        req = _valid(ReportRequest, {**request, "format": fmt})
-        with self.sessions() as db:
-            rep = inspection.inspect(db, path_id, req)
-            spc = inspection.spc(db, path_id, req) if req.format == "html" else None
-        return render(rep, req.format, spc)
+        return self._heavy(inspection.report_file, path_id,
+                           _valid(ReportRequest, {**request, "format": fmt}))
 
 
     # -- calibration ----------------------------------------------------------------------
@@ -320,6 +348,7 @@ class ConsoleBridge:
 
 
 T = TypeVar("T", bound=BaseModel)
+R = TypeVar("R")
 
 
 def _valid(model: type[T], data: Mapping[str, Any]) -> T:

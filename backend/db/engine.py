@@ -10,9 +10,10 @@ import logging
 import os
 import shutil
 import sqlite3
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy import (
     JSON,
@@ -34,6 +35,7 @@ from backend.heavy import loads
 from core.formats.atomic import fsync_directory
 
 log = logging.getLogger("seamteach.db")
+T = TypeVar("T")
 
 MIGRATIONS = Path(__file__).with_name("migrations")
 
@@ -168,6 +170,20 @@ def migrate(engine: Engine) -> None:
 
 def session_factory(engine: Engine) -> sessionmaker:
     return sessionmaker(engine, expire_on_commit=False)
+
+
+_factories: dict[str, sessionmaker] = {}
+
+
+def in_session(database_url: str, work: Callable[..., T], *args: Any) -> T:
+    """``work(db, *args)`` with a session on ``database_url`` (the database the server has
+    opened and migrated): how a heavy-work process (backend.offload) reads and records.
+    One engine per URL and process, kept for the next job."""
+    factory = _factories.get(database_url)
+    if factory is None:
+        factory = _factories[database_url] = session_factory(make_engine(database_url))
+    with factory() as db:
+        return work(db, *args)
 
 
 class DatabaseFileError(RuntimeError):

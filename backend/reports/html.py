@@ -11,7 +11,16 @@ from typing import Any
 import jinja2
 import numpy as np
 
-from backend.reports._series import LABELS, STATE_COLOURS, profiles, top_view
+from backend.reports._series import (
+    LABELS,
+    STATE_COLOURS,
+    envelope,
+    listed_stretches,
+    profiles,
+    spans,
+    thinned,
+    top_view,
+)
 from backend.schemas.inspection import InspectionReport, SpcReport
 
 
@@ -29,13 +38,14 @@ def _figures(report: InspectionReport) -> list[dict[str, Any]]:
     """Gap and step (and offset) along the seam with the limits, the seam from above."""
     figs: list[dict[str, Any]] = []
     for pr in profiles(report):
+        line = envelope(pr.s_mm, pr.value_mm)
         data: list[dict[str, Any]] = [{"type": "scatter", "mode": "lines", "name": "measured",
-                                       "x": _list(pr.s_mm), "y": _list(pr.value_mm),
+                                       "x": _list(line[0]), "y": _list(line[1]),
                                        "line": {"color": "#2f5fa8", "width": 1.5}}]
-        shapes = [{"type": "rect", "xref": "x", "yref": "paper", "x0": w.from_mm,
-                   "x1": w.to_mm, "y0": 0, "y1": 1, "fillcolor": STATE_COLOURS["fail"],
+        shapes = [{"type": "rect", "xref": "x", "yref": "paper", "x0": a,
+                   "x1": b, "y0": 0, "y1": 1, "fillcolor": STATE_COLOURS["fail"],
                    "opacity": 0.15, "line": {"width": 0}}
-                  for w in report.stretches if w.quantity == pr.quantity]
+                  for a, b in spans(report, pr.quantity)]
         if pr.limit_mm is not None:
             data.append({"type": "scatter", "mode": "lines", "name": f"limit {pr.limit_mm:.3f}",
                          "x": [float(pr.s_mm[0]), float(pr.s_mm[-1])],
@@ -46,10 +56,10 @@ def _figures(report: InspectionReport) -> list[dict[str, Any]]:
             "xaxis": {"title": {"text": "along the seam (mm)"}},
             "yaxis": {"title": {"text": LABELS[pr.quantity]}}, "height": 300,
             "margin": {"t": 40, "b": 40}}})
-    top = [{"type": "scattergl" if len(xy) > 5000 else "scatter", "mode": "markers",
+    top = [{"type": "scatter", "mode": "markers",
             "name": state, "x": _list(xy[:, 0]), "y": _list(xy[:, 1]),
             "marker": {"color": STATE_COLOURS[state], "size": 4}}
-           for state, xy in top_view(report).items() if len(xy)]
+           for state, xy in ((k, thinned(v)) for k, v in top_view(report).items()) if len(xy)]
     figs.append({"id": "top", "data": top, "layout": {
         "title": {"text": "The seam from above, by verdict"},
         "xaxis": {"title": {"text": "x (mm, workpiece)"}},
@@ -131,11 +141,13 @@ measured, never passed.</p>
 {% if r.straightness %}<p>against the reference: max {{ '%.4f' % r.straightness.max_mm }} mm,
 RMS {{ '%.4f' % r.straightness.rms_mm }} mm</p>{% endif %}
 <h2>Stretches out of window</h2>
-{% if r.stretches %}<table id="stretches"><tr><th>quantity</th><th>from (mm)</th>
-<th>to (mm)</th><th>worst (mm)</th><th>limit (mm)</th></tr>{% for w in r.stretches %}
+{% if listed %}<table id="stretches"><tr><th>quantity</th><th>from (mm)</th>
+<th>to (mm)</th><th>worst (mm)</th><th>limit (mm)</th></tr>{% for w in listed %}
 <tr><td>{{ w.quantity }}</td><td>{{ '%.2f' % w.from_mm }}</td><td>{{ '%.2f' % w.to_mm }}</td>
 <td>{{ '%.4f' % w.worst_mm }}</td><td>{{ '%.4f' % w.limit_mm }}</td></tr>{% endfor %}
-</table>{% else %}<p>none</p>{% endif %}
+</table>{% if left_out %}<p class="small" id="left-out">{{ r.stretches | length }} stretches
+out of window: the {{ listed | length }} worst are listed, {{ left_out }} more are in the CSV
+and JSON reports (every point and stretch).</p>{% endif %}{% else %}<p>none</p>{% endif %}
 <h2>Along the seam</h2>
 {% for f in figures %}<div class="plot" id="{{ f.id }}"></div>{% endfor %}
 {% if spc %}<h2>Across parts of seam “{{ spc.seam }}” ({{ spc.parts | length }} parts)</h2>
@@ -168,7 +180,9 @@ def _script_safe(obj: Any) -> str:
 
 def html_report(report: InspectionReport, spc: SpcReport | None = None) -> bytes:
     figures, spc_figures = _figures(report), _spc_figures(spc)
+    listed, left_out = listed_stretches(report)
     return _TEMPLATE.render(csp=CSP, r=report, t=report.traceability, spc=spc, figures=figures,
+                            listed=listed, left_out=left_out,
                             spc_figures=spc_figures,
                             figures_json=_script_safe(figures + spc_figures),
                             plotly_js=_plotly_js().replace("</script", "<\\/script")

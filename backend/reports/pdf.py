@@ -30,7 +30,16 @@ from reportlab.platypus import (
     TableStyle,
 )
 
-from backend.reports._series import LABELS, STATE_COLOURS, profiles, top_view
+from backend.reports._series import (
+    LABELS,
+    STATE_COLOURS,
+    envelope,
+    listed_stretches,
+    profiles,
+    spans,
+    thinned,
+    top_view,
+)
 from backend.schemas.inspection import InspectionReport
 
 FONT = "DejaVuSans"
@@ -58,13 +67,12 @@ def profile_figure(report: InspectionReport) -> Figure:
     fig = Figure(figsize=(7.2, 1.9 * max(len(prof), 1)), dpi=150, layout="constrained")
     axes = fig.subplots(max(len(prof), 1), 1, sharex=True, squeeze=False)[:, 0]
     for ax, pr in zip(axes, prof, strict=False):
-        ax.plot(pr.s_mm, pr.value_mm, lw=1.0, color="#2f5fa8", label="measured")
+        ax.plot(*envelope(pr.s_mm, pr.value_mm), lw=1.0, color="#2f5fa8", label="measured")
         if pr.limit_mm is not None:
             ax.axhline(pr.limit_mm, color=STATE_COLOURS["fail"], lw=1.0, ls="--",
                        label=f"limit {pr.limit_mm:.3f} mm")
-        for w in report.stretches:
-            if w.quantity == pr.quantity:
-                ax.axvspan(w.from_mm, w.to_mm, color=STATE_COLOURS["fail"], alpha=0.15, lw=0)
+        for a, b in spans(report, pr.quantity):
+            ax.axvspan(a, b, color=STATE_COLOURS["fail"], alpha=0.15, lw=0)
         ax.set_ylabel(LABELS[pr.quantity], fontsize=7)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
@@ -78,7 +86,8 @@ def top_figure(report: InspectionReport) -> Figure:
     ax = fig.subplots()
     for state, xy in top_view(report).items():
         if len(xy):
-            ax.scatter(xy[:, 0], xy[:, 1], s=3, color=STATE_COLOURS[state], label=state)
+            dots = thinned(xy)
+            ax.scatter(dots[:, 0], dots[:, 1], s=3, color=STATE_COLOURS[state], label=state)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (mm, workpiece)", fontsize=7)
     ax.set_ylabel("y (mm)", fontsize=7)
@@ -86,6 +95,15 @@ def top_figure(report: InspectionReport) -> Figure:
     ax.set_title("The seam from above, by verdict", fontsize=8)
     ax.legend(fontsize=6, markerscale=3)
     return fig
+
+
+#: the most characters of an operator's text a table cell holds (the rest follows the
+#: tables in full: a table row cannot be taller than a page)
+CELL_CHARS = 300
+
+
+def _short(text: str) -> str:
+    return text if len(text) <= CELL_CHARS else text[:CELL_CHARS] + " … (in full below)"
 
 
 def _image(fig: Figure, width_mm: float = 180.0) -> Image:
@@ -125,7 +143,8 @@ def pdf_report(report: InspectionReport) -> bytes:
                ["path id", "" if t.path_id is None else t.path_id],
                ["taught", "" if t.taught is None else t.taught.isoformat(timespec="seconds")],
                ["inspected", t.inspected.isoformat(timespec="seconds")],
-               ["source", t.source], ["notes", t.notes], ["operator", t.operator],
+               ["source", t.source], ["notes", _short(t.notes)],
+               ["operator", _short(t.operator)],
                ["seamteach version", t.seamteach_version],
                ["calibration version", t.calibration_version],
                ["specification", f"{report.spec.name}"
@@ -158,13 +177,21 @@ def pdf_report(report: InspectionReport) -> bytes:
         story.append(p(f"against the reference: max {s['max_mm']:.4f} mm, RMS "
                        f"{s['rms_mm']:.4f} mm, rotation {s['rotation_deg']:.3f}°"))
     story += [Spacer(1, 2 * mm), p("Stretches out of window", h2)]
-    if report.stretches:
+    listed, left_out = listed_stretches(report)
+    if listed:
         story.append(table([["quantity", "from (mm)", "to (mm)", "worst (mm)", "limit (mm)"]]
                            + [[w.quantity, f"{w.from_mm:.2f}", f"{w.to_mm:.2f}",
                                f"{w.worst_mm:.4f}", f"{w.limit_mm:.4f}"]
-                              for w in report.stretches], [36, 36, 36, 36, 36]))
+                              for w in listed], [36, 36, 36, 36, 36]))
+        if left_out:
+            story.append(p(f"{len(report.stretches)} stretches out of window: the "
+                           f"{len(listed)} worst are listed, {left_out} more are in the CSV "
+                           "and JSON reports (every point and stretch).", small))
     else:
         story.append(p("none"))
+    for label, text in (("Notes", t.notes), ("Operator", t.operator)):
+        if text != _short(text):  # in full: a paragraph splits across pages, a cell cannot
+            story += [Spacer(1, 2 * mm), p(label, h2), p(text, small)]
     story += [Spacer(1, 3 * mm), KeepTogether([p("Along the seam", h2),
                                                _image(profile_figure(report))]),
               Spacer(1, 2 * mm), _image(top_figure(report))]

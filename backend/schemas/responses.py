@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from datetime import datetime
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import (
@@ -46,6 +46,17 @@ class CameraList(BaseModel):
         None, description="the camera the idle preview shows (PUT /api/camera)")
 
 
+class KernelStatus(BaseModel):
+    """The vision kernels' preparation (core.teach.kernels): a session starts once it has
+    ended (``ready``, or ``failed``: then they compile on first use)."""
+
+    state: Literal["waiting", "preparing", "ready", "failed"] = Field(
+        "waiting", description="waiting: not prepared (they compile on first use)")
+    done: int = Field(0, description="kernels compiled so far")
+    total: int = Field(0, description="kernels in all (0 until counted)")
+    text: str = Field("", examples=["preparing the vision kernels 12/73"])
+
+
 class Status(BaseModel):
     """The engine's state: the session's state (:class:`core.teach.session.SessionState`)
     read attribute by attribute, rounded for display; ``idle`` before any session."""
@@ -67,6 +78,7 @@ class Status(BaseModel):
     raw_points: int = Field(0, validation_alias="raw_count")
     path_points: int = 0
     path_length_mm: float = 0.0
+    kernels: KernelStatus = Field(default_factory=KernelStatus)
 
     @field_validator("fps", "path_length_mm")
     @classmethod

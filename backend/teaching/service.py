@@ -9,7 +9,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from backend.errors import Busy, NotFound, Unavailable
+from backend.errors import Busy, NotFound, NotReady, Unavailable
 from backend.schemas import BaslerSourceSpec, StartTeaching
 from backend.teaching.sources import (
     SourcePlace,
@@ -21,10 +21,10 @@ from backend.teaching.sources import (
 from backend.teaching.spare import SpareSensor
 from core.formats.pathfile import Detection
 from core.sim.workpieces import Workpiece
+from core.teach.kernels import KernelPreparation
 from core.teach.path import process
 from core.teach.session import SessionState, TeachingSession, result_document
 from core.teach.truth import TruePart
-from core.vision.warm import warm_kernels
 
 #: how long after a simulated session's start the next one's sensor process is spawned (s):
 #: its imports and twin take about 3 s of one core, after the session's own sensor starts
@@ -48,16 +48,19 @@ class TeachingService:
         #: the simulated workpiece of the newest session (None for recordings, cameras)
         self.workpiece: Workpiece | None = None
         self.spare = SpareSensor()
+        #: the vision kernels compiled (in a process of their own) and loaded before the
+        #: first session: started by :meth:`warm_up`; until it ends, a start is refused
+        self.kernels = KernelPreparation()
 
     def warm_up(self, expected: StartTeaching | None = None) -> None:
         """Make the next start quick: a simulated sensor process spawned ahead of use
         (again during every simulated session, for the next one), the twin of
-        ``expected`` built in it, and the vision kernels of this process compiled or loaded
-        from their cache (in a background thread)."""
+        ``expected`` built in it, and the vision kernels compiled into their cache in a
+        process of their own, then loaded here (:attr:`kernels`: its progress)."""
+        self.kernels.start()
         if expected is not None:
             self.prepare(expected)
         self.spare.keep()
-        threading.Thread(target=warm_kernels, name="seamteach-warm", daemon=True).start()
 
     def prepare(self, req: StartTeaching) -> bool:
         """The start the operator has set up (not started): a simulated twin is built
@@ -93,7 +96,11 @@ class TeachingService:
             self.preview.stop(timeout=5.0)  # the preview's worker closes the camera
 
     def start(self, req: StartTeaching) -> SessionState:
-        """Start a session (the one start model of REST, console and CLI)."""
+        """Start a session (the one start model of REST, console and CLI); refused
+        (:class:`NotReady`) while the vision kernels are being prepared."""
+        if self.kernels.preparing:
+            raise NotReady(f"{self.kernels.progress.text}: a session can start once they "
+                           "are ready (a minute on a first run, then never again)")
         with self._lock:
             if self.session is not None and self.session.alive:
                 if not self.session.snapshot().finished:

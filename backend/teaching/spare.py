@@ -16,6 +16,7 @@ class SpareSensor:
         self._lock = threading.Lock()
         self.process: SensorProcess | None = None
         self.kept = False  # keep a spare ready (the server's warm start)
+        self._closed = False  # the server is shutting down: no spare from now on
         #: the twin the next simulated session is expected to ask for (workpiece, the
         #: sensor's arguments): the newest session's or the operator's set-up; a spare
         #: builds it ahead
@@ -41,7 +42,7 @@ class SpareSensor:
 
     def _spawn(self) -> None:
         with self._lock:
-            if self.process is None:
+            if self.process is None and not self._closed:
                 self.process = SensorProcess()
                 if self.expected is not None:
                     self.process.prepare(self.expected[0], **self.expected[1])
@@ -58,7 +59,7 @@ class SpareSensor:
         """A new spare after one was used (when kept), spawned ``delay_s`` from now in the
         background (while a session runs: ready before the operator's next start); a
         failed spawn only makes the next start slower."""
-        if not self.kept or self.process is not None:
+        if not self.kept or self.process is not None or self._closed:
             return
 
         def spawn() -> None:
@@ -76,8 +77,10 @@ class SpareSensor:
         timer.start()
 
     def close(self) -> None:
-        """End the spare process (the server is shutting down)."""
+        """End the spare process (the server is shutting down); none is spawned after
+        (a refill timer that fires later does nothing)."""
         with self._lock:
+            self._closed, self.kept = True, False
             spare, self.process = self.process, None
         if spare is not None:
             spare.close()

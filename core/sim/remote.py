@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from core.children import end_with_parent
 from core.sim.source import SimulatedSource
 from core.teach.sources import Frame
 
@@ -43,6 +44,7 @@ def _build(workpiece: Any, kwargs: dict[str, Any],
 
 
 def _serve(conn: Any) -> None:
+    end_with_parent()  # busy building a twin, it would not notice the pipe close
     try:
         # spawned ahead of use: the imports are done while it waits; asked to prepare, it
         # builds the twin it expects (its textures take a second or more) before the open.

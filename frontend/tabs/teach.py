@@ -143,10 +143,11 @@ class TeachTab:
         self.stop.disabled = True
         self.panel.actions.stop()
 
-    def sync(self, st: SessionState | None) -> None:
-        """Start while idle, Stop while running; the source is fixed while it runs."""
+    def sync(self, st: SessionState | None, *, preparing: bool = False) -> None:
+        """Start while idle (and the vision kernels are ready: not ``preparing``), Stop
+        while running; the source is fixed while it runs."""
         running = st is not None and not st.finished
-        self.start.disabled = running
+        self.start.disabled = running or preparing
         self.stop.disabled = not running
         for widget in (self.source, self.workpiece, self.recording, self.device, self.speed,
                        self.camera, self.exposure_led, self.exposure_laser, self.gain):

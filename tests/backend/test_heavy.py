@@ -30,6 +30,7 @@ def heavy_server(tmp_path_factory):
 
 def test_health_answers_while_export_compare_and_save_run(heavy_server):
     srv, (a, b) = heavy_server
+    # (one heavy request at a time per client: the export, then the comparison)
     work = {
         "export": lambda c: c.get(f"/api/paths/{a}/export", params={"format": "kuka"}),
         "compare": lambda c: c.post("/api/paths/compare", json={"reference": a, "other": b}),
@@ -38,11 +39,13 @@ def test_health_answers_while_export_compare_and_save_run(heavy_server):
     }
     done: dict[str, int] = {}
 
-    def run(name):
+    def run(*names):
         with httpx.Client(base_url=srv.url, timeout=300) as c:
-            done[name] = work[name](c).status_code
+            for name in names:
+                done[name] = work[name](c).status_code
 
-    threads = [threading.Thread(target=run, args=(n,)) for n in work]
+    threads = [threading.Thread(target=run, args=("export", "compare")),
+               threading.Thread(target=run, args=("save",))]
     for t in threads:
         t.start()
     answered_while_busy = 0
@@ -70,6 +73,11 @@ def test_an_export_whose_client_left_is_cancelled(heavy_server):
     with pytest.raises(httpx.ReadTimeout):  # the client gives up early
         httpx.get(f"{srv.url}/api/paths/{a}/export", params={"format": "abb"},
                   timeout=min(1.0, full_s / 4))
-    time.sleep(full_s * 2 + 1)  # long enough for the whole export to have finished
+    # the worker that ran it is killed (not left to finish and record it)
+    deadline = time.monotonic() + full_s * 2 + 10
+    while (srv.app.state.workers.busy or srv.app.state.heavy.running) and \
+            time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not srv.app.state.workers.busy and srv.app.state.workers.last[3] == "cancelled"
     with httpx.Client(base_url=srv.url, timeout=60) as c:
         assert len(c.get(f"/api/paths/{a}").json()["exports"]) == before + 1  # none added

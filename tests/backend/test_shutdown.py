@@ -55,3 +55,54 @@ def test_sigterm_ends_the_server_with_event_clients_open(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_sigterm_during_a_session_leaves_no_process_of_the_server(tmp_path):
+    """A session running (its sensor process) and the spare ready: after SIGTERM, no
+    process the server started is alive (none orphaned to init)."""
+    import psutil
+
+    port, viser = free_port(), free_port()
+    env = {**os.environ, "SEAMTEACH_PREVIEW": "false", **database_env(tmp_path)}
+    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(port),
+                             "--viser-port", str(viser), "--data", str(tmp_path)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    seen: dict[int, psutil.Process] = {}
+    try:
+        url = f"http://127.0.0.1:{port}"
+        assert wait_healthy(url, proc), "the server did not start"
+        with httpx.Client(base_url=url, timeout=30) as c:
+            r = c.post("/api/teach/start", json={"source": {"kind": "simulated",
+                                                            "workpiece": "flat"}})
+            assert r.status_code == 202, r.text
+            while c.get("/api/status").json()["raw_points"] == 0:
+                assert proc.poll() is None
+                time.sleep(0.05)
+        server = psutil.Process(proc.pid)
+        # the session's sensor and the spare that replaces it (spawned in the background)
+        while len([p for p in server.children(recursive=True)
+                   if "spawn_main" in " ".join(p.cmdline())]) < 2:
+            assert proc.poll() is None
+            time.sleep(0.05)
+        seen = {p.pid: p for p in server.children(recursive=True)}
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+        log = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
+        assert "Traceback" not in log, log[-3000:]
+        left = []
+        for p in seen.values():
+            try:
+                if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
+                    left.append(f"{p.pid} {' '.join(p.cmdline())[:120]}")
+            except psutil.NoSuchProcess:
+                pass
+        assert not left, f"{len(left)} of {len(seen)} children outlived the server: {left}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for p in seen.values():
+            try:
+                p.kill()
+            except psutil.NoSuchProcess:
+                pass

@@ -8,8 +8,8 @@ import io
 
 import pytest
 
-from core.archive.reteach import COLUMNS
 from core.archive.results import ResultsFolder, regression_csv
+from core.archive.reteach import COLUMNS
 from core.formats.csvcells import csv_cell
 
 HOSTILE = "=2+5+cmd|' -C calc'!A0"
