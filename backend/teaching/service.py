@@ -20,8 +20,8 @@ from backend.teaching.sources import (
 )
 from backend.teaching.spare import SpareSensor
 from core.formats.pathfile import Detection
+from core.sim.kernels import KernelPreparation
 from core.sim.workpieces import Workpiece
-from core.teach.kernels import KernelPreparation
 from core.teach.path import process
 from core.teach.session import SessionState, TeachingSession, result_document
 from core.teach.truth import TruePart

@@ -15,7 +15,7 @@ and signs.
 
 from __future__ import annotations
 
-import functools
+import importlib
 import math
 import re
 from dataclasses import dataclass
@@ -239,9 +239,15 @@ class URDFChain:
 def read_urdf_chain(text: str, end_link: str | None = None,
                     T_end_flange: NDArray | None = None) -> URDFChain:
     """The chain from the URDF's root to ``end_link`` (default ``tool0`` if there is one,
-    else the only leaf); ValueError naming what is wrong (not 6 revolute joints…)."""
+    else the only leaf); ValueError naming what is wrong (not 6 revolute joints…).
+
+    Plain XML, read as it is: no xacro (``$(env …)``, ``${…}`` are not evaluated, a value
+    that is not a number is refused), no file read, and a document type declaration (its
+    entities) refused before the parser sees it."""
     import xml.etree.ElementTree as ET
 
+    if re.search(r"<!\s*(DOCTYPE|ENTITY)", text, flags=re.I):
+        raise ValueError("a DOCTYPE or ENTITY declaration: not read (plain URDF only)")
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
@@ -271,10 +277,11 @@ def read_urdf_chain(text: str, end_link: str | None = None,
     T = np.eye(4)
     for j in path:
         o = j.find("origin")
-        xyz = [float(v) * 1000.0 for v in (o.get("xyz", "0 0 0") if o is not None
-                                           else "0 0 0").split()]
-        rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None
-                                  else "0 0 0").split()]
+        name = j.get("name")
+        xyz = [v * 1000.0 for v in _numbers(o.get("xyz", "0 0 0") if o is not None
+                                            else "0 0 0", 3, f"joint {name!r} origin xyz")]
+        rpy = _numbers(o.get("rpy", "0 0 0") if o is not None else "0 0 0", 3,
+                       f"joint {name!r} origin rpy")
         T = T @ _T(_rpy(*rpy), tuple(xyz))
         kind = j.get("type")
         if kind == "fixed":
@@ -282,17 +289,20 @@ def read_urdf_chain(text: str, end_link: str | None = None,
         if kind not in ("revolute", "continuous"):
             raise ValueError(f"joint {j.get('name')!r} is {kind}: only revolute joints")
         a = j.find("axis")
-        axis = np.array([float(v) for v in (a.get("xyz", "1 0 0") if a is not None
-                                            else "1 0 0").split()])
+        axis = np.array(_numbers(a.get("xyz", "1 0 0") if a is not None else "1 0 0", 3,
+                                 f"joint {name!r} axis"))
+        if not np.linalg.norm(axis) > 0:
+            raise ValueError(f"joint {name!r}: its axis is zero")
         axes.append(axis / np.linalg.norm(axis))
         pre.append(T)
         T = np.eye(4)
         limit = j.find("limit")
-        lo = float(limit.get("lower", -np.pi)) if limit is not None else -np.pi
-        hi = float(limit.get("upper", np.pi)) if limit is not None else np.pi
+        lo, hi, v = -np.pi, np.pi, 0.0
+        if limit is not None:
+            lo, hi, v = (_numbers(limit.get(k, str(d)), 1, f"joint {name!r} limit {k}")[0]
+                         for k, d in (("lower", -np.pi), ("upper", np.pi), ("velocity", 0)))
         if kind == "continuous":
             lo, hi = -2 * np.pi, 2 * np.pi
-        v = float(limit.get("velocity", 0)) if limit is not None else 0.0
         lim.append((math.degrees(lo), math.degrees(hi)))
         speeds.append(math.degrees(v) if v > 0 else 180.0)
     if len(axes) != 6:
@@ -302,19 +312,58 @@ def read_urdf_chain(text: str, end_link: str | None = None,
                      np.array(speeds), end_link)
 
 
+def _numbers(text: str, n: int, what: str) -> list[float]:
+    """``n`` finite numbers from a URDF attribute; ValueError naming ``what`` (xacro is
+    never expanded: "${pi/2}" is not a number)."""
+    try:
+        values = [float(v) for v in text.split()]
+    except ValueError:
+        values = []
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{what}: not {n} number(s) (a xacro file? give the URDF it "
+                         "writes)")
+    return values
+
+
 def _without_geometry(text: str) -> str:
     """The URDF without its visual and collision elements (kinematics only: mesh
     packages need not resolve)."""
     return re.sub(r"<(visual|collision)\b.*?</\1>", "", text, flags=re.S)
 
 
-@functools.lru_cache(maxsize=8)
-def _load_solver(path: str) -> Any:
-    import roboticstoolbox as rtb
-    from roboticstoolbox.models.URDF.URDFRobot import URDF_read
+def _z_to(axis: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A rotation (4×4) that turns z onto the unit ``axis``."""
+    z = np.array([0.0, 0.0, 1.0])
+    v, c = np.cross(z, axis), float(np.dot(z, axis))
+    A = np.eye(4)
+    if np.linalg.norm(v) < 1e-12:
+        if c < 0:
+            A[:3, :3] = np.diag([1.0, -1.0, -1.0])  # (about x by 180°)
+        return A
+    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    A[:3, :3] = np.eye(3) + K + K @ K / (1.0 + c)
+    return A
 
-    links, name, _ = URDF_read(Path(path), patch=_without_geometry)
-    return rtb.Robot(links, name=name)
+
+def _solver(chain: Chain) -> Any:
+    """The numeric inverse kinematics of ``chain`` (to its end: the URDF's end link), a
+    roboticstoolbox robot built from our own reading of the file (:func:`read_urdf_chain`:
+    plain XML, nothing expanded): per joint a constant transform, then a rotation about
+    its z (each joint axis turned onto z and back), in metres."""
+    rtb: Any = importlib.import_module("roboticstoolbox")
+
+    def metres(T: NDArray[np.float64]) -> NDArray[np.float64]:
+        T = np.array(T, dtype=np.float64)
+        T[:3, 3] /= 1000.0
+        return T
+
+    ets, carry = [], np.eye(4)
+    for T_pre, axis in zip(chain.T_pre, chain.axes, strict=True):
+        A = _z_to(np.asarray(axis, float))
+        ets += [rtb.ET.SE3(metres(carry @ T_pre @ A)), rtb.ET.Rz()]
+        carry = A.T  # (a rotation: its inverse)
+    ets.append(rtb.ET.SE3(metres(carry @ chain.T_post)))
+    return rtb.Robot(rtb.ETS(ets))
 
 
 class URDFArm(_ChainArm):
@@ -335,7 +384,8 @@ class URDFArm(_ChainArm):
         self.T_end_flange = np.eye(4) if T_end_flange is None else np.asarray(T_end_flange)
         self._T_flange_end_m = np.linalg.inv(self.T_end_flange)
         self._T_flange_end_m[:3, 3] /= 1000.0
-        self.robot = _load_solver(str(Path(path).resolve()))
+        self.robot = _solver(Chain(read.chain.T_pre, read.chain.axes,
+                                   read.chain.T_post @ np.linalg.inv(self.T_end_flange)))
         self.seeds = np.zeros((1, 6)) if seeds is None else np.atleast_2d(seeds)
 
     def _goal(self, T_base_flange: NDArray) -> NDArray[np.float64]:
@@ -354,7 +404,7 @@ class URDFArm(_ChainArm):
         starts = self.seeds if seed is None else np.atleast_2d(seed)
         found = []
         for q0 in starts:
-            sol = self.robot.ik_LM(goal, end=self.end, q0=q0, ilimit=100, slimit=1,
+            sol = self.robot.ik_LM(goal, q0=q0, ilimit=100, slimit=1,
                                    tol=1e-16, joint_limits=False)
             q = np.asarray(sol.q, dtype=np.float64)
             if verify or (sol.residual <= self.RESIDUAL and np.all(np.isfinite(q))):

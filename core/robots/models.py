@@ -18,6 +18,8 @@ The last three need the ``robots`` extra (roboticstoolbox, rtb-data).
 from __future__ import annotations
 
 import importlib
+import logging
+import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -30,6 +32,7 @@ from core.export.cell import ROBOT_MODELS, RobotSetup
 from core.robots.kinematics import DH, Arm, URArm, URDFArm
 
 HERE = Path(__file__).parent
+log = logging.getLogger("seamteach.robots")
 
 
 class RobotUnavailable(RuntimeError):
@@ -133,11 +136,45 @@ def _urdf_model(key: str, title: str, controller: str, path: Path, home: NDArray
                       mesh_packages=mesh_packages or {})
 
 
+_loaded: dict[tuple[Any, ...], RobotModel | RobotUnavailable] = {}
+_loaded_lock = threading.Lock()
+
+
+def _stamp(path: Path | None) -> tuple[Any, ...]:
+    """What tells two versions of a file apart: its resolved path, size and mtime."""
+    if path is None:
+        return (None,)
+    try:
+        st = path.stat()
+    except OSError:
+        return (str(path), None)
+    return (str(path.resolve()), st.st_size, st.st_mtime_ns)
+
+
 def load_model(key: str, *, urdf_path: Path | None = None) -> RobotModel:
     """The model ``key`` (one of :data:`core.export.cell.ROBOT_MODELS`); ``urdf_path``: the
-    installation's URDF for ``"urdf"``. :class:`RobotUnavailable` when it cannot load."""
+    installation's URDF for ``"urdf"``. :class:`RobotUnavailable` when it cannot load.
+    Loaded once per version of its file (a failure too: asking again reads nothing)."""
     if key not in ROBOT_MODELS:
         raise ValueError(f"robot: one of {', '.join(ROBOT_MODELS)}")
+    stamp = (key, *_stamp(urdf_path if key == "urdf" else None))
+    with _loaded_lock:
+        found = _loaded.get(stamp)
+    if found is None:
+        try:
+            found = _load(key, urdf_path)
+        except RobotUnavailable as exc:
+            found = exc
+        with _loaded_lock:
+            if len(_loaded) > 32:
+                _loaded.clear()
+            _loaded[stamp] = found
+    if isinstance(found, RobotUnavailable):
+        raise RobotUnavailable(str(found))
+    return found
+
+
+def _load(key: str, urdf_path: Path | None) -> RobotModel:
     if key in ("ur5e", "ur10e"):
         return _ur(key)
     if key == "kr16_2":
@@ -162,8 +199,10 @@ def load_model(key: str, *, urdf_path: Path | None = None) -> RobotModel:
     try:
         return _urdf_model("urdf", f"URDF {Path(urdf_path).name}", "", Path(urdf_path),
                            np.array([0.0, -90.0, 90.0, 0.0, 45.0, 0.0]), _INDUSTRIAL_SEEDS)
-    except (ValueError, OSError) as exc:
-        raise RobotUnavailable(f"robot urdf: {exc}") from None
-    except Exception as exc:  # roboticstoolbox's own parse errors
-        raise RobotUnavailable(f"robot urdf: not a readable URDF ({type(exc).__name__}: "
-                               f"{str(exc)[:200]})") from None
+    except RobotUnavailable:
+        raise
+    except Exception as exc:  # (what the file says stays in the server's log)
+        log.warning("robot urdf %s: not usable: %s: %s", urdf_path, type(exc).__name__, exc)
+        raise RobotUnavailable(f"robot urdf: the configured file {Path(urdf_path).name} is "
+                               "not a URDF this server can use (a plain URDF of 6 revolute "
+                               "joints; the server's log says what is wrong)") from None

@@ -225,11 +225,9 @@ def test_documents_over_the_point_limit_are_413_or_422(client):
     assert r.status_code in (413, 422) and "points" in r.text
 
 
-def test_export_history_is_bounded_and_anonymous_downloads_are_not_recorded(tmp_path,
-                                                                            monkeypatch):
-    from backend.db import repository
+def test_export_history_is_bounded_and_anonymous_downloads_are_not_recorded(tmp_path):
+    from backend.db.repository import MAX_EXPORT_HISTORY
 
-    monkeypatch.setattr(repository, "MAX_EXPORT_HISTORY", 5)
     auth = {"Authorization": "Bearer s3cret"}
     with TestClient(create_app(make_settings(tmp_path, api_token="s3cret"))) as c:
         pid = c.post("/api/paths", json={"name": "p", "document": _doc()},
@@ -238,24 +236,30 @@ def test_export_history_is_bounded_and_anonymous_downloads_are_not_recorded(tmp_
             assert c.get(f"/api/paths/{pid}/export", params={"format": "csv"}
                          ).status_code == 200
         assert c.get(f"/api/paths/{pid}").json()["exports"] == []
-        for _ in range(8):
-            c.get(f"/api/paths/{pid}/export", params={"format": "csv"}, headers=auth)
-        assert len(c.get(f"/api/paths/{pid}").json()["exports"]) == 5
+        for _ in range(MAX_EXPORT_HISTORY + 3):  # (exports run in a heavy-work process)
+            assert c.get(f"/api/paths/{pid}/export", params={"format": "csv"},
+                         headers=auth).status_code == 200
+        assert len(c.get(f"/api/paths/{pid}").json()["exports"]) == MAX_EXPORT_HISTORY
 
 
 def test_export_racing_a_delete_is_404_and_a_full_database_507(client, monkeypatch):
     from sqlalchemy.exc import IntegrityError, OperationalError
 
+    from backend import library
     from backend.db import repository
+    from backend.errors import NotFound
+    from backend.schemas import ExportRequest
 
     pid = client.post("/api/paths", json={"name": "p", "document": _doc()}).json()["id"]
 
     def deleted_meanwhile(*_a, **_k):
         raise IntegrityError("INSERT INTO exports", {}, Exception("FOREIGN KEY constraint"))
 
+    # (the export runs in a heavy-work process: the race is staged in the library itself;
+    # its NotFound is the route's 404 as every refusal from there: test_heavy_reads.py)
     monkeypatch.setattr(repository, "record_export", deleted_meanwhile)
-    r = client.get(f"/api/paths/{pid}/export", params={"format": "csv"})
-    assert r.status_code == 404 and "no path" in r.json()["detail"]
+    with client.app.state.sessions() as db, pytest.raises(NotFound, match="no path"):
+        library.export(db, pid, ExportRequest(format="csv"))
 
     def full(*_a, **_k):
         raise OperationalError("INSERT", {}, Exception("database or disk is full"))

@@ -57,21 +57,55 @@ def test_sigterm_ends_the_server_with_event_clients_open(tmp_path):
             proc.wait()
 
 
+def _left_after(proc: subprocess.Popen, seen: dict) -> list[str]:
+    """SIGTERM ``proc``; the processes of ``seen`` (pid → psutil.Process) still running
+    10 s after it exited (none may outlive it: they end with it, at once)."""
+    import psutil
+
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=30)
+    log = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
+    assert "Traceback" not in log, log[-3000:]
+    _, alive = psutil.wait_procs(list(seen.values()), timeout=10)
+    return [f"{p.pid} {' '.join(p.cmdline())[:120]}" for p in alive
+            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+
+
+def _serve(tmp_path, **env_extra) -> tuple[subprocess.Popen, str]:
+    port, viser = free_port(), free_port()
+    env = {**os.environ, "SEAMTEACH_PREVIEW": "false", **database_env(tmp_path), **env_extra}
+    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(port),
+                             "--viser-port", str(viser), "--data", str(tmp_path)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    assert wait_healthy(url, proc), "the server did not start"
+    return proc, url
+
+
+def _kill_all(proc: subprocess.Popen, seen: dict) -> None:
+    import psutil
+
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+    for p in seen.values():
+        try:
+            p.kill()
+        except psutil.NoSuchProcess:
+            pass
+
+
 def test_sigterm_during_a_session_leaves_no_process_of_the_server(tmp_path):
     """A session running (its sensor process) and the spare ready: after SIGTERM, no
     process the server started is alive (none orphaned to init)."""
     import psutil
 
-    port, viser = free_port(), free_port()
-    env = {**os.environ, "SEAMTEACH_PREVIEW": "false", **database_env(tmp_path)}
-    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(port),
-                             "--viser-port", str(viser), "--data", str(tmp_path)],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    proc, url = _serve(tmp_path)
     seen: dict[int, psutil.Process] = {}
     try:
-        url = f"http://127.0.0.1:{port}"
-        assert wait_healthy(url, proc), "the server did not start"
         with httpx.Client(base_url=url, timeout=30) as c:
+            while c.get("/api/status").json()["kernels"]["state"] == "preparing":
+                time.sleep(0.1)  # (a start is refused until the kernels are ready)
             r = c.post("/api/teach/start", json={"source": {"kind": "simulated",
                                                             "workpiece": "flat"}})
             assert r.status_code == 202, r.text
@@ -85,24 +119,27 @@ def test_sigterm_during_a_session_leaves_no_process_of_the_server(tmp_path):
             assert proc.poll() is None
             time.sleep(0.05)
         seen = {p.pid: p for p in server.children(recursive=True)}
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=30)
-        log = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
-        assert "Traceback" not in log, log[-3000:]
-        left = []
-        for p in seen.values():
-            try:
-                if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
-                    left.append(f"{p.pid} {' '.join(p.cmdline())[:120]}")
-            except psutil.NoSuchProcess:
-                pass
+        left = _left_after(proc, seen)
         assert not left, f"{len(left)} of {len(seen)} children outlived the server: {left}"
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        for p in seen.values():
-            try:
-                p.kill()
-            except psutil.NoSuchProcess:
-                pass
+        _kill_all(proc, seen)
+
+
+def test_sigterm_while_the_kernels_compile_leaves_no_process_of_the_server(tmp_path):
+    """A first run (an empty kernel cache): the compiling process is busy for a minute and
+    reads no pipe; SIGTERM meanwhile ends it with the server."""
+    import psutil
+
+    proc, url = _serve(tmp_path, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"))
+    seen: dict[int, psutil.Process] = {}
+    try:
+        with httpx.Client(base_url=url, timeout=30) as c:
+            while c.get("/api/status").json()["kernels"]["done"] < 1:  # compiling now
+                assert proc.poll() is None
+                time.sleep(0.1)
+        seen = {p.pid: p for p in psutil.Process(proc.pid).children(recursive=True)}
+        assert len(seen) >= 2  # the compiling process and the spare sensor
+        left = _left_after(proc, seen)
+        assert not left, f"{len(left)} of {len(seen)} children outlived the server: {left}"
+    finally:
+        _kill_all(proc, seen)

@@ -101,6 +101,7 @@ def test_start_answers_starting_and_a_spare_sensor_process_serves_each_session(t
         assert spare is not None and spare.proc.is_alive()  # spawned at startup
         # ... with the console's first twin (the idle sensor's part) built in it
         assert spare.wait_ready(60.0)
+        assert service.kernels.wait(600)  # (a start is refused while they are prepared)
         body = {"source": {"kind": "simulated", "workpiece": "flat", "realtime": False},
                 "speed_mm_min": 2300}
         r = client.post("/api/teach/start", json=body)
@@ -147,6 +148,7 @@ def test_a_prepared_start_is_built_ahead_and_the_same_start_takes_it(tmp_path):
         assert r.status_code == 202 and r.json() == {"prepared": True}
         assert client.get("/api/status").json()["state"] == "idle"  # nothing started
         assert service.spare.process.wait_ready(60.0)
+        assert service.kernels.wait(600)
         assert client.post("/api/teach/start", json=body, headers=auth).status_code == 202
         assert _wait(lambda: client.get("/api/status").json()["state"] == "running")
         assert service.session.source.prepared is True

@@ -338,6 +338,7 @@ def test_the_parts_and_speed_the_operator_sets_up_are_built_ahead_for_the_start(
         workpiece, kwargs = service.spare.expected
         assert workpiece.name == "s_curve" and kwargs["speed_mm_min"] == 1200.0
         assert service.spare.process.wait_ready(120.0)
+        assert service.kernels.wait(600)  # (Start is offered once they are ready)
         assert panel.run(panel.teach.on_start, event), _browser.errors
         wait_state(client, ("running",))
         assert service.session.source.prepared is True

@@ -1,5 +1,6 @@
 """The compiled kernels prepared before the first session: compiled into their cache in a
-process of their own, then loaded here.
+process of their own by a short session on the twin (every kernel a session runs, with
+the argument types it runs them with), then loaded here.
 
 A fresh install (every CI clone, a new container) has no compiled kernels: compiled on
 first use they cost a loaded 2-core machine a minute and more, inside the teaching
@@ -20,8 +21,6 @@ import threading
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import numpy as np
-
 from core.children import end_with_parent
 
 #: every module with compiled (numba) kernels that a teaching session runs
@@ -34,28 +33,55 @@ KERNEL_MODULES = ("core.geometry._lens", "core.vision._chain_kernels",
 def kernel_count() -> int:
     """How many compiled kernels the :data:`KERNEL_MODULES` define (each once, where it
     is defined)."""
-    from numba.core.registry import CPUDispatcher
+    return len({id(v) for v in _ours().values()})
 
-    return len({id(v) for name in KERNEL_MODULES
-                for v in vars(importlib.import_module(name)).values()
-                if isinstance(v, CPUDispatcher) and v.py_func.__module__ == name})
+
+#: the warm-up session: this many frames of the flat twin (then its path is processed)
+WARM_FRAMES = 48
 
 
 def warm_all() -> None:
-    """Run every kernel a session runs once on synthetic data (the groove, the stripes,
-    the fusion: core.vision.warm; the path's fit), so that each is loaded from its cache
-    or compiled now."""
-    from core.formats.pathfile import RawPoints
-    from core.teach.path import process
+    """Run every kernel a session runs: the groove, the stripes and the fusion on a
+    synthetic scene (core.vision.warm), then a short session on the flat twin (its
+    tracking, its fusion window, its path), so that each is loaded from its cache or
+    compiled now."""
+    from core.sim.source import SimulatedSource
+    from core.sim.workpieces import make_workpiece
+    from core.teach.session import TeachingSession
     from core.vision.warm import warm_kernels
 
     warm_kernels()
-    y = np.linspace(0.0, 20.0, 60)
-    p = np.stack([0.05 * np.sin(y), y, np.zeros_like(y)], axis=1)
-    n = np.tile([0.0, 0.0, 1.0], (len(y), 1))
     with contextlib.suppress(Exception):  # warming only
-        process(RawPoints(p=p, n=n, t=y / 38.0, frame=np.arange(len(y), dtype=np.int64),
-                          width=np.full(len(y), 0.05), weight=np.ones(len(y))))
+        session = TeachingSession(SimulatedSource(make_workpiece("flat"), seed=1))
+        session.start()
+        while session.alive and session.snapshot().frames < WARM_FRAMES:
+            session.join(0.02)
+        session.stop(120.0)
+
+
+def _ours() -> dict[tuple[str, str], Any]:
+    """The kernels of :data:`KERNEL_MODULES` by (module, name), each where it is
+    defined."""
+    from numba.core.registry import CPUDispatcher
+
+    return {(name, k): v for name in KERNEL_MODULES
+            for k, v in vars(importlib.import_module(name)).items()
+            if isinstance(v, CPUDispatcher) and v.py_func.__module__ == name}
+
+
+def load(signatures: list[tuple[str, str, list[Any]]]) -> int:
+    """Load the kernels compiled elsewhere from their cache, by their ``signatures``
+    ((module, name, numba signatures) as :func:`_compile` reports them), without running
+    anything; how many signatures were loaded."""
+    kernels, n = _ours(), 0
+    for module, name, sigs in signatures:
+        dispatcher = kernels.get((module, name))
+        if dispatcher is None:
+            continue
+        for sig in sigs:
+            dispatcher.compile(sig)
+            n += 1
+    return n
 
 
 def _compile(conn: Any) -> None:
@@ -82,7 +108,8 @@ def _compile(conn: Any) -> None:
 
         with event.install_listener("numba:compile", Counted()):
             warm_all()
-        conn.send(("finished", len(seen)))
+        conn.send(("finished", len(seen), [(m, k, list(d.signatures))
+                                           for (m, k), d in _ours().items() if d.signatures]))
     except Exception as exc:  # reported: the parent compiles them itself
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
     finally:
@@ -159,6 +186,7 @@ class KernelPreparation:
 
     def _run(self) -> None:
         compiled, reason = 0, ""
+        signatures: list[tuple[str, str, list[Any]]] | None = None
         try:
             ctx = multiprocessing.get_context("spawn")
             mine, theirs = ctx.Pipe(duplex=False)
@@ -178,7 +206,7 @@ class KernelPreparation:
                     elif msg[0] == "done":
                         self._set(done=msg[1])
                     elif msg[0] == "finished":
-                        compiled = msg[1]
+                        compiled, signatures = msg[1], msg[2]
                         break
                     else:
                         reason = msg[1]
@@ -189,7 +217,13 @@ class KernelPreparation:
                     child.kill()
                     child.join(5)
                 mine.close()
-            warm_all()  # here: loaded from the cache the child filled (or compiled now)
+            if signatures is not None:
+                try:  # here: loaded from the cache the child filled, nothing run
+                    load(signatures)
+                except Exception as exc:
+                    reason, signatures = f"{type(exc).__name__}: {exc}", None
+            if signatures is None:
+                warm_all()  # (the child could not: compiled here)
             state: State = "ready"
         except Exception as exc:
             state, reason = "failed", reason or f"{type(exc).__name__}: {exc}"
