@@ -1,6 +1,8 @@
 FROM python:3.11-slim
 WORKDIR /app
-ENV PYTHONUNBUFFERED=1 SEAMTEACH_DATA_DIR=/data
+# the compiled vision kernels: prepared at the build (seamteach prepare-kernels), where the
+# unprivileged server can read them (and add to them)
+ENV PYTHONUNBUFFERED=1 SEAMTEACH_DATA_DIR=/data NUMBA_CACHE_DIR=/var/cache/seamteach/kernels
 COPY pyproject.toml README.md ./
 COPY core ./core
 COPY calibration ./calibration
@@ -9,7 +11,8 @@ COPY frontend ./frontend
 RUN pip install --no-cache-dir ".[basler,batch,postgres,robots]"
 # the server runs as an unprivileged user that owns only its data folder
 RUN useradd --system --uid 10001 --no-create-home --home-dir /data seamteach \
-    && mkdir -p /data && chown seamteach /data
+    && mkdir -p /data "$NUMBA_CACHE_DIR" && seamteach prepare-kernels \
+    && chown seamteach /data && chown -R seamteach "$NUMBA_CACHE_DIR"
 USER seamteach
 VOLUME ["/data"]
 # 8000: the REST API and the console (/console/); bound beyond the loopback, the server

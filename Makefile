@@ -54,6 +54,8 @@ bench: $(STAMP_DEV)
 	$(PY) bench/export.py
 	$(PY) bench/api_heavy.py
 	$(PY) bench/heavy_session.py
+	$(PY) bench/heavy_limits.py
+	$(PY) bench/first_run.py
 	$(PY) bench/soak.py
 	$(PY) bench/camera.py
 	$(PY) bench/batch.py

@@ -32,7 +32,11 @@ def serve(settings: Settings) -> tuple[uvicorn.Server, threading.Thread, str]:
     thread.start()
     while not server.started:
         time.sleep(0.02)
-    return server, thread, f"http://127.0.0.1:{port}"
+    url = f"http://127.0.0.1:{port}"
+    with httpx.Client(base_url=url, timeout=30) as c:  # (no start before they are ready)
+        while c.get("/api/status").json()["kernels"]["state"] == "preparing":
+            time.sleep(0.1)
+    return server, thread, url
 
 
 def session(url: str, workpiece: str) -> dict:

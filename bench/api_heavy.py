@@ -87,7 +87,10 @@ def main() -> None:
         took: dict[str, float] = {}
 
         def run(name: str) -> None:
-            with httpx.Client(base_url=url, timeout=600) as c:
+            # (each client its own address: one heavy request at a time per client)
+            address = f"127.0.0.{2 + list(heavy).index(name)}"
+            with httpx.Client(base_url=url, timeout=600,
+                              transport=httpx.HTTPTransport(local_address=address)) as c:
                 t0 = time.perf_counter()
                 r = heavy[name](c)
                 took[name] = time.perf_counter() - t0

@@ -1,10 +1,9 @@
 """A live session's frame rate while anonymous clients compare large paths.
 
 A real uvicorn server in this process; a closed-loop session paced at 30 fps on 'flat',
-run three times: alone, while two client processes compare two 100 000-point paths back
-to back (the server runs them apart, backend/offload.py), and the same with the
-comparisons computed in the server's process as before (the baseline, same run). Prints
-the frame rates, their ratios to the session alone, and writes
+run twice: alone (the baseline, same run) and while two clients (two addresses) compare
+two 100 000-point paths back to back (heavy work: in a low-priority process of its own,
+backend/offload.py). Prints the frame rates, their ratio to the session alone, and writes
 ``bench/results/heavy_session.json`` and the docs' sentence on it.
 
     python bench/heavy_session.py [--points 100000] [--runs 2]
@@ -24,7 +23,6 @@ import numpy as np
 from _readme import publish
 from _server import serve, session
 
-import backend.api.paths
 from backend.settings import Settings
 
 BEGIN, END = "<!-- heavy-session:begin -->", "<!-- heavy-session:end -->"
@@ -33,11 +31,9 @@ BEGIN, END = "<!-- heavy-session:begin -->", "<!-- heavy-session:end -->"
 def paragraph(doc: dict) -> str:
     """The docs' sentence on it, from the results (generated, never typed)."""
     m = doc["median_fps"]
-    return (f"A live session (paced at 30 fps) ran at {m['alone']:.1f} frames/s alone, "
+    return (f"A live session (paced at 30 fps) ran at {m['alone']:.1f} frames/s alone and "
             f"{m['apart']:.1f} ({doc['ratio_apart']:.0%}) while two clients compared two "
-            f"{doc['points']:,}-point paths back to back, and {m['in the server']:.1f} "
-            f"({doc['ratio_in_server']:.0%}) with the comparisons computed in the server's "
-            f"process as before (median of {doc['runs']} runs each, "
+            f"{doc['points']:,}-point paths back to back (median of {doc['runs']} runs each, "
             "`bench/heavy_session.py`, `bench/results/heavy_session.json`).")
 
 
@@ -48,8 +44,14 @@ def _wavy(n: int, dx: float = 0.0) -> dict:
         for v in y]}
 
 
-def _comparer(url: str, body: dict, stop, counts) -> None:
-    with httpx.Client(base_url=url, timeout=600) as c:
+def _comparer(url: str, body: dict, stop, counts, address: str) -> None:
+    # (each client its own address: one heavy request at a time per client; at the lowest
+    # priority: clients are other machines, here they share the server's two cores)
+    import os
+
+    os.nice(19)
+    with httpx.Client(base_url=url, timeout=600,
+                      transport=httpx.HTTPTransport(local_address=address)) as c:
         while not stop.is_set():
             r = c.post("/api/paths/compare", json=body)
             counts.put(r.status_code)
@@ -60,8 +62,8 @@ def _comparer(url: str, body: dict, stop, counts) -> None:
 def _run(url: str, body: dict | None, clients: int) -> tuple[float, dict[int, int]]:
     ctx = multiprocessing.get_context("spawn")
     stop, counts = ctx.Event(), ctx.Queue()
-    procs = [ctx.Process(target=_comparer, args=(url, body, stop, counts))
-             for _ in range(clients if body else 0)]
+    procs = [ctx.Process(target=_comparer, args=(url, body, stop, counts, f"127.0.0.{i + 2}"))
+             for i in range(clients if body else 0)]
     for p in procs:
         p.start()
     if procs:
@@ -90,18 +92,14 @@ def main() -> None:
             b = api.post("/api/paths", json={"name": "b",
                                              "document": _wavy(args.points, dx=0.2)})
         body = {"reference": a.json()["id"], "other": b.json()["id"]}
-        rates: dict[str, list[float]] = {"alone": [], "apart": [], "in the server": []}
-        codes: dict[str, dict[int, int]] = {"apart": {}, "in the server": {}}
-        offload = backend.api.paths.OFFLOAD_POINTS
+        rates: dict[str, list[float]] = {"alone": [], "apart": []}
+        codes: dict[str, dict[int, int]] = {"apart": {}}
         for _ in range(args.runs):
             rates["alone"].append(_run(url, None, 0)[0])
-            for name, limit in (("apart", offload), ("in the server", 10**12)):
-                backend.api.paths.OFFLOAD_POINTS = limit
-                fps, seen = _run(url, body, 2)
-                rates[name].append(fps)
-                for k, v in seen.items():
-                    codes[name][k] = codes[name].get(k, 0) + v
-        backend.api.paths.OFFLOAD_POINTS = offload
+            fps, seen = _run(url, body, 2)
+            rates["apart"].append(fps)
+            for k, v in seen.items():
+                codes["apart"][k] = codes["apart"].get(k, 0) + v
         server.should_exit = True
         thread.join(10)
     med = {k: statistics.median(v) for k, v in rates.items()}
@@ -112,7 +110,6 @@ def main() -> None:
         print(f"{k:<16} {med[k]:>9.1f} {med[k] / med['alone']:>6.2f}  {codes.get(k, '')}")
     doc = {"points": args.points, "runs": args.runs, "fps": rates,
            "median_fps": med, "ratio_apart": med["apart"] / med["alone"],
-           "ratio_in_server": med["in the server"] / med["alone"],
            "responses": {k: {str(c): n for c, n in v.items()} for k, v in codes.items()}}
     publish("heavy_session", doc, paragraph(doc), indent="  ")  # (in a list item)
 

@@ -26,7 +26,9 @@ BENCHES = {"heavy_session": ("heavy_session", "paragraph", "  "),
            "guided_calibration": ("guided_calibration", "paragraph", ""),
            "camera": ("camera", "paragraph", ""), "throughput": ("throughput", "paragraph", ""),
            "fast_teaching": ("fast_teaching", "paragraph", ""),
-           "memory": ("memory", "paragraph", "")}
+           "memory": ("memory", "paragraph", ""),
+           "heavy_limits": ("heavy_limits", "table", "  "),
+           "first_run": ("first_run", "paragraph", "")}
 
 
 def main() -> None:

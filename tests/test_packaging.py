@@ -196,7 +196,7 @@ def test_every_block_in_the_pages_has_its_bench() -> None:
     assert marks == {"heavy-session", "soak", "export", "vision", "start", "api-heavy",
                      "batch", "console", "calibrate", "accuracy", "robot-check",
                      "inspection", "guided-calibration", "camera", "throughput", "fast-teaching",
-                     "memory"}
+                     "memory", "heavy-limits", "first-run"}
     assert {results.replace("_", "-") for results, _, _ in GENERATED.values()} == marks
     assert "docs/console.png" in (ROOT / "README.md").read_text()
     assert (ROOT / "docs" / "console.png").is_file()
@@ -218,6 +218,17 @@ def test_the_benches_show_what_the_readme_claims() -> None:
     assert tuned["slope_mb_per_round"] <= 1.5  # a shift needs no restart
     assert tuned["last_quarter_mb"] <= 1.1 * tuned["first_quarter_mb"]
     assert baseline["slope_mb_per_round"] > 3 * max(tuned["slope_mb_per_round"], 0.5)
+    # the heavy requests: admitted, and nothing left running once the client has gone
+    limits = json.loads((results / "heavy_limits.json").read_text())
+    assert limits["four_at_once"] == {"200": 1, "429": 3}
+    left = limits["export_check"]["left"]
+    assert left["status"] is None and left["outcome"] == "cancelled"
+    assert left["cpu_after_leaving_s"] <= 0.1 * limits["export_check"]["full"]["cpu_s"]
+    assert limits["big"]["left"]["stopped_after_s"] <= 1.0 and limits["big"]["next_status"] == 200
+    assert limits["big"]["full"]["peak_mb"] < limits["limits"]["memory_mb"]
+    # a first run: prepared ahead, its first point as a warm server's (bound: 1.5×)
+    first = json.loads((results / "first_run.json").read_text())
+    assert first["runs"] >= 2 and first["ratio"] <= 1.5
     export = json.loads((results / "export.json").read_text())
     assert len(export["rows"]) == 13
     assert all(r["planned"]["pos_mm"] <= 0.05 for r in export["rows"])

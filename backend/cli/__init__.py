@@ -203,6 +203,28 @@ def serve(
 GRACEFUL_S = 2
 
 
+@app.command("prepare-kernels")
+def prepare_kernels() -> None:
+    """Compile the vision kernels into their cache now (at install: an image build, a
+    fresh clone) so that no server waits for them; where ``NUMBA_CACHE_DIR`` points, else
+    beside the sources. The server does the same at start when they are missing."""
+    from core.sim.kernels import KernelPreparation
+
+    prep = KernelPreparation().start()
+    with _progress() as bar:
+        task = bar.add_task("preparing the vision kernels", total=None)
+        while not prep.wait(0.2):
+            p = prep.progress
+            bar.update(task, completed=p.done, total=p.total or None)
+        p = prep.progress
+        bar.update(task, completed=p.total, total=p.total)
+    if p.state != "ready":
+        console.print(f"[red]error:[/] {p.reason}")
+        raise typer.Exit(1)
+    console.print(f"{p.total} kernels ready ({p.compiled} compiled now, the rest from the "
+                  "cache)" + (f"; note: {p.reason}" if p.reason else ""))
+
+
 from backend.cli.batch import app as _batch_app  # noqa: E402
 from backend.cli.calibrate import app as _calibrate_app  # noqa: E402
 from backend.cli.export import check, export  # noqa: E402

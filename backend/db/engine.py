@@ -173,15 +173,22 @@ def session_factory(engine: Engine) -> sessionmaker:
 
 
 _factories: dict[str, sessionmaker] = {}
+#: the engines a heavy-work process keeps (the newest used; the others disposed)
+KEPT_ENGINES = 4
 
 
 def in_session(database_url: str, work: Callable[..., T], *args: Any) -> T:
     """``work(db, *args)`` with a session on ``database_url`` (the database the server has
     opened and migrated): how a heavy-work process (backend.offload) reads and records.
-    One engine per URL and process, kept for the next job."""
-    factory = _factories.get(database_url)
+    One engine per URL and process, kept for the next job (the :data:`KEPT_ENGINES`
+    newest)."""
+    factory = _factories.pop(database_url, None)
     if factory is None:
-        factory = _factories[database_url] = session_factory(make_engine(database_url))
+        factory = session_factory(make_engine(database_url))
+    _factories[database_url] = factory  # (the newest last)
+    while len(_factories) > KEPT_ENGINES:
+        oldest = next(iter(_factories))
+        _factories.pop(oldest).kw["bind"].dispose()
     with factory() as db:
         return work(db, *args)
 

@@ -195,3 +195,26 @@ def test_a_corrupt_or_empty_database_is_one_line_naming_the_file(tmp_path):
     engine = open_database(f"sqlite:///{db}")
     with session_factory(engine)() as s:
         assert [r.name for r in repository.page(s, 0, 10)[0]] == ["kept"]
+
+
+def test_a_heavy_work_process_keeps_a_few_engines_and_reads_each_database(tmp_path):
+    """``in_session`` (how a heavy-work process reads): each URL's own rows, and only the
+    newest engines kept open (a long-lived worker serves many databases in the tests)."""
+    from sqlalchemy import text
+
+    from backend.db import engine as eng
+
+    urls = []
+    for k in range(eng.KEPT_ENGINES + 2):
+        url = f"sqlite:///{tmp_path / f'db{k}.sqlite'}"
+        e = eng.make_engine(url)
+        with e.begin() as c:
+            c.execute(text("CREATE TABLE t (v INTEGER)"))
+            c.execute(text("INSERT INTO t VALUES (:v)"), {"v": k})
+        e.dispose()
+        urls.append(url)
+    for k, url in enumerate(urls):
+        got = eng.in_session(url, lambda db: db.execute(text("SELECT v FROM t")).scalar())
+        assert got == k
+    assert list(eng._factories)[-eng.KEPT_ENGINES:] == urls[-eng.KEPT_ENGINES:]
+    assert len([u for u in eng._factories if u in urls]) == eng.KEPT_ENGINES
