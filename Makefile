@@ -28,14 +28,14 @@ serve: $(STAMP_RUN)
 	$(VENV)/bin/seamteach serve
 
 # every test on SQLite, then the backend's again on a real PostgreSQL server that the tests
-# start (Debian's postgresql: tests/pg.py); pytest exits 5 when it collected no test: that
-# is not a failure of the suite
+# start (Debian's postgresql: tests/pg.py); either pass failing (pytest's exit 5, no test
+# collected, included) fails the target
 test: $(STAMP_DEV)
-	$(PY) -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; rc=0; fi; \
+	$(PY) -m pytest; rc=$$?; \
 	echo "== the backend tests again, on PostgreSQL =="; \
 	SEAMTEACH_TEST_DATABASE=postgresql $(PY) -m pytest tests/backend \
 		-m "not sqlite_only and not database_free"; pg=$$?; \
-	if [ $$pg -eq 5 ]; then pg=0; fi; [ $$rc -eq 0 ] && [ $$pg -eq 0 ]
+	[ $$rc -eq 0 ] && [ $$pg -eq 0 ]
 
 # style, the import contracts of the design card (pyproject.toml), the type check
 lint: $(STAMP_DEV)
@@ -56,6 +56,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/heavy_session.py
 	$(PY) bench/heavy_limits.py
 	$(PY) bench/first_run.py
+	$(PY) bench/screenshot.py
 	$(PY) bench/soak.py
 	$(PY) bench/camera.py
 	$(PY) bench/batch.py

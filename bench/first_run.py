@@ -27,7 +27,9 @@ from _readme import publish
 from _server import free_port
 
 BEGIN, END = "<!-- first-run:begin -->", "<!-- first-run:end -->"
-START = {"source": {"kind": "simulated", "workpiece": "flat"}}
+#: the start the console offers first (the server's default part, prepared in its spare
+#: sensor process at start-up: the first point measures the kernels, not a twin's build)
+START = {"source": {"kind": "simulated", "workpiece": "saddle"}}
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -35,6 +35,15 @@ def rig() -> SimRig:
 
 
 @pytest.fixture(scope="session")
+def kernels_ready() -> None:
+    """The compiled kernels loaded (compiled first on an empty cache): a test that
+    measures the engine's own promptness waits for them, not on its order in the run."""
+    from core.sim.kernels import warm_all
+
+    warm_all()
+
+
+@pytest.fixture(scope="session")
 def sample_dir() -> Path:
     if not SAMPLE.is_dir():
         pytest.fail(f"the sample recording is missing: {SAMPLE}")

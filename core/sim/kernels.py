@@ -17,8 +17,11 @@ from __future__ import annotations
 import contextlib
 import importlib
 import multiprocessing
+import os
+import pickle
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 from core.children import end_with_parent
@@ -69,7 +72,46 @@ def _ours() -> dict[tuple[str, str], Any]:
             if isinstance(v, CPUDispatcher) and v.py_func.__module__ == name}
 
 
-def load(signatures: list[tuple[str, str, list[Any]]]) -> int:
+Signatures = list[tuple[str, str, list[Any]]]
+
+
+def _signatures_file() -> Path:
+    """Where the kernels' signatures are kept beside their cache (what a later start loads
+    without the child): ``NUMBA_CACHE_DIR`` when set, else this package's cache folder."""
+    from numba.core import config
+
+    cache_dir = getattr(config, "CACHE_DIR", "")
+    folder = Path(cache_dir) if cache_dir else Path(__file__).parent / \
+        "__pycache__"
+    return folder / "seamteach-kernels.signatures"
+
+
+def _saved_signatures() -> Signatures | None:
+    """The signatures a previous preparation saved, if every one of them is in the cache
+    now (loaded from it without compiling anything); else None."""
+    try:
+        signatures = pickle.loads(_signatures_file().read_bytes())
+        kernels = _ours()
+        for module, name, sigs in signatures:
+            dispatcher = kernels[(module, name)]
+            for sig in sigs:
+                if dispatcher._cache.load_overload(sig, dispatcher.targetctx) is None:
+                    return None
+        return signatures
+    except Exception:  # (none saved, another version's, a cache cleared: prepare anew)
+        return None
+
+
+def _save_signatures(signatures: Signatures) -> None:
+    with contextlib.suppress(OSError):
+        path = _signatures_file()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_bytes(pickle.dumps(signatures))
+        os.replace(tmp, path)
+
+
+def load(signatures: Signatures) -> int:
     """Load the kernels compiled elsewhere from their cache, by their ``signatures``
     ((module, name, numba signatures) as :func:`_compile` reports them), without running
     anything; how many signatures were loaded."""
@@ -186,7 +228,16 @@ class KernelPreparation:
 
     def _run(self) -> None:
         compiled, reason = 0, ""
-        signatures: list[tuple[str, str, list[Any]]] | None = None
+        signatures: Signatures | None = None
+        saved = _saved_signatures()
+        if saved is not None:  # all cached: loaded here at once, no child, nothing run
+            try:
+                load(saved)
+                self._set(state="ready", done=kernel_count(), total=kernel_count())
+                self._ready.set()
+                return
+            except Exception as exc:
+                reason = f"{type(exc).__name__}: {exc}"
         try:
             ctx = multiprocessing.get_context("spawn")
             mine, theirs = ctx.Pipe(duplex=False)
@@ -220,6 +271,7 @@ class KernelPreparation:
             if signatures is not None:
                 try:  # here: loaded from the cache the child filled, nothing run
                     load(signatures)
+                    _save_signatures(signatures)
                 except Exception as exc:
                     reason, signatures = f"{type(exc).__name__}: {exc}", None
             if signatures is None:

@@ -45,6 +45,8 @@ class RobotTab:
         self.at = gui.add_markdown("")
         self.checked: Any = None
         self._playing = threading.Event()
+        #: the thread stepping the arm while it plays (ended once paused)
+        self.player: threading.Thread | None = None
 
     def enable(self, have_paths: bool) -> None:
         self.check.disabled = not have_paths
@@ -87,7 +89,8 @@ class RobotTab:
             return
         self._playing.set()
         self.play.label, self.play.icon = "Pause", viser.Icon.PLAYER_PAUSE
-        threading.Thread(target=self._play, name="robot-play", daemon=True).start()
+        self.player = threading.Thread(target=self._play, name="robot-play", daemon=True)
+        self.player.start()
 
     def _play(self) -> None:
         """Step the scrubber along the motion's times (``PLAY_SPEED``× real time)."""

@@ -19,10 +19,12 @@ from tests.backend.conftest import database_env, free_port, wait_healthy
 
 pytestmark = pytest.mark.timeout(900)
 
-START = {"source": {"kind": "simulated", "workpiece": "flat"}}
+#: the start the console offers first (the server's default part, prepared in its spare
+#: sensor process at start-up: the first point measures the kernels, not a twin's build)
+START = {"source": {"kind": "simulated", "workpiece": "saddle"}}
 #: the first session's first point over the next one's, at most (bench/first_run.py
-#: measures about 1: docs/performance.md)
-RATIO_BOUND = 1.8
+#: measures it at 1 or below: docs/operator.md, the claim "as fast")
+RATIO_BOUND = 1.5
 
 
 def _first_point_s(c: httpx.Client) -> float:

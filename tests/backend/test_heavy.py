@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 from tests.backend.conftest import LiveServer, make_settings
+from tests.support.leave import leave_while_busy
+from tests.support.wait import wait_until
 
 
 def _wavy(n: int) -> dict:
@@ -63,21 +65,24 @@ def test_health_answers_while_export_compare_and_save_run(heavy_server):
 
 def test_an_export_whose_client_left_is_cancelled(heavy_server):
     srv, (a, _) = heavy_server
+    workers = srv.app.state.workers
     with httpx.Client(base_url=srv.url, timeout=60) as c:
         before = len(c.get(f"/api/paths/{a}").json()["exports"])
-        t0 = time.monotonic()
         full = c.get(f"/api/paths/{a}/export", params={"format": "abb"})
-        full_s = time.monotonic() - t0
         assert full.status_code == 200
         assert len(c.get(f"/api/paths/{a}").json()["exports"]) == before + 1
-    with pytest.raises(httpx.ReadTimeout):  # the client gives up early
-        httpx.get(f"{srv.url}/api/paths/{a}/export", params={"format": "abb"},
-                  timeout=min(1.0, full_s / 4))
+    running: list = []
+
+    def busy() -> bool:
+        running.extend(workers.busy)
+        return bool(running)
+
+    # the client gives up while its export runs (an event: the worker seen busy)
+    assert leave_while_busy(srv.url, "GET", f"/api/paths/{a}/export", busy=busy,
+                            params={"format": "abb"})
     # the worker that ran it is killed (not left to finish and record it)
-    deadline = time.monotonic() + full_s * 2 + 10
-    while (srv.app.state.workers.busy or srv.app.state.heavy.running) and \
-            time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not srv.app.state.workers.busy and srv.app.state.workers.last[3] == "cancelled"
+    assert wait_until(lambda: not any(w.is_alive() for w in running)
+                      and not srv.app.state.heavy.running, 60)
+    assert workers.last[3] == "cancelled"
     with httpx.Client(base_url=srv.url, timeout=60) as c:
         assert len(c.get(f"/api/paths/{a}").json()["exports"]) == before + 1  # none added

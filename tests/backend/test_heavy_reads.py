@@ -4,7 +4,6 @@ killed when the client goes away or past the memory and time limits — on a rea
 
 from __future__ import annotations
 
-import threading
 import time
 
 import httpx
@@ -13,6 +12,8 @@ import pytest
 
 from backend.offload import Busy, HeavyLimits, TooHeavy, Workers
 from tests.backend.conftest import LiveServer, make_settings
+from tests.support.leave import leave_while_busy
+from tests.support.wait import wait_until
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -52,40 +53,31 @@ def test_a_large_comparison_runs_apart_and_answers_right(tmp_path):
                         ).status_code == 404  # the child's NotFound, as in the server
 
 
-def _leave_after(url: str, method: str, path: str, seconds: float, out: dict, **kw) -> None:
-    with httpx.Client(base_url=url, timeout=seconds) as c:
-        try:
-            out["status"] = c.request(method, path, **kw).status_code
-        except httpx.TimeoutException:
-            out["left"] = time.monotonic()
-
-
-def _wait(condition, seconds: float = 30.0) -> bool:
-    deadline = time.monotonic() + seconds
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.02)
-    return True
-
-
 def test_one_heavy_request_per_client_and_killed_when_it_leaves(tmp_path):
     with LiveServer(make_settings(tmp_path)) as srv, \
             httpx.Client(base_url=srv.url, timeout=120) as api:
         a, b = _two_paths(api, 60_000, 60_000, 0.2)
         body = {"reference": a, "other": b}
-        first: dict = {}
-        t = threading.Thread(target=_leave_after, args=(srv.url, "POST", "/api/paths/compare",
-                                                         1.5, first), kwargs={"json": body})
-        t.start()
-        assert _wait(lambda: _busy(srv)), "the comparison did not run apart"
-        killed = _busy(srv)[0]
-        second = api.post("/api/paths/compare", json=body)  # the same client, meanwhile
-        assert second.status_code == 429 and "Retry-After" in second.headers
-        t.join()
-        assert first.get("left"), first
+        second: dict = {}
+
+        def meanwhile() -> bool:  # the same client asks again while its first one runs
+            if not _busy(srv):
+                return False
+            second["r"] = api.post("/api/paths/compare", json=body)
+            return True
+
+        worker: list = []
+
+        def busy() -> bool:
+            worker.extend(_busy(srv))
+            return meanwhile()
+
+        left = leave_while_busy(srv.url, "POST", "/api/paths/compare", body=body, busy=busy)
+        assert left, "the comparison did not run apart (or answered at once)"
+        assert second["r"].status_code == 429 and "Retry-After" in second["r"].headers
         # (the worker is killed first; the request's slot is released when it returns)
-        assert _wait(lambda: not killed.is_alive() and not srv.app.state.heavy.running), \
+        assert wait_until(lambda: not any(w.is_alive() for w in worker)
+                          and not srv.app.state.heavy.running), \
             "still computing after the client left"
         assert srv.app.state.workers.last[3] == "cancelled"
         assert api.get("/api/health").status_code == 200
@@ -99,8 +91,8 @@ KR16_CELL = {"work_object": {"pose": {"position_mm": [900.0, -300.0, 400.0]}},
 def test_an_export_with_a_robot_check_is_admitted_and_stopped_as_every_heavy_request(
         tmp_path):
     """The red-team probe: a KUKA export of a 3000-point path with a kr16_2 in the cell
-    runs the whole program check: admitted (the same client's second one is a 429),
-    stopped when its client leaves (the worker killed), never a pile of them at once."""
+    runs the whole program check: admitted (the same client's every other heavy request
+    meanwhile is a 429), stopped when its client leaves (the worker killed)."""
     with LiveServer(make_settings(tmp_path)) as srv, \
             httpx.Client(base_url=srv.url, timeout=120) as api:
         assert api.put("/api/cell", json=KR16_CELL).status_code == 200
@@ -108,21 +100,33 @@ def test_an_export_with_a_robot_check_is_admitted_and_stopped_as_every_heavy_req
                        ).json()["id"]
         url = f"/api/paths/{pid}/export"
         for path in (url, f"{url}/check", f"{url}/preview"):
-            first: dict = {}
-            t = threading.Thread(target=_leave_after, args=(
-                srv.url, "GET", path, 2.0, first), kwargs={"params": {"format": "kuka"}})
-            t.start()
-            assert _wait(lambda: _busy(srv)), f"{path}: not run as heavy work"
-            worker = _busy(srv)[0]
-            for other in (url, f"{url}/check", f"{url}/preview", "/api/paths/compare"):
-                r = api.post(other, json={"reference": pid, "other": pid}) \
-                    if other.endswith("compare") else api.get(other, params={"format": "kuka"})
-                assert r.status_code == 429, (other, r.status_code, r.text[:200])
-            t.join()
-            assert first.get("left"), (path, first)  # (the check takes longer than 2 s)
-            assert _wait(lambda w=worker: not w.is_alive() and not srv.app.state.heavy.running), \
-                f"{path}: still checking after the client left"
-            assert srv.app.state.workers.last[3] == "cancelled"
+            _leave_while_others_are_refused(srv, api, path, pid, url)
+
+
+def _leave_while_others_are_refused(srv, api: httpx.Client, path: str, pid: int,
+                                    url: str) -> None:
+    """``path`` from a client that leaves once it runs; meanwhile every other heavy
+    request of the same client is a 429; the worker is killed."""
+    refused: list[int] = []
+    worker: list = []
+
+    def meanwhile() -> bool:
+        if not _busy(srv):
+            return False
+        worker.extend(_busy(srv))
+        for other in (url, f"{url}/check", f"{url}/preview", "/api/paths/compare"):
+            r = api.post(other, json={"reference": pid, "other": pid}) \
+                if other.endswith("compare") else api.get(other, params={"format": "kuka"})
+            refused.append(r.status_code)
+        return True
+
+    assert leave_while_busy(srv.url, "GET", path, params={"format": "kuka"}, busy=meanwhile), \
+        f"{path}: not run as heavy work"
+    assert refused == [429] * 4, (path, refused)
+    assert wait_until(lambda: not any(w.is_alive() for w in worker)
+                      and not srv.app.state.heavy.running), \
+        f"{path}: still checking after the client left"
+    assert srv.app.state.workers.last[3] == "cancelled"
 
 
 def test_compare_needs_the_token(tmp_path):

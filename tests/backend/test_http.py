@@ -101,7 +101,7 @@ def test_no_request_produces_a_server_error(fuzz_server):
         if op.path.endswith("/events"):  # an endless stream
             continue
 
-        @settings(max_examples=20, deadline=None, database=None,
+        @settings(max_examples=20, deadline=None, database=None, derandomize=True,
                   suppress_health_check=list(HealthCheck))
         @given(case=op.as_strategy(mode))
         def run(case) -> None:

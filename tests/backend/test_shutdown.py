@@ -37,7 +37,9 @@ def test_sigterm_ends_the_server_with_event_clients_open(tmp_path):
         clients = [threading.Thread(target=listen, daemon=True) for _ in range(50)]
         for c in clients:
             c.start()
+        deadline = time.monotonic() + 120
         while len(received) < 50:
+            assert time.monotonic() < deadline, f"{len(received)} of 50 streams opened"
             time.sleep(0.05)
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)

@@ -50,7 +50,7 @@ def test_z1_rays_and_shapes(rig) -> None:
     assert cam.rays(np.zeros((0, 2))).shape == (0, 3)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
 @given(x=st.floats(-0.3, 0.3), y=st.floats(-0.25, 0.25), z=st.floats(5.0, 500.0))
 def test_round_trip_property(x: float, y: float, z: float) -> None:
     cam = default_rig().camera

@@ -627,7 +627,8 @@ def _golden_outputs() -> dict[str, str]:
 
 def test_outputs_match_the_reviewed_golden_files():
     """A change in any format's output shows up here (and in review): regenerate with
-    SEAMTEACH_GOLDEN=write after checking the new output by eye."""
+    SEAMTEACH_GOLDEN=write after checking the new output by eye; that run fails (the new
+    files are to be reviewed as a diff, never passed against themselves)."""
     import os
 
     outputs = _golden_outputs()
@@ -636,6 +637,9 @@ def test_outputs_match_the_reviewed_golden_files():
             p.unlink()
         for name, text in outputs.items():
             (GOLDEN / name).write_text(text)
+        pytest.fail(f"regenerated {len(outputs)} golden files in {GOLDEN}: review the diff "
+                    "(git diff), commit it, and run the tests again without "
+                    "SEAMTEACH_GOLDEN")
     kept = sorted(p.name for p in GOLDEN.iterdir())
     assert kept == sorted(outputs)
     for name, text in outputs.items():

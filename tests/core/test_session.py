@@ -19,6 +19,7 @@ from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
 from core.teach.session import TeachConfig, TeachingSession
 from core.teach.sources import Frame, RecordingSource
+from tests.support.wait import wait_until
 
 
 class ListSource:
@@ -28,16 +29,20 @@ class ListSource:
     name = "list"
     vy = 0.0
 
-    def __init__(self, frames, calibration, fps=30.0, delay=0.0):
+    def __init__(self, frames, calibration, fps=30.0, delay=0.0, gate=None):
         self.frames = list(frames)
         self.calibration = calibration
         self.fps = fps
         self.delay = delay
+        #: a semaphore the test releases once per frame it lets through (a driven clock)
+        self.gate = gate
         self.closed = False
 
     def read(self):
         if self.delay:
             time.sleep(self.delay)
+        if self.gate is not None:
+            self.gate.acquire()
         return self.frames.pop(0) if self.frames and not self.closed else None
 
     def command_velocity(self, vx, vy):
@@ -58,7 +63,8 @@ def _sample_frames(sample_dir: Path) -> tuple[list[Frame], object]:
     return frames, src.calibration
 
 
-def test_stop_joins_within_a_second_and_keeps_the_path(rig):
+def test_stop_joins_within_a_second_and_keeps_the_path(rig, kernels_ready):
+    # (the kernels loaded first: a stop during their first compilation would wait for it)
     src = SimulatedSource(make_workpiece("flat"), realtime=True)
     s = TeachingSession(src)
     s.start()
@@ -75,24 +81,32 @@ def test_stop_joins_within_a_second_and_keeps_the_path(rig):
 
 
 def test_states_and_snapshots_never_block(sample_dir):
+    """The test lets the frames through one at a time (a driven clock, whatever the load):
+    a snapshot held by a slow reader never changes while the worker goes on, and the
+    frames counted only ever increase."""
     frames, cal = _sample_frames(sample_dir)
-    s = TeachingSession(ListSource(frames, cal, delay=0.02))
+    gate = threading.Semaphore(0)
+    s = TeachingSession(ListSource(frames, cal, gate=gate))
     assert s.snapshot().state == "idle"
     s.start()
     held = s.snapshot()  # a slow reader keeps an old state…
     frames_held = held.frames
-    deadline = time.monotonic() + 30
-    while s.snapshot().frames <= frames_held and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert s.snapshot().frames > frames_held  # …the worker went on regardless
-    assert held.frames == frames_held  # and what was published never changes
     seen = []
+    for k in range(1, 6):
+        gate.release()
+        assert wait_until(lambda k=k: s.snapshot().frames >= k, 60), k
+        st = s.snapshot()
+        seen.append((st.state, st.frames))
+    assert held.frames == frames_held  # …what was published never changes
+    assert {state for state, _ in seen} == {"running"}
+    for _ in range(len(frames)):  # the rest, and the end of the source
+        gate.release()
+    gate.release()
     while s.alive:
         st = s.snapshot()
         seen.append((st.state, st.frames))
-        time.sleep(0.005)
+        s.join(0.005)
     final = s.snapshot()
-    assert {"running"} <= {state for state, _ in seen}
     counts = [n for _, n in seen]
     assert counts == sorted(counts)  # frames only ever increase
     assert final.state == "done" and final.frames == len(frames)

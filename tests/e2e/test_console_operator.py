@@ -9,9 +9,10 @@ these tests check what the operator sees, with timeouts generous enough for a lo
 
 from __future__ import annotations
 
+import os
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 
 import cv2
 import httpx
@@ -22,8 +23,10 @@ from tests.backend.conftest import LiveServer, make_settings
 from tests.e2e.test_console_browser import _wait
 
 TIMEOUT_MS = 60_000
-#: the console as the README shows it (written by the test of the taught path below)
-SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "console.png"
+#: the README's picture of the console (docs/console.png) is this test's screenshot, kept
+#: where SEAMTEACH_SCREENSHOT names (bench/screenshot.py sets it); a plain run writes only
+#: to its temporary folder
+SCREENSHOT_ENV = "SEAMTEACH_SCREENSHOT"
 
 
 def _open(browser, url: str, size: tuple[int, int] = (1440, 900)):
@@ -196,8 +199,11 @@ def test_the_taught_path_is_visible_at_the_default_view(browser, tmp_path) -> No
         for close in page.locator(".mantine-Notification-closeButton").all():
             close.click()
         page.wait_for_timeout(500)  # (the notices fade out)
-        page.screenshot(path=str(SCREENSHOT))
-        assert cv2.imread(str(SCREENSHOT)).shape[:2] == (900, 1440)
+        shot = tmp_path / "console.png"
+        page.screenshot(path=str(shot))
+        assert cv2.imread(str(shot)).shape[:2] == (900, 1440)
+        if os.environ.get(SCREENSHOT_ENV):
+            shutil.copyfile(shot, os.environ[SCREENSHOT_ENV])
         page.get_by_role("tab", name="View").click()
         page.get_by_role("checkbox", name="Taught path", exact=True).uncheck()
         _wait(lambda: not console.scene.layers["path"], 10, "the layer switch")

@@ -6,7 +6,6 @@ Play; the flagged stretches coloured; the makers' meshes placed where the check'
 from __future__ import annotations
 
 import importlib.util
-import time
 
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ from tests.core.test_robots import arc_seam, fk_ur, line_seam
 from tests.frontend.conftest import FakeEvent, open_test_panel
 from tests.frontend.test_console import app_client  # noqa: F401  (the fixture)
 from tests.needs import missing
+from tests.support.wait import wait_until
 
 
 def _setup(client, console, doc, position_mm, model="ur5e"):
@@ -66,15 +66,13 @@ def test_the_arm_is_drawn_where_the_robot_is_and_follows_the_scrubber(app_client
     panel.robot.scrub.value = 0
     panel.robot.on_scrub(event)
     assert panel.run(panel.robot.on_play, event)
-    deadline = time.monotonic() + 20
-    while scene.arm_index == 0 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert scene.arm_index > 0
-    assert panel.run(panel.robot.on_play, event)  # pause
-    time.sleep(0.3)
+    assert wait_until(lambda: scene.arm_index > 0, 60)  # it moves by itself
+    assert panel.run(panel.robot.on_play, event)  # pause: the player ends, nothing moves it
+    assert panel.robot.player is not None
+    panel.robot.player.join(10)
+    assert not panel.robot.player.is_alive()
     stopped = scene.arm_index
-    time.sleep(0.4)
-    assert scene.arm_index == stopped
+    assert 0 < stopped and panel.robot.play.label == "Play"
 
 
 def test_flagged_stretches_are_coloured_and_the_suggestion_is_shown(app_client):  # noqa: F811
