@@ -5,11 +5,12 @@ A real uvicorn server in this process (its heavy work in worker processes: the C
 memory measured are the workers', sampled every 50 ms with psutil):
 
 - a KUKA export of a 3000-point path with a kr16_2 in the cell (it runs the program
-  check): in full (the baseline, same run), and a client that gives up after 2 s — the CPU
-  spent after it left and how long until the worker was gone;
+  check): in full (the baseline, same run, after one warm-up), and a client that gives up
+  a third of that (at most 2 s) after a worker took it up — the CPU spent after it left
+  and how long until the worker was gone;
 - four such exports at once from one client: their answers;
 - PDF reports of a path with 4000 stretches out of window and of a 200 000-point path:
-  time and the worker's peak memory; the 200 000-point one left after 2 s: CPU after,
+  time and the worker's peak memory; the 200 000-point one left the same way: CPU after,
   and whether the same client's next heavy request is admitted.
 
 Prints the table and writes ``bench/results/heavy_limits.json`` and the table in
@@ -20,6 +21,7 @@ docs/security.md.
 
 from __future__ import annotations
 
+import socket
 import tempfile
 import threading
 import time
@@ -105,17 +107,42 @@ def _idle(workers, limits, deadline_s: float = 60.0) -> float:
     return time.perf_counter() - t0
 
 
+def _leave(url: str, path: str, params: dict, workers, after_s: float) -> bool:
+    """A raw request whose client leaves ``after_s`` after a worker took it up (an event,
+    not the request's own speed); True when it left before any answer."""
+    from urllib.parse import urlencode, urlsplit
+
+    u = urlsplit(url)
+    sock = socket.create_connection((u.hostname, u.port), timeout=60)
+    try:
+        sock.sendall(f"GET {path}?{urlencode(params)} HTTP/1.1\r\nHost: {u.hostname}:"
+                     f"{u.port}\r\nConnection: close\r\n\r\n".encode())
+        deadline = time.monotonic() + 60
+        while not workers.busy and time.monotonic() < deadline:
+            time.sleep(0.005)
+        time.sleep(after_s)
+        sock.setblocking(False)
+        try:
+            return not sock.recv(1, socket.MSG_PEEK)
+        except BlockingIOError:
+            return True
+    finally:
+        sock.close()
+
+
 def _left(url: str, srv, path: str, give_up_s: float, **kw) -> dict:
-    """A client gives up after ``give_up_s``: the workers' CPU after it left, and the
-    seconds until the work was stopped."""
+    """A client gives up ``give_up_s`` after its request started running: the workers'
+    CPU after it left, and the seconds until the work was stopped."""
     workers, limits = srv.app.state.workers, srv.app.state.heavy
     watch = Watch(workers)
-    status, _ = _timed(url, "GET", path, timeout=give_up_s, **kw)
+    left = _leave(url, path, kw.get("params", {}), workers, give_up_s)
     at_leave = watch.total_cpu()
+    status = None if left else 200
     stopped_s = _idle(workers, limits)
     time.sleep(0.2)
     watch.stop()
-    return {"status": status, "cpu_after_leaving_s": watch.total_cpu() - at_leave,
+    return {"status": status, "after_s": give_up_s,
+            "cpu_after_leaving_s": watch.total_cpu() - at_leave,
             "stopped_after_s": stopped_s, "outcome": workers.last[3]}
 
 
@@ -137,8 +164,9 @@ def table(doc: dict) -> str:
         ("KUKA export of a 3000-point path, kr16_2 in the cell (the program check runs)",
          f"{lim['per_client']} per client, {lim['overall']} in all",
          f"{e['full']['wall_s']:.1f} s, {e['full']['cpu_s']:.1f} s CPU in full (the "
-         f"baseline); a client gone after 2 s: {e['left']['cpu_after_leaving_s']:.2f} s CPU "
-         f"after it left, stopped {e['left']['stopped_after_s']:.2f} s after"),
+         f"baseline); a client gone {e['left']['after_s']:.1f} s into it: "
+         f"{e['left']['cpu_after_leaving_s']:.2f} s CPU after it left, stopped "
+         f"{e['left']['stopped_after_s']:.2f} s after"),
         ("the same, four at once from one client", "429 beyond the client's one",
          ", ".join(f"{n}× {k}" for k, n in sorted(four.items()))),
         (f"PDF report, {c['stretches']} stretches out of window",
@@ -147,7 +175,8 @@ def table(doc: dict) -> str:
         (f"PDF report, {big['points']:,}-point path", f"{lim['memory_mb']} MiB, "
          f"{lim['time_s']:.0f} s per request; 4000 points drawn a line",
          f"{big['full']['wall_s']:.1f} s, worker peak {big['full']['peak_mb']:.0f} MiB"),
-        ("the same, the client gone after 2 s", "stopped when the client leaves",
+        (f"the same, the client gone {big['left']['after_s']:.1f} s into it",
+         "stopped when the client leaves",
          f"{big['left']['cpu_after_leaving_s']:.2f} s CPU after, stopped "
          f"{big['left']['stopped_after_s']:.2f} s after; its next request: "
          f"{big['next_status']}"),
@@ -176,8 +205,9 @@ def main() -> None:
                            ).json()["id"]
         srv.app.state.workers.warm(OVERALL)
         export = f"/api/paths/{long}/export"
+        _timed(url, "GET", export, params={"format": "kuka"})  # (the model loaded, warm)
         full = _full(url, srv, export, params={"format": "kuka"})
-        left = _left(url, srv, export, 2.0, params={"format": "kuka"})
+        left = _left(url, srv, export, min(2.0, full["wall_s"] / 3), params={"format": "kuka"})
         answers: list[int | None] = []
         threads = [threading.Thread(target=lambda: answers.append(_timed(
             url, "GET", export, params={"format": "kuka"})[0])) for _ in range(4)]
@@ -191,7 +221,8 @@ def main() -> None:
         report = {"format": "pdf", **INLINE}
         comb_pdf = _full(url, srv, f"/api/paths/{comb}/report", params=report)
         big_pdf = _full(url, srv, f"/api/paths/{big}/report", params=report)
-        big_left = _left(url, srv, f"/api/paths/{big}/report", 2.0, params=report)
+        big_left = _left(url, srv, f"/api/paths/{big}/report",
+                         min(2.0, big_pdf["wall_s"] / 3), params=report)
         next_status, _ = _timed(url, "GET", f"/api/paths/{long}/export/check",
                                 params={"format": "kuka"})
         server.should_exit = True

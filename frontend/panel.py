@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
-from typing import Any, Literal, Protocol
+from typing import Any
 
 import numpy as np
 import viser
@@ -28,6 +28,7 @@ from core.teach.session import SessionState
 from frontend.actions import ConsoleActions, SavedPath
 from frontend.plots import tracking_plot
 from frontend.scene import SceneView, legend_html
+from frontend.tabhost import Colour, PanelHost
 from frontend.tabs.calibrate import CalibrateTab
 from frontend.tabs.cell import CellTab
 from frontend.tabs.export import ExportTab
@@ -47,24 +48,6 @@ SENSOR_WIDTH, CONTROL_WIDTH = 380, 390
 
 def _blank(width: int = 640, height: int = 480) -> np.ndarray:
     return np.full((height, width, 3), 24, np.uint8)
-
-
-#: a button's colour (viser's choices)
-Colour = Literal["dark", "gray", "red", "pink", "grape", "violet", "indigo", "blue", "cyan",
-                 "green", "lime", "yellow", "orange", "teal"]
-
-
-class PanelHost(Protocol):
-    """What a panel asks of the console that owns every panel."""
-
-    def paths_changed(self) -> None:
-        """Saved paths changed here: every panel re-reads them."""
-
-    def layer_changed(self, layer: str, visible: bool) -> None:
-        """A scene layer switched here: the shared scene and every panel follow."""
-
-    def view(self, client: Any, preset: str, bounds: Any = None) -> None:
-        """Move this client's camera to a view preset (of ``bounds``: a world box, mm)."""
 
 
 class Panel:
@@ -206,6 +189,15 @@ class Panel:
     def close(self) -> None:
         """Forget this panel (its browser left); viser drops the client's GUI itself."""
         self._modal = None
+
+    def selected_path(self) -> SavedPath:
+        return self.paths.selected()
+
+    def saved_paths(self) -> dict[str, SavedPath]:
+        return self.paths.paths
+
+    def export_choice(self) -> tuple[str, dict[str, Any]]:
+        return self.export.format_keys[self.export.format.value], self.export.options()
 
     # -- what the console shows on every panel --------------------------------------------
     def show_paths(self, paths: Sequence[SavedPath]) -> None:

@@ -7,9 +7,8 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from core.errors import FormatError
+from backend.cli._console import console, progress
 from core.teach.sources import (
     FRAME_RATE_BOUNDS,
     FRAME_RATE_FPS,
@@ -20,7 +19,6 @@ from core.version import package_version
 
 app = typer.Typer(help="seamteach: vision-aided 3D path teaching for narrow butt joints.",
                   no_args_is_help=True, add_completion=False)
-console = Console(stderr=True, soft_wrap=True)
 
 
 def _version_callback(value: bool) -> None:
@@ -36,11 +34,6 @@ def _main(
     = False,
 ) -> None:
     """seamteach: vision-aided 3D path teaching for narrow butt joints."""
-
-
-def _progress() -> Progress:
-    return Progress(TextColumn("[progress.description]{task.description}"), BarColumn(),
-                    MofNCompleteColumn(), TimeRemainingColumn(), console=console)
 
 
 @app.command()
@@ -78,32 +71,12 @@ def record(
     if total > needed:
         console.print(f"[yellow]note:[/] the teaching range of '{wp.name}' is covered in "
                       f"{needed} frames; the last {total - needed} look past it")
-    with _progress() as bar:
+    with progress() as bar:
         task = bar.add_task(f"recording {wp.name}", total=total)
         summary = record_run(wp, out, total, speed, fps, seed, overwrite=overwrite,
                              progress=lambda done, _n: bar.update(task, completed=done))
     console.print(f"wrote {summary.frames} frames ({summary.led_frames} LED, seam visible in "
                   f"{summary.seam_frames}) covering {summary.seconds:.2f} s to {summary.out}")
-
-
-def check_recording(recording: Path) -> None:
-    """Validate a recording folder and decode every frame (``seamteach check FOLDER``)."""
-    from core.formats.recording import Recording
-
-    try:
-        rec = Recording.open(recording)
-        with _progress() as bar:
-            task = bar.add_task("decoding", total=len(rec))
-            for i in range(len(rec)):
-                rec.image(i)
-                bar.update(task, advance=1)
-    except FormatError as exc:
-        console.print(f"[red]invalid:[/] {exc}")
-        raise typer.Exit(1) from None
-    lights = [f.light for f in rec.frames]
-    console.print(f"ok: {len(rec)} frames ({lights.count('led')} LED, "
-                  f"{lights.count('laser')} laser), {rec.image_size[0]}×{rec.image_size[1]} px, "
-                  f"{rec.fps:g} fps")
 
 
 @app.command()
@@ -211,7 +184,7 @@ def prepare_kernels() -> None:
     from core.sim.kernels import KernelPreparation
 
     prep = KernelPreparation().start()
-    with _progress() as bar:
+    with progress() as bar:
         task = bar.add_task("preparing the vision kernels", total=None)
         while not prep.wait(0.2):
             p = prep.progress

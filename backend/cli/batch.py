@@ -13,9 +13,10 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from backend.cli._console import console
+
 app = typer.Typer(help="Re-teach archived recordings on a Dask cluster, and compare runs.",
                   no_args_is_help=True)
-console = Console(stderr=True, soft_wrap=True)
 
 
 def _overrides(settings: list[str]) -> dict[str, str]:

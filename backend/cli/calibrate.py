@@ -8,17 +8,16 @@ from typing import Annotated
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 from rich.table import Table
 
+from backend.cli._console import console
 from calibration.board import Chessboard, find_corners
 from calibration.errors import CalibrationError
 from core.errors import FormatError
 
 app = typer.Typer(help="Calibrate the sensor: intrinsics, laser planes, hand-eye.",
                   no_args_is_help=True)
-console = Console(stderr=True, soft_wrap=True)
 
 CalOption = Annotated[Path, typer.Option("--calibration", "-c",
                                          help="calibration.json to update.")]

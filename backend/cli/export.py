@@ -10,17 +10,14 @@ from typing import Annotated, Any
 
 import typer
 from pydantic import ValidationError
-from rich.console import Console
 from rich.table import Table
 
 from backend import library
+from backend.cli._console import console
 from backend.errors import Invalid, Unavailable
 from backend.schemas import CellSetupModel, CheckRequest, ExportRequest, first_error
 from core.errors import FormatError
 from core.export.motion import ExportCancelled, summary_sentence
-
-console = Console(stderr=True, soft_wrap=True)
-
 
 #: the options' defaults: ExportRequest's (from core.export.ExportOptions); the ranges are
 #: checked by ExportRequest (BadParameter naming the option)
@@ -130,7 +127,7 @@ def check(
     removes what the placement causes. Exit code 0: no flag, 3: flagged. A recording
     folder instead: validated, every frame decoded (exit 1 when invalid)."""
     if path.is_dir():
-        from backend.cli import check_recording
+        from backend.cli.recording import check_recording
 
         check_recording(path)
         return

@@ -10,10 +10,10 @@ from typing import Annotated, Any
 
 import typer
 from pydantic import ValidationError
-from rich.console import Console
 from rich.table import Table
 
 from backend import inspection
+from backend.cli._console import console
 from backend.errors import Invalid
 from backend.reports import render
 from backend.schemas import first_error
@@ -21,7 +21,6 @@ from backend.schemas.inspection import InspectionRequest, JointSpecModel
 from core.errors import FormatError
 from core.formats.pathfile import load_path
 
-console = Console(stderr=True, soft_wrap=True)
 FORMATS = ("pdf", "html", "csv", "json")
 
 

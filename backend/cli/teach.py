@@ -9,17 +9,15 @@ from typing import Annotated
 import numpy as np
 import typer
 from pydantic import ValidationError
-from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
+from backend.cli._console import console
 from backend.schemas import StartTeaching, option_error
 from core.errors import FormatError
 from core.sim.workpieces import WORKPIECES
 from core.teach.sources import FRAME_RATE_FPS, TRAVEL_SPEED_MM_MIN
 from core.teach.tracking import TrackingParams
-
-console = Console(stderr=True, soft_wrap=True)
 
 
 def _watch(session, total: int, what: str):

@@ -15,17 +15,15 @@ runs)."""
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import cv2
 import numpy as np
 import viser
 
 from frontend.fields import set_value
+from frontend.tabhost import TabHost
 from frontend.tabs import NONE
-
-if TYPE_CHECKING:
-    from frontend.panel import Panel
 
 #: the coverage map's colours: a region with corners, an empty one (BGR for OpenCV)
 SEEN, EMPTY = (70, 170, 40), (60, 60, 200)
@@ -114,7 +112,7 @@ def residuals_markdown(r: dict[str, Any]) -> str:
 
 
 class CalibrateTab:
-    def __init__(self, panel: Panel) -> None:
+    def __init__(self, panel: TabHost) -> None:
         self.panel = panel
         gui, guard = panel.gui, panel.guard
         self.step = gui.add_dropdown("Step", tuple(STEPS), initial_value="Intrinsics")

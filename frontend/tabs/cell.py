@@ -4,21 +4,19 @@ server."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import viser
 
 from frontend.fields import number_field, set_value
-
-if TYPE_CHECKING:
-    from frontend.panel import Panel
+from frontend.tabhost import TabHost
 
 NO_ROBOT = "none"
 ROBOT_CHOICES = (NO_ROBOT, "ur5e", "ur10e", "kr16_2", "irb140", "urdf")
 
 
 class CellTab:
-    def __init__(self, panel: Panel) -> None:
+    def __init__(self, panel: TabHost) -> None:
         self.panel = panel
         gui, guard = panel.gui, panel.guard
         self.version = gui.add_markdown("")

@@ -4,20 +4,18 @@ the torch frames in the scene) and the download."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import viser
 
 from core.export.motion import summary_sentence
 from frontend.actions import path_label
 from frontend.fields import number_field, set_value
-
-if TYPE_CHECKING:
-    from frontend.panel import Panel
+from frontend.tabhost import TabHost
 
 
 class ExportTab:
-    def __init__(self, panel: Panel) -> None:
+    def __init__(self, panel: TabHost) -> None:
         self.panel = panel
         gui, actions, guard = panel.gui, panel.actions, panel.guard
         #: dropdown label → format key
@@ -61,7 +59,7 @@ class ExportTab:
 
     def on_preview(self, _: viser.GuiEvent) -> None:
         panel = self.panel
-        chosen = panel.paths.selected()
+        chosen = panel.selected_path()
         pv = panel.actions.preview_export(chosen.id, self.format_keys[self.format.value],
                                           self.options())
         s = pv.summary
@@ -88,7 +86,7 @@ class ExportTab:
         panel.host.paths_changed()
 
     def on_download(self, event: viser.GuiEvent) -> None:
-        chosen = self.panel.paths.selected()
+        chosen = self.panel.selected_path()
         result = self.panel.actions.export(chosen.id, self.format_keys[self.format.value],
                                            self.options())
         assert event.client is not None  # (the guard runs callbacks of clients only)

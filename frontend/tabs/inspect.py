@@ -6,16 +6,14 @@ report files; a specification stored (or a new version of it) and chosen for the
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import viser
 
 from frontend.fields import set_value
+from frontend.tabhost import TabHost
 from frontend.tabs import NONE
-
-if TYPE_CHECKING:
-    from frontend.panel import Panel
 
 #: the presets (request options), then the custom limits, then the stored specifications
 PRESETS: dict[str, dict[str, Any]] = {
@@ -55,7 +53,7 @@ def stretch_label(k: int, w: Any) -> str:
 
 
 class InspectTab:
-    def __init__(self, panel: Panel) -> None:
+    def __init__(self, panel: TabHost) -> None:
         self.panel = panel
         gui, guard = panel.gui, panel.guard
         self.stored: dict[str, Any] = {}
@@ -135,7 +133,7 @@ class InspectTab:
         for button in (self.inspect, self.pdf, self.html, self.csv, self.choose,
                        self.spc_button):
             button.disabled = not have_paths
-        paths = self.panel.paths.paths
+        paths = self.panel.saved_paths()
         previous = self.reference.value
         self.reference.options = (NONE, *paths)
         if previous in self.reference.options:
@@ -158,7 +156,7 @@ class InspectTab:
                 ("offset_max_mm", self.offset_max)) if float(h.value) > 0}}
             if len(req) == 1:
                 raise ValueError("custom limits: give at least one limit above 0")
-        ref = self.panel.paths.paths.get(self.reference.value)
+        ref = self.panel.saved_paths().get(self.reference.value)
         if ref is not None:
             req["reference"] = ref.id
         if self.operator.value.strip():
@@ -167,7 +165,7 @@ class InspectTab:
 
     # -- actions -------------------------------------------------------------------------
     def on_inspect(self, _: viser.GuiEvent) -> None:
-        chosen = self.panel.paths.selected()
+        chosen = self.panel.selected_path()
         req = self.request()
         rep = self.panel.actions.inspect(chosen.id, req)
         self._report_request = req
@@ -230,7 +228,7 @@ class InspectTab:
     def on_spc(self, _: viser.GuiEvent) -> None:
         """The I-MR figures and Cpk of gap and step across the seam's parts; the gap's I
         chart plotted."""
-        chosen = self.panel.paths.selected()
+        chosen = self.panel.selected_path()
         req = self.request()
         req.pop("reference", None)
         spc = self.panel.actions.spc(chosen.id, req)
@@ -255,7 +253,7 @@ class InspectTab:
         self.spc_plot.visible = gap is not None
 
     def on_report(self, event: viser.GuiEvent, fmt: str) -> None:
-        chosen = self.panel.paths.selected()
+        chosen = self.panel.selected_path()
         f = self.panel.actions.report(chosen.id, self.request(), fmt)
         if event.client is not None:
             event.client.send_file_download(f.filename, f.content)
@@ -294,7 +292,7 @@ class InspectTab:
                           f"{saved.name}, version {saved.version}")
 
     def on_choose(self, event: viser.GuiEvent) -> None:
-        chosen = self.panel.paths.selected()
+        chosen = self.panel.selected_path()
         spec = self.stored.get(self.spec.value)
         if spec is None:
             raise ValueError("specification: choose a stored one (store it first)")

@@ -4,7 +4,7 @@ saved paths (asking first), compare two of them."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import viser
@@ -14,15 +14,12 @@ from frontend.actions import SavedPath, path_label
 from frontend.fields import set_value
 from frontend.plots import deviation_plot
 from frontend.scene import legend_html
+from frontend.tabhost import TabHost
 from frontend.tabs import NONE
-
-if TYPE_CHECKING:
-    from frontend.panel import Panel
-
 
 
 class PathsTab:
-    def __init__(self, panel: Panel) -> None:
+    def __init__(self, panel: TabHost) -> None:
         self.panel = panel
         gui, guard = panel.gui, panel.guard
         #: dropdown label → saved path

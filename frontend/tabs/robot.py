@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import viser
@@ -16,9 +16,7 @@ import viser
 from core.robots.check import flag_names
 from core.robots.sampling import KIND_NAMES
 from frontend.fields import set_value
-
-if TYPE_CHECKING:
-    from frontend.panel import Panel
+from frontend.tabhost import TabHost
 
 CELL_ROBOT = "the cell setup's"
 ROBOTS = (CELL_ROBOT, "ur5e", "ur10e", "kr16_2", "irb140", "urdf")
@@ -27,7 +25,7 @@ PLAY_SPEED, PLAY_RATE_HZ = 4.0, 10.0
 
 
 class RobotTab:
-    def __init__(self, panel: Panel) -> None:
+    def __init__(self, panel: TabHost) -> None:
         self.panel = panel
         gui, guard = panel.gui, panel.guard
         self.robot = gui.add_dropdown("Robot", ROBOTS, initial_value=CELL_ROBOT)
@@ -53,11 +51,10 @@ class RobotTab:
 
     def on_check(self, _: viser.GuiEvent) -> None:
         panel = self.panel
-        chosen = panel.paths.selected()
-        export = panel.export
+        chosen = panel.selected_path()
+        fmt, options = panel.export_choice()
         robot = None if self.robot.value == CELL_ROBOT else self.robot.value
-        checked = panel.actions.check_export(chosen.id, export.format_keys[
-            export.format.value], export.options(), robot)
+        checked = panel.actions.check_export(chosen.id, fmt, options, robot)
         self._playing.clear()
         self.checked = checked
         rep = checked.report()

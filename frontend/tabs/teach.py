@@ -3,22 +3,20 @@ exposures and gain, a GenICam device), the speed, Start and Stop, the live figur
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import viser
 
 from core.teach.session import SessionState
 from frontend.fields import number_field, set_value
+from frontend.tabhost import TabHost
 from frontend.tabs import NONE
-
-if TYPE_CHECKING:
-    from frontend.panel import Panel
 
 SOURCES = ("simulated", "recording", "basler", "camera")
 
 
 class TeachTab:
-    def __init__(self, panel: Panel) -> None:
+    def __init__(self, panel: TabHost) -> None:
         self.panel = panel
         gui, actions, guard = panel.gui, panel.actions, panel.guard
         start = actions.schema("start")

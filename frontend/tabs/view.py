@@ -4,19 +4,16 @@ the view presets (this browser's camera)."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import viser
 
 from frontend.fields import set_value
 from frontend.scene import LAYERS
-
-if TYPE_CHECKING:
-    from frontend.panel import Panel
+from frontend.tabhost import TabHost
 
 
 class ViewTab:
-    def __init__(self, panel: Panel) -> None:
+    def __init__(self, panel: TabHost) -> None:
         self.panel = panel
         gui, guard, host = panel.gui, panel.guard, panel.host
         gui.add_markdown("Layers (the scene is shared: every browser sees the switch)")

@@ -244,17 +244,30 @@ def test_the_laser_step_from_the_selected_camera(pylon, laser_recording, tmp_pat
         assert r.status_code == 409 and "session" in r.text
 
 
-def test_the_chained_guided_calibration_keeps_the_readme_figures(client):
-    """Seed 7 (not a bench seed), the three steps as the console chains them (each
-    activated before the next): every error within 1.5× the README's worst
-    (``bench/results/guided_calibration.json``), and the fx error within 3 of its σ."""
+#: the README's worst errors of the guided calibration (as written there; units in the
+#: names): the tests' bound is 1.5× each
+GUIDED_CLAIMS = {"principal_px": "0.61", "focal_pct": "0.030", "plane_deg": "0.0194",
+                 "plane_mm": "0.0022", "hand_eye_deg": "0.0488", "hand_eye_mm": "0.0190"}
+
+
+def test_the_published_guided_calibration_results_are_the_claims():
+    """bench/results/guided_calibration.json makes each README figure no worse than
+    :data:`GUIDED_CLAIMS` (half the last digit for the rounding)."""
     import json
     from pathlib import Path
 
     results = json.loads((Path(__file__).parents[2] / "bench" / "results" /
                           "guided_calibration.json").read_text())["guided"]
-    worst = {k: max(r[k] for r in results.values()) for k in (
-        "principal_px", "focal_pct", "plane_deg", "plane_mm", "hand_eye_deg", "hand_eye_mm")}
+    for k, claim in GUIDED_CLAIMS.items():
+        worst = max(r[k] for r in results.values())
+        assert worst <= float(claim) + 0.5 * 10.0 ** -len(claim.split(".")[1]), (k, worst)
+
+
+def test_the_chained_guided_calibration_keeps_the_readme_figures(client):
+    """Seed 7 (not a bench seed), the three steps as the console chains them (each
+    activated before the next): every error within 1.5× the README's worst
+    (:data:`GUIDED_CLAIMS`), and the fx error within 3 of its σ."""
+    worst = {k: float(v) for k, v in GUIDED_CLAIMS.items()}
     rig = default_rig()
     solved = {}
     for step, views in (("intrinsics", 15), ("laser", 8), ("stage", 10)):

@@ -140,3 +140,35 @@ def test_the_core_refuses_what_rest_refuses():
 
     with pytest.raises(ExportError, match="weld.abb_welddata"):
         WeldEquipment(abb_welddata="w1\nMoveL p0")
+
+
+#: the canonical calls that are text, not motion or machine state (what a comment becomes)
+TEXT_CALLS = {"COMMENT", "MESSAGE"}
+
+
+@pytest.mark.parametrize("fmt", ["gcode", "gcode5"])
+def test_hostile_text_in_gcode_commands_nothing_in_linuxcnc(client, fmt, tmp_path):
+    """The G-code programs with every hostile text, run through LinuxCNC's interpreter
+    (not the tests' own reader, which skips comment lines): no interpreter error, and the
+    same canonical calls — every move, feed, mode, spindle and coolant — as the program
+    with harmless text; the text is only ever a COMMENT."""
+    from tests.support.rs274 import run_rs274
+
+    pid = _path(client)
+    base = client.get("/api/cell").json()["setup"]
+
+    def calls(text: str) -> list[tuple[str, str]]:
+        assert client.put("/api/cell", json={**base, "controllers": {fmt: text}}
+                          ).status_code == 200
+        assert client.patch(f"/api/paths/{pid}", json={"notes": text}).status_code == 200
+        r = client.get(f"/api/paths/{pid}/export", params={"format": fmt, "name": text})
+        assert r.status_code == 200, r.text
+        return run_rs274(r.content, tmp_path)
+
+    harmless = calls("controller seven")
+    assert any(name == "COMMENT" and "controller seven" in args for name, args in harmless)
+    machine = [c for c in harmless if c[0] not in TEXT_CALLS]
+    for text in HOSTILE:
+        got = calls(text)
+        assert [c for c in got if c[0] not in TEXT_CALLS] == machine, text
+        assert sum(c[0] == "COMMENT" for c in got) == sum(c[0] == "COMMENT" for c in harmless)

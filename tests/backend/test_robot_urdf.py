@@ -19,6 +19,8 @@ from core.robots import load_model
 from core.robots.kinematics import read_urdf_chain
 from tests.backend.conftest import make_settings
 
+pytestmark = pytest.mark.database_free  # (GET /api/robots reads no table)
+
 IRB140 = Path(__file__).parents[2] / "core" / "robots" / "data" / "irb140.urdf"
 TOKEN = "s3cret-token-never-shown"
 SECRET = "contents-of-a-private-file"

@@ -11,6 +11,7 @@ import threading
 import time
 
 import httpx
+import pytest
 
 from tests.backend.conftest import database_env, free_port, wait_healthy
 
@@ -127,6 +128,7 @@ def test_sigterm_during_a_session_leaves_no_process_of_the_server(tmp_path):
         _kill_all(proc, seen)
 
 
+@pytest.mark.database_free  # (the kernels' process, not the database)
 def test_sigterm_while_the_kernels_compile_leaves_no_process_of_the_server(tmp_path):
     """A first run (an empty kernel cache): the compiling process is busy for a minute and
     reads no pipe; SIGTERM meanwhile ends it with the server."""

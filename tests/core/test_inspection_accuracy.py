@@ -1,7 +1,9 @@
 """The accuracy that backs the verdict, on the held-out seed of the shared runs (7; the
 README's figures are of seeds 20–22): the bench's measurement (``bench/inspection.py``,
-against the twin's truth) must stay within 1.5× of each figure the README states, and the
-verdict's default uncertainty must cover what the bench measured."""
+against the twin's truth) must stay within 1.5× of each figure the README states — the
+figures are written here (:data:`CLAIMS`), and the published results are checked against
+them, so a regression that ``make bench`` publishes fails here instead of loosening the
+bound — and the verdict's default uncertainty must cover what the bench measured."""
 
 from __future__ import annotations
 
@@ -40,20 +42,34 @@ def _figure(case: str, key: str, how: str = "rms") -> float:
                  else np.median(x))
 
 
-@pytest.mark.parametrize("case", ["closing gap", "high-low"])
+#: what the README states (mm, as written there), per case: (figure, how the bench's rows
+#: make it); the tests' bound is 1.5× each
+CLAIMS: dict[str, dict[str, tuple[str, str]]] = {
+    "closing gap": {"gap_rms_mm": ("0.0036", "rms"), "gap_worst_mm": ("0.0069", "max"),
+                    "false_step_median_mm": ("0.0036", "median"),
+                    "stretch_end_mm": ("0.31", "max")},
+    "high-low": {"gap_rms_mm": ("0.0027", "rms"), "gap_worst_mm": ("0.0069", "max"),
+                 "step_rms_mm": ("0.0073", "rms")},
+}
+
+
+@pytest.mark.parametrize("case", sorted(CLAIMS))
 def test_the_held_out_seed_stays_within_the_readmes_figures(case):
     r = _bench().run(case, HELD_OUT_SEED)
-    assert r["gap_rms_mm"] <= 1.5 * _figure(case, "gap_rms_mm"), r
-    assert r["gap_worst_mm"] <= 1.5 * _figure(case, "gap_worst_mm", "max"), r
-    if case == "closing gap":
-        assert r["false_step_median_mm"] <= 1.5 * _figure(case, "false_step_median_mm",
-                                                          "median"), r
-    else:
-        assert r["step_rms_mm"] <= 1.5 * _figure(case, "step_rms_mm"), r
-    # the stretches: as many as the truth's, their ends within 1 mm (the issue's bound;
-    # the README's figure is 0.3 mm on the closing gap)
-    assert r["stretches"] == r["true_stretches"] and r["stretch_end_mm"] <= 1.0, r
+    for key, (claim, _) in CLAIMS[case].items():
+        assert r[key] <= 1.5 * float(claim), (key, r[key], claim)
+    assert r["stretches"] == r["true_stretches"], r  # as many as the truth's
     assert r["verdict"] == r["true_verdict"]
+
+
+@pytest.mark.parametrize("case", sorted(CLAIMS))
+def test_the_published_results_are_what_the_claims_say(case):
+    """The bench's published rows (bench/results/inspection.json) make figures no worse
+    than the claims (as the README rounds them: half its last digit)."""
+    for key, (claim, how) in CLAIMS[case].items():
+        figure = _figure(case, key, how)
+        half_digit = 0.5 * 10.0 ** -len(claim.split(".")[1])
+        assert figure <= float(claim) + half_digit, (key, figure, claim)
 
 
 def test_the_default_uncertainty_covers_the_measured_error():

@@ -90,26 +90,37 @@ def test_replay_of_the_shared_sample_against_its_ground_truth(sample_dir):
     assert [d.frame for d in session.detections] == led  # one detection per LED frame
 
 
+#: the README's figure for teaching at 100 frames/s and 6000 mm/min (mm, as written there):
+#: the taught path's RMS distance to the truth at the worst workpiece and seed
+FAST_RMS_CLAIM = "0.0021"
+
+
 @pytest.mark.parametrize("name", ["s_curve", "scratched"])
 def test_teaching_at_100_fps_and_6000_mm_min_keeps_the_accuracy(name):
     """The twin rendered at 100 frames/s, taught closed loop at 6000 mm/min (seed 7, not
     a bench seed): within the bar (0.005 mm RMS, 0.015 mm worst) and within 1.5× the
-    worst the README reports (``bench/results/fast_teaching.json``)."""
-    import json
-    from pathlib import Path
-
+    worst the README reports (:data:`FAST_RMS_CLAIM`)."""
     from core.sim.source import SimulatedSource
     from core.sim.workpieces import make_workpiece
 
-    rows = json.loads((Path(__file__).parents[2] / "bench" / "results" /
-                       "fast_teaching.json").read_text())["rows"]
-    figure = max(r["fast"]["rms_mm"] for r in rows)  # mm, the README's worst
     wp = make_workpiece(name, seed=7)
     st = TeachingSession(SimulatedSource(wp, fps=100.0, speed_mm_min=6000.0, seed=7)).run()
     assert st.state == "done", st.reason
     seam, _ = wp.seam_truth()
     d = polyline_distance(st.path.p, seam)
     distance_rms_mm = float(np.sqrt(np.mean(d**2)))  # the path's distance to the seam
-    assert distance_rms_mm <= min(0.005, 1.5 * figure) and d.max() <= 0.015, (
-        distance_rms_mm, d.max(), figure)
+    assert distance_rms_mm <= min(0.005, 1.5 * float(FAST_RMS_CLAIM)) and d.max() <= 0.015, (
+        distance_rms_mm, d.max(), FAST_RMS_CLAIM)
     assert st.path_length_mm > 90
+
+
+def test_the_published_fast_teaching_results_are_the_claim():
+    """bench/results/fast_teaching.json makes the README's figure no worse than
+    :data:`FAST_RMS_CLAIM` (half its last digit for the rounding)."""
+    import json
+    from pathlib import Path
+
+    rows = json.loads((Path(__file__).parents[2] / "bench" / "results" /
+                       "fast_teaching.json").read_text())["rows"]
+    figure = max(r["fast"]["rms_mm"] for r in rows)
+    assert figure <= float(FAST_RMS_CLAIM) + 0.5e-4, (figure, FAST_RMS_CLAIM)

@@ -22,8 +22,11 @@ def _chromium() -> str | None:
     return None
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser():
+    """Chromium, per test module: Playwright's sync API keeps an event loop running in the
+    main thread while it is open, and the suite runs in a random order (an ``asyncio.run``
+    of another module's test must never find it still open)."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
