@@ -4,11 +4,12 @@ what is left running once its client has given up.
 A real uvicorn server in this process (its heavy work in worker processes: the CPU and
 memory measured are the workers', sampled every 50 ms with psutil):
 
-- a KUKA export of a 3000-point path with a kr16_2 in the cell (it runs the program
-  check): in full (the baseline, same run, after one warm-up), and a client that gives up
-  a third of that (at most 2 s) after a worker took it up — the CPU spent after it left
-  and how long until the worker was gone;
-- four such exports at once from one client: their answers;
+- the program check of a 3000-point KUKA program on a kr16_2 that cannot reach all of the
+  part (its placement search runs: the red-team's heavy case): in full (the baseline,
+  same run, after a warm-up), and a client that gives up a third of that (at most 2 s)
+  after a worker took it up — the CPU spent after it left and how long until the worker
+  was gone;
+- four of its exports (the check runs first) at once from one client: their answers;
 - PDF reports of a path with 4000 stretches out of window and of a 200 000-point path:
   time and the worker's peak memory; the 200 000-point one left the same way: CPU after,
   and whether the same client's next heavy request is admitted.
@@ -37,7 +38,9 @@ from backend.offload import MEMORY_LIMIT_MB, OVERALL, PER_CLIENT, TIME_LIMIT_S
 from backend.settings import Settings
 
 BEGIN, END = "<!-- heavy-limits:begin -->", "<!-- heavy-limits:end -->"
-KR16_CELL = {"work_object": {"pose": {"position_mm": [900.0, -300.0, 400.0]}},
+#: the part placed where the kr16_2 cannot reach all of it: the check searches placements
+#: (the red-team's heavy case: ~30 s of CPU)
+KR16_CELL = {"work_object": {"pose": {"position_mm": [1300.0, -700.0, 0.0]}},
              "tool": {"tcp": {"position_mm": [0.0, 0.0, 150.0]}},
              "robot": {"model": "kr16_2"}}
 INLINE = {"thickness_mm": 1.0, "gap_max_mm": 0.05, "step_max_mm": 0.3}
@@ -62,6 +65,14 @@ class Watch:
 
     def __init__(self, workers) -> None:
         self.workers, self.cpu, self.peak_mb = workers, {}, 0.0
+        #: each worker's CPU when the watch began (what it spent before is not counted)
+        self.base: dict[int, float] = {}
+        for proc in workers.processes:
+            try:
+                t = psutil.Process(proc.pid).cpu_times()
+                self.base[proc.pid] = t.user + t.system
+            except (psutil.NoSuchProcess, TypeError):
+                pass
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -79,7 +90,8 @@ class Watch:
             self._stop.wait(0.05)
 
     def total_cpu(self) -> float:
-        return sum(self.cpu.values())
+        """The workers' CPU since the watch began (s)."""
+        return sum(v - self.base.get(pid, 0.0) for pid, v in self.cpu.items())
 
     def stop(self) -> None:
         self._stop.set()
@@ -161,13 +173,15 @@ def table(doc: dict) -> str:
     e, four, c, big = doc["export_check"], doc["four_at_once"], doc["comb"], doc["big"]
     lim = doc["limits"]
     rows = [
-        ("KUKA export of a 3000-point path, kr16_2 in the cell (the program check runs)",
+        ("program check (KUKA) of a 3000-point path on a kr16_2 that cannot reach all of "
+         "it (its placement search runs)",
          f"{lim['per_client']} per client, {lim['overall']} in all",
          f"{e['full']['wall_s']:.1f} s, {e['full']['cpu_s']:.1f} s CPU in full (the "
          f"baseline); a client gone {e['left']['after_s']:.1f} s into it: "
          f"{e['left']['cpu_after_leaving_s']:.2f} s CPU after it left, stopped "
          f"{e['left']['stopped_after_s']:.2f} s after"),
-        ("the same, four at once from one client", "429 beyond the client's one",
+        ("its export (the check runs first), four at once from one client",
+         "429 beyond the client's one",
          ", ".join(f"{n}× {k}" for k, n in sorted(four.items()))),
         (f"PDF report, {c['stretches']} stretches out of window",
          "100 listed, 200 spans drawn, the rest summarised",
@@ -206,8 +220,9 @@ def main() -> None:
         srv.app.state.workers.warm(OVERALL)
         export = f"/api/paths/{long}/export"
         _timed(url, "GET", export, params={"format": "kuka"})  # (the model loaded, warm)
-        full = _full(url, srv, export, params={"format": "kuka"})
-        left = _left(url, srv, export, min(2.0, full["wall_s"] / 3), params={"format": "kuka"})
+        check = f"{export}/check"  # (the check with its placement search: the heavy one)
+        full = _full(url, srv, check, params={"format": "kuka"})
+        left = _left(url, srv, check, min(2.0, full["wall_s"] / 3), params={"format": "kuka"})
         answers: list[int | None] = []
         threads = [threading.Thread(target=lambda: answers.append(_timed(
             url, "GET", export, params={"format": "kuka"})[0])) for _ in range(4)]
