@@ -120,6 +120,18 @@ def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
 
 
 RESULTS = Path(__file__).with_name("results") / "accuracy.json"
+#: the targets the tests hold the improved detector to on every workpiece (tests/core/
+#: test_groove.py): groove RMS and worst over the measured points (px), no frame with a
+#: measured point over 1.5 px, the 3D RMS and worst (mm)
+TARGETS = {"2d_rms": 0.15, "2d_max": 1.0, "frames_over_1_5px": 0, "3d_rms": 0.005,
+           "3d_max": 0.015}
+
+
+def misses(row: dict) -> list[str]:
+    """The targets an improved row misses (none for the paper's rows: it is the baseline)."""
+    if row["mode"] != "improved":
+        return []
+    return [f"{k} {row[k]:.4g} > {v:g}" for k, v in TARGETS.items() if row[k] > v]
 
 
 def _job(args: tuple[str, int]) -> tuple[str, int, dict[str, dict[str, float]]]:
@@ -155,6 +167,11 @@ def main() -> None:
               f"{r['3d_rms']:>10.4f} {r['3d_max']:>7.4f} {r['n_rms']:>8.3f} "
               f"{r['n_max']:>8.3f} {r['w_p95']:>9.4f} {r['step_rms']:>8.4f}")
     print(f"wrote {args.out}")
+    missed = [(r, m) for r in rows if (m := misses(r))]
+    for r, m in missed:  # reported, never hidden: the run fails
+        print(f"MISSED: {r['workpiece']} seed {r['seed']}: {', '.join(m)}")
+    if missed:
+        raise SystemExit(f"{len(missed)} row(s) miss the tests' targets")
 
 
 if __name__ == "__main__":

@@ -234,7 +234,7 @@ def test_the_benches_show_what_the_readme_claims() -> None:
     assert all(r["planned"]["pos_mm"] <= 0.05 for r in export["rows"])
 
 
-def test_the_bench_results_show_what_the_pages_say() -> None:
+def test_the_bench_results_show_what_the_pages_say(monkeypatch) -> None:
     """The claims the pages make in words about the results (no timing: speeds are the
     benches' to print, against their baselines): the accuracy figures are of held-out
     seeds; the batch re-taught every recording; the calibration reproduces OpenCV's own
@@ -244,6 +244,11 @@ def test_the_bench_results_show_what_the_pages_say() -> None:
 
     results = ROOT / "bench" / "results"
     accuracy = json.loads((results / "accuracy.json").read_text())
+    # every improved row meets the targets the tests hold the detector to (bench/accuracy.py
+    # fails the run that misses one; a published miss fails here)
+    bench_accuracy = _bench("accuracy", monkeypatch)
+    assert [(r["workpiece"], r["seed"], bench_accuracy.misses(r)) for r in accuracy["rows"]
+            if bench_accuracy.misses(r)] == []
     seeds = {int(s) for s in accuracy["seeds"]}
     assert len(seeds) >= 3 and not seeds & {0, 1, 2, 4, 5, 14}  # held out (bench/accuracy.py)
     batch = json.loads((results / "batch.json").read_text())

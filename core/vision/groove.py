@@ -67,6 +67,11 @@ class GrooveParams:
     link_tolerance_px: float = 2.5  # continuity between neighbouring candidates
     max_slope: float = 1.0  # |dv/du| the groove may have in the image (45°)
     min_chain_fraction: float = 0.15  # of the sampled columns, to call a groove found
+    # a chain's end reached only across a long bridge is no measurement unless it holds
+    # this many measured columns (a scratch's piece at the image's edge, 44 px off, was
+    # chained to the groove through a 60 px bridge: scratched seed 21)
+    end_island_points: int = 6
+    end_island_gap_px: float = 32.0  # an unmeasured run at least this long separates it
     # paper
     threshold_fraction: float = 0.2
     strips: int = 4
@@ -379,9 +384,32 @@ def _measured(chain: _Chain, p: GrooveParams) -> NDArray[np.bool_]:
     """Which chain points are measurements: confident, and clearly good beside a flagged
     one (a blob's blurred edge)."""
     measured = _curve_kernels.measured_points(chain.conf, p.min_confidence)  # (compiled)
+    measured = _without_end_islands(measured, chain.u_all[chain.js], p)
     if np.count_nonzero(measured) < 3:
         raise _NoGroove("no groove column passed the profile checks")
     return measured
+
+
+def _without_end_islands(measured: NDArray[np.bool_], u: NDArray[np.float64],
+                         p: GrooveParams) -> NDArray[np.bool_]:
+    """``measured`` (K bools along the chain, its columns ``u`` K px) without the few
+    measurements at either end that only a long bridge joins to the rest: fewer than
+    ``end_island_points`` before an unmeasured run of at least ``end_island_gap_px``
+    (repeated inwards). What the chain holds on its own (enough measured columns at an
+    end) is kept."""
+    out = measured.copy()
+    for order in (np.arange(len(out)), np.arange(len(out))[::-1]):
+        while True:
+            idx = order[out[order]]  # the measured points, from this end inwards
+            if len(idx) <= p.end_island_points:
+                return measured  # (too few in all: nothing to tell an island by)
+            gaps = np.abs(np.diff(u[idx]))
+            # the island: the measured points before the first long gap
+            long = np.flatnonzero(gaps > p.end_island_gap_px)
+            if not len(long) or long[0] + 1 >= p.end_island_points:
+                break
+            out[idx[:long[0] + 1]] = False
+    return out
 
 
 #: the outlier check: neighbours 2..6 samples away on each side (up to three bad points

@@ -15,6 +15,18 @@ from core.formats.calibfile import load_calibration
 
 runner = CliRunner()
 
+#: docs/calibration.md's worst errors over the bench's held-out seeds (as written there;
+#: units in the names): the flow's bound is 1.5× each
+CLAIMS = {"focal_pct": "0.041", "plane_deg": "0.0134", "plane_mm": "0.0056",
+          "hand_eye_mm": "0.0087"}
+#: the hand-eye rotation is bounded at 0.05° and not at 1.5× its claim (0.0162°): seed 0
+#: measures 0.028°, so the bench's three seeds under-state it (to be re-measured on more)
+HAND_EYE_DEG_BOUND = 0.05
+
+
+def _bound(key: str) -> float:
+    return 1.5 * float(CLAIMS[key])
+
 
 def _run(*args: str):
     return runner.invoke(app, ["calibrate", *map(str, args)])
@@ -33,14 +45,15 @@ def test_whole_flow_from_images_to_calibration_json(calset, tmp_path):
     r = _run("hand-eye", calset / "handeye" / "handeye.json", "-c", cal)
     assert r.exit_code == 0, r.output
     got, truth = load_calibration(cal), load_calibration(calset / "calibration_truth.json")
-    assert abs(got.camera.fx / truth.camera.fx - 1) < 3e-3
+    assert 100 * abs(got.camera.fx / truth.camera.fx - 1) <= _bound("focal_pct")
     for plane in got.laser_planes:
         best = max(truth.laser_planes, key=lambda q: q.normal @ plane.normal)
-        assert np.degrees(np.arccos(min(1.0, best.normal @ plane.normal))) < 0.05
-        assert abs(best.d - plane.d) < 0.02  # (with the estimated intrinsics)
+        assert np.degrees(np.arccos(min(1.0, best.normal @ plane.normal))) <= _bound("plane_deg")
+        assert abs(best.d - plane.d) <= _bound("plane_mm")  # (with the estimated intrinsics)
     rot = Rotation.from_matrix(got.T_world_camera[:3, :3].T @ truth.T_world_camera[:3, :3])
-    assert np.degrees(rot.magnitude()) < 0.05
-    assert np.linalg.norm(got.T_world_camera[:3, 3] - truth.T_world_camera[:3, 3]) < 0.05
+    assert np.degrees(rot.magnitude()) < HAND_EYE_DEG_BOUND
+    assert np.linalg.norm(got.T_world_camera[:3, 3] - truth.T_world_camera[:3, 3]) <= \
+        _bound("hand_eye_mm")
     doc = json.loads(cal.read_text())
     assert doc["reprojection_rms_px"] < 0.1 and len(doc["laser_plane_rms_mm"]) == 2
     # the uncertainty is stored with it: the intrinsics' 1σ, and the projection's over
@@ -114,3 +127,15 @@ def test_hand_eye_robot_from_rendered_views(calset, tmp_path):
     assert np.degrees(rot) < 0.05
     assert np.linalg.norm(got[:3, 3] - T_flange_camera[:3, 3]) < 0.05
     assert json.loads(cal.read_text())["hand_eye"] == "robot flange (tsai)"
+
+
+def test_the_published_calibration_results_are_the_claims():
+    """bench/results/calibrate.json's worst over its seeds is no worse than :data:`CLAIMS`
+    (half the last digit for the rounding)."""
+    from pathlib import Path
+
+    twin = json.loads((Path(__file__).parents[2] / "bench" / "results" /
+                       "calibrate.json").read_text())["twin"]
+    for key, claim in CLAIMS.items():
+        worst = max(t[key] for t in twin.values())
+        assert worst <= float(claim) + 0.5 * 10.0 ** -len(claim.split(".")[1]), (key, worst)

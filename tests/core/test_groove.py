@@ -263,3 +263,39 @@ def test_a_crossing_scratch_never_takes_the_groove(seed):
         assert err.max() <= 1.5, (f.index, err.max())
         checked += 1
     assert checked == len(wanted)
+
+
+def test_a_chain_end_joined_only_by_a_long_bridge_is_no_measurement():
+    """The bench's worst frame (scratched, seed 21, frame 28): the chain's left end was a
+    scratch's piece 44 px above the groove, joined to it through a 60 px bridge, and 3 of
+    its columns counted as measured. Now no measured point is off by more than 1.5 px."""
+    from core.sim.openloop import open_loop_run
+    from core.sim.workpieces import make_workpiece
+
+    wp = make_workpiece("scratched", seed=21)
+    frame = next(f for f in open_loop_run(wp, seed=21) if f.index == 28)
+    g = detect_groove(frame.image)
+    assert g.valid, g.reason
+    d = polyline_distance(g.pixels, frame.truth.seam_px)
+    measured = ~np.asarray(g.interpolated, bool)
+    assert measured.sum() > 200 and d[measured].max() <= 1.5, d[measured].max()
+
+
+def test_end_islands_are_the_few_measurements_a_long_bridge_joins():
+    from core.vision.groove import _without_end_islands
+
+    p = GrooveParams()  # (6 points, 32 px: 8 samples of 4 px)
+    u = np.arange(60) * 4.0
+    m = np.ones(60, bool)
+    m[2:17] = False  # two measured columns, then 15 bridged ones (60 px)
+    m[18:40] = False  # one more, then 22 bridged: the main body from 40 on
+    out = _without_end_islands(m, u, p)
+    assert not out[:40].any() and out[40:].all()
+    kept = np.ones(60, bool)
+    kept[6:21] = False  # six measured columns at the end hold on their own
+    assert (_without_end_islands(kept, u, p) == kept).all()
+    short = np.ones(60, bool)
+    short[2:9] = False  # a 7-column bridge (28 px + the step) is no separation
+    assert (_without_end_islands(short, u, p) == short).all()
+    right = m[::-1].copy()  # the same at the right end
+    assert (_without_end_islands(right, u, p) == out[::-1]).all()

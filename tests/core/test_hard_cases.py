@@ -18,6 +18,7 @@ from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
 from core.vision.groove import GrooveParams, detect_groove
 from core.vision.laser import extract_stripes, triangulate
 from tests.conftest import closed_loop_run
+from tests.support.claims import FALSE_STEP_MEDIAN_MM, RAW_STEP_RMS_MM, STEP_RMS_MM, bound
 
 HELD_OUT = {"scratched": 101, "high_low": 103, "narrowing": 107, "glare": 109, "ends": 113}
 
@@ -128,7 +129,7 @@ def test_the_3d_seam_on_hard_surfaces_meets_the_targets(name: str) -> None:
     assert _rms(f["ang"]) <= 0.3, _rms(f["ang"])
     if name == "high_low":  # the step height, per point
         assert f["step"].size > 100
-        assert _rms(f["step"] - 0.3) <= 0.02, _rms(f["step"] - 0.3)
+        assert _rms(f["step"] - 0.3) <= bound(RAW_STEP_RMS_MM), _rms(f["step"] - 0.3)
         paper = _fused(name, seed, "paper")
         assert _rms(paper["ang"]) > 1.0
     if name == "scratched":
@@ -173,6 +174,6 @@ def test_teaching_on_hard_surfaces_follows_the_seam(name: str) -> None:
     assert len(doc["raw_points"]["confidence"]) == len(st.raw_points)
     steps = np.array([p["step_mm"] for p in doc["points"]], dtype=float)
     if name == "high_low":
-        assert np.nanmedian(steps) == pytest.approx(0.3, abs=0.02)
-    else:
-        assert np.nanmedian(steps) < 0.02
+        assert np.nanmedian(steps) == pytest.approx(0.3, abs=bound(STEP_RMS_MM))
+    else:  # no step where there is none
+        assert np.nanmedian(steps) < bound(FALSE_STEP_MEDIAN_MM), np.nanmedian(steps)

@@ -18,6 +18,7 @@ import pytest
 
 from core.inspect import Uncertainty
 from tests.conftest import HELD_OUT_SEED
+from tests.support.claims import FALSE_STEP_MEDIAN_MM, STEP_RMS_MM, rounded_up
 
 BENCH = Path(__file__).resolve().parents[2] / "bench"
 RESULTS = json.loads((BENCH / "results" / "inspection.json").read_text())
@@ -46,10 +47,10 @@ def _figure(case: str, key: str, how: str = "rms") -> float:
 #: make it); the tests' bound is 1.5× each
 CLAIMS: dict[str, dict[str, tuple[str, str]]] = {
     "closing gap": {"gap_rms_mm": ("0.0036", "rms"), "gap_worst_mm": ("0.0069", "max"),
-                    "false_step_median_mm": ("0.0036", "median"),
+                    "false_step_median_mm": (FALSE_STEP_MEDIAN_MM, "median"),
                     "stretch_end_mm": ("0.31", "max")},
     "high-low": {"gap_rms_mm": ("0.0027", "rms"), "gap_worst_mm": ("0.0069", "max"),
-                 "step_rms_mm": ("0.0073", "rms")},
+                 "step_rms_mm": (STEP_RMS_MM, "rms")},
 }
 
 
@@ -68,8 +69,7 @@ def test_the_published_results_are_what_the_claims_say(case):
     than the claims (as the README rounds them: half its last digit)."""
     for key, (claim, how) in CLAIMS[case].items():
         figure = _figure(case, key, how)
-        half_digit = 0.5 * 10.0 ** -len(claim.split(".")[1])
-        assert figure <= float(claim) + half_digit, (key, figure, claim)
+        assert figure <= rounded_up(claim), (key, figure, claim)
 
 
 def test_the_default_uncertainty_covers_the_measured_error():
