@@ -16,6 +16,7 @@ import httpx
 import pytest
 
 from tests.backend.conftest import database_env, free_port, wait_healthy
+from tests.support.serve import stop_server
 
 # (kernels, not the database: not run again in the PostgreSQL pass)
 pytestmark = [pytest.mark.timeout(900), pytest.mark.database_free]
@@ -54,16 +55,6 @@ def _serve(tmp_path, name: str, cache) -> tuple[subprocess.Popen, str]:
     return proc, url
 
 
-def _end(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
 def test_a_first_run_prepares_the_kernels_before_start_and_its_first_point_is_not_late(
         tmp_path):
     cache = tmp_path / "kernel-cache"  # empty: nothing compiled yet
@@ -95,7 +86,7 @@ def test_a_first_run_prepares_the_kernels_before_start_and_its_first_point_is_no
             assert any(cache.rglob("*.nbi")), "nothing was cached where NUMBA_CACHE_DIR says"
             first = _first_point_s(c)
     finally:
-        _end(proc)
+        stop_server(proc)
     proc, url = _serve(tmp_path, "warm", cache)  # the same cache, now full
     try:
         with httpx.Client(base_url=url, timeout=10) as c:
@@ -103,5 +94,5 @@ def test_a_first_run_prepares_the_kernels_before_start_and_its_first_point_is_no
                 time.sleep(0.1)
             warm = _first_point_s(c)
     finally:
-        _end(proc)
+        stop_server(proc)
     assert first <= RATIO_BOUND * warm, (first, warm)

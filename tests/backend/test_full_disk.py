@@ -15,6 +15,7 @@ import pytest
 
 from tests.backend.conftest import free_port, wait_healthy
 from tests.needs import missing
+from tests.support.serve import stop_server
 
 pytestmark = pytest.mark.sqlite_only  # (the full disk is the SQLite file's)
 
@@ -44,17 +45,6 @@ def _serve(data, port: int) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
-def _stop(proc: subprocess.Popen) -> str:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.stdout.read().decode(errors="replace") if proc.stdout else ""
-
-
 def test_a_full_disk_at_start_up_is_one_line_not_a_traceback(small_disk):
     data = small_disk / "data"
     port = free_port()
@@ -63,11 +53,11 @@ def test_a_full_disk_at_start_up_is_one_line_not_a_traceback(small_disk):
         {"p": [0.0, float(y), 0.0], "n": [0.0, 0.0, 1.0]} for y in range(5)]}
     proc = _serve(data, port)  # a first start: the database and its backup
     try:
-        assert wait_healthy(url, proc), _stop(proc)
+        assert wait_healthy(url, proc), stop_server(proc)
         assert httpx.post(f"{url}/api/paths", json={"name": "kept", "document": doc},
                           timeout=30).status_code == 201
     finally:
-        _stop(proc)
+        stop_server(proc)
     (data / "seamteach.db.bak").unlink()  # the next start must write a backup again
     with open(small_disk / "filler", "wb", buffering=0) as f:  # the disk to its last byte
         try:
@@ -81,7 +71,7 @@ def test_a_full_disk_at_start_up_is_one_line_not_a_traceback(small_disk):
         except OSError:
             pass
     proc = _serve(data, port)  # no room at all: one line, exit 1
-    log = _stop(proc) if proc.wait(60) is not None else ""
+    log = stop_server(proc) if proc.wait(60) is not None else ""
     assert proc.returncode == 1, log
     assert "Traceback" not in log, log[-3000:]
     lines = [line for line in log.splitlines() if line.strip()]
@@ -89,11 +79,11 @@ def test_a_full_disk_at_start_up_is_one_line_not_a_traceback(small_disk):
     (small_disk / "filler").unlink()  # room again: it starts, nothing was lost
     proc = _serve(data, port)
     try:
-        assert wait_healthy(url, proc), _stop(proc)
+        assert wait_healthy(url, proc), stop_server(proc)
         paths = httpx.get(f"{url}/api/paths", timeout=30).json()
         assert [p["name"] for p in paths["items"]] == ["kept"]
     finally:
-        _stop(proc)
+        stop_server(proc)
 
 
 def test_no_room_for_the_backup_still_starts_and_says_so(small_disk, monkeypatch, caplog):
