@@ -54,7 +54,7 @@ services:
     command: ["dask", "worker", "tcp://dask-scheduler:8786", "--nworkers", "auto",
               "--nthreads", "1"]
     environment:
-      # glibc's adaptive allocator (backend/batch.py: WORKER_ENV), set before start
+      # glibc's adaptive allocator (backend/services/batch.py: WORKER_ENV), set before start
       MALLOC_MMAP_THRESHOLD_: "33554432"
       MALLOC_TRIM_THRESHOLD_: "67108864"
       OMP_NUM_THREADS: "1"

@@ -20,18 +20,20 @@ from fastapi_offline import FastAPIOffline
 from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend import api, calibrations, memory
-from backend.cameras import enable_emulation
-from backend.captures import Captures
+from backend import api
 from backend.console import relay
-from backend.console.bridge import ConsoleBridge, default_start
-from backend.datafolder import relative_message
+from backend.console.bridge import ConsoleBridge, ConsoleConfig, default_start
 from backend.db.engine import open_database, session_factory
-from backend.idle import IdleSensor
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
-from backend.offload import HeavyLimits, shared_workers
+from backend.runtime import memory
+from backend.runtime.cameras import enable_emulation
+from backend.runtime.datafolder import relative_message
+from backend.runtime.idle import IdleSensor
+from backend.runtime.offload import HeavyLimits, shared_workers
+from backend.services import calibrations
+from backend.services.captures import Captures
+from backend.services.teaching.service import TeachingService
 from backend.settings import Settings
-from backend.teaching.service import TeachingService
 from core.children import end_children
 from core.formats.jsonvalues import strict_dumps
 from core.sim.live import LiveSimulation
@@ -86,7 +88,7 @@ def create_app(settings: Settings | None = None, *,
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        memory.limit_arenas()  # before the worker threads: see backend/memory.py
+        memory.limit_arenas()  # before the worker threads: see backend/runtime/memory.py
         trimmer = memory.Trimmer().start()
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         engine = open_database(settings.database)
@@ -104,14 +106,14 @@ def create_app(settings: Settings | None = None, *,
                                   gentl_producer=settings.gentl_producer)
         app.state.service = service
         if settings.warm_sensor:  # the console's first twin, as its fields start
-            service.warm_up(default_start(settings))
+            service.warm_up(default_start(ConsoleConfig.of(settings)))
             app.state.workers.warm()  # a heavy-work process, imported while nobody waits
         console = None
         if settings.viser_enabled:
             # viser on the loopback only: browsers reach it through /console/ (the relay
             # checks their Origin), and with a token each one logs in
             console = (console_factory or installed_console())(
-                ConsoleBridge(settings, service, app.state.sessions, live,
+                ConsoleBridge(ConsoleConfig.of(settings), service, app.state.sessions, live,
                               captures=app.state.captures, heavy=app.state.heavy,
                               workers=app.state.workers),
                 host="127.0.0.1", port=settings.viser_port, token=settings.api_token)

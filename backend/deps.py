@@ -1,15 +1,18 @@
-"""FastAPI dependencies: the service objects held by the app, and authentication."""
+"""FastAPI dependencies: the service objects held by the app, the settings' fields a route
+uses (each one its own dependency: a route never sees the whole :class:`Settings`), and
+authentication."""
 
 from __future__ import annotations
 
 import secrets
+from pathlib import Path
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
 from sqlalchemy.orm import Session, sessionmaker
 
+from backend.services.teaching.service import TeachingService
 from backend.settings import Settings
-from backend.teaching.service import TeachingService
 
 
 async def get_settings(request: Request) -> Settings:
@@ -47,7 +50,41 @@ async def require_token(request: Request, settings: Annotated[Settings, Depends(
                             headers={"WWW-Authenticate": "Bearer"})
 
 
-SettingsDep = Annotated[Settings, Depends(get_settings)]
+async def is_authorized(request: Request,
+                        settings: Annotated[Settings, Depends(get_settings)]) -> bool:
+    return authorized(request, settings)
+
+
+async def get_calibration_file(settings: Annotated[Settings, Depends(get_settings)]) -> Path:
+    return settings.calibration_file
+
+
+async def get_robot_urdf(settings: Annotated[Settings, Depends(get_settings)]) -> Path | None:
+    return settings.robot_urdf
+
+
+async def get_frame_rate(settings: Annotated[Settings, Depends(get_settings)]) -> float:
+    return settings.fps
+
+
+async def get_data_dir(settings: Annotated[Settings, Depends(get_settings)]) -> Path:
+    return settings.data_dir
+
+
+async def get_recordings_dir(settings: Annotated[Settings, Depends(get_settings)]) -> Path:
+    return settings.recordings_dir
+
+
+#: does the request carry the token (reads that show more to an authorised client)
+AuthorizedDep = Annotated[bool, Depends(is_authorized)]
+#: the calibration file in use (``SEAMTEACH_CALIBRATION_PATH`` or the data folder's)
+CalibrationFileDep = Annotated[Path, Depends(get_calibration_file)]
+#: the installation's own robot URDF (``SEAMTEACH_ROBOT_URDF``), None: none
+RobotUrdfDep = Annotated[Path | None, Depends(get_robot_urdf)]
+#: the idle preview's frame rate (fps)
+FrameRateDep = Annotated[float, Depends(get_frame_rate)]
+DataDirDep = Annotated[Path, Depends(get_data_dir)]
+RecordingsDirDep = Annotated[Path, Depends(get_recordings_dir)]
 ServiceDep = Annotated[TeachingService, Depends(get_service)]
 DbDep = Annotated[Session, Depends(get_db)]
 Auth = Depends(require_token)

@@ -1,5 +1,5 @@
 """``seamteach serve`` with glibc's allocator left as it is (no arena cap, no trimming):
-the soak's baseline (bench/soak.py --baseline), as the server ran before backend/memory.py.
+the soak's baseline (bench/soak.py --baseline), as the server ran before backend/runtime/memory.py.
 
     python bench/_untuned_serve.py serve --port 8000 --data DIR
 """
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-import backend.memory
+import backend.runtime.memory
 
 
 class _NoTrimmer:
@@ -22,8 +22,8 @@ class _NoTrimmer:
         pass
 
 
-backend.memory.limit_arenas = lambda count=2: False  # type: ignore[assignment]
-backend.memory.Trimmer = _NoTrimmer  # type: ignore[assignment,misc]
+backend.runtime.memory.limit_arenas = lambda count=2: False  # type: ignore[assignment]
+backend.runtime.memory.Trimmer = _NoTrimmer  # type: ignore[assignment,misc]
 
 if __name__ == "__main__":
     from backend.cli import main

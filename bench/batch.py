@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from _readme import publish
 
-from backend.batch import WORKER_DECODE_THREADS, local_cluster, run_batch
+from backend.services.batch import WORKER_DECODE_THREADS, local_cluster, run_batch
 from core.archive.results import ResultsFolder, prepare_worker, reteach_into
 from core.archive.reteach import find_recordings
 from core.sim.record import record

@@ -34,7 +34,7 @@ import psutil
 from _readme import publish
 from _server import serve
 
-from backend.offload import MEMORY_LIMIT_MB, OVERALL, PER_CLIENT, TIME_LIMIT_S
+from backend.runtime.offload import MEMORY_LIMIT_MB, OVERALL, PER_CLIENT, TIME_LIMIT_S
 from backend.settings import Settings
 
 BEGIN, END = "<!-- heavy-limits:begin -->", "<!-- heavy-limits:end -->"

@@ -3,7 +3,7 @@
 A real uvicorn server in this process; a closed-loop session paced at 30 fps on 'flat',
 run twice: alone (the baseline, same run) and while two clients (two addresses) compare
 two 100 000-point paths back to back (heavy work: in a low-priority process of its own,
-backend/offload.py). Prints the frame rates, their ratio to the session alone, and writes
+backend/runtime/offload.py). Prints the frame rates, their ratio to the session alone, and writes
 ``bench/results/heavy_session.json`` and the docs' sentence on it.
 
     python bench/heavy_session.py [--points 100000] [--runs 2]

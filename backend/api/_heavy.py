@@ -1,7 +1,7 @@
 """The one way a route runs heavy work (program check, export, preview, inspection, SPC,
 report, comparison): admitted (per client and in all: 429 beyond), in a heavy-work
-process (backend.offload) with a session on the server's database, stopped within
-:data:`backend.offload.POLL_S` + the disconnect poll of its client leaving (499), killed
+process (backend.runtime.offload) with a session on the server's database, stopped within
+:data:`backend.runtime.offload.POLL_S` + the disconnect poll of its client leaving (499), killed
 past the memory and time limits (503)."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from fastapi.concurrency import run_in_threadpool
 
 from backend.api._http import http_errors
 from backend.db.engine import in_session
-from backend.offload import Busy, Cancelled, HeavyLimits, TooHeavy, Workers
+from backend.runtime.offload import Busy, Cancelled, HeavyLimits, TooHeavy, Workers
 
 T = TypeVar("T")
 

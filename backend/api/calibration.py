@@ -8,14 +8,15 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
 
-from backend import calibrations, captures, datafolder
 from backend.api._http import http_errors
-from backend.captures import Captures
 from backend.db import repository
-from backend.deps import Auth, DbDep, ServiceDep, SettingsDep
+from backend.deps import Auth, CalibrationFileDep, DbDep, ServiceDep
 from backend.errors import Conflict
+from backend.runtime import datafolder
 from backend.schemas import MAX_ID, CalibrationDocument, CalibrationVersion, StoredStr
 from backend.schemas.captures import CaptureRequest, PosesRequest, ViewRequest
+from backend.services import calibrations, captures
+from backend.services.captures import Captures
 
 router = APIRouter(prefix="/api/calibration", tags=["calibration"])
 Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a calibration version")]
@@ -24,17 +25,17 @@ Note = Annotated[StoredStr, Query(max_length=2000)]
 
 
 @router.get("", response_model=CalibrationDocument)
-def get_calibration(settings: SettingsDep) -> dict[str, Any]:
+def get_calibration(calibration_file: CalibrationFileDep) -> dict[str, Any]:
     """The calibration in use (the file in the data folder, else the simulator's)."""
     try:
-        return datafolder.calibration(settings.calibration_file).to_dict()
+        return datafolder.calibration(calibration_file).to_dict()
     except Conflict as exc:
         raise HTTPException(409, str(exc)) from None
 
 
 @router.put("", dependencies=[Auth], response_model=CalibrationDocument,
             responses={409: {"description": "a teaching session is running"}})
-def put_calibration(document: CalibrationDocument, settings: SettingsDep, db: DbDep,
+def put_calibration(document: CalibrationDocument, calibration_file: CalibrationFileDep, db: DbDep,
                     service: ServiceDep, author: Author = "", note: Note = ""
                     ) -> dict[str, Any]:
     """Replace the calibration in use: stored as a new version and activated (validated
@@ -42,53 +43,54 @@ def put_calibration(document: CalibrationDocument, settings: SettingsDep, db: Db
     calibration.previous.json and its version in the history). 409 while a session
     runs."""
     with http_errors():
-        row = calibrations.store(db, service, settings.calibration_file, document,
+        row = calibrations.store(db, service, calibration_file, document,
                                  author=author, note=note, activate=True)
     return row.document
 
 
 @router.post("/versions", dependencies=[Auth], response_model=CalibrationVersion,
              status_code=201)
-def add_version(document: CalibrationDocument, settings: SettingsDep, db: DbDep,
+def add_version(document: CalibrationDocument, calibration_file: CalibrationFileDep, db: DbDep,
                 service: ServiceDep, author: Author = "", note: Note = ""
                 ) -> CalibrationVersion:
     """Store a calibration as a new version without activating it: its difference to the
     one in use comes back (``change``), to check before ``/activate``."""
     with http_errors():
-        row = calibrations.store(db, service, settings.calibration_file, document,
+        row = calibrations.store(db, service, calibration_file, document,
                                  author=author, note=note, activate=False)
-        change = calibrations.change_to_active(db, settings.calibration_file, row)
-        return calibrations.summary(row, calibrations.active(db, settings.calibration_file),
+        change = calibrations.change_to_active(db, calibration_file, row)
+        return calibrations.summary(row, calibrations.active(db, calibration_file),
                         {"change": change})
 
 
 @router.get("/versions", response_model=list[CalibrationVersion])
-def list_versions(settings: SettingsDep, db: DbDep,
+def list_versions(calibration_file: CalibrationFileDep, db: DbDep,
                   limit: Annotated[int, Query(ge=1, le=500)] = 50) -> list[CalibrationVersion]:
     """The stored versions, newest first (the one in use marked ``active``)."""
-    active = calibrations.active(db, settings.calibration_file)
+    active = calibrations.active(db, calibration_file)
     return [calibrations.summary(r, active) for r in repository.calibration_history(db, limit)]
 
 
 @router.get("/versions/{version}", response_model=CalibrationVersion)
-def get_version(version: Version, settings: SettingsDep, db: DbDep) -> CalibrationVersion:
+def get_version(version: Version, calibration_file: CalibrationFileDep, db: DbDep
+                ) -> CalibrationVersion:
     """One version with its document and how it differs from the one in use."""
     with http_errors():
         row = calibrations.get(db, version)
-        change = calibrations.change_to_active(db, settings.calibration_file, row)
-        return calibrations.summary(row, calibrations.active(db, settings.calibration_file),
+        change = calibrations.change_to_active(db, calibration_file, row)
+        return calibrations.summary(row, calibrations.active(db, calibration_file),
                         {"change": change})
 
 
 @router.post("/versions/{version}/activate", dependencies=[Auth],
              response_model=CalibrationVersion,
              responses={409: {"description": "a teaching session is running"}})
-def activate_version(version: Version, settings: SettingsDep, db: DbDep,
+def activate_version(version: Version, calibration_file: CalibrationFileDep, db: DbDep,
                      service: ServiceDep) -> CalibrationVersion:
     """Make this version the calibration in use (a rollback alike); 409 while a session
     runs."""
     with http_errors():
-        row = calibrations.activate(db, service, settings.calibration_file, version)
+        row = calibrations.activate(db, service, calibration_file, version)
         return calibrations.summary(row, row, {"change": None})
 
 
@@ -102,48 +104,48 @@ def _captures(request: Request) -> Captures:
 
 @router.post("/captures", dependencies=[Auth], status_code=201,
              responses={409: {"description": "source camera: no camera selected"}})
-def open_capture(body: CaptureRequest, request: Request, settings: SettingsDep,
+def open_capture(body: CaptureRequest, request: Request, calibration_file: CalibrationFileDep,
                  service: ServiceDep) -> dict[str, Any]:
     """Open a guided capture of one calibration step."""
     with http_errors():
         cap = _captures(request).open_request(body, service)
-        return cap.status(datafolder.calibration(settings.calibration_file))
+        return cap.status(datafolder.calibration(calibration_file))
 
 
 @router.get("/captures/{capture_id}")
-def capture_status(capture_id: CaptureId, request: Request, settings: SettingsDep
+def capture_status(capture_id: CaptureId, request: Request, calibration_file: CalibrationFileDep
                    ) -> dict[str, Any]:
     """The views so far (found or why not), the image's coverage (the empty regions
     named), the board's tilts and what the step still needs."""
     with http_errors():
         return _captures(request).get(capture_id).status(
-            datafolder.calibration(settings.calibration_file))
+            datafolder.calibration(calibration_file))
 
 
 @router.post("/captures/{capture_id}/views", dependencies=[Auth])
 def capture_view(capture_id: CaptureId, body: ViewRequest, request: Request,
-                 settings: SettingsDep, service: ServiceDep) -> dict[str, Any]:
+                 calibration_file: CalibrationFileDep, service: ServiceDep) -> dict[str, Any]:
     """Add a view (uploaded, the twin's next one, or the camera's newest frames); the
     status after it."""
     with http_errors():
         cap = _captures(request).get(capture_id)
-        cal = datafolder.calibration(settings.calibration_file)
+        cal = datafolder.calibration(calibration_file)
         return captures.add_view(cap, cal, captures.view_input(body, cal),
                                  captures.camera_frames(service))
 
 
 @router.put("/captures/{capture_id}/poses", dependencies=[Auth])
 def capture_poses(capture_id: CaptureId, body: PosesRequest, request: Request,
-                  settings: SettingsDep) -> dict[str, Any]:
+                  calibration_file: CalibrationFileDep) -> dict[str, Any]:
     """The robot step's flange poses from the robot's pose file, one per view."""
     with http_errors():
         return captures.set_flange_poses(_captures(request).get(capture_id),
-                                         datafolder.calibration(settings.calibration_file),
+                                         datafolder.calibration(calibration_file),
                                          body.poses)
 
 
 @router.post("/captures/{capture_id}/solve", dependencies=[Auth])
-def capture_solve(capture_id: CaptureId, request: Request, settings: SettingsDep,
+def capture_solve(capture_id: CaptureId, request: Request, calibration_file: CalibrationFileDep,
                   db: DbDep, service: ServiceDep, author: Author = "",
                   method: Annotated[Literal["tsai", "park", "horaud", "andreff",
                                             "daniilidis"], Query(
@@ -157,8 +159,8 @@ def capture_solve(capture_id: CaptureId, request: Request, settings: SettingsDep
     stage / robot: the hand-eye."""
     with http_errors():
         cap = _captures(request).get(capture_id)
-        return captures.solve(db, service, settings.calibration_file, cap,
-                              datafolder.calibration(settings.calibration_file), author,
+        return captures.solve(db, service, calibration_file, cap,
+                              datafolder.calibration(calibration_file), author,
                               method)
 
 

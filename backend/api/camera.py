@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException
 
-from backend import cameras
-from backend.deps import Auth, ServiceDep, SettingsDep
+from backend.deps import Auth, FrameRateDep, ServiceDep
 from backend.errors import Busy, Unavailable
+from backend.runtime import cameras
 from backend.schemas import BaslerSourceSpec, CameraList
 
 router = APIRouter(prefix="/api", tags=["cameras"])
@@ -22,21 +22,21 @@ def list_cameras(service: ServiceDep) -> CameraList:
 @router.put("/camera", response_model=CameraList, dependencies=[Auth],
             responses={409: {"description": "a session is running, or no such camera"}})
 def select_camera(body: BaslerSourceSpec, service: ServiceDep,
-                  settings: SettingsDep) -> CameraList:
+                  fps: FrameRateDep) -> CameraList:
     """Show this camera in the idle preview, with these exposures and gain (the console's
     camera settings; a session on it takes them as its source)."""
     try:
-        service.select_camera(body, settings.fps)
+        service.select_camera(body, fps)
     except (Busy, Unavailable) as exc:
         raise HTTPException(409, f"camera: {exc}") from None
     return cameras.cameras(service.selected_camera)
 
 
 @router.delete("/camera", response_model=CameraList, dependencies=[Auth])
-def release_camera(service: ServiceDep, settings: SettingsDep) -> CameraList:
+def release_camera(service: ServiceDep, fps: FrameRateDep) -> CameraList:
     """Back to the simulated twin in the idle preview (the camera is released)."""
     try:
-        service.select_camera(None, settings.fps)
+        service.select_camera(None, fps)
     except (Busy, Unavailable) as exc:
         raise HTTPException(409, f"camera: {exc}") from None
     return cameras.cameras(None)

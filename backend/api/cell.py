@@ -7,10 +7,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query
 
-from backend import errors, library
+from backend import errors
 from backend.db import repository
-from backend.deps import Auth, DbDep, SettingsDep
+from backend.deps import Auth, DbDep, RobotUrdfDep
 from backend.schemas import CellSetupModel, CellSetupVersion, RobotInfo
+from backend.services import library
 
 router = APIRouter(prefix="/api/cell", tags=["cell"])
 
@@ -43,7 +44,7 @@ robots_router = APIRouter(prefix="/api", tags=["cell"])
 
 
 @robots_router.get("/robots", response_model=list[RobotInfo])
-def robots(settings: SettingsDep) -> list[RobotInfo]:
+def robots(robot_urdf: RobotUrdfDep) -> list[RobotInfo]:
     """The robot models of the program check (the cell setup's ``robot.model``): each one's
     joint limits and speeds, or why it does not load here."""
-    return library.robots(settings.robot_urdf)
+    return library.robots(robot_urdf)

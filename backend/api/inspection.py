@@ -8,7 +8,6 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
 from pydantic import BaseModel, Field
 
-from backend import inspection, library
 from backend.api._heavy import HEAVY_RESPONSES, heavy
 from backend.api._http import http_errors
 from backend.api.paths import PathId
@@ -23,6 +22,7 @@ from backend.schemas.inspection import (
     ReportRequest,
     SpcReport,
 )
+from backend.services import inspection, library
 from core.inspect import SpecError
 
 specs_router = APIRouter(prefix="/api/specs", tags=["inspection"])

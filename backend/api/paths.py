@@ -10,12 +10,11 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 from sqlalchemy.orm import sessionmaker
 
-from backend import library
 from backend.api._heavy import HEAVY_RESPONSES, heavy
 from backend.api._http import http_errors as _http_errors
 from backend.db import repository
-from backend.deps import Auth, DbDep, ServiceDep, SettingsDep, authorized
-from backend.heavy import loads, quiet_gc
+from backend.deps import Auth, AuthorizedDep, DbDep, RobotUrdfDep, ServiceDep
+from backend.runtime.heavy import loads, quiet_gc
 from backend.schemas import (
     MAX_ID,
     CheckRequest,
@@ -30,7 +29,8 @@ from backend.schemas import (
     ProgramCheckReport,
     SavePath,
 )
-from backend.teaching.service import TeachingService
+from backend.services import library
+from backend.services.teaching.service import TeachingService
 from core.export import FORMATS
 
 router = APIRouter(prefix="/api/paths", tags=["paths"])
@@ -116,7 +116,8 @@ def delete_path(path_id: PathId, db: DbDep) -> Response:
 @router.get("/{path_id}/export", response_class=Response,
             responses={200: {"content": {"application/octet-stream": {}}}, **HEAVY_RESPONSES})
 async def export(path_id: PathId, options: Annotated[ExportRequest, Query()],
-                 request: Request, settings: SettingsDep) -> Response:
+                 request: Request, allowed: AuthorizedDep,
+                 robot_urdf: RobotUrdfDep) -> Response:
     """The path as a robot program / file download (``format``: see ``GET
     /api/export-formats``), with the stored cell setup (``GET /api/cell``). Recorded in
     the path's export history (its newest 100) when the request carries the token (or
@@ -124,7 +125,7 @@ async def export(path_id: PathId, options: Annotated[ExportRequest, Query()],
     robot in the cell setup it checks the program on it first): admitted as every heavy
     request, and stopped when the client goes away."""
     result = await heavy(request, library.export_file, path_id, options,
-                         authorized(request, settings), settings.robot_urdf)
+                         allowed, robot_urdf)
     return Response(result.content, media_type=result.media_type, headers={
         "Content-Disposition": f'attachment; filename="{result.filename}"'})
 
@@ -132,13 +133,12 @@ async def export(path_id: PathId, options: Annotated[ExportRequest, Query()],
 @router.get("/{path_id}/export/preview", response_model=ExportPreview,
             responses=HEAVY_RESPONSES)
 async def export_preview(path_id: PathId, options: Annotated[ExportRequest, Query()],
-                         request: Request, settings: SettingsDep) -> ExportPreview:
+                         request: Request, robot_urdf: RobotUrdfDep) -> ExportPreview:
     """What the export would write (not recorded): summary (targets, exact stops, blends,
     length, duration), the program's first lines, the torch frames of the targets, and
     the program check's verdict when the cell setup names a robot whose controller runs
     the format. A heavy request."""
-    return await heavy(request, library.preview_report, path_id, options,
-                       settings.robot_urdf)
+    return await heavy(request, library.preview_report, path_id, options, robot_urdf)
 
 
 @router.get("/{path_id}/export/check", response_model=ProgramCheckReport,
@@ -146,7 +146,7 @@ async def export_preview(path_id: PathId, options: Annotated[ExportRequest, Quer
                              "the check passed the server's limits for heavy work"},
                        **{k: v for k, v in HEAVY_RESPONSES.items() if k != 503}})
 async def export_check(path_id: PathId, options: Annotated[CheckRequest, Query()],
-                       request: Request, settings: SettingsDep) -> ProgramCheckReport:
+                       request: Request, robot_urdf: RobotUrdfDep) -> ProgramCheckReport:
     """Can the robot run the program? The export's motion (its query options) sampled
     every ≤ 1 mm / 1° through the robot's joints (``robot``, default the cell setup's):
     per target its joint solution and flags (unreachable, joint_limit, singular,
@@ -154,7 +154,7 @@ async def export_check(path_id: PathId, options: Annotated[CheckRequest, Query()
     margin of each kind, the cycle time, and a work-object rotation that removes what the
     placement causes, where one is found. A heavy request (a numeric model's suggestion
     searches dozens of placements)."""
-    return await heavy(request, library.check_report, path_id, options, settings.robot_urdf)
+    return await heavy(request, library.check_report, path_id, options, robot_urdf)
 
 
 @router.post("/compare", response_model=Comparison, dependencies=[Auth],

@@ -9,11 +9,11 @@ import numpy as np
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import StreamingResponse
 
-from backend.datafolder import relative_message
 from backend.deps import Auth, ServiceDep
 from backend.errors import Busy, NotFound, NotReady, OutsideDataFolder, Unavailable
+from backend.runtime.datafolder import relative_message
 from backend.schemas import KernelStatus, Prepared, StartTeaching, Status
-from backend.teaching.service import TeachingService
+from backend.services.teaching.service import TeachingService
 from core.errors import FormatError
 from core.formats.jsonvalues import strict_dumps
 from core.formats.pathfile import document_text

@@ -89,7 +89,7 @@ def cameras(
 
     from rich.table import Table
 
-    from backend.cameras import cameras as camera_list
+    from backend.runtime.cameras import cameras as camera_list
 
     if emulation:
         os.environ.setdefault("PYLON_CAMEMU", "1")

@@ -59,7 +59,7 @@ def replay(
         dir_okay=False)] = None,
 ) -> None:
     """Re-teach every recording under ARCHIVE; paths, summary.json and summary.csv in OUT."""
-    from backend.batch import BatchRun, dask_problem, run_batch
+    from backend.services.batch import BatchRun, dask_problem, run_batch
 
     overrides = _overrides(settings or [])
     judged = None

@@ -12,10 +12,10 @@ import typer
 from pydantic import ValidationError
 from rich.table import Table
 
-from backend import library
 from backend.cli._console import console
 from backend.errors import Invalid, Unavailable
 from backend.schemas import CellSetupModel, CheckRequest, ExportRequest, first_error
+from backend.services import library
 from core.errors import FormatError
 from core.export.motion import ExportCancelled, summary_sentence
 

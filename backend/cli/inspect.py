@@ -12,12 +12,12 @@ import typer
 from pydantic import ValidationError
 from rich.table import Table
 
-from backend import inspection
 from backend.cli._console import console
 from backend.errors import Invalid
 from backend.reports import render
 from backend.schemas import first_error
 from backend.schemas.inspection import InspectionRequest, JointSpecModel
+from backend.services import inspection
 from core.errors import FormatError
 from core.formats.pathfile import load_path
 

@@ -94,8 +94,8 @@ def teach(
 ) -> None:
     """A closed-loop teaching run on the simulated sensor and stage (headless). The
     options are checked by the start model of ``POST /api/teach/start`` (same ranges) and
-    the source is opened as REST and the console open it (``backend.teaching.sources``)."""
-    from backend.teaching.sources import SourcePlace, open_source, teach_config
+    the source is opened as REST and the console open it (``backend.services.teaching.sources``)."""
+    from backend.services.teaching.sources import SourcePlace, open_source, teach_config
     from core.formats.recording import RecordingWriter
     from core.sim.openloop import frames_for_range
     from core.teach.session import TeachingSession

@@ -8,20 +8,22 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal, TypeVar
 
 from pydantic import BaseModel, ValidationError
 from sqlalchemy.orm import sessionmaker
 
-from backend import calibrations, cameras, captures, datafolder, errors, inspection, library
-from backend.captures import Captures
+from backend import errors
 from backend.db import repository
 from backend.db.engine import in_session
 from backend.errors import Busy, Unavailable
-from backend.idle import IdleSensor
-from backend.offload import Busy as Full
-from backend.offload import HeavyLimits, TooHeavy, Workers, shared_workers
 from backend.reports import ReportFile
+from backend.runtime import cameras, datafolder
+from backend.runtime.idle import IdleSensor
+from backend.runtime.offload import Busy as Full
+from backend.runtime.offload import HeavyLimits, TooHeavy, Workers, shared_workers
 from backend.schemas import (
     BaslerSourceSpec,
     CameraList,
@@ -42,8 +44,10 @@ from backend.schemas.inspection import (
     ReportRequest,
     SpcReport,
 )
+from backend.services import calibrations, captures, inspection, library
+from backend.services.captures import Captures
+from backend.services.teaching.service import TeachingService
 from backend.settings import Settings
-from backend.teaching.service import TeachingService
 from core.export import FORMATS, ExportResult
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import ProcessedPath
@@ -57,33 +61,58 @@ _MODELS: dict[str, type[BaseModel]] = {"start": StartTeaching, "export": ExportR
                                        "cell": CellSetupModel, "camera": BaslerSourceSpec}
 
 
-def start_request(settings: Settings, request: Mapping[str, Any]) -> StartTeaching:
+@dataclass(frozen=True, kw_only=True)
+class ConsoleConfig:
+    """What of the service's :class:`Settings` the console's actions use, and no more:
+    the idle preview's frame rate (fps), the twin's seed and workpiece, whether the idle
+    twin is rendered, the database URL, the calibration file, the data and recordings
+    folders and the installation's robot URDF."""
+
+    fps: float
+    seed: int
+    workpiece: str
+    preview: bool
+    database: str
+    calibration_file: Path
+    data_dir: Path
+    recordings_dir: Path
+    robot_urdf: Path | None
+
+    @classmethod
+    def of(cls, settings: Settings) -> ConsoleConfig:
+        return cls(fps=settings.fps, seed=settings.seed, workpiece=settings.workpiece,
+                   preview=settings.preview, database=settings.database,
+                   calibration_file=settings.calibration_file, data_dir=settings.data_dir,
+                   recordings_dir=settings.recordings_dir, robot_urdf=settings.robot_urdf)
+
+
+def start_request(config: ConsoleConfig, request: Mapping[str, Any]) -> StartTeaching:
     """``request`` (as ``POST /api/teach/start`` takes it) with the server's frame rate and
     seed where it gives none, validated (:class:`backend.errors.Invalid` names the field)."""
-    body = {"fps": settings.fps, **request}
+    body = {"fps": config.fps, **request}
     source = body.get("source")
     if isinstance(source, Mapping) and source.get("kind", "simulated") == "simulated":
-        body["source"] = {"seed": settings.seed, **source}
+        body["source"] = {"seed": config.seed, **source}
     try:
         return StartTeaching.model_validate(body)
     except ValidationError as exc:
         raise errors.Invalid(first_error(exc)) from None
 
 
-def default_start(settings: Settings) -> StartTeaching | None:
+def default_start(config: ConsoleConfig) -> StartTeaching | None:
     """The start the console offers first: the simulated part under the idle sensor."""
     try:
-        return start_request(settings, {"source": {"kind": "simulated",
-                                                   "workpiece": settings.workpiece}})
+        return start_request(config, {"source": {"kind": "simulated",
+                                                 "workpiece": config.workpiece}})
     except errors.Invalid:
         return None
 
 
 class ConsoleBridge:
-    def __init__(self, settings: Settings, service: TeachingService, sessions: sessionmaker,
+    def __init__(self, config: ConsoleConfig, service: TeachingService, sessions: sessionmaker,
                  live: IdleSensor | None, captures: Captures | None = None, *,
                  heavy: HeavyLimits | None = None, workers: Workers | None = None) -> None:
-        self.settings, self.service, self.sessions, self.live = settings, service, sessions, live
+        self.config, self.service, self.sessions, self.live = config, service, sessions, live
         self.captures = captures or Captures()
         #: the server's admission of heavy work (the console is one more client of it)
         self.heavy = heavy or HeavyLimits()
@@ -94,7 +123,7 @@ class ConsoleBridge:
         is the client "console"), in a heavy-work process, past the limits stopped."""
         try:
             with self.heavy.admit("console"):
-                result: R = self.workers.run(in_session, self.settings.database, job, *args,
+                result: R = self.workers.run(in_session, self.config.database, job, *args,
                                              cancel=lambda: False)
                 return result
         except Full as exc:
@@ -123,7 +152,7 @@ class ConsoleBridge:
     def preview(self) -> PreviewState | None:
         """The idle sensor's newest frames; asking keeps it rendering (a browser
         watches)."""
-        if self.live is None or not self.settings.preview:
+        if self.live is None or not self.config.preview:
             return None
         self.live.watch()
         return self.live.latest.get()
@@ -131,7 +160,7 @@ class ConsoleBridge:
     def workpiece(self) -> TruePart | None:
         if self.service.session is not None:  # the scene keeps the session's part
             return self.service.true_part
-        if self.live is not None and self.settings.preview and self.live.workpiece is not None:
+        if self.live is not None and self.config.preview and self.live.workpiece is not None:
             return self.live.workpiece.true_part
         return None
 
@@ -139,7 +168,7 @@ class ConsoleBridge:
         session = self.service.session
         if session is not None and session.calibration is not None:  # (None: starting)
             return session.calibration
-        return datafolder.calibration(self.settings.calibration_file)
+        return datafolder.calibration(self.config.calibration_file)
 
     def schema(self, model: Literal["start", "export", "cell", "camera"]) -> dict[str, Any]:
         return _MODELS[model].model_json_schema()
@@ -147,14 +176,14 @@ class ConsoleBridge:
     def start(self, request: Mapping[str, Any]) -> None:
         """Validated by the REST model (errors name the field); the server's frame rate
         and seed unless the request gives them."""
-        self.service.start(start_request(self.settings, request))
+        self.service.start(start_request(self.config, request))
 
     def prepare(self, request: Mapping[str, Any]) -> None:
         """The start the operator has set up (the fields changed): built ahead where it
         can be (the simulated twin). A request that would be refused prepares nothing
         (the start names its error)."""
         try:
-            start = start_request(self.settings, request)
+            start = start_request(self.config, request)
         except errors.Invalid:
             return
         self.service.prepare(start)
@@ -179,7 +208,7 @@ class ConsoleBridge:
             except ValidationError as exc:
                 raise errors.Invalid(first_error(exc)) from None
         try:
-            self.service.select_camera(spec, self.settings.fps)
+            self.service.select_camera(spec, self.config.fps)
         except (Busy, Unavailable) as exc:
             raise errors.Invalid(f"camera: {exc}") from None
 
@@ -188,8 +217,8 @@ class ConsoleBridge:
         return list(WORKPIECES)
 
     def recordings(self) -> list[str]:
-        return [path for path, _ in datafolder.recordings(self.settings.data_dir,
-                                                          self.settings.recordings_dir)]
+        return [path for path, _ in datafolder.recordings(self.config.data_dir,
+                                                          self.config.recordings_dir)]
 
     def formats(self) -> dict[str, str]:
         return {f.key: f.title for f in FORMATS.values()}
@@ -220,13 +249,13 @@ class ConsoleBridge:
 
     def export(self, path_id: int, fmt: str, options: dict[str, Any]) -> ExportResult:
         return self._heavy(library.export_file, path_id, _request(fmt, options), True,
-                           self.settings.robot_urdf)
+                           self.config.robot_urdf)
 
     def preview_export(self, path_id: int, fmt: str, options: dict[str, Any]
                        ) -> library.ProgramPreview:
         with self._admitted(), self.sessions() as db:
             return library.preview(db, path_id, _request(fmt, options),
-                                   robot_urdf=self.settings.robot_urdf)
+                                   robot_urdf=self.config.robot_urdf)
 
     def check_export(self, path_id: int, fmt: str, options: dict[str, Any],
                      robot: str | None = None) -> library.CheckedProgram:
@@ -236,7 +265,7 @@ class ConsoleBridge:
         except ValidationError as exc:
             raise errors.Invalid(first_error(exc)) from None
         with self._admitted(), self.sessions() as db:
-            return library.check(db, path_id, req, self.settings.robot_urdf)
+            return library.check(db, path_id, req, self.config.robot_urdf)
 
     def cell(self) -> CellSetupVersion:
         with self.sessions() as db:
@@ -319,14 +348,14 @@ class ConsoleBridge:
 
     def capture_solve(self, capture_id: int, method: str = "park") -> dict[str, Any]:
         with self.sessions() as db:
-            return captures.solve(db, self.service, self.settings.calibration_file,
+            return captures.solve(db, self.service, self.config.calibration_file,
                                   self.captures.get(capture_id), self._calibration(),
                                   method=method)
 
     def calibration_versions(self, limit: int = 50) -> list[dict[str, Any]]:
         """The stored versions, newest first (``GET /api/calibration/versions``)."""
         with self.sessions() as db:
-            current = calibrations.active(db, self.settings.calibration_file)
+            current = calibrations.active(db, self.config.calibration_file)
             return [calibrations.summary(r, current).model_dump(mode="json")
                     for r in repository.calibration_history(db, limit)]
 
@@ -334,17 +363,17 @@ class ConsoleBridge:
         """One version with its change against the one in use (``GET …/versions/{v}``)."""
         with self.sessions() as db:
             row = calibrations.get(db, version)
-            change = calibrations.change_to_active(db, self.settings.calibration_file, row)
-            current = calibrations.active(db, self.settings.calibration_file)
+            change = calibrations.change_to_active(db, self.config.calibration_file, row)
+            current = calibrations.active(db, self.config.calibration_file)
             return calibrations.summary(row, current, {"change": change}).model_dump(
                 mode="json", exclude={"document"})
 
     def activate_calibration(self, version: int) -> None:
         with self.sessions() as db:
-            calibrations.activate(db, self.service, self.settings.calibration_file, version)
+            calibrations.activate(db, self.service, self.config.calibration_file, version)
 
     def _calibration(self) -> Calibration:
-        return datafolder.calibration(self.settings.calibration_file)
+        return datafolder.calibration(self.config.calibration_file)
 
 
 T = TypeVar("T", bound=BaseModel)

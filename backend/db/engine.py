@@ -31,7 +31,7 @@ from sqlalchemy import (
 from sqlalchemy.exc import DatabaseError
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship, sessionmaker
 
-from backend.heavy import loads
+from backend.runtime.heavy import loads
 from core.formats.atomic import fsync_directory
 
 log = logging.getLogger("seamteach.db")
@@ -179,7 +179,7 @@ KEPT_ENGINES = 4
 
 def in_session(database_url: str, work: Callable[..., T], *args: Any) -> T:
     """``work(db, *args)`` with a session on ``database_url`` (the database the server has
-    opened and migrated): how a heavy-work process (backend.offload) reads and records.
+    opened and migrated): how a heavy-work process (backend.runtime.offload) reads and records.
     One engine per URL and process, kept for the next job (the :data:`KEPT_ENGINES`
     newest)."""
     factory = _factories.pop(database_url, None)

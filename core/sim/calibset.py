@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import cv2
@@ -203,6 +204,62 @@ def robot_twin() -> RobotTwin:
         transforms.make_transform(Rotation.from_euler("xyz", [180.0, 0.0, 20.0],
                                                       degrees=True).as_matrix(),
                                   [600.0, 100.0, 0.0]))
+
+
+@dataclass(frozen=True)
+class TwinViews:
+    """A chessboard on the twin as the guided capture presents it, step by step (the
+    console's simulated source, the tests' uploads): view ``k`` of each step, rendered
+    with ``rng``'s image noise. The poses are computed once per object.
+
+    Parameters: ``rig`` the twin; ``board`` the chessboard; ``views`` how many guided
+    intrinsics poses (the capture's view limit); ``laser_views`` how many laser poses."""
+
+    rig: SimRig
+    board: BoardSpec
+    views: int = 15
+    laser_views: int = 12
+
+    @cached_property
+    def renderer(self) -> BoardRenderer:
+        return BoardRenderer(self.rig.camera, self.board)
+
+    @cached_property
+    def poses(self) -> list[NDArray[np.float64]]:
+        """The intrinsics' guided poses T_camera_board (4×4 mm), :func:`guided_poses`."""
+        return guided_poses(self.rig, self.board, self.views)
+
+    @cached_property
+    def laser_poses(self) -> list[NDArray[np.float64]]:
+        """The laser step's poses T_camera_board (4×4 mm), :func:`guided_laser_poses`."""
+        return guided_laser_poses(self.rig, self.board, self.laser_views)
+
+    def board_view(self, k: int, rng: np.random.Generator
+                   ) -> tuple[np.ndarray, NDArray[np.float64]]:
+        """The intrinsics' view ``k`` (cycling through :attr:`poses`): the H×W grey
+        image and its T_camera_board (4×4 mm)."""
+        T = self.poses[k % len(self.poses)]
+        return self.renderer.render(T, rng), T
+
+    def laser_view(self, k: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """The laser step's view ``k``: the board lit and the laser on (two H×W grey
+        images at one pose, :func:`render_laser_pose`)."""
+        return render_laser_pose(self.rig, self.board,
+                                 self.laser_poses[k % len(self.laser_poses)], rng)
+
+    def stage_view(self, where: NDArray | tuple[float, float], rng: np.random.Generator
+                   ) -> np.ndarray:
+        """The board on the workpiece seen with the stage at ``where`` (sx, sy mm)."""
+        return self.renderer.render(stage_view(self.rig, self.board, where), rng)
+
+    def tool_point_view(self, rng: np.random.Generator
+                        ) -> tuple[np.ndarray, NDArray[np.float64], NDArray[np.float64],
+                                   NDArray[np.float64]]:
+        """The hand-eye's tool-point step: the image at the viewing stage position,
+        the touched corner (board frame, mm), the stage position of the touch and of the
+        view (sx, sy mm), :func:`tool_point`."""
+        point, touch, where = tool_point(self.rig, self.board)
+        return self.stage_view(where, rng), point, touch, where
 
 
 def stage_board_pose(rig: SimRig, board: BoardSpec) -> NDArray[np.float64]:

@@ -15,8 +15,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
-from core.sim.board import BoardRenderer, BoardSpec
-from core.sim.calibset import guided_poses
+from core.sim.board import BoardSpec
+from core.sim.calibset import TwinViews
 from core.sim.rig import default_rig
 from tests.backend.conftest import make_settings
 
@@ -62,9 +62,8 @@ def _png(image: np.ndarray) -> str:
 
 
 def test_uploaded_frames_from_any_camera(client):
-    rig, spec = default_rig(), BoardSpec()
-    poses = guided_poses(rig, spec, 10)
-    renderer, rng = BoardRenderer(rig.camera, spec), np.random.default_rng(5)
+    twin, rng = TwinViews(default_rig(), BoardSpec()), np.random.default_rng(5)
+    rig = twin.rig
     cid = client.post("/api/calibration/captures", json={"source": "upload"}).json()["id"]
     r = client.post(f"/api/calibration/captures/{cid}/views", json={})
     assert r.status_code == 422 and "image_png_base64" in r.text  # nothing to render
@@ -73,9 +72,9 @@ def test_uploaded_frames_from_any_camera(client):
                                                                   _png(blank)})
     assert r.status_code == 200 and not r.json()["views"][0]["found"]
     assert r.json()["views"][0]["reason"]
-    for T in poses:
+    for k in range(10):
         r = client.post(f"/api/calibration/captures/{cid}/views",
-                        json={"image_png_base64": _png(renderer.render(T, rng))})
+                        json={"image_png_base64": _png(twin.board_view(k, rng)[0])})
         assert r.status_code == 200
     res = client.post(f"/api/calibration/captures/{cid}/solve").json()
     assert abs(res["intrinsics"]["fx"] - rig.camera.fx) <= 3 * res["std"]["fx"]
@@ -109,8 +108,8 @@ def test_bad_captures_and_the_token(tmp_path, client):
 def test_an_upload_of_the_wrong_size_is_refused_from_its_header(monkeypatch):
     """A PNG declaring 4000×4000 (within the general limits, not the camera's size) is
     refused before it is decompressed: decoding it is never tried."""
-    from backend import captures
     from backend.errors import Invalid
+    from backend.services import captures
 
     big = cv2.imencode(".png", np.zeros((4000, 4000), np.uint8))[1].tobytes()
     good = cv2.imencode(".png", np.zeros((1200, 1600), np.uint8))[1].tobytes()
@@ -118,7 +117,7 @@ def test_an_upload_of_the_wrong_size_is_refused_from_its_header(monkeypatch):
     assert tuple(calibration.camera.image_size) == (1600, 1200)
     decoded: list[int] = []
     real = cv2.imdecode
-    monkeypatch.setattr(captures.cv2, "imdecode",
+    monkeypatch.setattr(cv2, "imdecode",
                         lambda *a: decoded.append(1) or real(*a))
     with pytest.raises(Invalid, match="4000×4000"):
         captures.decode_png(base64.b64encode(big).decode(), calibration)

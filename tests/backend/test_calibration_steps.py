@@ -15,16 +15,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from core.geometry import transforms
-from core.sim.board import BoardRenderer, BoardSpec
-from core.sim.calibset import (
-    STAGE_GRID,
-    guided_laser_poses,
-    guided_poses,
-    render_laser_pose,
-    robot_twin,
-    stage_view,
-    tool_point,
-)
+from core.sim.board import BoardSpec
+from core.sim.calibset import STAGE_GRID, TwinViews, robot_twin
 from core.sim.rig import default_rig
 
 URL = "/api/calibration/captures"
@@ -83,10 +75,9 @@ def test_laser_planes_from_the_twin_match_the_truth(client):
 
 
 def test_laser_views_without_the_laser_or_the_board_are_rejected_and_named(client):
-    rig, spec = default_rig(), BoardSpec()
-    rng = np.random.default_rng(2)
+    twin, rng = TwinViews(default_rig(), BoardSpec()), np.random.default_rng(2)
     cid = _open(client, "laser", "upload")
-    board, laser = render_laser_pose(rig, spec, guided_laser_poses(rig, spec, 1)[0], rng)
+    board, laser = twin.laser_view(0, rng)
     r = client.post(f"{URL}/{cid}/views", json={"image_png_base64": _png(board)})
     assert r.status_code == 422 and "laser_png_base64" in r.text
     dark = np.zeros_like(laser)
@@ -98,14 +89,14 @@ def test_laser_views_without_the_laser_or_the_board_are_rejected_and_named(clien
     st = r.json()
     assert not st["views"][0]["found"] and st["views"][1]["stripes"] == 0
     assert any("laser lines" in n for n in st["needs"])
-    for T in guided_laser_poses(rig, spec, 6):
-        b, la = render_laser_pose(rig, spec, T, rng)
+    for k in range(6):
+        b, la = twin.laser_view(k, rng)
         client.post(f"{URL}/{cid}/views", json={"image_png_base64": _png(b),
                                                 "laser_png_base64": _png(la)})
     res = client.post(f"{URL}/{cid}/solve").json()
     assert set(res["rejected"]) == {"view 1", "view 2"}
     assert "stripes" in res["rejected"]["view 2"]
-    for angle, dd in _plane_errors(res, rig.laser_planes):
+    for angle, dd in _plane_errors(res, twin.rig.laser_planes):
         assert angle < 0.05 and dd < 0.01, (angle, dd)
 
 
@@ -128,28 +119,26 @@ def test_the_stage_hand_eye_from_the_twin_matches_the_truth(client):
 
 
 def test_the_stage_step_uploaded_names_what_is_missing(client):
-    rig, spec = default_rig(), BoardSpec()
-    renderer, rng = BoardRenderer(rig.camera, spec), np.random.default_rng(3)
+    twin, rng = TwinViews(default_rig(), BoardSpec()), np.random.default_rng(3)
     cid = _open(client, "stage", "upload")
-    img = renderer.render(stage_view(rig, spec, (0.0, 0.0)), rng)
+    img = twin.stage_view((0.0, 0.0), rng)
     r = client.post(f"{URL}/{cid}/views", json={"image_png_base64": _png(img)})
     assert r.status_code == 422 and "stage" in r.text
     r = client.post(f"{URL}/{cid}/views", json={"image_png_base64": _png(img),
                                                 "stage": [0.0, 1e9]})
     assert r.status_code == 422 and "stage" in r.text
     for sx, sy in STAGE_GRID:
-        img = renderer.render(stage_view(rig, spec, (sx, sy)), rng)
+        img = twin.stage_view((sx, sy), rng)
         assert client.post(f"{URL}/{cid}/views", json={"image_png_base64": _png(img),
                                                        "stage": [sx, sy]}).status_code == 200
     r = client.post(f"{URL}/{cid}/solve")
     assert r.status_code == 422 and "tool-point" in r.text
-    point, touch, where = tool_point(rig, spec)
-    img = renderer.render(stage_view(rig, spec, where), rng)
+    img, point, touch, where = twin.tool_point_view(rng)
     client.post(f"{URL}/{cid}/views", json={
         "image_png_base64": _png(img), "stage": where.tolist(),
         "tool_point": {"board_point_mm": point.tolist(), "touch_stage": touch.tolist()}})
     res = client.post(f"{URL}/{cid}/solve").json()
-    rot, trans = _pose_errors(np.array(res["T_world_camera"]), rig.T_world_camera)
+    rot, trans = _pose_errors(np.array(res["T_world_camera"]), twin.rig.T_world_camera)
     assert rot < 0.05 and trans < 0.05, (rot, trans)
 
 
@@ -164,13 +153,13 @@ def test_the_robot_hand_eye_from_the_twin_and_from_a_pose_file(client):
     assert res["method"] == "tsai" and len(res["views"]) == 12
     assert all(v["residual_mm"] < 0.05 and v["residual_deg"] < 0.05 for v in res["views"])
     # uploaded views, their flange poses later from the robot's pose file
-    rig, spec = default_rig(), BoardSpec()
-    renderer, rng = BoardRenderer(rig.camera, spec), np.random.default_rng(4)
-    poses = guided_poses(rig, spec, 10)
+    views, rng = TwinViews(default_rig(), BoardSpec()), np.random.default_rng(4)
     cid = _open(client, "robot", "upload")
-    for T in poses:
-        client.post(f"{URL}/{cid}/views", json={"image_png_base64":
-                                               _png(renderer.render(T, rng))})
+    poses = []
+    for k in range(10):
+        image, T = views.board_view(k, rng)
+        poses.append(T)
+        client.post(f"{URL}/{cid}/views", json={"image_png_base64": _png(image)})
     status = client.get(f"{URL}/{cid}").json()
     assert any("flange pose" in n for n in status["needs"])
     r = client.post(f"{URL}/{cid}/solve")

@@ -149,9 +149,9 @@ def test_camera_changes_need_the_token(pylon, camera_recording, tmp_path) -> Non
 
 
 def test_without_the_sdk_the_list_says_why_and_a_start_is_refused(monkeypatch, tmp_path):
-    import backend.cameras
+    import backend.runtime.cameras
 
-    monkeypatch.setattr(backend.cameras, "sdk_problem",
+    monkeypatch.setattr(backend.runtime.cameras, "sdk_problem",
                         lambda: "pypylon is not installed: pip install 'seamteach[basler]'")
     with TestClient(create_app(make_settings(tmp_path))) as c:
         body = c.get("/api/cameras").json()

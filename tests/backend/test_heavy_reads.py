@@ -10,7 +10,7 @@ import httpx
 import numpy as np
 import pytest
 
-from backend.offload import Busy, HeavyLimits, TooHeavy, Workers
+from backend.runtime.offload import Busy, HeavyLimits, TooHeavy, Workers
 from tests.backend.conftest import LiveServer, make_settings
 from tests.support.leave import leave_while_busy
 from tests.support.wait import wait_until

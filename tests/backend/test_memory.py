@@ -1,6 +1,6 @@
 """The server's memory stays bounded under a mixed concurrent load: glibc may not give each
 of the worker threads an arena of its own (the growth of the soak: bench/soak.py). Read
-from the real server process's memory map, independently of backend/memory.py."""
+from the real server process's memory map, independently of backend/runtime/memory.py."""
 
 from __future__ import annotations
 

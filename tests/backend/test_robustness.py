@@ -123,7 +123,7 @@ def test_calibration_put_does_not_follow_a_symlink_out_of_the_data_folder(client
 
 
 def test_disk_full_is_507_with_the_reason(client, monkeypatch):
-    import backend.calibrations as store_module
+    import backend.services.calibrations as store_module
 
     def full(*_a, **_k):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -245,10 +245,10 @@ def test_export_history_is_bounded_and_anonymous_downloads_are_not_recorded(tmp_
 def test_export_racing_a_delete_is_404_and_a_full_database_507(client, monkeypatch):
     from sqlalchemy.exc import IntegrityError, OperationalError
 
-    from backend import library
     from backend.db import repository
     from backend.errors import NotFound
     from backend.schemas import ExportRequest
+    from backend.services import library
 
     pid = client.post("/api/paths", json={"name": "p", "document": _doc()}).json()["id"]
 

@@ -265,7 +265,7 @@ def test_the_panel_edits_with_the_rest_models_ranges_and_its_start_is_validated_
     # a speed beyond the model's range (a client can send any value; viser clamps the
     # field, so the console's action is called as a forged message would call it):
     # refused by the same model, naming the same field as REST, and nothing starts
-    from backend.library import Invalid
+    from backend.services.library import Invalid
 
     with pytest.raises(Invalid, match="speed_mm_min"):
         console.actions.start({"source": {"kind": "simulated"},

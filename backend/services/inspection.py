@@ -11,7 +11,6 @@ import numpy as np
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from backend import library
 from backend.db import repository
 from backend.db.engine import TaughtPathRow
 from backend.errors import Conflict, Invalid, NotFound
@@ -27,6 +26,7 @@ from backend.schemas.inspection import (
     SpcReport,
     Traceability,
 )
+from backend.services import library
 from core.errors import FormatError
 from core.formats.calibfile import calibration_fingerprint
 from core.formats.pathfile import path_from_document

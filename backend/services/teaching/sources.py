@@ -8,10 +8,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from backend import cameras
-from backend.cameras import CameraInfo
-from backend.datafolder import resolve_inside
 from backend.errors import NotFound, Unavailable
+from backend.runtime import cameras
+from backend.runtime.cameras import CameraInfo
+from backend.runtime.datafolder import resolve_inside
 from backend.schemas import (
     BaslerSourceSpec,
     CameraSourceSpec,

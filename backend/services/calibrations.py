@@ -14,12 +14,12 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from backend import datafolder
 from backend.db import repository
 from backend.db.engine import CalibrationRow
 from backend.errors import Busy, Invalid, NotFound
+from backend.runtime import datafolder
 from backend.schemas import CalibrationVersion
-from backend.teaching.service import TeachingService
+from backend.services.teaching.service import TeachingService
 from calibration.compare import calibration_change
 from core.errors import FormatError
 from core.formats.atomic import atomic_copy

@@ -1,6 +1,7 @@
 """The one teaching engine of the server: at most one session at a time, shared by the
 REST API and the console (thread-safe; every read is a snapshot). Its sources come from
-``backend.teaching.sources``, the spare sensor process from ``backend.teaching.spare``."""
+``backend.services.teaching.sources``, the spare sensor process from
+``backend.services.teaching.spare``."""
 
 from __future__ import annotations
 
@@ -11,14 +12,14 @@ from typing import Any
 
 from backend.errors import Busy, NotFound, NotReady, Unavailable
 from backend.schemas import BaslerSourceSpec, StartTeaching
-from backend.teaching.sources import (
+from backend.services.teaching.sources import (
     SourcePlace,
     camera_preview,
     open_source,
     sensor_args,
     teach_config,
 )
-from backend.teaching.spare import SpareSensor
+from backend.services.teaching.spare import SpareSensor
 from core.formats.pathfile import Detection
 from core.sim.kernels import KernelPreparation
 from core.sim.workpieces import Workpiece

@@ -43,7 +43,7 @@ POLL_S = 0.1
 #: a worker that holds more than this after a job (MiB) is replaced (arenas never shrink)
 RECYCLE_MB = 600
 #: what a worker imports while nobody waits (so the first request does not)
-PRELOAD = ("backend.library", "backend.inspection", "backend.reports")
+PRELOAD = ("backend.services.library", "backend.services.inspection", "backend.reports")
 
 
 class Busy(Exception):

@@ -15,7 +15,6 @@ from numpy.typing import NDArray
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from backend import calibrations
 from backend.db import repository
 from backend.db.engine import JsonText, TaughtPathRow
 from backend.errors import Conflict, Invalid, NameTaken, NotFound, Unavailable
@@ -28,7 +27,8 @@ from backend.schemas import (
     ProgramCheckReport,
     RobotInfo,
 )
-from backend.teaching.service import TeachingService
+from backend.services import calibrations
+from backend.services.teaching.service import TeachingService
 from core.errors import FormatError
 from core.export import CellSetup, ExportError, ExportOptions, ExportResult, export_path
 from core.export.cell import ROBOT_MODELS
@@ -359,7 +359,7 @@ def compare(db: Session, reference: int, other: int) -> Comparison:
     return compare_paths(ref.p, oth.p)
 
 
-# the heavy requests' jobs (backend.offload runs them in a process of their own: what
+# the heavy requests' jobs (backend.runtime.offload runs them in a process of their own: what
 # they return is what the route answers, small and picklable)
 
 def check_report(db: Session, path_id: int, req: CheckRequest, robot_urdf: Path | None
