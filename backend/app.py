@@ -22,7 +22,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend import api
 from backend.console import relay
-from backend.console.bridge import ConsoleBridge, ConsoleConfig, default_start
+from backend.console.bridge import ConsoleBridge, ConsoleSettings, default_start
 from backend.db.engine import open_database, session_factory
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
 from backend.runtime import memory
@@ -106,14 +106,14 @@ def create_app(settings: Settings | None = None, *,
                                   gentl_producer=settings.gentl_producer)
         app.state.service = service
         if settings.warm_sensor:  # the console's first twin, as its fields start
-            service.warm_up(default_start(ConsoleConfig.of(settings)))
+            service.warm_up(default_start(ConsoleSettings.of(settings)))
             app.state.workers.warm()  # a heavy-work process, imported while nobody waits
         console = None
         if settings.viser_enabled:
             # viser on the loopback only: browsers reach it through /console/ (the relay
             # checks their Origin), and with a token each one logs in
             console = (console_factory or installed_console())(
-                ConsoleBridge(ConsoleConfig.of(settings), service, app.state.sessions, live,
+                ConsoleBridge(ConsoleSettings.of(settings), service, app.state.sessions, live,
                               captures=app.state.captures, heavy=app.state.heavy,
                               workers=app.state.workers),
                 host="127.0.0.1", port=settings.viser_port, token=settings.api_token)

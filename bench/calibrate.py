@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 
 from calibration.board import Chessboard, find_corners
 from calibration.hand_eye import stage_hand_eye
-from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics, half_split
+from calibration.intrinsics import IntrinsicsParams, calibrate_intrinsics, half_split
 from calibration.laser_planes import board_pose, calibrate_laser_planes
 from calibration.sets import load_images, read_handeye_set, read_laser_set
 from calibration.uncertainty import SEAM_REGION
@@ -83,8 +83,8 @@ def photos() -> dict[str, dict[str, float]]:
     """OpenCV's photographs with its test's settings and with ours."""
     images = load_images(sorted((ROOT / "tests" / "data" / "opencv-calib").glob("left*.jpg")))
     out = {}
-    for name, options in (("OpenCV's test settings", IntrinsicsOptions.opencv_sample_test()),
-                          ("seamteach defaults", IntrinsicsOptions())):
+    for name, options in (("OpenCV's test settings", IntrinsicsParams.opencv_sample_test()),
+                          ("seamteach defaults", IntrinsicsParams())):
         r = calibrate_intrinsics(images, BOARD, options)
         assert r.covariance is not None
         out[name] = {"rms_px": r.rms_px, **_k(r.camera), "fx_sigma": r.covariance.of("fx")}

@@ -36,7 +36,7 @@ from core.camera.source import CameraSource
 from core.formats.recording import Recording
 from core.sim.record import record
 from core.sim.workpieces import make_workpiece
-from core.teach.session import TeachConfig, TeachingSession
+from core.teach.session import TeachingSession, TeachParams
 from core.teach.sources import RecordingSource
 
 
@@ -59,7 +59,7 @@ class Timed:
 def _run(source: Any, publish: str = "causal") -> tuple[float, list[float], int]:
     """(frames/s, latencies in ms, frames) of one session over ``source``."""
     timed = Timed(source)
-    session = TeachingSession(timed, TeachConfig(publish=publish))  # type: ignore[arg-type]
+    session = TeachingSession(timed, TeachParams(publish=publish))  # type: ignore[arg-type]
     published: dict[int, float] = {}
 
     done = threading.Event()

@@ -27,28 +27,41 @@ from calibration.uncertainty import (
     needed_px,
     projection_uncertainty,
 )
+from core.bounds import bounded, check_bounds, param
 from core.geometry.camera import CameraModel
 
 Progress = Callable[[str], None]
 
 
 @dataclass(frozen=True)
-class IntrinsicsOptions:
-    """``reject_factor``: a view is an outlier if its RMS exceeds this × the median view
-    RMS (and ``reject_min_px``); ``None`` keeps every view. ``flags``: cv2.CALIB_*."""
+class IntrinsicsParams:
+    """Settings of :func:`calibrate_intrinsics`. Each field: default, unit, range and
+    what it does, in its declaration."""
 
-    window: tuple[int, int] = (7, 7)
-    criteria: tuple[int, int, float] = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT,
-                                        100, 1e-3)
-    flags: int = 0
-    reject_factor: float | None = 2.5
-    reject_min_px: float = 0.3
-    min_views: int = 3
-    min_coverage: float = 0.5  # fraction of a 5×5 grid over the image the corners reach
-    min_tilt_deg: float = 10.0
+    window: tuple[int, int] = param((7, 7), unit="px", doc="cornerSubPix's half window "
+                                    "(columns, rows)")
+    criteria: tuple[int, int, float] = param(
+        (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-3),
+        doc="cornerSubPix's termination (cv2.TERM_CRITERIA_* type, iterations, epsilon px)")
+    flags: int = bounded(0, 0, 2**31 - 1, doc="cv2.calibrateCamera's cv2.CALIB_* flags (a "
+                         "bit mask)")
+    reject_factor: float | None = bounded(2.5, 1.0, 100.0, doc="a view is an outlier if its "
+                                          "RMS exceeds this × the median view RMS (and "
+                                          "reject_min_px); None keeps every view")
+    reject_min_px: float = bounded(0.3, 0.0, 100.0, unit="px", doc="a view whose RMS is at "
+                                   "most this is never an outlier")
+    min_views: int = bounded(3, 1, 1000, doc="board views the solve needs")
+    min_coverage: float = bounded(0.5, 0.0, 1.0, doc="fraction of a 5×5 grid over the image "
+                                  "the corners reach")
+    min_tilt_deg: float = bounded(10.0, 0.0, 90.0, unit="deg", doc="a warning unless some "
+                                  "view is tilted at least this toward the camera (focal "
+                                  "length and principal point poorly determined)")
+
+    def __post_init__(self) -> None:
+        check_bounds(self)
 
     @classmethod
-    def opencv_sample_test(cls) -> IntrinsicsOptions:
+    def opencv_sample_test(cls) -> IntrinsicsParams:
         """The settings of OpenCV's own test on its sample images: cornerSubPix window
         (5, 5), EPS+COUNT 30 / 0.1, flags 0, no rejection."""
         return cls(window=SUBPIX_WINDOW, criteria=SUBPIX_CRITERIA, reject_factor=None)
@@ -91,7 +104,7 @@ def _pose(rvec: np.ndarray, tvec: np.ndarray) -> NDArray[np.float64]:
 
 
 def calibrate_intrinsics(images: Sequence[tuple[str, np.ndarray]], board: Chessboard,
-                         options: IntrinsicsOptions | None = None,
+                         options: IntrinsicsParams | None = None,
                          progress: Progress | None = None) -> IntrinsicsResult:
     """Calibrate from named grey images (name, H×W uint8/uint16) of ``board``.
 
@@ -99,7 +112,7 @@ def calibrate_intrinsics(images: Sequence[tuple[str, np.ndarray]], board: Chessb
     fewer than ``min_views`` images (naming the images without it), or a calibration
     that does not converge.
     """
-    opt = options or IntrinsicsOptions()
+    opt = options or IntrinsicsParams()
     if not images:
         raise CalibrationError("no board images given")
     sizes = {img.shape[:2] for _, img in images}
@@ -185,7 +198,7 @@ def _calibrate(found: list[tuple[str, NDArray]], obj: NDArray, size: tuple[int, 
 
 
 def _warnings(found: list[tuple[str, NDArray]], views: tuple[ViewResult, ...],
-              size: tuple[int, int], opt: IntrinsicsOptions) -> tuple[str, ...]:
+              size: tuple[int, int], opt: IntrinsicsParams) -> tuple[str, ...]:
     w, h = size
     uv = np.vstack([c for _, c in found])
     cells = np.unique(np.clip((uv[:, 0] * 5 // w), 0, 4) * 5 + np.clip(uv[:, 1] * 5 // h, 0, 4))
@@ -221,13 +234,13 @@ class HalfSplit:
 
 
 def half_split(images: Sequence[tuple[str, np.ndarray]], board: Chessboard,
-               options: IntrinsicsOptions | None = None) -> HalfSplit:
+               options: IntrinsicsParams | None = None) -> HalfSplit:
     """Calibrate the even and the odd images apart (no rejection) and compare: whether
     the predicted uncertainty holds on these views (mrcal's cross-validation)."""
     from calibration.uncertainty import projection_difference
 
-    base = options or IntrinsicsOptions()
-    opts = IntrinsicsOptions(window=base.window, criteria=base.criteria, flags=base.flags,
+    base = options or IntrinsicsParams()
+    opts = IntrinsicsParams(window=base.window, criteria=base.criteria, flags=base.flags,
                              reject_factor=None, min_views=base.min_views)
     a = calibrate_intrinsics(images[0::2], board, opts)
     b = calibrate_intrinsics(images[1::2], board, opts)

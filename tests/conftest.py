@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from core.sim.render import RenderConfig, Renderer
+from core.sim.render import Renderer, RenderParams
 from core.sim.rig import SimRig, default_rig
 from core.sim.workpieces import make_workpiece
 from tests.needs import missing
@@ -26,7 +26,7 @@ SAMPLE = DATA / "samples" / "recording-s-curve"
 @cache
 def renderer(name: str, noise: bool = True, gap: float = 0.06) -> Renderer:
     """A renderer of a built-in workpiece (cached: texture generation takes a second)."""
-    return Renderer(default_rig(), make_workpiece(name, gap=gap), RenderConfig(noise=noise))
+    return Renderer(default_rig(), make_workpiece(name, gap=gap), RenderParams(noise=noise))
 
 
 @pytest.fixture(scope="session")

@@ -202,6 +202,7 @@ from backend.cli.batch import app as _batch_app  # noqa: E402
 from backend.cli.calibrate import app as _calibrate_app  # noqa: E402
 from backend.cli.export import check, export  # noqa: E402
 from backend.cli.inspect import inspect  # noqa: E402
+from backend.cli.parameters import parameters  # noqa: E402
 from backend.cli.teach import replay, teach  # noqa: E402
 
 app.add_typer(_calibrate_app, name="calibrate")
@@ -211,6 +212,7 @@ app.command()(replay)
 app.command()(export)
 app.command()(check)
 app.command()(inspect)
+app.command()(parameters)
 
 
 def main() -> None:

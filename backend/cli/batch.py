@@ -28,10 +28,10 @@ def _overrides(settings: list[str]) -> dict[str, str]:
                                      param_hint="--set")
         out[name.strip()] = value.strip()
     from core.archive.reteach import apply_overrides
-    from core.teach.session import TeachConfig
+    from core.teach.session import TeachParams
 
     try:
-        apply_overrides(TeachConfig(), out)
+        apply_overrides(TeachParams(), out)
     except ValueError as exc:
         raise typer.BadParameter(str(exc).removeprefix("--set "), param_hint="--set") from None
     return out

@@ -56,7 +56,7 @@ def intrinsics(
         "difference against the predicted uncertainty.")] = False,
 ) -> None:
     """Camera intrinsics (Zhang's method) from chessboard images, with their uncertainty."""
-    from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics
+    from calibration.intrinsics import IntrinsicsParams, calibrate_intrinsics
     from calibration.sets import load_images
     from calibration.store import update_calibration
     from calibration.uncertainty import SEAM_REGION, uncertainty_document
@@ -64,7 +64,7 @@ def intrinsics(
     try:
         chess = Chessboard.parse(board, square)
         views = load_images(images)
-        opts = IntrinsicsOptions.opencv_sample_test() if opencv_sample_settings else None
+        opts = IntrinsicsParams.opencv_sample_test() if opencv_sample_settings else None
         progress, step = _bar(len(views), "corners")
         with progress:
             result = calibrate_intrinsics(views, chess, opts, progress=step)

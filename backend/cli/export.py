@@ -4,7 +4,11 @@ and whether the cell's robot can run it, with the same options
 
 from __future__ import annotations
 
+import functools
+import inspect
 import json
+import typing
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -19,10 +23,48 @@ from backend.services import library
 from core.errors import FormatError
 from core.export.motion import ExportCancelled, summary_sentence
 
-#: the options' defaults: ExportRequest's (from core.export.ExportOptions); the ranges are
-#: checked by ExportRequest (BadParameter naming the option)
-_DEFAULTS: dict[str, float] = {k: f.default for k, f in ExportRequest.model_fields.items()
-                               if isinstance(f.default, float)}
+#: the motion options of ``export`` and ``check``: ExportRequest's field → the option
+#: (defaults, ranges and help from the one declaration, core.export.ExportOptions; the
+#: ranges are checked by ExportRequest, BadParameter naming the option)
+MOTION_OPTIONS = {"speed_mm_s": "--speed", "work_deg": "--work", "travel_deg": "--travel",
+                  "approach_mm": "--approach", "chord_tolerance_mm": "--tolerance",
+                  "orientation_tolerance_deg": "--orientation-tolerance"}
+
+
+def motion_options(*, weld: bool) -> Callable[[Callable[..., None]], Callable[..., None]]:
+    """A command with the export's motion options (:data:`MOTION_OPTIONS`, and ``--weld``
+    when ``weld``) added to its own; it gets them as one ``motion`` dict of
+    ExportRequest's fields."""
+    names = dict(MOTION_OPTIONS, **({"weld": "--weld"} if weld else {}))
+
+    def decorate(command: Callable[..., None]) -> Callable[..., None]:
+        hints = typing.get_type_hints(command, include_extras=True)
+        own = [p.replace(annotation=hints[p.name])
+               for p in inspect.signature(command).parameters.values() if p.name != "motion"]
+        added = []
+        for field, flag in names.items():
+            info = ExportRequest.model_fields[field]
+            kind = bool if isinstance(info.default, bool) else float
+            help_text = (info.description or field)[:1].upper() + (info.description or "")[1:]
+            if kind is bool:
+                flag = f"{flag}/--no-{flag.removeprefix('--')}"
+            added.append(inspect.Parameter(
+                field, inspect.Parameter.KEYWORD_ONLY, default=info.default,
+                annotation=Annotated[kind, typer.Option(flag, help=help_text + ".")]))
+
+        @functools.wraps(command)
+        def run(**kwargs: Any) -> None:
+            motion = {f: kwargs.pop(f) for f in names}
+            command(**kwargs, motion=motion)
+
+        params = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own] + added
+        run.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
+        run.__annotations__ = {p.name: p.annotation for p in params}
+        del run.__wrapped__  # typer reads this signature, not the command's
+        return run
+
+    return decorate
+
 
 PathArg = Annotated[Path, typer.Argument(help="A seamteach-path/1 file.", exists=True,
                                          dir_okay=False)]
@@ -33,13 +75,6 @@ CellOpt = Annotated[Path | None, typer.Option(help="The cell setup (JSON as GET 
                                               "'setup'); default: the built-in one.",
                                               exists=True, dir_okay=False)]
 NameOpt = Annotated[str | None, typer.Option(help="Program name (default: the file's).")]
-SpeedOpt = Annotated[float, typer.Option(help="Weld speed, mm/s.")]
-WorkOpt = Annotated[float, typer.Option(help="Work angle, degrees.")]
-TravelOpt = Annotated[float, typer.Option(help="Travel angle, degrees (push > 0).")]
-ApproachOpt = Annotated[float, typer.Option(help="Approach/retract along the tool axis, mm.")]
-ToleranceOpt = Annotated[float, typer.Option(help="Position tolerance of the motion, mm.")]
-OriToleranceOpt = Annotated[float, typer.Option(help="Orientation tolerance, degrees.")]
-WeldOpt = Annotated[bool, typer.Option(help="Switch the arc on (default: a dry run).")]
 UrdfOpt = Annotated[Path | None, typer.Option(
     "--robot-urdf", help="The URDF of robot model 'urdf' (as the server's "
     "SEAMTEACH_ROBOT_URDF).", exists=True, dir_okay=False)]
@@ -62,6 +97,7 @@ def _inputs(model: type[ExportRequest], path: Path, cell: Path | None, fields: d
         raise typer.Exit(2) from None
 
 
+@motion_options(weld=True)
 def export(
     path: PathArg,
     out: Annotated[Path, typer.Option("--out", "-o", help="Program file to write (a "
@@ -70,21 +106,13 @@ def export(
                                         "urscript, gcode, gcode5, csv or json.")] = "abb",
     cell: CellOpt = None,
     name: NameOpt = None,
-    speed: SpeedOpt = _DEFAULTS["speed_mm_s"],
-    work: WorkOpt = _DEFAULTS["work_deg"],
-    travel: TravelOpt = _DEFAULTS["travel_deg"],
-    approach: ApproachOpt = _DEFAULTS["approach_mm"],
-    tolerance: ToleranceOpt = _DEFAULTS["chord_tolerance_mm"],
-    orientation_tolerance: OriToleranceOpt = _DEFAULTS["orientation_tolerance_deg"],
-    weld: WeldOpt = False,
     robot_urdf: UrdfOpt = None,
+    motion: dict[str, Any] | None = None,
 ) -> None:
     """Write a robot program for a taught path (prints its summary). With a robot in the
     cell setup the program is checked on it and written with the checked configuration."""
     document, req, setup = _inputs(ExportRequest, path, cell, dict(
-        format=format, name=name or path.stem, speed_mm_s=speed, work_deg=work,
-        travel_deg=travel, approach_mm=approach, chord_tolerance_mm=tolerance,
-        orientation_tolerance_deg=orientation_tolerance, weld=weld))
+        format=format, name=name or path.stem, **(motion or {})))
     try:
         result, checked = library.program(document, req.format, req.options(
             path.stem, setup.to_core()), robot_urdf=robot_urdf)
@@ -105,6 +133,7 @@ def export(
     console.print(f"wrote {target}")
 
 
+@motion_options(weld=False)
 def check(
     path: CheckArg,
     robot: Annotated[str | None, typer.Option(help="ur5e, ur10e, kr16_2, irb140 or urdf "
@@ -112,15 +141,10 @@ def check(
     format: Annotated[str, typer.Option("--format", "-f", help="abb, kuka, fanuc, yaskawa "
                                         "or urscript.")] = "urscript",
     cell: CellOpt = None,
-    speed: SpeedOpt = _DEFAULTS["speed_mm_s"],
-    work: WorkOpt = _DEFAULTS["work_deg"],
-    travel: TravelOpt = _DEFAULTS["travel_deg"],
-    approach: ApproachOpt = _DEFAULTS["approach_mm"],
-    tolerance: ToleranceOpt = _DEFAULTS["chord_tolerance_mm"],
-    orientation_tolerance: OriToleranceOpt = _DEFAULTS["orientation_tolerance_deg"],
     robot_urdf: UrdfOpt = None,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the report as JSON "
                                              "(GET /api/paths/{id}/export/check's).")] = None,
+    motion: dict[str, Any] | None = None,
 ) -> None:
     """Can the robot run the program? Per target and stretch: reach, joint limits,
     singularities, configuration changes, joint speeds; the cycle time; a placement that
@@ -132,9 +156,7 @@ def check(
         check_recording(path)
         return
     document, req, setup = _inputs(CheckRequest, path, cell, dict(
-        format=format, robot=robot, name=path.stem, speed_mm_s=speed, work_deg=work,
-        travel_deg=travel, approach_mm=approach, chord_tolerance_mm=tolerance,
-        orientation_tolerance_deg=orientation_tolerance))
+        format=format, robot=robot, name=path.stem, **(motion or {})))
     assert isinstance(req, CheckRequest)
     try:
         checked = library.check_document(document, path.stem, req, setup.to_core(),

@@ -74,7 +74,7 @@ def _write(session, st, out: Path) -> None:
 
 
 #: the start model's fields as this command's options
-_OPTIONS = {"source.workpiece": "--workpiece", "source.seed": "--seed", "speed_mm_min": "--speed",
+OPTIONS = {"source.workpiece": "--workpiece", "source.seed": "--seed", "speed_mm_min": "--speed",
             "fps": "--fps", "kp": "--kp", "ki": "--ki"}
 
 
@@ -95,7 +95,7 @@ def teach(
     """A closed-loop teaching run on the simulated sensor and stage (headless). The
     options are checked by the start model of ``POST /api/teach/start`` (same ranges) and
     the source is opened as REST and the console open it (``backend.services.teaching.sources``)."""
-    from backend.services.teaching.sources import SourcePlace, open_source, teach_config
+    from backend.services.teaching.sources import SourcePlace, open_source, teach_params
     from core.formats.recording import RecordingWriter
     from core.sim.openloop import frames_for_range
     from core.teach.session import TeachingSession
@@ -106,7 +106,7 @@ def teach(
                        "realtime": realtime},
             "speed_mm_min": speed, "fps": fps, "kp": kp, "ki": ki})
     except ValidationError as exc:
-        raise typer.BadParameter(option_error(exc, _OPTIONS)) from None
+        raise typer.BadParameter(option_error(exc, OPTIONS)) from None
     if record is not None and record.exists():
         console.print(f"[red]error:[/] {record} already exists")
         raise typer.Exit(2)
@@ -118,7 +118,7 @@ def teach(
     recorder = RecordingWriter(record, src.calibration, req.fps, {
         "speed_mm_min": req.speed_mm_min, "source": "seamteach teach (simulator, closed loop)"}) \
         if record is not None else None
-    session = TeachingSession(src, teach_config(req), recorder=recorder)
+    session = TeachingSession(src, teach_params(req), recorder=recorder)
     step_mm = req.speed_mm_min / 60.0 / req.fps
     total = frames_for_range(opening.workpiece, req.speed_mm_min, req.fps) + int(12.0 / step_mm)
     st = _watch(session, total, "teaching")

@@ -62,7 +62,7 @@ _MODELS: dict[str, type[BaseModel]] = {"start": StartTeaching, "export": ExportR
 
 
 @dataclass(frozen=True, kw_only=True)
-class ConsoleConfig:
+class ConsoleSettings:
     """What of the service's :class:`Settings` the console's actions use, and no more:
     the idle preview's frame rate (fps), the twin's seed and workpiece, whether the idle
     twin is rendered, the database URL, the calibration file, the data and recordings
@@ -79,14 +79,14 @@ class ConsoleConfig:
     robot_urdf: Path | None
 
     @classmethod
-    def of(cls, settings: Settings) -> ConsoleConfig:
+    def of(cls, settings: Settings) -> ConsoleSettings:
         return cls(fps=settings.fps, seed=settings.seed, workpiece=settings.workpiece,
                    preview=settings.preview, database=settings.database,
                    calibration_file=settings.calibration_file, data_dir=settings.data_dir,
                    recordings_dir=settings.recordings_dir, robot_urdf=settings.robot_urdf)
 
 
-def start_request(config: ConsoleConfig, request: Mapping[str, Any]) -> StartTeaching:
+def start_request(config: ConsoleSettings, request: Mapping[str, Any]) -> StartTeaching:
     """``request`` (as ``POST /api/teach/start`` takes it) with the server's frame rate and
     seed where it gives none, validated (:class:`backend.errors.Invalid` names the field)."""
     body = {"fps": config.fps, **request}
@@ -99,7 +99,7 @@ def start_request(config: ConsoleConfig, request: Mapping[str, Any]) -> StartTea
         raise errors.Invalid(first_error(exc)) from None
 
 
-def default_start(config: ConsoleConfig) -> StartTeaching | None:
+def default_start(config: ConsoleSettings) -> StartTeaching | None:
     """The start the console offers first: the simulated part under the idle sensor."""
     try:
         return start_request(config, {"source": {"kind": "simulated",
@@ -109,7 +109,7 @@ def default_start(config: ConsoleConfig) -> StartTeaching | None:
 
 
 class ConsoleBridge:
-    def __init__(self, config: ConsoleConfig, service: TeachingService, sessions: sessionmaker,
+    def __init__(self, config: ConsoleSettings, service: TeachingService, sessions: sessionmaker,
                  live: IdleSensor | None, captures: Captures | None = None, *,
                  heavy: HeavyLimits | None = None, workers: Workers | None = None) -> None:
         self.config, self.service, self.sessions, self.live = config, service, sessions, live

@@ -52,10 +52,17 @@ def bounds_field(default: float, b: Bounds, **extra: Any) -> Any:
 
 
 def core_field(cls: type, name: str, **extra: Any) -> Any:
-    """:func:`bounds_field` of the core dataclass field ``cls.name`` (its default and
-    :class:`core.bounds.Bounds`: the one declaration of that parameter)."""
+    """The pydantic ``Field`` of the core's parameter ``cls.name`` (:mod:`core.bounds`: the
+    one declaration of that parameter): its default, range (:func:`bounds_field`) and
+    description (the declaration's doc and unit), marked ``x-declared`` with where it is
+    declared (``docs/parameters.md`` lists which requests set a parameter)."""
     f = next(f for f in dataclasses.fields(cls) if f.name == name)
     default: Any = f.default
+    doc, unit = f.metadata.get("doc", ""), f.metadata.get("unit", "")
+    extra.setdefault("description", f"{doc} ({unit})" if unit else doc)
+    extra["json_schema_extra"] = {"x-declared": f"{cls.__name__}.{name}"}
+    if "bounds" not in f.metadata:
+        return Field(default, **extra)
     return bounds_field(default, f.metadata["bounds"], **extra)
 
 

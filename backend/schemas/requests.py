@@ -109,10 +109,9 @@ class StartTeaching(BaseModel):
     speed_mm_min: float = bounds_field(TRAVEL_SPEED_MM_MIN, TRAVEL_SPEED_BOUNDS,
                                        description="the stage's travel speed")
     fps: float = bounds_field(FRAME_RATE_FPS, FRAME_RATE_BOUNDS, description="frames/s")
-    kp: float = core_field(TrackingParams, "kp", description="(mm/min) per mm")
-    ki: float = core_field(TrackingParams, "ki", description="(mm/min) per mm·update")
-    spacing_mm: float = core_field(PathParams, "spacing_mm",
-                                   description="the path's resampling step (mm)")
+    kp: float = core_field(TrackingParams, "kp")
+    ki: float = core_field(TrackingParams, "ki")
+    spacing_mm: float = core_field(PathParams, "spacing_mm")
 
 
 class SavePath(BaseModel):
@@ -292,14 +291,13 @@ class ExportRequest(BaseModel):
     format: ExportFormat = Field("json", description="see GET /api/export-formats")
     name: StoredStr | None = Field(None, max_length=100)
     # defaults and ranges: declared once, in core.export.ExportOptions
-    speed_mm_s: float = core_field(ExportOptions, "speed_mm_s", description="weld speed")
+    speed_mm_s: float = core_field(ExportOptions, "speed_mm_s")
     work_deg: float = core_field(ExportOptions, "work_deg")
-    travel_deg: float = core_field(ExportOptions, "travel_deg", description="push > 0")
+    travel_deg: float = core_field(ExportOptions, "travel_deg")
     approach_mm: float = core_field(ExportOptions, "approach_mm")
-    chord_tolerance_mm: float = core_field(ExportOptions, "chord_tolerance_mm",
-                                           description="position tolerance of the motion")
+    chord_tolerance_mm: float = core_field(ExportOptions, "chord_tolerance_mm")
     orientation_tolerance_deg: float = core_field(ExportOptions, "orientation_tolerance_deg")
-    weld: bool = Field(False, description="switch the arc on (default: a dry run)")
+    weld: bool = core_field(ExportOptions, "weld")
 
     def options(self, default_name: str, cell: CellSetup, cell_version: int | None = None
                 ) -> ExportOptions:

@@ -22,7 +22,7 @@ from core.errors import FormatError
 from core.formats.pathfile import document_text
 from core.formats.untrusted import MAX_JSONL_BYTES, read_regular
 from core.geometry.polyline import polyline_distance
-from core.teach.session import TeachConfig, TeachingSession, result_document
+from core.teach.session import TeachingSession, TeachParams, result_document
 from core.teach.sources import RecordingSource
 from core.version import package_version
 
@@ -41,7 +41,7 @@ def find_recordings(archive: Path) -> list[str]:
     return found
 
 
-def apply_overrides(config: TeachConfig, overrides: Mapping[str, str]) -> TeachConfig:
+def apply_overrides(config: TeachParams, overrides: Mapping[str, str]) -> TeachParams:
     """``config`` with ``section.field=value`` settings applied (``groove.window=6``,
     ``pair_window_frames=3``); the value is parsed as the field's type. ValueError naming the
     setting for an unknown name or a value of the wrong type."""
@@ -66,7 +66,13 @@ def _replace(obj: Any, names: list[str], text: str, dotted: str) -> Any:
             raise ValueError(f"--set {dotted}: name one of its settings "
                              f"({', '.join(f.name for f in dataclasses.fields(current))})")
         value = _parse(text, current, typing.get_type_hints(type(obj))[names[0]], dotted)
-    return dataclasses.replace(obj, **{names[0]: value})
+    try:
+        return dataclasses.replace(obj, **{names[0]: value})
+    except ValueError as exc:  # out of its declared range (core.bounds)
+        message = str(exc)
+        if message.startswith("--set "):
+            raise
+        raise ValueError(f"--set {dotted}: {message.partition(': ')[2] or message}") from None
 
 
 def _parse(text: str, current: Any, hint: Any, dotted: str) -> Any:
@@ -126,7 +132,7 @@ def reteach(archive: Path, relative: str, overrides: Mapping[str, str], *,
     row.update(recording=relative, key=key)
     t0 = time.perf_counter()
     try:
-        config = apply_overrides(TeachConfig(), overrides)
+        config = apply_overrides(TeachParams(), overrides)
         src = RecordingSource(folder, workers=decode_threads,
                               prefetch=6 if decode_threads > 0 else 0)
         gt = src.recording.ground_truth()

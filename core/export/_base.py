@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import re
 import unicodedata
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from core.bounds import Bounds, bounded, check_bounds
+from core.bounds import Bounds, bounded, check_bounds, param
 from core.export._errors import ExportError
 from core.export.cell import CellSetup
 from core.export.configuration import ProgramConfigurations
@@ -21,32 +21,37 @@ __all__ = ["Bounds", "ExportError", "ExportOptions", "ExportResult", "comment_te
 
 @dataclass(frozen=True)
 class ExportOptions:
-    """``name``: program name (sanitized per format); ``speed_mm_s``: weld speed;
-    ``work_deg`` / ``travel_deg``: torch angles (push > 0); ``approach_mm``: approach and
-    retract along the tool axis; ``chord_tolerance_mm`` / ``orientation_tolerance_deg``:
-    how far the controller's motion between the kept targets may leave the taught seam
-    (0 mm: every point kept); ``weld``: switch the arc on (False: a dry run); ``cell``:
-    the tool, work object, home and controller settings (:class:`core.export.cell.
-    CellSetup`); ``cell_version``: written into the header (the stored setup's version);
-    ``calibration``: the calibration the path was taught with, as the header names it
-    (its stored version and fingerprint; None: not known);
-    ``configurations``: the arm configuration of each target from the program check
-    (:mod:`core.export.configuration`; ABB, KUKA, FANUC and URScript write it so that the
-    robot takes the checked branch; None: the controller picks one)."""
+    """One export's choices (:func:`core.export.export_path`). Each field: default, unit,
+    range and what it does, in its declaration."""
 
-    name: str = "seam"
-    speed_mm_s: float = bounded(10.0, 0.0, 10000.0, lo_open=True)
-    work_deg: float = bounded(0.0, -60.0, 60.0)
-    travel_deg: float = bounded(10.0, -60.0, 60.0)
-    approach_mm: float = bounded(20.0, 0.0, 1000.0)
-    chord_tolerance_mm: float = bounded(0.05, 0.0, 10.0)
-    orientation_tolerance_deg: float = bounded(0.5, 0.01, 10.0)
-    weld: bool = False
-    cell: CellSetup = field(default_factory=CellSetup)
-    cell_version: int | None = None
-    calibration: str | None = None
-    timestamp: datetime | None = None  # written into headers that carry a date (now)
-    configurations: ProgramConfigurations | None = None
+    name: str = param("seam", doc="the program's name (made safe per format)")
+    speed_mm_s: float = bounded(10.0, 0.0, 10000.0, lo_open=True, unit="mm/s",
+                                doc="the weld speed")
+    work_deg: float = bounded(0.0, -60.0, 60.0, unit="deg", doc="the torch's work angle "
+                              "(toward a plate, about the seam)")
+    travel_deg: float = bounded(10.0, -60.0, 60.0, unit="deg", doc="the torch's travel "
+                                "angle (push > 0)")
+    approach_mm: float = bounded(20.0, 0.0, 1000.0, unit="mm", doc="approach and retract "
+                                 "along the tool axis")
+    chord_tolerance_mm: float = bounded(0.05, 0.0, 10.0, unit="mm", doc="how far the "
+                                        "controller's motion between the kept targets may "
+                                        "leave the taught seam (0: every point kept)")
+    orientation_tolerance_deg: float = bounded(0.5, 0.01, 10.0, unit="deg", doc="… and "
+                                               "how far its orientation may turn from it")
+    weld: bool = param(False, doc="switch the arc on (False: a dry run)")
+    cell: CellSetup = param(default_factory=CellSetup, doc="the tool, work object, home and "
+                            "controller settings (the cell setup, docs/formats.md)")
+    cell_version: int | None = param(None, doc="the stored cell setup's version, written "
+                                     "into the header")
+    calibration: str | None = param(None, doc="the calibration the path was taught with, "
+                                    "as the header names it (its version and fingerprint; "
+                                    "None: not known)")
+    timestamp: datetime | None = param(None, doc="written into headers that carry a date "
+                                       "(None: now)")
+    configurations: ProgramConfigurations | None = param(
+        None, doc="the arm configuration of each target from the program check (ABB, KUKA, "
+        "FANUC and URScript write it so that the robot takes the checked branch; None: "
+        "the controller picks one)")
 
     def __post_init__(self) -> None:
         if not isinstance(self.cell, CellSetup):

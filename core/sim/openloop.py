@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.geometry import transforms
-from core.sim.render import RenderConfig, Renderer
+from core.sim.render import Renderer, RenderParams
 from core.sim.rig import SimRig
 from core.sim.sensor import SimFrame, SimSensor
 from core.sim.stage import SimStage
@@ -68,7 +68,7 @@ def open_loop_run(workpiece: Workpiece, frames: int | None = None,
                   speed_mm_min: float = TRAVEL_SPEED_MM_MIN, fps: float = FRAME_RATE_FPS,
                   seed: int = 0,
                   tracking_error: float = 0.08,
-                  config: RenderConfig | None = None, phase: int = 0,
+                  config: RenderParams | None = None, phase: int = 0,
                   rig: SimRig | None = None) -> Iterator[SimFrame]:
     """Yield ``frames`` frames (default: the whole teaching range) of an open-loop run.
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from core.formats.recording import RecordingWriter
 from core.sim.openloop import frames_for_range, open_loop_run
-from core.sim.render import RenderConfig
+from core.sim.render import RenderParams
 from core.sim.rig import SimRig, default_rig
 from core.sim.sensor import SimFrame
 from core.sim.workpieces import Workpiece
@@ -50,7 +50,7 @@ def ground_truth_document(workpiece: Workpiece, rig: SimRig, frames: list[dict[s
 
 def record(workpiece: Workpiece, out: str | Path, frames: int | None = None,
            speed_mm_min: float = TRAVEL_SPEED_MM_MIN, fps: float = FRAME_RATE_FPS, seed: int = 0,
-           config: RenderConfig | None = None, overwrite: bool = False,
+           config: RenderParams | None = None, overwrite: bool = False,
            progress: Callable[[int, int], None] | None = None) -> RecordSummary:
     """Record ``frames`` frames (default: the whole teaching range) of an open-loop run.
 

@@ -30,7 +30,7 @@ Light = Literal["led", "laser"]
 
 
 @dataclass(frozen=True)
-class RenderConfig:
+class RenderParams:
     """Appearance and sensor parameters of the twin (defaults: the paper's setup)."""
 
     grid_step: int = 16  # px between exact ray–surface intersections
@@ -136,11 +136,11 @@ class Renderer:
     at mid-exposure and ``velocity`` the stage velocity (mm/s) for motion blur.
     """
 
-    def __init__(self, rig: SimRig, workpiece: Workpiece, config: RenderConfig | None = None,
+    def __init__(self, rig: SimRig, workpiece: Workpiece, config: RenderParams | None = None,
                  seed: int = 0, albedo: AlbedoMap | None = None) -> None:
         self.rig = rig
         self.wp = workpiece
-        self.cfg = config or RenderConfig()
+        self.cfg = config or RenderParams()
         cam = rig.camera
         self.size = cam.image_size
         w, h = self.size

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from core.sim.render import FrameTruth, Light, RenderConfig, Renderer
+from core.sim.render import FrameTruth, Light, Renderer, RenderParams
 from core.sim.rig import SimRig, default_rig
 from core.sim.stage import SimStage
 from core.sim.texture import AlbedoMap
@@ -47,7 +47,7 @@ class SimSensor:
     """
 
     def __init__(self, workpiece: Workpiece, stage: SimStage, rig: SimRig | None = None,
-                 fps: float = FRAME_RATE_FPS, phase: int = 0, config: RenderConfig | None = None,
+                 fps: float = FRAME_RATE_FPS, phase: int = 0, config: RenderParams | None = None,
                  seed: int = 0, albedo: AlbedoMap | None = None) -> None:
         if fps <= 0:
             raise ValueError("fps must be positive")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 
 from core.sim.openloop import start_stage
-from core.sim.render import RenderConfig
+from core.sim.render import RenderParams
 from core.sim.rig import SimRig, default_rig
 from core.sim.sensor import SimFrame, SimSensor
 from core.sim.stage import SimStage
@@ -35,7 +35,7 @@ class SimulatedSource:
                  speed_mm_min: float = TRAVEL_SPEED_MM_MIN, seed: int = 0, realtime: bool = False,
                  rig: SimRig | None = None,
                  start_offset_mm: float = 0.0, lead_in_mm: float = 6.0,
-                 overrun_mm: float = 6.0, config: RenderConfig | None = None,
+                 overrun_mm: float = 6.0, config: RenderParams | None = None,
                  albedo: AlbedoMap | None = None) -> None:
         if fps <= 0 or speed_mm_min <= 0:
             raise ValueError("fps and speed must be positive")

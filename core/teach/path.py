@@ -8,22 +8,34 @@ stretch; processing works on that parameter and resamples by arc length.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from core.bounds import bounded
+from core.bounds import bounded, check_bounds
 from core.formats.pathfile import ProcessedPath, RawPoints
 from core.teach import _pathfit
 
 
 @dataclass(frozen=True)
 class PathParams:
-    spacing_mm: float = bounded(1.0, 0.1, 50.0)  # resampling step along the path
-    window_mm: float = 0.8  # half width of the local line fits
-    prefer_centred: float = 2.0  # a one-sided fit must be this much better (corners)
-    outlier_mm: float = 0.05  # never reject a point closer than this to the local fit
-    outlier_sigma: float = 4.0  # … else reject beyond this many robust σ
+    """Settings of :func:`process` (raw seam points to the taught path). Each field:
+    default, unit, range and what it does, in its declaration."""
+
+    spacing_mm: float = bounded(1.0, 0.1, 50.0, unit="mm", doc="the taught path's "
+                                "resampling step along the seam")
+    window_mm: float = bounded(0.8, 0.0, 100.0, lo_open=True, unit="mm", doc="half width "
+                               "of the local line fits")
+    prefer_centred: float = bounded(2.0, 1.0, math.inf, doc="a one-sided fit must be this "
+                                    "much better than the centred one (corners)")
+    outlier_mm: float = bounded(0.05, 0.0, 100.0, unit="mm", doc="a point closer than this "
+                                "to the local fit is never rejected")
+    outlier_sigma: float = bounded(4.0, 0.5, 100.0, doc="… else it is rejected beyond this "
+                                   "many robust σ")
+
+    def __post_init__(self) -> None:
+        check_bounds(self)
 
 
 def process(raw: RawPoints, params: PathParams | None = None) -> ProcessedPath:

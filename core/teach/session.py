@@ -21,6 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from core.bounds import bounded, check_bounds, param
 from core.formats.calibfile import Calibration
 from core.formats.pathfile import Detection, ProcessedPath, RawPoints
 from core.geometry.stage import stage_xyz
@@ -42,28 +43,42 @@ STATES = ("idle", "starting", "running", "finishing", "done", "error")
 
 
 @dataclass(frozen=True)
-class TeachConfig:
-    groove: GrooveParams = field(default_factory=GrooveParams)
-    stripes: StripeParams = field(default_factory=StripeParams)
-    fusion: FusionParams = field(default_factory=FusionParams)
-    tracking: TrackingParams = field(default_factory=TrackingParams)
-    path: PathParams = field(default_factory=PathParams)
-    #: laser frames within this many frame periods of an LED frame are fused with it
-    pair_window_frames: float = 3.5
-    #: ``causal``: an LED frame's seam point is published as the frame arrives, fused
-    #: with the laser frames already received (moved by the stage's displacement), and
-    #: replaced by the point fused with the whole window (the later laser frames too)
-    #: when the window closes; ``window``: published only when the window closes
-    publish: Literal["causal", "window"] = "causal"
-    #: the session finishes when the groove has been lost over this much travel (mm)
-    lost_distance_mm: float = 6.0
-    #: before the groove is first found (a seam that starts inside the teaching range),
-    #: the search goes on over this much travel (mm)
-    search_distance_mm: float = 25.0
-    #: points of the tracking-error history kept for the display
-    history: int = 300
-    #: the session fails when the source has delivered no image for this long (s)
-    source_timeout_s: float = 3.0
+class TeachParams:
+    """Settings of a teaching session: the detectors', the fusion's, the tracker's and
+    the path's parameter sets, and the session's own. Each field: default, unit, range
+    and what it does, in its declaration (``docs/parameters.md`` lists them all)."""
+
+    groove: GrooveParams = param(default_factory=GrooveParams, doc="the groove detector "
+                                 "(LED frames)")
+    stripes: StripeParams = param(default_factory=StripeParams, doc="the stripe extractor "
+                                  "(laser frames)")
+    fusion: FusionParams = param(default_factory=FusionParams, doc="the seam pixel's ray "
+                                 "with the plates' fits")
+    tracking: TrackingParams = param(default_factory=TrackingParams, doc="the PI tracker")
+    path: PathParams = param(default_factory=PathParams, doc="raw points to the taught path")
+    pair_window_frames: float = bounded(3.5, 0.5, 30.0, unit="frames", doc="laser frames "
+                                        "within this many frame periods of an LED frame "
+                                        "are fused with it")
+    publish: Literal["causal", "window"] = param(
+        "causal", doc="causal: an LED frame's seam point is published as the frame "
+        "arrives, fused with the laser frames already received (moved by the stage's "
+        "displacement), and replaced by the point fused with the whole window when it "
+        "closes; window: published only when the window closes")
+    lost_distance_mm: float = bounded(6.0, 0.0, 1000.0, lo_open=True, unit="mm",
+                                      doc="the session finishes when the groove has been "
+                                      "lost over this much travel")
+    search_distance_mm: float = bounded(25.0, 0.0, 10000.0, unit="mm", doc="before the "
+                                        "groove is first found (a seam that starts inside "
+                                        "the teaching range) the search goes on over this "
+                                        "much travel")
+    history: int = bounded(300, 1, 100000, doc="points of the tracking-error history kept "
+                           "for the display")
+    source_timeout_s: float = bounded(3.0, 0.0, 600.0, lo_open=True, unit="s", doc="the "
+                                      "session fails when the source has delivered no image "
+                                      "for this long")
+
+    def __post_init__(self) -> None:
+        check_bounds(self)
 
 
 @dataclass(frozen=True)
@@ -145,7 +160,7 @@ class TeachingSession:
     start :class:`core.formats.recording.RecordingWriter`-like object with ``add_frame``; every
     frame is recorded as it arrives."""
 
-    def __init__(self, source: FrameSource | None = None, config: TeachConfig | None = None,
+    def __init__(self, source: FrameSource | None = None, config: TeachParams | None = None,
                  recorder: Any = None, *, opener: Callable[[], FrameSource] | None = None,
                  name: str = "") -> None:
         if (source is None) == (opener is None):
@@ -154,7 +169,7 @@ class TeachingSession:
         #: "starting" until then), so that starting never waits for a slow source
         self.source: FrameSource = source  # type: ignore[assignment]
         self._opener = opener
-        self.config = config or TeachConfig()
+        self.config = config or TeachParams()
         self.calibration = source.calibration if source is not None else None
         self.recorder = recorder
         self.detections = DetectionLog()  # (on disk: a long run holds no curve per frame)

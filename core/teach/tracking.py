@@ -20,21 +20,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.bounds import bounded, check_bounds
+from core.bounds import bounded, check_bounds, param
 
 
 @dataclass(frozen=True)
 class TrackingParams:
-    kp: float = bounded(100.0, 0.0, 10000.0)  # (mm/min) per mm of error
-    ki: float = bounded(0.01, 0.0, 1000.0)  # (mm/min) per mm·update
-    speed_limit_mm_min: float = 3000.0  # |v_x| at most this
-    integral_limit_mm: float = 50.0  # |Σe| at most this
-    feed_forward: bool = True
+    """Settings of the PI tracker (:class:`PIController`). Each field: default, unit,
+    range and what it does, in its declaration."""
+
+    kp: float = bounded(100.0, 0.0, 10000.0, unit="(mm/min)/mm", doc="proportional gain: "
+                        "cross-axis speed per mm of tracking error")
+    ki: float = bounded(0.01, 0.0, 1000.0, unit="(mm/min)/(mm·update)", doc="integral "
+                        "gain: cross-axis speed per mm of error summed over the updates")
+    speed_limit_mm_min: float = bounded(3000.0, 0.0, 100000.0, lo_open=True, unit="mm/min",
+                                        doc="the cross-axis speed is at most this")
+    integral_limit_mm: float = bounded(50.0, 0.0, 10000.0, unit="mm", doc="the error's sum "
+                                       "is at most this (anti-windup)")
+    feed_forward: bool = param(True, doc="steer ahead along the seam's measured direction")
 
     def __post_init__(self) -> None:
         check_bounds(self)
-        if self.speed_limit_mm_min <= 0:
-            raise ValueError("speed_limit_mm_min: must be positive")
 
 
 @dataclass

@@ -21,12 +21,14 @@ out of the material, toward the camera.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from core.bounds import bounded, check_bounds, param
 from core.formats.calibfile import Calibration
 from core.geometry import transforms
 from core.geometry.camera import CameraModel
@@ -38,35 +40,61 @@ from core.vision.laser import LaserPoints
 
 @dataclass(frozen=True)
 class FusionParams:
-    sigma_mm: float = 0.6  # Gaussian weight of a laser point by its distance to the ray
-    support_mm: float = 3.0  # points farther from the ray are ignored (and beyond 3σ)
-    min_points: int = 12
-    min_weight: float = 15.0  # sum of weights a pixel needs: points close to its ray
-    field_min_weight: float = 10.0  # … and a fit needs to support the normal field
-    normal_field_mm: float | None = 3.0  # radius of the normal-field fit (None: off)
-    pixel_step: int = 48  # evaluate a groove pixel every n px along u (0.6 mm)
-    min_spread_mm: float = 0.25  # the points must span a surface, not a line
-    robust_iterations: int = 1  # refits without the points off the plane
-    min_outlier_mm: float = 0.02  # never call a point within this of the plane an outlier
-    groove_clearance_px: float = 6.0  # laser points this close to the groove are dropped
-    # a high-low step: each plate's surface is fitted on its own side of the gap; where
-    # the two planes are this far apart at the ray, the seam point is placed between them
-    step_threshold_mm: float | None = 0.02  # (None: one plane across the gap, the paper)
-    max_centroid_offset_mm: float | None = 0.6  # support's centroid from the ray (None: off)
-    two_sided_support: bool = True  # laser points before and after the pixel, along it
-    refit_with_field: bool = True  # the point from the smoothed normal (else its own)
-    edge_centroid_offset_mm: float = 0.3  # … beyond it an outermost point's normal is
-    # its inner neighbour's
-    step_two_sided_only: bool = True  # across a step, a point needs both plates' fits
-    step_side_weight: float = 5.0  # weight each plate's fit needs near the ray
-    gross_outlier_mm: float = 1.0  # depth off a robust surface through all the points
+    """Settings of :func:`fuse` (defaults: the improved fusion; ``paper()`` the paper's
+    Gaussian-weighted plane fit). Each field: default, unit, range and what it does, in
+    its declaration; a ``None`` turns its feature off."""
+
+    sigma_mm: float = bounded(0.6, 0.0, 10.0, lo_open=True, unit="mm", doc="Gaussian "
+                              "weight of a laser point by its distance to the seam pixel's ray")
+    support_mm: float = bounded(3.0, 0.01, 50.0, unit="mm", doc="points farther from the "
+                                "ray are ignored (and beyond 3 σ)")
+    min_points: int = bounded(12, 3, 100000, doc="laser points a fit needs")
+    min_weight: float = bounded(15.0, 0.0, math.inf, doc="sum of weights a pixel needs "
+                                "(points close to its ray)")
+    field_min_weight: float = bounded(10.0, 0.0, math.inf, doc="… and a fit needs to "
+                                      "support the normal field")
+    normal_field_mm: float | None = bounded(3.0, 0.0, 100.0, lo_open=True, unit="mm",
+                                            doc="radius of the normal-field fit (None: off)")
+    pixel_step: int = bounded(48, 1, 10000, unit="px", doc="a groove pixel is fused every "
+                              "this many px along u (48 px: 0.6 mm)")
+    min_spread_mm: float = bounded(0.25, 0.0, 50.0, unit="mm", doc="the points must span a "
+                                   "surface, not a line")
+    robust_iterations: int = bounded(1, 0, 10, doc="refits without the points off the plane")
+    min_outlier_mm: float = bounded(0.02, 0.0, 10.0, unit="mm", doc="a point this close to "
+                                    "the plane is never an outlier")
+    groove_clearance_px: float = bounded(6.0, 0.0, 200.0, unit="px", doc="laser points this "
+                                         "close to the groove are dropped")
+    step_threshold_mm: float | None = bounded(
+        0.02, 0.0, 10.0, lo_open=True, unit="mm", doc="a high-low step: each plate fitted "
+        "on its own side of the gap; where the two planes are this far apart at the ray the "
+        "seam point lies between them (None: one plane across the gap, the paper)")
+    max_centroid_offset_mm: float | None = bounded(
+        0.6, 0.0, 50.0, lo_open=True, unit="mm", doc="the support's centroid at most this "
+        "far from the ray (None: off)")
+    two_sided_support: bool = param(True, doc="laser points before and after the pixel, "
+                                    "along the seam")
+    refit_with_field: bool = param(True, doc="the point from the smoothed normal (else "
+                                   "from its own fit)")
+    edge_centroid_offset_mm: float = bounded(0.3, 0.0, 50.0, unit="mm", doc="beyond this "
+                                             "centroid offset an outermost point's normal "
+                                             "is its inner neighbour's")
+    step_two_sided_only: bool = param(True, doc="across a step, a point needs both plates' "
+                                      "fits")
+    step_side_weight: float = bounded(5.0, 0.0, math.inf, doc="weight each plate's fit "
+                                      "needs near the ray")
+    gross_outlier_mm: float = bounded(1.0, 0.0, math.inf, lo_open=True, unit="mm",
+                                      doc="depth off a robust surface through all the "
+                                      "points (inf: off)")
+
+    def __post_init__(self) -> None:
+        check_bounds(self)
 
     @classmethod
     def paper(cls) -> FusionParams:
         """The paper's Gaussian-weighted plane fit."""
         return cls(sigma_mm=0.8, support_mm=2.5, min_weight=0.0, robust_iterations=0,
                    groove_clearance_px=0.0, normal_field_mm=None, step_threshold_mm=None,
-                   max_centroid_offset_mm=None, gross_outlier_mm=np.inf,
+                   max_centroid_offset_mm=None, gross_outlier_mm=math.inf,
                    two_sided_support=False, refit_with_field=False)
 
 

@@ -41,6 +41,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from core.bounds import bounded, check_bounds, param
 from core.vision import _chain_kernels, _curve_kernels, _profile_kernels
 from core.vision._fits import line_fit
 from core.vision.columns import dark_candidates
@@ -48,35 +49,56 @@ from core.vision.columns import dark_candidates
 
 @dataclass(frozen=True)
 class GrooveParams:
-    """Settings of :func:`detect_groove` (defaults: the improved detector)."""
+    """Settings of :func:`detect_groove` (defaults: the improved detector; ``paper()``
+    the paper's). Each field: default, unit, range and what it does, in its declaration."""
 
-    mode: Literal["improved", "paper"] = "improved"
-    column_step: int = 4  # px between sampled columns (improved)
-    row_step: int = 4  # rows between the samples of the candidate search (then refined)
-    # improved: a candidate's darkest pixel must be below this fraction of the local base
-    max_depth_ratio: float = 0.6
-    candidates: int = 2  # dark spots kept per column
-    candidate_separation: int = 6  # rows between two candidates of a column
-    max_width_factor: float = 2.0  # wider dark spots (× the groove's width) form no tracks
-    seeds: int = 5  # chains grown from the strongest tracklets, the strongest kept
-    min_confidence: float = 0.6  # a column below it is bridged, not measured
-    base_gap: int = 12  # rows between the candidate and the bright bands beside it
-    base_rows: int = 12  # rows of each bright band
-    window: int = 8  # half window (rows) of the sub-pixel centroid and width
-    min_base_fraction: float = 0.06  # of full scale: darker surroundings are no lit metal
-    link_tolerance_px: float = 2.5  # continuity between neighbouring candidates
-    max_slope: float = 1.0  # |dv/du| the groove may have in the image (45°)
-    min_chain_fraction: float = 0.15  # of the sampled columns, to call a groove found
-    # a chain's end reached only across a long bridge is no measurement unless it holds
-    # this many measured columns (a scratch's piece at the image's edge, 44 px off, was
-    # chained to the groove through a 60 px bridge: scratched seed 21)
-    end_island_points: int = 6
-    end_island_gap_px: float = 32.0  # an unmeasured run at least this long separates it
-    # paper
-    threshold_fraction: float = 0.2
-    strips: int = 4
-    hough_rho_px: float = 10.0
-    hough_theta_deg: float = 5.0
+    mode: Literal["improved", "paper"] = param(
+        "improved", doc="the improved detector (column candidates chained along the seam) "
+        "or the paper's (threshold, strips, Hough)")
+    column_step: int = bounded(4, 1, 64, unit="px", doc="columns between the sampled "
+                               "columns (improved)")
+    row_step: int = bounded(4, 1, 32, unit="px", doc="rows between the samples of the "
+                            "candidate search (then refined)")
+    max_depth_ratio: float = bounded(0.6, 0.0, 1.0, lo_open=True, doc="a candidate's "
+                                     "darkest pixel is below this fraction of its local base")
+    candidates: int = bounded(2, 1, 8, doc="dark spots kept per column")
+    candidate_separation: int = bounded(6, 1, 200, unit="px", doc="rows between two "
+                                        "candidates of a column")
+    max_width_factor: float = bounded(2.0, 1.0, 20.0, doc="dark spots wider than this × "
+                                      "the groove's width form no tracks")
+    seeds: int = bounded(5, 1, 50, doc="chains grown from the strongest tracklets, the "
+                         "strongest kept")
+    min_confidence: float = bounded(0.6, 0.0, 1.0, doc="a column below this confidence is "
+                                    "bridged, not measured")
+    base_gap: int = bounded(12, 1, 100, unit="px", doc="rows between the candidate and "
+                            "the bright bands beside it")
+    base_rows: int = bounded(12, 1, 100, unit="px", doc="rows of each bright band")
+    window: int = bounded(8, 1, 64, unit="px", doc="half window (rows) of the sub-pixel "
+                          "centroid and width")
+    min_base_fraction: float = bounded(0.06, 0.0, 1.0, doc="of full scale: darker "
+                                       "surroundings are no lit metal")
+    link_tolerance_px: float = bounded(2.5, 0.1, 50.0, unit="px", doc="continuity "
+                                       "between neighbouring candidates")
+    max_slope: float = bounded(1.0, 0.01, 10.0, doc="|dv/du| the groove may have in "
+                               "the image (1: 45°)")
+    min_chain_fraction: float = bounded(0.15, 0.0, 1.0, doc="of the sampled columns, to "
+                                        "call a groove found")
+    end_island_points: int = bounded(6, 0, 1000, doc="a chain's end reached only across a "
+                                     "long bridge is no measurement unless it holds this "
+                                     "many measured columns (a scratch at the image's "
+                                     "edge chained through a 60 px bridge)")
+    end_island_gap_px: float = bounded(32.0, 1.0, 10000.0, unit="px", doc="an unmeasured "
+                                       "run at least this long separates such an end")
+    threshold_fraction: float = bounded(0.2, 0.0, 1.0, doc="paper: pixels darker than "
+                                        "this fraction of the image's maximum are the gap")
+    strips: int = bounded(4, 1, 64, doc="paper: vertical strips the image is cut into")
+    hough_rho_px: float = bounded(10.0, 0.1, 100.0, unit="px", doc="paper: the Hough "
+                                  "transform's distance resolution")
+    hough_theta_deg: float = bounded(5.0, 0.1, 45.0, unit="deg", doc="paper: the Hough "
+                                     "transform's angle resolution")
+
+    def __post_init__(self) -> None:
+        check_bounds(self)
 
     @classmethod
     def paper(cls) -> GrooveParams:

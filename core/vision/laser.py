@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from core.bounds import bounded, check_bounds
 from core.formats.calibfile import Calibration
 from core.vision._fits import Quadratic
 from core.vision._stripe_kernels import (
@@ -41,23 +42,40 @@ _MAX_HOLE_PX = 64.0
 
 @dataclass(frozen=True)
 class StripeParams:
-    column_step: int = 4
-    min_peak: float = 40.0  # DN (8-bit scale) a stripe peak must reach
-    min_relative_peak: float = 0.5  # … and this fraction of the frame's stripe level (a
-    # stripe dimmed by a dark scratch under it has a biased centre)
-    separation_px: int = 12  # rows between the two peaks of a column
-    search_row_step: int = 4  # rows between samples of the coarse peak search (keep it
-    # below the stripe's width along a column: the centroid is then full resolution)
-    window: int = 10  # half window of the centroid (rows)
-    angle_range_deg: float = 25.0  # search around each plane's expected image direction
-    hough_rho_px: float = 4.0
-    fit_tolerance_px: float = 3.0  # final inlier distance to a stripe's fitted curve
-    piece_tolerance_px: float = 3.0  # inlier distance of a stripe piece's line (a step)
-    # a high-low step between the plates breaks a stripe in two: a second piece is taken
-    # when it runs parallel to the first, offset by at most this, beyond its end
-    max_jump_px: float = 60.0
-    min_width_fraction: float = 0.6  # of the stripes' median width above half the peak
-    min_local_peak: float = 0.7  # of the neighbours' median peak along the stripe
+    """Settings of :func:`extract_stripes`. Each field: default, unit, range and what it
+    does, in its declaration (DN: grey value on the 8-bit scale)."""
+
+    column_step: int = bounded(4, 1, 64, unit="px", doc="columns between the sampled "
+                               "columns")
+    min_peak: float = bounded(40.0, 0.0, 255.0, unit="DN", doc="a stripe peak reaches at "
+                              "least this")
+    min_relative_peak: float = bounded(0.5, 0.0, 1.0, doc="… and this fraction of the "
+                                       "frame's stripe level (a stripe dimmed by a dark "
+                                       "scratch under it has a biased centre)")
+    separation_px: int = bounded(12, 1, 500, unit="px", doc="rows between the two peaks "
+                                 "of a column")
+    search_row_step: int = bounded(4, 1, 32, unit="px", doc="rows between the samples of "
+                                   "the coarse peak search (below the stripe's width "
+                                   "along a column: the centroid is then full resolution)")
+    window: int = bounded(10, 1, 64, unit="px", doc="half window (rows) of the centroid")
+    angle_range_deg: float = bounded(25.0, 1.0, 90.0, unit="deg", doc="the search around "
+                                     "each plane's expected direction in the image")
+    hough_rho_px: float = bounded(4.0, 0.1, 100.0, unit="px", doc="the Hough transform's "
+                                  "distance resolution")
+    fit_tolerance_px: float = bounded(3.0, 0.1, 100.0, unit="px", doc="final inlier "
+                                      "distance to a stripe's fitted curve")
+    piece_tolerance_px: float = bounded(3.0, 0.1, 100.0, unit="px", doc="inlier distance "
+                                        "of a stripe piece's line (a step)")
+    max_jump_px: float = bounded(60.0, 0.0, 1000.0, unit="px", doc="a high-low step breaks "
+                                 "a stripe in two: a second piece parallel to the first, "
+                                 "offset by at most this, beyond its end is taken")
+    min_width_fraction: float = bounded(0.6, 0.0, 1.0, doc="of the stripes' median width "
+                                        "above half the peak")
+    min_local_peak: float = bounded(0.7, 0.0, 1.0, doc="of the neighbours' median peak "
+                                    "along the stripe")
+
+    def __post_init__(self) -> None:
+        check_bounds(self)
 
 
 @dataclass(frozen=True)

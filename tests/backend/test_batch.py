@@ -18,7 +18,7 @@ from core.archive.reteach import COLUMNS, apply_overrides
 from core.formats.pathfile import load_path
 from core.sim.record import record
 from core.sim.workpieces import make_workpiece
-from core.teach.session import TeachConfig, TeachingSession, result_document
+from core.teach.session import TeachingSession, TeachParams, result_document
 from core.teach.sources import RecordingSource
 
 runner = CliRunner()
@@ -177,11 +177,11 @@ def test_bad_settings_are_refused_naming_them(archive, tmp_path) -> None:
 
 
 def test_overrides_reach_nested_settings_with_their_types() -> None:
-    cfg = apply_overrides(TeachConfig(), {"groove.window": "6", "pair_window_frames": "2.5",
+    cfg = apply_overrides(TeachParams(), {"groove.window": "6", "pair_window_frames": "2.5",
                                           "groove.mode": "paper"})
     assert cfg.groove.window == 6 and cfg.pair_window_frames == 2.5
-    assert cfg.groove.mode == "paper" and cfg.stripes == TeachConfig().stripes
+    assert cfg.groove.mode == "paper" and cfg.stripes == TeachParams().stripes
     with pytest.raises(ValueError, match="one of improved, paper"):
-        apply_overrides(TeachConfig(), {"groove.mode": "best"})
+        apply_overrides(TeachParams(), {"groove.mode": "best"})
     with pytest.raises(ValueError, match="name one of its settings"):
-        apply_overrides(TeachConfig(), {"groove": "1"})
+        apply_overrides(TeachParams(), {"groove": "1"})

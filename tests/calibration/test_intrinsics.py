@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from calibration.board import Chessboard
 from calibration.errors import CalibrationError
-from calibration.intrinsics import IntrinsicsOptions, calibrate_intrinsics
+from calibration.intrinsics import IntrinsicsParams, calibrate_intrinsics
 from calibration.sets import load_images
 from core.geometry import transforms
 from core.sim.board import BoardRenderer, BoardSpec
@@ -27,7 +27,7 @@ def _k(cam) -> dict[str, float]:
 
 def test_opencv_sample_settings_reproduce_opencvs_own_test(opencv_images):
     r = calibrate_intrinsics(load_images(opencv_images), BOARD,
-                             IntrinsicsOptions.opencv_sample_test())
+                             IntrinsicsParams.opencv_sample_test())
     assert r.rms_px == pytest.approx(OPENCV_RMS, abs=0.01)
     for key, ref in OPENCV_K.items():
         assert _k(r.camera)[key] == pytest.approx(ref, abs=0.5), key
@@ -37,7 +37,7 @@ def test_opencv_sample_settings_reproduce_opencvs_own_test(opencv_images):
 
 def test_default_settings_do_at_least_as_well_on_opencvs_images(opencv_images):
     images = load_images(opencv_images)
-    sample = calibrate_intrinsics(images, BOARD, IntrinsicsOptions.opencv_sample_test())
+    sample = calibrate_intrinsics(images, BOARD, IntrinsicsParams.opencv_sample_test())
     default = calibrate_intrinsics(images, BOARD)
     assert default.rms_px <= sample.rms_px
     for key, ref in OPENCV_K.items():  # and the same camera, to 0.2 %
@@ -79,7 +79,7 @@ def test_a_bad_view_is_rejected_with_its_reason(calset):
     assert list(r.rejected) == [name]
     assert "reprojection error" in r.rejected[name]
     assert all(v.rms_px < 0.1 for v in r.views)
-    kept = calibrate_intrinsics(images, BOARD, IntrinsicsOptions(reject_factor=None))
+    kept = calibrate_intrinsics(images, BOARD, IntrinsicsParams(reject_factor=None))
     assert kept.rms_px > 3 * r.rms_px  # what rejection saved
 
 

@@ -17,7 +17,7 @@ from core.camera.source import CameraSource, Grabbed
 from core.formats.recording import Recording, RecordingWriter
 from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
-from core.teach.session import TeachConfig, TeachingSession
+from core.teach.session import TeachingSession, TeachParams
 from core.teach.sources import Frame, RecordingSource
 from tests.support.wait import wait_until
 
@@ -194,7 +194,7 @@ def test_a_source_that_delivers_only_broken_frames_is_an_error(sample_dir):
             self.closed = True
 
     grabber = Broken()
-    st = TeachingSession(CameraSource(grabber, cal), TeachConfig(source_timeout_s=0.3)).run()
+    st = TeachingSession(CameraSource(grabber, cal), TeachParams(source_timeout_s=0.3)).run()
     assert st.state == "error" and "no image for" in st.reason and "incomplete" in st.reason
     assert grabber.closed and st.dropped >= 10
 
@@ -388,7 +388,7 @@ def test_an_led_frames_point_is_published_with_that_frame_and_refined_later(
     runs = {}
     for publish in ("causal", "window"):
         src = _Watched([f for f in frames], cal)
-        session = TeachingSession(src, TeachConfig(publish=publish))
+        session = TeachingSession(src, TeachParams(publish=publish))
         src.session = session
         runs[publish] = (session.run(), src.first_seen)
     causal, seen = runs["causal"]

@@ -17,7 +17,7 @@ from backend.services.teaching.sources import (
     camera_preview,
     open_source,
     sensor_args,
-    teach_config,
+    teach_params,
 )
 from backend.services.teaching.spare import SpareSensor
 from core.formats.pathfile import Detection
@@ -114,7 +114,7 @@ class TeachingService:
                 self.spare.expect(workpiece, **kwargs)  # the next spare builds this twin
             opening = open_source(req, self.place, spare=spare,
                                   release_camera=self._release_camera)
-            session = opening.session(teach_config(req))
+            session = opening.session(teach_params(req))
             if self.preview is not None:  # the answer never waits for the preview
                 self.preview.stop(timeout=0.0)
             self.workpiece = opening.workpiece

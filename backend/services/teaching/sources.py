@@ -22,7 +22,7 @@ from backend.schemas import (
 from core.sim.remote import RemoteSimulatedSource, SensorProcess
 from core.sim.workpieces import Workpiece, make_workpiece
 from core.teach.path import PathParams
-from core.teach.session import TeachConfig, TeachingSession
+from core.teach.session import TeachingSession, TeachParams
 from core.teach.sources import FrameSource, RecordingSource
 from core.teach.tracking import TrackingParams
 
@@ -50,7 +50,7 @@ class Opening:
     name: str = ""
     workpiece: Workpiece | None = None
 
-    def session(self, config: TeachConfig, recorder: Any = None) -> TeachingSession:
+    def session(self, config: TeachParams, recorder: Any = None) -> TeachingSession:
         if self.source is not None:
             return TeachingSession(self.source, config, recorder)
         return TeachingSession(config=config, recorder=recorder, opener=self.opener,
@@ -64,9 +64,9 @@ class Opening:
         return self.opener()
 
 
-def teach_config(req: StartTeaching) -> TeachConfig:
+def teach_params(req: StartTeaching) -> TeachParams:
     """The engine's configuration from the start request."""
-    return TeachConfig(tracking=TrackingParams(kp=req.kp, ki=req.ki),
+    return TeachParams(tracking=TrackingParams(kp=req.kp, ki=req.ki),
                        path=PathParams(spacing_mm=req.spacing_mm))
 
 
