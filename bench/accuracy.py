@@ -24,17 +24,10 @@ import os
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from core.formats.atomic import atomic_write_text
-from core.geometry import transforms
-from core.geometry.polyline import polyline_distance
-from core.sim.openloop import open_loop_run
-from core.sim.rig import default_rig
-from core.sim.workpieces import WORKPIECES, make_workpiece
-from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
-from core.vision.groove import GrooveParams, detect_groove
-from core.vision.laser import extract_stripes, triangulate
+from core.sim.scoring import score_open_loop
+from core.sim.workpieces import WORKPIECES
 
 NAN = float("nan")
 
@@ -47,75 +40,20 @@ def _max(a: np.ndarray) -> float:
     return float(a.max()) if a.size else NAN
 
 
-def _end_errors(g_px: np.ndarray, truth: np.ndarray, width: int) -> list[float]:
-    """|u| distance between the detected and the true seam end, at each end of the true
-    seam that lies inside the image (more than 8 px from its left/right border)."""
-    out = []
-    if len(truth) < 2 or len(g_px) == 0:
-        return out
-    t_lo, t_hi = float(truth[:, 0].min()), float(truth[:, 0].max())
-    if t_lo > 8:
-        out.append(abs(float(g_px[0, 0]) - t_lo))
-    if t_hi < width - 9:
-        out.append(abs(float(g_px[-1, 0]) - t_hi))
-    return out
-
-
 def evaluate(name: str, seed: int) -> dict[str, dict[str, float]]:
-    cal = default_rig().calibration()
-    wp = make_workpiece(name, seed=seed)
-    seam, normals = wp.seam_truth()
-    tree = cKDTree(seam)
-    T_part_work = transforms.invert(wp.T_work_part)
-    frames = list(open_loop_run(wp, seed=seed))
-    width = frames[0].image.shape[1]
-    laser = {f.index: triangulate(extract_stripes(f.image, cal), cal)
-             for f in frames if f.light == "laser"}
+    """The figures of both modes (core.sim.scoring's loop, shared with the tests)."""
     out = {}
-    for mode in ("improved", "paper"):
-        gp = GrooveParams() if mode == "improved" else GrooveParams.paper()
-        fp = FusionParams() if mode == "improved" else FusionParams.paper()
-        e2, e2all, e3, ang, wid, steps, ends, invalid, bad_frames = [], [], [], [], [], [], \
-            [], 0, 0
-        for f in frames:
-            if f.light != "led" or len(f.truth.seam_px) < 400 or f.index + 1 not in laser:
-                continue
-            g = detect_groove(f.image, gp)
-            if not g.valid:
-                invalid += 1
-                continue
-            d2 = polyline_distance(g.pixels, f.truth.seam_px)
-            e2all.append(d2)
-            e2.append(d2[~g.interpolated])
-            bad_frames += int(np.any(d2[~g.interpolated] > 1.5))
-            ends += _end_errors(g.pixels, f.truth.seam_px, width)
-            if mode == "improved":
-                pts = laser_near([(laser[k], frames[k].stage) for k in
-                                  (f.index - 3, f.index - 1, f.index + 1, f.index + 3)
-                                  if k in laser], cal, f.stage)
-            else:
-                pts = laser[f.index + 1]
-            sp = fuse(g, pts, cal, fp)
-            if not sp.valid:
-                continue
-            P, N = to_workpiece(sp.points_cam, sp.normals_cam, cal, f.stage)
-            e3.append(polyline_distance(P, seam))
-            _, k = tree.query(P)
-            ang.append(np.degrees(np.arccos(np.clip(np.sum(N * normals[k], axis=1), -1, 1))))
-            y_part = transforms.apply(T_part_work, P)[:, 1]
-            ok = np.isfinite(sp.width_mm)
-            wid.append(sp.width_mm[ok] - wp.gap_at(y_part[ok]))
-            if wp.step:
-                steps.append(sp.step_mm - wp.step)
-        e2a, e2all_a, e3a, anga, wida, stepa = (np.concatenate(x) if x else np.zeros(0)
-                                                for x in (e2, e2all, e3, ang, wid, steps))
-        out[mode] = {"2d_rms": _rms(e2a), "2d_max": _max(e2a), "2d_all_rms": _rms(e2all_a),
-                     "frames_over_1_5px": bad_frames, "invalid": invalid,
-                     "end_max": _max(np.array(ends)), "ends": len(ends),
-                     "3d_rms": _rms(e3a), "3d_max": _max(e3a),
-                     "n_rms": _rms(anga), "n_max": _max(anga),
-                     "w_p95": float(np.percentile(np.abs(wida), 95)) if wida.size else NAN,
-                     "step_rms": _rms(stepa) if wp.step else NAN}
+    for mode, s in score_open_loop(name, seed).items():
+        step = s.step_mm - s.true_step_mm
+        out[mode] = {"2d_rms": _rms(s.e2_px), "2d_max": _max(s.e2_px),
+                     "2d_all_rms": _rms(s.e2_all_px),
+                     "frames_over_1_5px": s.frames_over_1_5px, "invalid": s.invalid,
+                     "end_max": _max(s.end_px), "ends": len(s.end_px),
+                     "3d_rms": _rms(s.e3_mm), "3d_max": _max(s.e3_mm),
+                     "n_rms": _rms(s.normal_deg), "n_max": _max(s.normal_deg),
+                     "w_p95": float(np.percentile(np.abs(s.width_error_mm), 95))
+                     if s.width_error_mm.size else NAN,
+                     "step_rms": _rms(step) if s.true_step_mm else NAN}
     return out
 
 

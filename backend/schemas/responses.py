@@ -3,19 +3,24 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import typing
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, Self
 
 import numpy as np
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
+    create_model,
     field_validator,
 )
 
 from backend.schemas.documents import PathDocument
 from backend.schemas.requests import BaslerSourceSpec, CellSetupModel, Pose
+from core.teach.session import SessionState
 
 
 class CameraInfoModel(BaseModel):
@@ -57,49 +62,70 @@ class KernelStatus(BaseModel):
     text: str = Field("", examples=["preparing the vision kernels 12/73"])
 
 
-class Status(BaseModel):
-    """The engine's state: the session's state (:class:`core.teach.session.SessionState`)
-    read attribute by attribute, rounded for display; ``idle`` before any session."""
+class _StatusBase(BaseModel):
+    """What the status adds to the session's own figures: the session's number, the
+    points and length so far (SessionState's properties) and the kernels' preparation."""
 
     model_config = ConfigDict(from_attributes=True)
 
-    state: str = Field("idle", examples=["running"])
-    reason: str = ""
-    source: str = ""
     session: int = Field(0, description="counts sessions since the server started")
-    frames: int = 0
-    led_frames: int = 0
-    laser_frames: int = 0
-    dropped: int = 0
-    last_problem: str = ""
-    fps: float = 0.0
-    timings_ms: dict[str, float] = Field(default_factory=dict)
-    tracking_error_mm: float | None = None
     raw_points: int = Field(0, validation_alias="raw_count")
     path_points: int = 0
     path_length_mm: float = 0.0
     kernels: KernelStatus = Field(default_factory=KernelStatus)
 
-    @field_validator("fps", "path_length_mm")
+    @field_validator("fps", "path_length_mm", check_fields=False)
     @classmethod
     def _round3(cls, v: float) -> float:
         return round(v, 3)
 
-    @field_validator("timings_ms")
+    @field_validator("timings_ms", check_fields=False)
     @classmethod
     def _round_timings(cls, v: dict[str, float]) -> dict[str, float]:
         return {k: round(t, 4) for k, t in v.items()}
 
-    @field_validator("tracking_error_mm")
     @classmethod
-    def _finite(cls, v: float | None) -> float | None:
-        return None if v is None or not np.isfinite(v) else float(v)
-
-    @classmethod
-    def of(cls, generation: int, st: Any) -> Status:
+    def of(cls, generation: int, st: Any) -> Self:
         """The status of session number ``generation`` in state ``st`` (None: idle)."""
         status = cls() if st is None else cls.model_validate(st)
         return status.model_copy(update={"session": generation})
+
+
+def _known(v: Any) -> Any:
+    return None if isinstance(v, float) and not np.isfinite(v) else v
+
+
+#: a figure that may not be known (NaN in the core): None in JSON
+MaybeKnown = Annotated[float | None, BeforeValidator(_known)]
+
+
+def _session_figures() -> dict[str, Any]:
+    """The scalar fields of :class:`core.teach.session.SessionState` (text, counts,
+    figures, the stage timings) with their types and defaults — declared there once; a
+    figure whose default is NaN ("not known") is ``None`` here (JSON has no NaN)."""
+    hints = typing.get_type_hints(SessionState)
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(SessionState):
+        hint = hints[f.name]
+        if hint not in (str, int, float) and hint != dict[str, float]:
+            continue  # images, detections, arrays, the path: not the status's
+        default: Any = f.default
+        if f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        if isinstance(default, float) and math.isnan(default):
+            out[f.name] = (MaybeKnown, None)
+        else:
+            out[f.name] = (hint, default)
+    return out
+
+
+#: the engine's state: the session's state (:class:`core.teach.session.SessionState`,
+#: its scalar fields read attribute by attribute, rounded for display) and what
+#: :class:`_StatusBase` adds; ``idle`` before any session
+Status = create_model("Status", __base__=_StatusBase, __module__=__name__,
+                      __doc__="The engine's state: the session's figures "
+                      "(core.teach.session.SessionState) and what the server adds; "
+                      "idle before any session.", **_session_figures())
 
 
 class PathSummary(BaseModel):

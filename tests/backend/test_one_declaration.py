@@ -74,8 +74,8 @@ def test_the_weld_speed_is_declared_once_and_rest_console_and_cli_follow(tmp_pat
     doc.write_text(json.dumps({"format": "seamteach-path/1", "points": [
         {"p": [0.0, float(y), 0.0], "n": [0.0, 0.0, 1.0]} for y in range(5)]}))
     out = _probe(tmp_path, "core.export._base",
-                 "speed_mm_s: float = bounded(10.0, 0.0, 10000.0, lo_open=True)",
-                 "speed_mm_s: float = bounded(7.0, 0.0, 123.0, lo_open=True)",
+                 "speed_mm_s: float = bounded(10.0, 0.0, 10000.0, lo_open=True,",
+                 "speed_mm_s: float = bounded(7.0, 0.0, 123.0, lo_open=True,",
                  "ExportRequest", "speed_mm_s",
                  ["export", str(doc), "--out", str(tmp_path / "out.csv"), "-f", "csv"], 124.0)
     assert out["rest"]["default"] == 7.0 and out["rest"]["maximum"] == 123.0
@@ -84,7 +84,7 @@ def test_the_weld_speed_is_declared_once_and_rest_console_and_cli_follow(tmp_pat
     assert out["refused"] is not None and "123" in out["refused"]
     assert "123" in out["cli_refusal"] and "speed" in out["cli_refusal"]
     help_text = " ".join(out["cli_help"].replace("│", " ").split())
-    assert "--speed <float> Weld speed, mm/s. [default: 7.0]" in help_text
+    assert "--speed <float> The weld speed (mm/s). [default: 7.0]" in help_text
     assert not (tmp_path / "out.csv").exists()  # refused, nothing written
 
 

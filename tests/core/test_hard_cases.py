@@ -13,9 +13,9 @@ from core.geometry import transforms
 from core.geometry.polyline import polyline_distance
 from core.sim.openloop import open_loop_run
 from core.sim.rig import default_rig
+from core.sim.scoring import Mode, score_open_loop
 from core.sim.workpieces import HARD, make_workpiece
-from core.vision.fusion import FusionParams, fuse, laser_near, to_workpiece
-from core.vision.groove import GrooveParams, detect_groove
+from core.vision.fusion import to_workpiece
 from core.vision.laser import extract_stripes, triangulate
 from tests.conftest import closed_loop_run
 from tests.support.claims import FALSE_STEP_MEDIAN_MM, RAW_STEP_RMS_MM, STEP_RMS_MM, bound
@@ -77,39 +77,9 @@ def test_glare_saturates_and_plate_edges_are_dark() -> None:
     assert np.median(beyond) < 20  # the fixture beyond the plates' edge
 
 
-def _fused(name: str, seed: int, mode: str) -> dict[str, np.ndarray]:
-    cal = default_rig().calibration()
-    wp = make_workpiece(name, seed=seed)
-    seam, normals = wp.seam_truth()
-    tree = cKDTree(seam)
-    frames = list(open_loop_run(wp, seed=seed))
-    laser = {f.index: triangulate(extract_stripes(f.image, cal), cal)
-             for f in frames if f.light == "laser"}
-    gp = GrooveParams() if mode == "improved" else GrooveParams.paper()
-    fp = FusionParams() if mode == "improved" else FusionParams.paper()
-    e3, ang, steps = [], [], []
-    for f in frames:
-        if f.light != "led" or len(f.truth.seam_px) < 400 or f.index + 1 not in laser:
-            continue
-        g = detect_groove(f.image, gp)
-        if not g.valid:
-            continue
-        if mode == "improved":
-            pts = laser_near([(laser[k], frames[k].stage) for k in
-                              (f.index - 3, f.index - 1, f.index + 1, f.index + 3)
-                              if k in laser], cal, f.stage)
-        else:
-            pts = laser[f.index + 1]
-        sp = fuse(g, pts, cal, fp)
-        if not sp.valid:
-            continue
-        P, N = to_workpiece(sp.points_cam, sp.normals_cam, cal, f.stage)
-        e3.append(polyline_distance(P, seam))
-        _, k = tree.query(P)
-        ang.append(np.degrees(np.arccos(np.clip(np.sum(N * normals[k], axis=1), -1, 1))))
-        steps.append(sp.step_mm[np.isfinite(sp.step_mm)])
-    return {"e3": np.concatenate(e3), "ang": np.concatenate(ang),
-            "step": np.concatenate(steps)}
+def _fused(name: str, seed: int, mode: Mode) -> dict[str, np.ndarray]:
+    s = score_open_loop(name, seed, (mode,))[mode]
+    return {"e3": s.e3_mm, "ang": s.normal_deg, "step": s.step_mm}
 
 
 def _rms(a: np.ndarray) -> float:
