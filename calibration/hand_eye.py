@@ -95,9 +95,29 @@ def stage_hand_eye(stages: Sequence[ArrayLike], T_camera_board: Sequence[NDArray
                    point_board: ArrayLike, touch_stage: ArrayLike, view_stage: ArrayLike,
                    T_camera_board_view: NDArray) -> StageHandEye:
     """The full ``T_world_camera`` of the paper's rig: the rotation from board views at
-    several stage positions, the translation from a tool-point step (see the module):
-    the board point ``point_board`` (board frame, mm) was touched by the torch tip at
-    ``touch_stage`` and seen, in the pose ``T_camera_board_view``, at ``view_stage``."""
+    several stage positions, the translation from a tool-point step (see the module).
+
+    Parameters
+    ----------
+    stages : sequence of (2,) float
+        The stage position (sx, sy) of each board view, mm.
+    T_camera_board : sequence of (4, 4) float
+        The board's pose in each view (camera frame, mm).
+    point_board : (2,) or (3,) float
+        The board point the torch tip was touched to, board frame, mm.
+    touch_stage : (2,) float
+        The stage position at the touch, mm.
+    view_stage : (2,) float
+        The stage position at which the touched board was then seen, mm.
+    T_camera_board_view : (4, 4) float
+        The board's pose in that view, mm.
+
+    Returns
+    -------
+    StageHandEye
+        ``T_world_camera`` (4×4, mm), the displacement RMS (mm) and per-view residuals
+        (mm), the board's rotation (degrees), warnings.
+    """
     R, rms, turn = stage_rotation(stages, T_camera_board)
     p_cam = transforms.apply(T_camera_board_view, stage_xyz(point_board))
     t = stage_xyz(view_stage) - stage_xyz(touch_stage) - R @ p_cam
@@ -122,9 +142,23 @@ HAND_EYE_METHODS = {
 
 def robot_hand_eye(T_base_flange: Sequence[NDArray], T_camera_board: Sequence[NDArray],
                    method: str = "park") -> NDArray[np.float64]:
-    """``T_flange_camera`` of a camera carried by a robot (eye-in-hand) from flange poses
-    in the robot base and the board's poses in the camera (both 4×4, mm), by
-    ``cv2.calibrateHandEye`` with ``method`` (tsai, park, horaud, andreff, daniilidis)."""
+    """``T_flange_camera`` of a camera carried by a robot (eye-in-hand), by
+    ``cv2.calibrateHandEye``.
+
+    Parameters
+    ----------
+    T_base_flange : sequence of (4, 4) float
+        The flange's pose in the robot base for each view, mm.
+    T_camera_board : sequence of (4, 4) float
+        The board's pose in the camera for each view, mm.
+    method : {"tsai", "park", "horaud", "andreff", "daniilidis"}
+        ``cv2.calibrateHandEye``'s method.
+
+    Returns
+    -------
+    (4, 4) float
+        ``T_flange_camera``: camera frame to flange frame, mm.
+    """
     if method not in HAND_EYE_METHODS:
         raise CalibrationError(f"unknown hand-eye method {method!r}; one of "
                                f"{', '.join(HAND_EYE_METHODS)}")

@@ -106,11 +106,32 @@ def _pose(rvec: np.ndarray, tvec: np.ndarray) -> NDArray[np.float64]:
 def calibrate_intrinsics(images: Sequence[tuple[str, np.ndarray]], board: Chessboard,
                          options: IntrinsicsParams | None = None,
                          progress: Progress | None = None) -> IntrinsicsResult:
-    """Calibrate from named grey images (name, H×W uint8/uint16) of ``board``.
+    """Calibrate the camera from named board images.
 
-    Raises :class:`CalibrationError` for images of different sizes, a board found in
-    fewer than ``min_views`` images (naming the images without it), or a calibration
-    that does not converge.
+    Parameters
+    ----------
+    images : sequence of (str, (H, W) uint8 or uint16)
+        Each image's name and its grey values, all of one size.
+    board : Chessboard
+        The board: inner corners (columns, rows) and square size, mm.
+    options : IntrinsicsParams, optional
+        Corner refinement, rejection and warning settings.
+    progress : callable, optional
+        Called with a line of text as the work proceeds.
+
+    Returns
+    -------
+    IntrinsicsResult
+        The camera (fx, fy, cx, cy px; distortion), the reprojection RMS (px) overall and
+        per view with each view's ``T_camera_board`` (4×4, mm), the rejected views and
+        why, warnings, the parameters' covariance and the projection's 1σ over the image
+        (px).
+
+    Raises
+    ------
+    CalibrationError
+        For images of different sizes, a board found in fewer than ``min_views`` images
+        (naming the images without it), or a calibration that does not converge.
     """
     opt = options or IntrinsicsParams()
     if not images:

@@ -82,7 +82,22 @@ class LaserPlanesResult:
 
 def board_pose(corners_uv: NDArray, board: Chessboard, camera: CameraModel
                ) -> NDArray[np.float64]:
-    """T_camera_board (4×4, mm) from the board's detected corners (N×2 px)."""
+    """The board's pose from its detected corners.
+
+    Parameters
+    ----------
+    corners_uv : (N, 2) float
+        The board's inner corners in the image, px, in the board's order.
+    board : Chessboard
+        The board (square size, mm).
+    camera : CameraModel
+        The calibrated camera.
+
+    Returns
+    -------
+    (4, 4) float
+        ``T_camera_board``: board frame to camera frame, mm.
+    """
     ok, rvec, tvec = cv2.solvePnP(board.object_points(), corners_uv.astype(np.float64),
                                   camera.K, camera.dist, flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok:
@@ -171,8 +186,34 @@ def calibrate_laser_planes(poses: Sequence[LaserPose], board: Chessboard,
                            ) -> LaserPlanesResult:
     """Light planes of an ``n_planes``-line laser from board poses; see the module.
 
-    Raises :class:`CalibrationError` when fewer than ``min_poses`` poses give a board
-    pose and all stripes, or when a plane's points lie on one line (degenerate poses).
+    Parameters
+    ----------
+    poses : sequence of LaserPose
+        Each pose's board image (its corners) and laser image (the stripes on the board)
+        at one board position, (H, W) grey.
+    board : Chessboard
+        The board (square size, mm).
+    camera : CameraModel
+        The calibrated camera (intrinsics, distortion).
+    n_planes : int
+        The laser's light planes (the cross-line laser: 2).
+    min_poses : int
+        Poses that must give a board pose and every stripe.
+    progress : callable, optional
+        Called with a line of text as the work proceeds.
+
+    Returns
+    -------
+    LaserPlanesResult
+        Per plane its fit (unit normal and offset ``d`` mm in the camera frame), the RMS
+        distance of its points (mm), their number and poses, its uncertainty; per pose
+        the residuals; the poses skipped and why, warnings.
+
+    Raises
+    ------
+    CalibrationError
+        When fewer than ``min_poses`` poses give a board pose and all stripes, or when a
+        plane's points lie on one line (degenerate poses).
     """
     per_plane: list[list[NDArray]] = [[] for _ in range(n_planes)]
     skipped: dict[str, str] = {}

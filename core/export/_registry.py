@@ -35,9 +35,26 @@ FORMATS: dict[str, Format] = {f.key: f for f in (
 
 def export_path(document: dict[str, Any], fmt: str, options: ExportOptions | None = None,
                 cancel: Callable[[], bool] | None = None) -> ExportResult:
-    """Export a path document in format ``fmt`` (a key of :data:`FORMATS`); ``cancel``
-    is asked now and then while planning (True: stop with
-    :class:`core.export.motion.ExportCancelled`)."""
+    """Export a path document as a program or file.
+
+    Parameters
+    ----------
+    document : dict
+        A path document (``seamteach-path/1``, docs/formats.md; workpiece frame, mm).
+    fmt : str
+        A key of :data:`FORMATS`.
+    options : ExportOptions, optional
+        The export's choices and the cell setup (default: ExportOptions()).
+    cancel : callable, optional
+        Asked now and then while planning (True: stop with
+        :class:`core.export.motion.ExportCancelled`).
+
+    Returns
+    -------
+    ExportResult
+        The file's name, media type and bytes, notes, and the motion written (None for
+        formats without motion).
+    """
     token = CANCEL.set(cancel)
     try:
         return _export(document, fmt, options)

@@ -331,8 +331,34 @@ def plan_motion(frames: TorchFrames, *, tolerance_mm: float = 0.05,
                 interpolation: Interpolation = "slerp",
                 T_frame_workpiece: NDArray | None = None) -> MotionPlan:
     """The targets of a program for the torch ``frames`` (see the module).
-    ``T_frame_workpiece`` (4×4, mm) expresses the plan in another frame (a gantry's
-    machine frame, where its rotary axes are defined); default: the workpiece frame."""
+
+    Parameters
+    ----------
+    frames : TorchFrames
+        The torch frames along the taught seam: ``p`` (N, 3) mm in the workpiece frame,
+        the tool's rotations arriving at and leaving each point (tool into workpiece),
+        ``corner`` (N,) bool.
+    tolerance_mm : float
+        How far the controller's motion between the kept targets may leave the seam, mm
+        (0: every point kept).
+    orientation_tolerance_deg : float
+        … and how far its orientation may turn from it, degrees.
+    approach_mm : float
+        Approach and retract along the tool axis, mm.
+    interpolation : {"slerp", "swivel", "axes", "position"}
+        How the controller interpolates the orientation between two targets (see the
+        module): slerp (ABB, FANUC, Yaskawa, URScript), swivel (KUKA's #VAR), the rotary
+        axes linearly (a 5-axis gantry), none (a 3-axis gantry: position only).
+    T_frame_workpiece : (4, 4) float, optional
+        Expresses the plan in another frame (a gantry's machine frame, where its rotary
+        axes are defined), mm; default: the workpiece frame.
+
+    Returns
+    -------
+    MotionPlan
+        The kept targets (positions mm, orientations) with their exact stops and blend
+        zones, in the frame asked for.
+    """
     T = np.eye(4) if T_frame_workpiece is None else np.asarray(T_frame_workpiece, float)
     R_T = Rotation.from_matrix(T[:3, :3])
     p = frames.p @ T[:3, :3].T + T[:3, 3]

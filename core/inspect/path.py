@@ -40,9 +40,35 @@ def inspect_path(path: ProcessedPath, *, spec: JointSpec,
                  reference: NDArray[np.float64] | None = None,
                  sigma: Uncertainty | None = None, min_confidence: float = 0.5,
                  risk: float = 0.05, min_coverage_pct: float = 95.0) -> PathInspection:
-    """The verdict of ``path`` against ``spec``; ``reference`` N×3 (workpiece frame, mm,
-    N ≥ 2) gives the offset (each point's distance to the reference polyline). A path
-    with no measured width or step has those quantities unjudged (the reason says so)."""
+    """The verdict of ``path`` against ``spec`` (see :mod:`core.inspect.verdict`).
+
+    Parameters
+    ----------
+    path : ProcessedPath
+        The taught path: ``p`` (N, 3) mm in the workpiece frame, ``width`` and ``step``
+        (N,) mm (NaN where not measured), ``confidence`` (N,) 0..1.
+    spec : JointSpec
+        The limits judged (gap, step, offset; mm).
+    reference : (M, 3) float, optional
+        The reference (CAD) seam in the workpiece frame, mm, M ≥ 2: gives the offset
+        (each point's distance to the reference polyline).
+    sigma : Uncertainty, optional
+        1σ of each quantity, mm (default: the constants the report names).
+    min_confidence : float
+        Points below this confidence are not judged.
+    risk : float
+        A point passes only where the probability that the true value exceeds the limit
+        is at most this.
+    min_coverage_pct : float
+        The share of the seam that must be judged for a verdict, %.
+
+    Returns
+    -------
+    PathInspection
+        The verdict per quantity (out-of-window stretches by arc length, mm), the points
+        and confidences judged and, with a reference, the comparison. A path with no
+        measured width or step has those quantities unjudged (the reason says so).
+    """
     p = np.asarray(path.p, float)
     m = len(p)
     conf = path.confidence if len(path.confidence) == m else np.ones(m)

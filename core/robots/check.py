@@ -310,8 +310,31 @@ def _flange_poses(samples: MotionSamples, cell: CellSetup) -> NDArray[np.float64
 
 def check_plan(plan: MotionPlan, model: RobotModel, *, cell: CellSetup, speed_mm_s: float,
                step_mm: float = 1.0, step_deg: float = 1.0) -> ProgramCheck:
-    """The check of ``plan`` (workpiece frame) on ``model`` in ``cell`` at the weld speed
-    ``speed_mm_s`` (see the module)."""
+    """Can ``model`` run ``plan`` in ``cell`` at the weld speed (see the module)?
+
+    Parameters
+    ----------
+    plan : MotionPlan
+        The program's motion in the workpiece frame (mm).
+    model : RobotModel
+        The robot: kinematics, joint limits (rad) and speeds (rad/s).
+    cell : CellSetup
+        Where the work object and the tool are (``T_base_workpiece``, ``T_flange_tcp``,
+        4×4 mm) and the robot's margins.
+    speed_mm_s : float
+        The weld speed, mm/s.
+    step_mm : float
+        The motion is sampled at least every this many mm …
+    step_deg : float
+        … and degrees of reorientation.
+
+    Returns
+    -------
+    ProgramCheck
+        Per target its joint solution (rad) and flags (unreachable, joint_limit,
+        singular, configuration_change, joint_speed), the flagged stretches by arc
+        length (mm), the worst margin of each kind, the cycle time (s).
+    """
     samples = sample_motion(plan, speed_mm_s=speed_mm_s,
                             approach_speed_mm_s=cell.approach_speed_mm_s,
                             reorient_speed_deg_s=cell.reorient_speed_deg_s,

@@ -20,9 +20,30 @@ CONFIGURED_FORMATS = ("abb", "fanuc", "kuka", "urscript")
 def check_program(path: dict, fmt: str, options: ExportOptions,
                   model: RobotModel, *, with_suggestion: bool = True,
                   step_mm: float = 1.0, step_deg: float = 1.0) -> ProgramCheck:
-    """The check of the ``fmt`` program of ``path`` with ``options`` on ``model`` (its
-    limits and speeds overridden by the cell's robot setup), with a suggestion when one
-    is found."""
+    """The check of the ``fmt`` program of ``path`` on ``model``, with a placement
+    suggestion when one is found.
+
+    Parameters
+    ----------
+    path : dict
+        A path document (``seamteach-path/1``, docs/formats.md; workpiece frame, mm).
+    fmt : str
+        The program format (a robot controller's: abb, kuka, fanuc, yaskawa, urscript).
+    options : ExportOptions
+        The export's choices and the cell setup.
+    model : RobotModel
+        The robot (its limits and speeds overridden by the cell's robot setup).
+    with_suggestion : bool
+        Search for a work-object placement that removes what the placement causes.
+    step_mm, step_deg : float
+        The sampling of the motion (mm, degrees), as :func:`core.robots.check.check_plan`.
+
+    Returns
+    -------
+    ProgramCheck
+        As :func:`core.robots.check.check_plan`, with the arm configuration of each
+        target and the suggestion (None when none is found or asked for).
+    """
     if fmt not in ROBOT_FORMATS:
         raise ExportError(f"format: {fmt} is not a robot program (one of "
                           f"{', '.join(ROBOT_FORMATS)})")

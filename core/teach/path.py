@@ -39,8 +39,23 @@ class PathParams:
 
 
 def process(raw: RawPoints, params: PathParams | None = None) -> ProcessedPath:
-    """The processed path from raw points (see the module). Empty when fewer than 3
-    points."""
+    """The processed path from raw points (see the module).
+
+    Parameters
+    ----------
+    raw : RawPoints
+        The fused seam points of a session: ``p`` (M, 3) mm and ``n`` (M, 3) unit in the
+        workpiece frame, with their widths, steps and confidences.
+    params : PathParams, optional
+        Resampling and fitting settings.
+
+    Returns
+    -------
+    ProcessedPath
+        ``p`` (N, 3) mm and ``n`` (N, 3) unit (out of the material), resampled every
+        ``spacing_mm`` along the seam, with ``width`` / ``step`` (N,) mm and
+        ``confidence`` (N,); empty when fewer than 3 raw points.
+    """
     p = params or PathParams()
     n_raw = len(raw)
     if n_raw < 3:

@@ -156,9 +156,26 @@ class _PendingLed:
 
 
 class TeachingSession:
-    """One teaching run over ``source`` (see the module). ``recorder``: an entered-on-
-    start :class:`core.formats.recording.RecordingWriter`-like object with ``add_frame``; every
-    frame is recorded as it arrives."""
+    """One teaching run over a frame source (see the module): :meth:`start` it (or
+    :meth:`run` it to the end), read :meth:`snapshot` at any rate, :meth:`stop` it.
+
+    Parameters
+    ----------
+    source : FrameSource, optional
+        The frames (LED and laser, each with its stage position, mm) and the calibration
+        they are measured with; or
+    opener : callable, optional
+        … a function that opens the source, called by the worker thread (state
+        "starting" until then, so that starting never waits for a slow source).
+    config : TeachParams, optional
+        The detectors', fusion's, tracker's and path's settings.
+    recorder : RecordingWriter-like, optional
+        Entered on start, its ``add_frame`` given every frame as it arrives.
+    name : str
+        The source's name shown before an ``opener`` has opened it.
+
+    The published :class:`SessionState` carries the fused points (workpiece frame, mm),
+    the tracking error (mm) and, once done, the processed path."""
 
     def __init__(self, source: FrameSource | None = None, config: TeachParams | None = None,
                  recorder: Any = None, *, opener: Callable[[], FrameSource] | None = None,
@@ -207,6 +224,7 @@ class TeachingSession:
         return self.snapshot()
 
     def snapshot(self) -> SessionState:
+        """The newest published state (immutable; never blocks the worker)."""
         with self._lock:
             return self._state
 

@@ -161,18 +161,37 @@ def motion_compensate(points: LaserPoints, calibration: Calibration, stage_laser
 
 def fuse(groove: GrooveDetection, laser: LaserPoints, calibration: Calibration,
          params: FusionParams | None = None) -> SeamPoints:
-    """3D seam points for the groove pixels that have laser support (camera frame).
+    """3D seam points for the groove pixels that have laser support.
 
-    ``laser`` must already be in the LED frame's camera coordinates (see
-    :func:`motion_compensate`). Evaluates every ``pixel_step``-th px of the groove and
-    always the pixel nearest the image centre column. A pixel whose nearby laser points
-    do not span a surface (e.g. one stripe only: a line) gets no point.
+    Evaluates every ``pixel_step``-th px of the groove and always the pixel nearest the
+    image centre column. A pixel whose nearby laser points do not span a surface (e.g.
+    one stripe only: a line) gets no point.
 
     The laser points are compared with the groove in undistorted normalized coordinates
     (the groove's picked pixels are undistorted once; the points only divided by z), so
     that no laser point has to be projected through the lens model. Stages: the picked
     pixels' rays, the laser points near the groove, the pixels they support, a plane fit
     per pixel (one per plate across a step), the rays met with the planes.
+
+    Parameters
+    ----------
+    groove : GrooveDetection
+        The groove of the LED frame (:func:`core.vision.groove.detect_groove`), px.
+    laser : LaserPoints
+        Laser points already in the LED frame's camera frame (mm): one laser frame, or
+        several moved there by :func:`laser_near`.
+    calibration : Calibration
+        The camera whose rays are met with the fitted planes.
+    params : FusionParams, optional
+        The fusion's settings (default: the improved fusion).
+
+    Returns
+    -------
+    SeamPoints
+        ``points_cam`` (N, 3) mm and ``normals_cam`` (N, 3) unit, toward the camera, in
+        the LED frame's camera frame; ``pixels`` (N, 2) px; ``width_mm``, ``step_mm``,
+        ``confidence`` (N,); ``valid`` False with a ``reason`` when no pixel had laser
+        support.
     """
     p = params or FusionParams()
     if not groove.valid:
@@ -256,7 +275,25 @@ def _picked_rays(groove: GrooveDetection, cam: CameraModel, p: FusionParams
 def laser_near(frames: Sequence[tuple[LaserPoints, StagePosition]],
                calibration: Calibration, stage_led: StagePosition) -> LaserPoints:
     """The laser points of several laser frames, each given with its stage position,
-    moved into the camera frame of an LED frame at ``stage_led`` and merged."""
+    moved into the camera frame of an LED frame at ``stage_led`` and merged.
+
+    Parameters
+    ----------
+    frames : sequence of (LaserPoints, StagePosition)
+        Each laser frame's points (its own camera frame, mm) and the stage position at
+        its exposure (mm, world frame).
+    calibration : Calibration
+        ``T_world_camera`` (the hand-eye) that turns a stage displacement into the
+        camera frame.
+    stage_led : StagePosition
+        The stage position of the LED frame (mm).
+
+    Returns
+    -------
+    LaserPoints
+        Every frame's points in the LED frame's camera frame (N, 3) mm, with their planes
+        and pixels.
+    """
     return LaserPoints.concat([motion_compensate(points, calibration, stage, stage_led)
                                for points, stage in frames])
 
@@ -264,7 +301,24 @@ def laser_near(frames: Sequence[tuple[LaserPoints, StagePosition]],
 def to_workpiece(points_cam: NDArray, normals_cam: NDArray, calibration: Calibration,
                  stage: StagePosition) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Map camera-frame points and normals of a frame at ``stage`` into the workpiece
-    frame: ``P_work = T_world_camera · P_C − s``."""
+    frame: ``P_work = T_world_camera · P_C − s``.
+
+    Parameters
+    ----------
+    points_cam : (N, 3) float
+        Points in the frame's camera frame, mm.
+    normals_cam : (N, 3) float
+        Unit normals in the camera frame.
+    calibration : Calibration
+        ``T_world_camera`` (4×4, mm).
+    stage : StagePosition
+        The stage position of the frame (mm).
+
+    Returns
+    -------
+    (N, 3) float, (N, 3) float
+        The points (mm) and the unit normals in the workpiece frame.
+    """
     s = stage_xyz(stage)
     T = calibration.T_world_camera
     return transforms.apply(T, points_cam) - s, transforms.rotate(T, normals_cam)

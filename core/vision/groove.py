@@ -163,7 +163,23 @@ def _check_image(image: np.ndarray) -> np.ndarray:
 
 
 def detect_groove(image: np.ndarray, params: GrooveParams | None = None) -> GrooveDetection:
-    """Find the groove (the dark gap) in an LED frame (H×W uint8 or uint16, any strides)."""
+    """Find the groove (the dark gap) in an LED frame.
+
+    Parameters
+    ----------
+    image : (H, W) uint8 or uint16
+        The LED frame (grey values, any strides), as the camera delivered it.
+    params : GrooveParams, optional
+        The detector's settings (default: the improved detector).
+
+    Returns
+    -------
+    GrooveDetection
+        ``pixels`` (N, 2) px [u, v] along the groove ordered by u (image frame, pixel
+        centres at integers), ``interpolated`` (N,) bridged points, ``width_px`` (N,) px,
+        ``depth`` and ``confidence`` (N,) 0..1; ``valid`` False with a ``reason`` when no
+        groove was found (never an exception for a frame without one).
+    """
     image = _check_image(image)
     params = params or GrooveParams()
     if params.mode == "paper":

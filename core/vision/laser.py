@@ -175,7 +175,25 @@ def _strong_peaks(image: np.ndarray, p: StripeParams) -> tuple[np.ndarray, ...]:
 
 def extract_stripes(image: np.ndarray, calibration: Calibration,
                     params: StripeParams | None = None) -> StripeSet:
-    """Stripe centres of a laser frame (H×W uint8/uint16), one stripe per light plane."""
+    """Stripe centres of a laser frame, one stripe per light plane.
+
+    Parameters
+    ----------
+    image : (H, W) uint8 or uint16
+        The laser frame (grey values).
+    calibration : Calibration
+        The sensor's calibration: the camera and its light planes (camera frame, mm),
+        which give each plane's expected direction in the image.
+    params : StripeParams, optional
+        The extractor's settings.
+
+    Returns
+    -------
+    StripeSet
+        Per plane a :class:`Stripe` with ``uv`` (N, 2) px [u, v] ordered by u and its
+        peak ``intensity`` (N,) DN, possibly empty; ``reasons[plane]`` says why a plane
+        has no stripe.
+    """
     p = params or StripeParams()
     _check_image(image)
     h, w = image.shape
@@ -274,7 +292,21 @@ class LaserPoints:
 
 def triangulate(stripes: StripeSet, calibration: Calibration) -> LaserPoints:
     """3D points of every stripe centre on its calibrated light plane (one undistortion
-    for all stripes)."""
+    for all stripes).
+
+    Parameters
+    ----------
+    stripes : StripeSet
+        The stripes of one laser frame (:func:`extract_stripes`).
+    calibration : Calibration
+        The camera (intrinsics, distortion) and the light planes (camera frame, mm).
+
+    Returns
+    -------
+    LaserPoints
+        ``points_cam`` (N, 3) mm in the camera frame of that laser frame, ``plane`` (N,)
+        the light plane of each, ``uv`` (N, 2) px the stripe centres they came from.
+    """
     parts = [s for s in stripes.stripes if len(s.uv)]
     if not parts:
         return LaserPoints.concat([])
