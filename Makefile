@@ -58,6 +58,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/first_run.py
 	$(PY) bench/screenshot.py
 	$(PY) bench/soak.py
+	$(PY) bench/memory.py
 	$(PY) bench/camera.py
 	$(PY) bench/batch.py
 	$(PY) bench/start.py

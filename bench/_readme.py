@@ -7,6 +7,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from _provenance import provenance
+
+from core.formats.atomic import atomic_write_text
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 RESULTS = ROOT / "bench" / "results"
@@ -40,17 +44,20 @@ def read_block(begin: str, end: str) -> str:
     return text[text.index(begin) + len(begin):text.index(end)].strip()
 
 
-def save(name: str, doc: dict) -> Path:
-    """Write ``bench/results/NAME.json``."""
+def save(name: str, doc: dict, *, whole: bool = False) -> Path:
+    """Write ``bench/results/NAME.json`` (atomically) with the ``provenance`` of the code
+    it measured (:mod:`_provenance`: the commit and the hash of the modules the bench
+    ran; ``whole``: the whole product, for a bench that runs a server as a process)."""
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / f"{name}.json"
-    out.write_text(json.dumps(doc, indent=1) + "\n")
+    atomic_write_text(out, json.dumps({**doc, "provenance": provenance(whole=whole)}, indent=1) + "\n")
     return out
 
 
-def publish(name: str, doc: dict, body: str, indent: str = "") -> None:
+def publish(name: str, doc: dict, body: str, indent: str = "", *, whole: bool = False
+            ) -> None:
     """The results saved as ``bench/results/NAME.json`` and the block ``<!-- NAME:begin
     -->`` … written from them (``_`` in NAME written ``-`` in the markers)."""
-    save(name, doc)
+    save(name, doc, whole=whole)
     mark = name.replace("_", "-")
     write_block(f"<!-- {mark}:begin -->", f"<!-- {mark}:end -->", body, indent)

@@ -24,6 +24,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from _provenance import provenance
 
 from core.formats.atomic import atomic_write_text
 from core.sim.scoring import score_open_loop
@@ -94,7 +95,8 @@ def main() -> None:
             for name, seed, out in results for mode, figures in out.items()]
     atomic_write_text(args.out, json.dumps({"format": "seamteach-bench-accuracy/1",
                                             "seeds": sorted({s for _, s in jobs}),
-                                            "rows": rows}, indent=1) + "\n")
+                                            "rows": rows, "provenance": provenance()},
+                                           indent=1) + "\n")
     head = (f"{'workpiece':<10} {'seed':>4} {'mode':<9} {'2D rms px':>9} {'2D max':>7} "
             f"{'>1.5':>4} {'end px':>6} {'3D rms mm':>10} {'3D max':>7} {'n rms °':>8} "
             f"{'n max °':>8} {'width p95':>9} {'step rms':>8}")

@@ -123,7 +123,7 @@ def main() -> None:
         print(f"{k:6s} {med[k]['prepared_s']:11.1f} {med[k]['worst_health_ms']:16.0f} "
               f"{med[k]['first_point_s']:14.2f}")
     print(f"first point, cold / warm (median): {doc['ratio']:.2f}")
-    publish("first_run", doc, paragraph(doc))
+    publish("first_run", doc, paragraph(doc), whole=True)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,10 @@ from pathlib import Path
 import httpx
 import numpy as np
 import psutil
+from _provenance import provenance
 from _readme import write_block
+
+from core.formats.atomic import atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results" / "soak.json"
@@ -224,7 +227,8 @@ def main() -> None:
     print(f"last-quarter RSS ratio tuned/baseline: "
           f"{doc['tuned']['last_quarter_mb'] / doc['baseline']['last_quarter_mb']:.2f}")
     args.out.parent.mkdir(exist_ok=True)
-    args.out.write_text(json.dumps(doc, indent=1) + "\n")
+    atomic_write_text(args.out, json.dumps({**doc, "provenance": provenance(whole=True)}, indent=1)
+                      + "\n")
     if args.out == RESULTS:
         write_readme(doc)
 
