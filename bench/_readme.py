@@ -50,7 +50,8 @@ def save(name: str, doc: dict, *, whole: bool = False) -> Path:
     ran; ``whole``: the whole product, for a bench that runs a server as a process)."""
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / f"{name}.json"
-    atomic_write_text(out, json.dumps({**doc, "provenance": provenance(whole=whole)}, indent=1) + "\n")
+    text = json.dumps({**doc, "provenance": provenance(whole=whole)}, indent=1)
+    atomic_write_text(out, text + "\n")
     return out
 
 
