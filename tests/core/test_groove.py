@@ -67,6 +67,8 @@ def test_tack_welds_are_bridged_and_flagged() -> None:
 
 
 def test_gap_width_is_measured() -> None:
+    """The median width of one frame (at the nominal 30 mm depth) within 1.5× of the
+    errors measured: −0.0018, −0.0034, −0.0056 mm for gaps of 0.03, 0.06, 0.1 mm."""
     for gap in (0.03, 0.06, 0.1):
         r = renderer("flat", True, gap)
         from core.sim.openloop import start_stage
@@ -74,7 +76,7 @@ def test_gap_width_is_measured() -> None:
         img, _ = r.render("led", start_stage(r, 60.0), [0.0, -38.3], np.random.default_rng(1))
         d = detect_groove(img)
         width_mm = d.median_width_px * 30.0 / r.rig.camera.fx
-        assert abs(width_mm - gap) < 0.01, (gap, width_mm)
+        assert abs(width_mm - gap) < 0.0085, (gap, width_mm)
 
 
 def _synthetic(angle_deg: float = 0.0, offset: float = 0.0, dtype=np.uint8) -> np.ndarray:

@@ -101,7 +101,7 @@ def _fused_errors(name: str, params: FusionParams, compensate: bool):
 @pytest.mark.parametrize("name", WORKPIECES)
 def test_fused_seam_position_and_width(name: str) -> None:
     """Guards at ~1.5× the measured figures (over these parts: position RMS 0.0013–0.0027
-    mm, worst 0.0081; the seam point's RMS ≤ 0.0025; width p95 ≤ 0.0064 mm)."""
+    mm, worst 0.0081; the seam point's RMS ≤ 0.0025; width p95 ≤ 0.0069 mm, s_curve)."""
     pos, ang, width, centre = _fused_errors(name, FusionParams(), compensate=True)
     assert np.sqrt(np.mean(pos**2)) <= 0.004 and pos.max() <= 0.012, \
         (np.sqrt(np.mean(pos**2)), pos.max())
