@@ -9,6 +9,9 @@ STAMP_DEV := $(VENV)/.installed-dev
 # the tests' extras: dev tools, pylon (its camera emulation runs the camera tests), dask,
 # psycopg (the PostgreSQL pass), roboticstoolbox (the KUKA and ABB program checks)
 TEST_EXTRAS ?= dev,basler,batch,postgres,robots
+# pytest-xdist workers of each pass (a test module per worker; 2 cores here and in CI)
+TEST_WORKERS ?= 2
+PYTEST := $(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 .PHONY: serve test lint bench clean
 
@@ -31,9 +34,9 @@ serve: $(STAMP_RUN)
 # start (Debian's postgresql: tests/pg.py); either pass failing (pytest's exit 5, no test
 # collected, included) fails the target
 test: $(STAMP_DEV)
-	$(PY) -m pytest; rc=$$?; \
+	$(PYTEST); rc=$$?; \
 	echo "== the backend tests again, on PostgreSQL =="; \
-	SEAMTEACH_TEST_DATABASE=postgresql $(PY) -m pytest tests/backend \
+	SEAMTEACH_TEST_DATABASE=postgresql $(PYTEST) tests/backend \
 		-m "not sqlite_only and not database_free"; pg=$$?; \
 	[ $$rc -eq 0 ] && [ $$pg -eq 0 ]
 

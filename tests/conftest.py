@@ -95,3 +95,12 @@ def camera_recording(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("camera") / "s_curve"
     record(make_workpiece("s_curve"), out, frames=96, seed=3)
     return out
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The ``slow`` checks first, the rest in the random order (pytest-randomly's, which
+    runs before): with ``-n`` the workers start the long ones at once instead of one of
+    them finishing alone at the end."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+

@@ -19,7 +19,7 @@ from tests.backend.conftest import database_env, free_port, wait_healthy
 from tests.support.serve import stop_server
 
 # (kernels, not the database: not run again in the PostgreSQL pass)
-pytestmark = [pytest.mark.timeout(900), pytest.mark.database_free]
+pytestmark = [pytest.mark.timeout(900), pytest.mark.database_free, pytest.mark.slow]
 
 #: the start the console offers first (the server's default part, prepared in its spare
 #: sensor process at start-up: the first point measures the kernels, not a twin's build)

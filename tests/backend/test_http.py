@@ -92,6 +92,7 @@ def fuzz_server(tmp_path_factory):
         yield srv
 
 
+@pytest.mark.slow
 def test_no_request_produces_a_server_error(fuzz_server):
     schema = schemathesis.openapi.from_url(f"{fuzz_server.url}/openapi.json")
     failures = []

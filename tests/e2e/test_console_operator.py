@@ -22,6 +22,8 @@ import pytest
 from tests.backend.conftest import LiveServer, make_settings
 from tests.e2e.test_console_browser import _wait
 
+pytestmark = pytest.mark.slow  # (scheduled first: the longest browser module)
+
 TIMEOUT_MS = 60_000
 #: the README's picture of the console (docs/console.png) is this test's screenshot, kept
 #: where SEAMTEACH_SCREENSHOT names (bench/screenshot.py sets it); a plain run writes only
