@@ -16,6 +16,7 @@ from backend.cli.parameters import SETS, page
 from calibration.intrinsics import IntrinsicsParams
 from core.archive.reteach import apply_overrides
 from core.export import ExportOptions
+from core.sim.render import RenderParams
 from core.teach.path import PathParams
 from core.teach.session import TeachParams
 from core.teach.tracking import TrackingParams
@@ -25,7 +26,7 @@ from core.vision.laser import StripeParams
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMETER_SETS = [GrooveParams, StripeParams, FusionParams, TrackingParams, PathParams,
-                  TeachParams, ExportOptions, IntrinsicsParams]
+                  TeachParams, ExportOptions, IntrinsicsParams, RenderParams]
 
 
 def test_the_page_is_generated_from_the_declarations():

@@ -18,6 +18,7 @@ from backend.schemas import CheckRequest, ExportRequest, StartTeaching
 from calibration.intrinsics import IntrinsicsParams
 from core.bounds import Bounds, ParameterDoc, declared
 from core.export import ExportOptions
+from core.sim.render import RenderParams
 from core.teach.session import TeachParams
 
 #: the parameter sets, each with what it is a setting of and how its fields are set
@@ -29,6 +30,8 @@ SETS: tuple[tuple[type, str, str], ...] = (
     (IntrinsicsParams, "The intrinsics' solve (calibration.intrinsics.IntrinsicsParams)",
      "set in code (the guided capture and `seamteach calibrate intrinsics` use the "
      "defaults)"),
+    (RenderParams, "The twin's camera and lights (core.sim.render.RenderParams)",
+     "set in code (the simulated sensor renders with the defaults)"),
 )
 
 #: the requests whose fields may be derived from a declaration, and where they are sent

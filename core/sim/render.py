@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import erfc
 
+from core.bounds import bounded, check_bounds, param
 from core.geometry import transforms
 from core.sim.rig import SimRig
 from core.sim.texture import ALBEDO_SCALE, AlbedoMap, make_albedo
@@ -31,22 +32,37 @@ Light = Literal["led", "laser"]
 
 @dataclass(frozen=True)
 class RenderParams:
-    """Appearance and sensor parameters of the twin (defaults: the paper's setup)."""
+    """Appearance and sensor parameters of the twin (defaults: the paper's setup). Each
+    field: default, unit, range and what it does, in its declaration."""
 
-    grid_step: int = 16  # px between exact ray–surface intersections
-    led_level: float = 238.0  # DN of plain metal (reflectance 1) at the image centre
-    vignetting: float = 0.22  # relative brightness lost in the image corners
-    led_exposure: float = 0.3e-3  # s
-    laser_exposure: float = 0.6e-3  # s
-    laser_peak: float = 340.0  # DN at a stripe centre before clipping: saturates
-    laser_ambient: float = 5.0  # DN of plain metal in laser frames
-    gap_darkness: float = 0.95  # fraction of the light lost inside the gap
-    psf_sigma_px: float = 0.5  # optics blur, Gaussian σ (px); pixel area adds 1/12 px²
-    read_noise: float = 1.5  # DN
-    electrons_per_dn: float = 40.0  # shot noise: σ² = read² + I / electrons_per_dn
-    speckle_contrast: float = 0.3
-    stray_probability: float = 0.15  # chance of a stray laser reflection in a frame
-    noise: bool = True  # sensor noise and speckle (False: clean frames)
+    grid_step: int = bounded(16, 1, 256, unit="px", doc="pixels between the exact "
+                             "ray–surface intersections (interpolated between)")
+    led_level: float = bounded(238.0, 0.0, 4095.0, unit="DN", doc="plain metal "
+                               "(reflectance 1) at the image centre under the LED")
+    vignetting: float = bounded(0.22, 0.0, 1.0, doc="relative brightness lost in the image "
+                                "corners")
+    led_exposure: float = bounded(0.3e-3, 0.0, 1.0, lo_open=True, unit="s", doc="the LED "
+                                  "frames' exposure (motion blur at the travel speed)")
+    laser_exposure: float = bounded(0.6e-3, 0.0, 1.0, lo_open=True, unit="s", doc="the "
+                                    "laser frames' exposure")
+    laser_peak: float = bounded(340.0, 0.0, 100000.0, unit="DN", doc="a stripe's centre "
+                                "before clipping (above 255: it saturates)")
+    laser_ambient: float = bounded(5.0, 0.0, 255.0, unit="DN", doc="plain metal in the "
+                                   "laser frames")
+    gap_darkness: float = bounded(0.95, 0.0, 1.0, doc="fraction of the light lost inside "
+                                  "the gap")
+    psf_sigma_px: float = bounded(0.5, 0.0, 20.0, unit="px", doc="the optics' blur, a "
+                                  "Gaussian σ (the pixel's area adds 1/12 px²)")
+    read_noise: float = bounded(1.5, 0.0, 100.0, unit="DN", doc="the sensor's read noise σ")
+    electrons_per_dn: float = bounded(40.0, 0.0, 100000.0, lo_open=True, doc="shot noise: "
+                                      "σ² = read² + I / electrons_per_dn")
+    speckle_contrast: float = bounded(0.3, 0.0, 1.0, doc="the laser speckle's contrast")
+    stray_probability: float = bounded(0.15, 0.0, 1.0, doc="chance of a stray laser "
+                                       "reflection in a frame")
+    noise: bool = param(True, doc="sensor noise and speckle (False: clean frames)")
+
+    def __post_init__(self) -> None:
+        check_bounds(self)
 
 
 @dataclass(frozen=True)
