@@ -405,15 +405,17 @@ class OpcUaStage:
         with self._cond:
             return self.state.values.get(role)
 
-    def next_latch(self, after: int | None, timeout: float) -> Latch | None:
-        """The first latch whose counter is above ``after`` (None: the newest), waiting up
-        to ``timeout`` s; None on time-out or fault."""
+    def next_latch(self, after: int | None, timeout: float, *, newest: bool = False
+                   ) -> Latch | None:
+        """The first latch whose counter is above ``after`` (the newest such with
+        ``newest``, or with ``after`` None), waiting up to ``timeout`` s; None on time-out
+        or fault."""
         deadline = time.monotonic() + timeout
         with self._cond:
             while True:
                 found = [la for la in self._latches if after is None or la.counter > after]
                 if found:
-                    return found[0] if after is not None else found[-1]
+                    return found[-1] if newest or after is None else found[0]
                 left = deadline - time.monotonic()
                 if left <= 0 or self.fault:
                     return None

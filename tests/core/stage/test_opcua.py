@@ -223,6 +223,12 @@ def test_the_node_map_is_read_as_docs_formats_says_and_bad_ones_name_the_field()
             NodeMap.from_dict(bad)
 
 
+def test_docs_formats_lists_every_role_as_the_code_declares_it():
+    page = (Path(__file__).resolve().parents[3] / "docs" / "formats.md").read_text()
+    for role, spec in ROLES.items():
+        assert f"| `{role}` | {spec.type} | {spec.writer} |" in page, role
+
+
 def test_bad_axis_and_stage_options_are_refused_naming_them(tmp_path):
     with pytest.raises(ValueError, match="endpoint"):
         OpcUaStageOptions(endpoint="http://plc", node_map=default_node_map(),

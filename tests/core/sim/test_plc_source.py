@@ -1,0 +1,69 @@
+"""A teaching session closed loop through the real protocol: the twin's camera renders
+where the simulated PLC's axis model is at each latched trigger, the tracker's
+corrections go to the PLC over OPC UA — the taught path against the twin's truth, next to
+the same part taught on the in-process twin; a fault mid-seam ends the session with its
+reason and keeps the path so far."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from core.formats.nodemap import default_node_map
+from core.geometry.polyline import polyline_distance
+from core.sim.plc import SimPlc
+from core.sim.plc_source import PlcTwinSource, start_position
+from core.sim.source import SimulatedSource
+from core.sim.workpieces import make_workpiece
+from core.stage.opcua import OpcUaStage, OpcUaStageOptions
+from core.teach.session import TeachingSession
+
+SEED = 31  # held out
+
+
+def _rms_to_truth(path_p: np.ndarray, name: str) -> float:
+    seam, _ = make_workpiece(name, seed=SEED).seam_truth()
+    return float(np.sqrt(np.mean(polyline_distance(path_p, seam) ** 2)))
+
+
+def _stage(plc: SimPlc, tmp_path) -> OpcUaStage:
+    stage = OpcUaStage(OpcUaStageOptions(endpoint=plc.endpoint, node_map=default_node_map(),
+                                         security="none", pki_dir=tmp_path))
+    stage.connect()
+    return stage
+
+
+def test_a_session_through_the_simulated_plc_teaches_the_whole_seam(tmp_path, kernels_ready):
+    """In real time at the PLC's 30 Hz trigger clock (frames a slow machine cannot keep up
+    with are lost, as a camera's are): the whole seam taught, within 1.5x of the README's
+    0.005 mm RMS of the truth; bench/plc.py publishes the ratio to the in-process twin."""
+    wp = make_workpiece("flat", seed=SEED)
+    with SimPlc(security="none", position=start_position(wp)) as plc:
+        stage = _stage(plc, tmp_path)
+        st = TeachingSession(PlcTwinSource(wp, stage, seed=SEED)).run()
+        latencies = list(stage.latencies_s)
+        stage.close()
+    assert st.state == "done", st.reason
+    inproc = TeachingSession(SimulatedSource(make_workpiece("flat", seed=SEED),
+                                             seed=SEED)).run()
+    assert st.path is not None and inproc.path is not None
+    assert st.path_length_mm >= 0.9 * inproc.path_length_mm
+    assert _rms_to_truth(st.path.p, "flat") <= 1.5 * 0.005
+    assert latencies and max(latencies) < 1.0  # (each correction acknowledged)
+
+
+def test_a_fault_mid_seam_ends_the_session_with_its_reason_and_keeps_the_path(
+        tmp_path, kernels_ready):
+    wp = make_workpiece("flat", seed=SEED)
+    with SimPlc(security="none", position=start_position(wp)) as plc:
+        stage = _stage(plc, tmp_path)
+        session = TeachingSession(PlcTwinSource(wp, stage, seed=SEED))
+        session.start()
+        halfway = start_position(wp)[1] - 30.0
+        assert stage.wait_for(lambda v: (v.get("travel_position") or halfway) < halfway,
+                              timeout=20.0), session.snapshot().reason
+        plc.inject("estop")
+        session.join()
+        st = session.snapshot()
+        stage.close()
+    assert st.state == "error" and "E-stop pressed" in st.reason
+    assert st.raw_count > 10  # the path up to the fault is kept
