@@ -95,13 +95,15 @@ def start_server(data: Path, extra_env: dict[str, str] | None = None, *,
                              str(port), "--data", str(data)], env=env, cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 600
     while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
+        try:  # up, and its vision kernels prepared (a start is a 503 until then)
+            r = httpx.get(f"{url}/api/status", timeout=1)
+            if r.status_code == 200 and r.json()["kernels"]["state"] != "preparing":
                 return proc, url
         except httpx.HTTPError:
-            time.sleep(0.2)
+            pass
+        time.sleep(0.2)
     proc.kill()
     raise RuntimeError("the server did not start")
 
