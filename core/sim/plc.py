@@ -35,6 +35,7 @@ import numpy as np
 from core.bounds import bounded, check_bounds, param
 from core.formats.nodemap import ROLES, default_node_map
 from core.sim.axis import Axis, AxisParams
+from core.stage.opcua import Latch
 from core.stage.pki import application_certificate
 
 NAMESPACE_URI = "urn:seamteach:sim-plc"
@@ -78,16 +79,6 @@ def free_port(host: str = "127.0.0.1") -> int:
         return int(s.getsockname()[1])
 
 
-@dataclass
-class _Latch:
-    counter: int = 0
-    travel: float = 0.0
-    cross: float = 0.0
-    true_travel: float = 0.0
-    true_cross: float = 0.0
-    time: float = 0.0
-
-
 class SimPlc:
     """The simulated PLC's server (see the module), in a thread of its own: :meth:`start`
     returns once it serves, :meth:`stop` ends it. ``position`` the stage's start (sx, sy
@@ -115,8 +106,9 @@ class SimPlc:
         self._error: BaseException | None = None
         self._injected: list[str] = []
         self.certificate_der: bytes = b""
-        #: the latches so far (for tests: the truth of each trigger), newest last
-        self.latches: list[_Latch] = []
+        #: the latches so far with the truth of each trigger, newest last (their time: s
+        #: since the PLC started)
+        self.latches: list[Latch] = []
 
     # -- the thread ----------------------------------------------------------------
     def start(self, timeout: float = 30.0) -> str:
@@ -257,7 +249,7 @@ class SimPlc:
                  "UInt32": ua.VariantType.UInt32, "String": ua.VariantType.String}
         t0 = time.monotonic()
         wall0 = datetime.datetime.now(datetime.UTC)
-        latch = _Latch()
+        latch = Latch(0, 0.0, 0.0, 0.0, 0.0, 0.0)
         next_trigger = 1.0 / p.trigger_hz
         last_heartbeat_out: Any = None
         heartbeat_seen = 0.0
@@ -348,8 +340,9 @@ class SimPlc:
                 counter = latch.counter + (2 if skip else 1)
                 skip = False
                 where = stalled or (travel.position, cross.position)
-                latch = _Latch(counter, travel.reading(rng, where[0]), cross.reading(rng, where[1]),
-                               travel.position, cross.position, next_trigger)
+                latch = Latch(counter, travel.reading(rng, where[0]),
+                              cross.reading(rng, where[1]), next_trigger, travel.position,
+                              cross.position)
                 self.latches.append(latch)
                 for role, value in (("latch_travel", latch.travel), ("latch_cross", latch.cross),
                                     ("sim_true_travel", latch.true_travel),
