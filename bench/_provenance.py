@@ -15,6 +15,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("core", "calibration", "backend", "frontend", "bench")
+#: bench/'s publishing helpers: they save results and write pages, they measure nothing
+PUBLISHING = ("bench/_provenance.py", "bench/_readme.py", "bench/render_pages.py")
 
 
 def module_hash(path: Path) -> str:
@@ -48,7 +50,8 @@ def loaded_modules() -> list[Path]:
             rel = path.relative_to(ROOT)
         except ValueError:
             continue
-        if rel.parts[0] in PACKAGES and path.suffix == ".py":
+        if rel.parts[0] in PACKAGES and path.suffix == ".py" and \
+                str(rel) not in PUBLISHING:
             out.add(path)
     return sorted(out)
 
@@ -57,11 +60,13 @@ def _commit() -> str:
     try:
         head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], check=True,
                               capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain",
-                                "--untracked-files=no", "--", *PACKAGES], check=True,
-                               capture_output=True, text=True).stdout.strip()
+        changed = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain",
+                                  "--untracked-files=no", "--", *PACKAGES], check=True,
+                                 capture_output=True, text=True).stdout.splitlines()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+    # code, not the results the benches write beside it
+    dirty = [line for line in changed if line.endswith(".py")]
     return head + ("+changes" if dirty else "")
 
 
