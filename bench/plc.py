@@ -5,14 +5,16 @@ time to the acknowledged write of its correction), the latched position against 
 model's truth, the frames a slow reader lost, and every injected fault detected with its
 reason.
 
-Writes ``bench/results/plc.json`` and the paragraph of docs/cell.md.
+Prints the figures; with ``--write`` also ``bench/results/plc.json`` and the paragraph
+of docs/cell.md (once its block is there: issue 44).
 
-    python bench/plc.py [--seeds 20,21] [--faults 20]
+    python bench/plc.py [--seeds 20,21] [--faults 20] [--write]
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import tempfile
 import time
 from pathlib import Path
@@ -71,15 +73,34 @@ def run(name: str, seed: int, pki: Path) -> dict[str, float]:
             "lost_frames": int(st.dropped), "frames": int(st.frames)}
 
 
+def _reset(endpoint: str) -> None:
+    """The PLC's Reset method, called as a PLC's HMI would."""
+    from asyncua import Client, ua
+
+    from core.sim.plc import NAMESPACE_URI
+
+    async def call() -> None:
+        async with Client(endpoint, timeout=5) as c:
+            ns = await c.get_namespace_index(NAMESPACE_URI)
+            stage = await c.nodes.objects.get_child([f"{ns}:Stage"])
+            await stage.call_method(ua.QualifiedName("Reset", ns))
+
+    asyncio.run(call())
+
+
 def faults(count: int, pki: Path) -> dict[str, dict[str, float]]:
     """Each fault injected ``count`` times into a moving stage: detected with its reason,
-    and how long after the injection (s)."""
+    and how long after the injection (s); the PLC reset by its method after each (an
+    unencrypted session: security is not what this measures)."""
     out: dict[str, dict[str, float]] = {}
-    with SimPlc(users={"seamteach": "bench"}, pki_dir=pki / "plc") as plc:
+    with SimPlc(security="none") as plc:
         for kind in FAULTS:
             found, delays = 0, []
             for _ in range(count):
-                stage = _stage(plc, pki / "client")
+                stage = OpcUaStage(OpcUaStageOptions(endpoint=plc.endpoint,
+                                                     node_map=default_node_map(),
+                                                     security="none", pki_dir=pki))
+                stage.connect()
                 stage.enable()
                 stage.start_travel(30.0 if plc.latches and plc.latches[-1].true_travel < 100
                                    else -30.0)
@@ -92,7 +113,7 @@ def faults(count: int, pki: Path) -> dict[str, dict[str, float]]:
                     delays.append(time.monotonic() - t)
                 stage.stop()
                 stage.close()
-                plc.inject("reset")
+                _reset(plc.endpoint)
             out[kind] = {"injected": count, "detected": found,
                          "median_s": float(np.median(delays)) if delays else float("nan")}
     return out
@@ -127,7 +148,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="20,21")
     ap.add_argument("--faults", type=int, default=20)
-    ap.add_argument("--no-write", action="store_true", help="print only")
+    ap.add_argument("--write", action="store_true", help="publish the results")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     rows = []
@@ -148,7 +169,7 @@ def main() -> None:
         print(f"{kind:<16} {f['detected']}/{f['injected']} detected, median {f['median_s']:.2f} s")
     doc = {"workpieces": list(WORKPIECES), "seeds": seeds, "rows": rows, "faults": found}
     print(paragraph(doc))
-    if not args.no_write:
+    if args.write:
         publish("plc", doc, paragraph(doc))
 
 
