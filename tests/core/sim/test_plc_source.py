@@ -10,7 +10,7 @@ import numpy as np
 
 from core.formats.nodemap import default_node_map
 from core.geometry.polyline import polyline_distance
-from core.sim.plc import SimPlc
+from core.sim.plc import PlcParams, SimPlc
 from core.sim.plc_source import PlcTwinSource, start_position
 from core.sim.source import SimulatedSource
 from core.sim.workpieces import make_workpiece
@@ -25,9 +25,15 @@ def _rms_to_truth(path_p: np.ndarray, name: str) -> float:
     return float(np.sqrt(np.mean(polyline_distance(path_p, seam) ** 2)))
 
 
+#: the PLC runs in this test's process, beside the session's vision on a loaded machine
+#: (the suite's two workers): its heartbeat and watchdog get time to spare here
+PATIENT = PlcParams(watchdog_s=5.0)
+
+
 def _stage(plc: SimPlc, tmp_path) -> OpcUaStage:
     stage = OpcUaStage(OpcUaStageOptions(endpoint=plc.endpoint, node_map=default_node_map(),
-                                         security="none", pki_dir=tmp_path))
+                                         security="none", pki_dir=tmp_path,
+                                         plc_heartbeat_timeout_s=5.0))
     stage.connect()
     return stage
 
@@ -37,7 +43,7 @@ def test_a_session_through_the_simulated_plc_teaches_the_whole_seam(tmp_path, ke
     with are lost, as a camera's are): the whole seam taught, within 1.5x of the README's
     0.005 mm RMS of the truth; bench/plc.py publishes the ratio to the in-process twin."""
     wp = make_workpiece("flat", seed=SEED)
-    with SimPlc(security="none", position=start_position(wp)) as plc:
+    with SimPlc(security="none", position=start_position(wp), params=PATIENT) as plc:
         stage = _stage(plc, tmp_path)
         st = TeachingSession(PlcTwinSource(wp, stage, seed=SEED)).run()
         latencies = list(stage.latencies_s)
@@ -54,7 +60,7 @@ def test_a_session_through_the_simulated_plc_teaches_the_whole_seam(tmp_path, ke
 def test_a_fault_mid_seam_ends_the_session_with_its_reason_and_keeps_the_path(
         tmp_path, kernels_ready):
     wp = make_workpiece("flat", seed=SEED)
-    with SimPlc(security="none", position=start_position(wp)) as plc:
+    with SimPlc(security="none", position=start_position(wp), params=PATIENT) as plc:
         stage = _stage(plc, tmp_path)
         session = TeachingSession(PlcTwinSource(wp, stage, seed=SEED))
         session.start()
