@@ -151,10 +151,14 @@ def test_the_plc_stops_the_axes_when_seamteachs_heartbeat_stops(tmp_path):
             await node("Enable").write_value(True)
             await node("TravelSpeed").write_value(ua.Variant(20.0, ua.VariantType.Double))
             await node("TravelStart").write_value(True)
+            # read until the watchdog has tripped and the axis stood still (the stop at
+            # the maximum deceleration), or the deadline
             deadline = time.monotonic() + 5.0
-            while time.monotonic() < deadline and not await node("Fault").read_value():
-                await asyncio.sleep(0.02)
-            await asyncio.sleep(0.3)  # (the stop at the maximum deceleration)
+            while time.monotonic() < deadline:
+                fault, velocity = (await node("Fault").read_value(),
+                                   await node("TravelVelocity").read_value())
+                if fault and velocity == 0.0:
+                    break
             return (await node("Fault").read_value(), await node("FaultText").read_value(),
                     await node("TravelVelocity").read_value())
 
