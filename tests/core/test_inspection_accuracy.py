@@ -48,8 +48,8 @@ def _figure(case: str, key: str, how: str = "rms") -> float:
 CLAIMS: dict[str, dict[str, tuple[str, str]]] = {
     "closing gap": {"gap_rms_mm": ("0.0036", "rms"), "gap_worst_mm": ("0.0069", "max"),
                     "false_step_median_mm": (FALSE_STEP_MEDIAN_MM, "median"),
-                    "stretch_end_mm": ("0.31", "max")},
-    "high-low": {"gap_rms_mm": ("0.0027", "rms"), "gap_worst_mm": ("0.0069", "max"),
+                    "stretch_end_mm": ("0.32", "max")},
+    "high-low": {"gap_rms_mm": ("0.0026", "rms"), "gap_worst_mm": ("0.0069", "max"),
                  "step_rms_mm": (STEP_RMS_MM, "rms")},
 }
 

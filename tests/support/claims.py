@@ -7,9 +7,9 @@ from __future__ import annotations
 
 #: README, the inspection (bench/inspection.py): the high-low step measured per point on
 #: the taught path, and raw per frame; the false step on the level closing-gap joint
-STEP_RMS_MM = "0.0073"
-RAW_STEP_RMS_MM = "0.0079"
-FALSE_STEP_MEDIAN_MM = "0.0036"
+STEP_RMS_MM = "0.0071"
+RAW_STEP_RMS_MM = "0.0077"
+FALSE_STEP_MEDIAN_MM = "0.0037"
 
 
 def bound(claim: str, factor: float = 1.5) -> float:
