@@ -30,12 +30,14 @@ from backend.runtime.cameras import enable_emulation
 from backend.runtime.datafolder import relative_message
 from backend.runtime.idle import IdleSensor
 from backend.runtime.offload import HeavyLimits, shared_workers
-from backend.services import calibrations
+from backend.services import calibrations, library
 from backend.services.captures import Captures
+from backend.services.stage import StageConfig, StageLink
 from backend.services.teaching.service import TeachingService
 from backend.settings import Settings
 from core.children import end_children
 from core.formats.jsonvalues import strict_dumps
+from core.formats.nodemap import NodeMap
 from core.sim.live import LiveSimulation
 from core.sim.workpieces import make_workpiece
 from core.version import package_version
@@ -80,6 +82,23 @@ def installed_console(name: str = "viser") -> ConsoleFactory:
     return factory
 
 
+def stage_config(settings: Settings) -> StageConfig | None:
+    """The PLC's endpoint and login from the settings (None: no OPC UA stage)."""
+    if settings.stage_endpoint is None:
+        return None
+    password = settings.stage_password
+    return StageConfig(endpoint=settings.stage_endpoint, security=settings.stage_security,
+                       user=settings.stage_user,
+                       password=None if password is None else password.get_secret_value(),
+                       pki_dir=settings.pki_dir)
+
+
+def _node_map(app: FastAPI) -> NodeMap | None:
+    """The node map of the cell setup in use."""
+    with app.state.sessions() as db:
+        return library.cell(db).setup.node_map()
+
+
 def create_app(settings: Settings | None = None, *,
                console_factory: ConsoleFactory | None = None) -> FastAPI:
     """The app; its console is ``console_factory`` or the installed one (when
@@ -101,9 +120,11 @@ def create_app(settings: Settings | None = None, *,
                           enabled=settings.preview)
         live.start()
         app.state.live = live
+        stage = StageLink(stage_config(settings), node_map=lambda: _node_map(app))
+        app.state.stage = stage
         service = TeachingService(settings.data_dir, live, settings.calibration_file,
                                   camera_emulation=settings.camera_emulation,
-                                  gentl_producer=settings.gentl_producer)
+                                  gentl_producer=settings.gentl_producer, stage=stage)
         app.state.service = service
         if settings.warm_sensor:  # the console's first twin, as its fields start
             service.warm_up(default_start(ConsoleSettings.of(settings)))
@@ -124,6 +145,7 @@ def create_app(settings: Settings | None = None, *,
             if console is not None:
                 console.stop()
             service.shutdown()
+            stage.shutdown()
             live.stop()
             end_children("seamteach-sim")  # (a session that did not stop in time)
             engine.dispose()

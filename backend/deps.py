@@ -11,6 +11,7 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request
 from sqlalchemy.orm import Session, sessionmaker
 
+from backend.services.stage import StageLink
 from backend.services.teaching.service import TeachingService
 from backend.settings import Settings
 
@@ -21,6 +22,10 @@ async def get_settings(request: Request) -> Settings:
 
 async def get_service(request: Request) -> TeachingService:
     return request.app.state.service
+
+
+async def get_stage(request: Request) -> StageLink:
+    return request.app.state.stage
 
 
 async def get_db(request: Request):
@@ -86,5 +91,7 @@ FrameRateDep = Annotated[float, Depends(get_frame_rate)]
 DataDirDep = Annotated[Path, Depends(get_data_dir)]
 RecordingsDirDep = Annotated[Path, Depends(get_recordings_dir)]
 ServiceDep = Annotated[TeachingService, Depends(get_service)]
+#: the link to the cell's PLC (the OPC UA stage)
+StageDep = Annotated[StageLink, Depends(get_stage)]
 DbDep = Annotated[Session, Depends(get_db)]
 Auth = Depends(require_token)

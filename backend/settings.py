@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from core.teach.sources import FRAME_RATE_BOUNDS, FRAME_RATE_FPS
@@ -42,6 +42,14 @@ class Settings(BaseSettings):
     camera_emulation: Path | None = None
     #: the GenTL producer (.cti) of a GenICam camera (the experimental "camera" source)
     gentl_producer: Path | None = None
+    #: the cell's PLC serving the stage over OPC UA (opc.tcp://host:port/path; unset: no
+    #: OPC UA stage); its node map is the cell setup's (docs/formats.md)
+    stage_endpoint: str | None = Field(None, pattern=r"^opc\.tcp://\S+$")
+    #: Basic256Sha256 Sign & Encrypt (the default), or none: unencrypted and anonymous
+    #: allowed — only on a network where nothing else can reach the PLC
+    stage_security: Literal["sign_encrypt", "none"] = "sign_encrypt"
+    stage_user: str | None = None
+    stage_password: SecretStr | None = None
     #: browser origins besides the server's own that may use the console and mutate
     allowed_origins: list[str] = Field(default_factory=list)
     #: host names besides the loopback's (and ``host``) that requests may name in their
@@ -77,6 +85,11 @@ class Settings(BaseSettings):
     @property
     def calibration_file(self) -> Path:
         return self.calibration_path or self.data_dir / "calibration.json"
+
+    @property
+    def pki_dir(self) -> Path:
+        """seamteach's OPC UA certificate (own/) and the PLCs' it trusts (trusted/)."""
+        return self.data_dir / "pki"
 
     @property
     def recordings_dir(self) -> Path:

@@ -13,6 +13,7 @@ from backend.api import (
     live,
     paths,
     recordings,
+    stage,
     system,
     teach,
 )
@@ -20,5 +21,6 @@ from backend.api import (
 #: every route of the API, in the order of the documentation
 ROUTERS: tuple[APIRouter, ...] = (teach.router, paths.router, paths.formats_router,
                                   inspection.router, inspection.specs_router,
-                                  cell.router, cell.robots_router, camera.router, live.router,
-                                  calibration.router, recordings.router, system.router)
+                                  cell.router, cell.robots_router, stage.router, camera.router,
+                                  live.router, calibration.router, recordings.router,
+                                  system.router)

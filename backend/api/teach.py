@@ -10,7 +10,7 @@ from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import StreamingResponse
 
 from backend.deps import Auth, ServiceDep
-from backend.errors import Busy, NotFound, NotReady, OutsideDataFolder, Unavailable
+from backend.errors import Busy, Conflict, NotFound, NotReady, OutsideDataFolder, Unavailable
 from backend.runtime.datafolder import relative_message
 from backend.schemas import KernelStatus, Prepared, StartTeaching, Status
 from backend.services.teaching.service import TeachingService
@@ -53,7 +53,7 @@ def start(body: StartTeaching, service: ServiceDep) -> Status:
     except FormatError as exc:
         raise HTTPException(422, f"source.path: {relative_message(str(exc), service.data_dir)}"
                             ) from None
-    except Unavailable as exc:
+    except (Unavailable, Conflict) as exc:  # (no such camera; the stage's link refused)
         raise HTTPException(409, f"source: {exc}") from None
     return status_of(service)
 

@@ -203,6 +203,7 @@ from backend.cli.calibrate import app as _calibrate_app  # noqa: E402
 from backend.cli.export import check, export  # noqa: E402
 from backend.cli.inspect import inspect  # noqa: E402
 from backend.cli.parameters import parameters  # noqa: E402
+from backend.cli.simplc import sim_plc  # noqa: E402
 from backend.cli.teach import replay, teach  # noqa: E402
 
 app.add_typer(_calibrate_app, name="calibrate")
@@ -213,6 +214,7 @@ app.command()(export)
 app.command()(check)
 app.command()(inspect)
 app.command()(parameters)
+app.command("sim-plc")(sim_plc)
 
 
 def main() -> None:

@@ -48,6 +48,7 @@ from backend.schemas.responses import (
     ProgramCheckReport,
     RecordingInfo,
     RobotInfo,
+    StageStatusModel,
     Status,
 )
 from core.formats.pathfile import MAX_POINTS as MAX_PATH_POINTS
@@ -85,6 +86,7 @@ __all__ = [
     "RobotInfo",
     "SavePath",
     "SimulatedSourceSpec",
+    "StageStatusModel",
     "StartTeaching",
     "Status",
     "StoredStr",

@@ -3,13 +3,14 @@ console's and the CLI's (one model per concept for every entry point)."""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    field_validator,
 )
 from scipy.spatial.transform import Rotation
 
@@ -32,6 +33,7 @@ from core.export import (
     WorkObject,
 )
 from core.export.cell import ROBOT_MODELS, RobotSetup
+from core.formats.nodemap import NodeMap
 from core.teach.path import PathParams
 from core.teach.sources import (
     FRAME_RATE_BOUNDS,
@@ -47,6 +49,10 @@ class SimulatedSourceSpec(BaseModel):
     workpiece: WorkpieceName = "saddle"
     seed: int = Field(0, ge=0, le=2**31 - 1)
     realtime: bool = Field(True, description="pace frames at the frame rate")
+    stage: Literal["twin", "opcua"] = Field(
+        "twin", description="twin: the simulated stage in process; opcua: the cell's PLC "
+        "moves the stage over OPC UA (SEAMTEACH_STAGE_ENDPOINT) and the twin's camera "
+        "renders at the PLC's latched axis positions (in real time, at its trigger clock)")
 
 
 class RecordingSourceSpec(BaseModel):
@@ -270,11 +276,23 @@ class CellSetupModel(BaseModel):
     controllers: dict[ExportFormat, Annotated[StoredStr, Field(max_length=100)]] = Field(
         default_factory=dict, description="the controller model per format (header)")
     robot: RobotModelSetup = Field(default_factory=RobotModelSetup)
+    stage_node_map: dict[str, Any] | None = Field(
+        None, description="the stage's node map over OPC UA (seamteach-nodemap/1, "
+        "docs/formats.md); null: the simulated PLC's (seamteach sim-plc)")
+
+    @field_validator("stage_node_map")
+    @classmethod
+    def _node_map(cls, v: dict[str, Any] | None) -> dict[str, Any] | None:
+        return None if v is None else NodeMap.from_dict(v, "stage_node_map").to_dict()
+
+    def node_map(self) -> NodeMap | None:
+        """The stage's node map (None: the simulated PLC's)."""
+        return None if self.stage_node_map is None else NodeMap.from_dict(self.stage_node_map)
 
     def to_core(self) -> CellSetup:
         """The core's cell (its own checks run again: one declaration of each range)."""
         rest = self.model_dump(exclude={"tool", "work_object", "weld", "home_joints_deg",
-                                        "robot"})
+                                        "robot", "stage_node_map"})
         return CellSetup(tool=self.tool.to_core(), work_object=self.work_object.to_core(),
                          weld=WeldEquipment(**self.weld.model_dump()),
                          robot=self.robot.to_core(),

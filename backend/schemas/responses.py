@@ -128,6 +128,31 @@ Status = create_model("Status", __base__=_StatusBase, __module__=__name__,
                       "idle before any session.", **_session_figures())
 
 
+class StageStatusModel(BaseModel):
+    """The link to the cell's PLC (``GET /api/stage``, the Cell tab). Positions in mm (the
+    stage's sx = cross, sy = travel), latencies in ms (null: not known yet)."""
+
+    configured: bool
+    endpoint: str = ""
+    security: str = ""
+    connected: bool = False
+    fault: str = Field("", description="what ended the link's last session ('' none)")
+    error: str = Field("", description="why the last connect failed ('' it did not)")
+    cross_mm: float | None = None
+    travel_mm: float | None = None
+    ready: bool = False
+    homed: bool = False
+    estop: bool = False
+    latency_median_ms: float | None = Field(None, description="frame → setpoint")
+    latency_p99_ms: float | None = None
+    certificate: str = Field("", description="the SHA-256 thumbprint of the certificate "
+                                             "the PLC presented")
+    certificate_trusted: bool = False
+    certificate_first_use: bool = False
+    certificate_pinned: str = Field("", description="the thumbprint trusted before, when "
+                                                    "the PLC presents another")
+
+
 class PathSummary(BaseModel):
     id: int
     name: str

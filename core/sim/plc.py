@@ -35,7 +35,7 @@ import numpy as np
 from core.bounds import bounded, check_bounds, param
 from core.formats.nodemap import ROLES, default_node_map
 from core.sim.axis import Axis, AxisParams
-from core.stage.opcua import Latch
+from core.stage.opcua import Latch, variant_type
 from core.stage.pki import application_certificate
 
 NAMESPACE_URI = "urn:seamteach:sim-plc"
@@ -202,13 +202,11 @@ class SimPlc:
             server.set_identity_tokens([ua.AnonymousIdentityToken, ua.UserNameIdentityToken])
         ns = await server.register_namespace(NAMESPACE_URI)
         stage = await server.nodes.objects.add_object(ns, "Stage")
-        kinds = {"Double": (0.0, ua.VariantType.Double),
-                 "Boolean": (False, ua.VariantType.Boolean),
-                 "UInt32": (0, ua.VariantType.UInt32), "String": ("", ua.VariantType.String)}
+        zero = {"Double": 0.0, "Boolean": False, "UInt32": 0, "String": ""}
         nodes: dict[str, Any] = {}
         for role, spec in ROLES.items():
             browse = self.node_map.nodes[role].split("/")[-1].split(":", 1)[1]
-            value, vtype = kinds[spec.type]
+            value, vtype = zero[spec.type], variant_type(spec.type)
             node = await stage.add_variable(ua.NodeId(ua.String(f"Stage.{browse}"), ua.Int16(ns)),
                                             ua.QualifiedName(browse, ns),
                                             ua.Variant(value, vtype))
@@ -245,8 +243,6 @@ class SimPlc:
         rng = np.random.default_rng(p.seed)
         travel = Axis(p.travel, position=self._start_position[1])
         cross = Axis(p.cross, position=self._start_position[0])
-        kinds = {"Double": ua.VariantType.Double, "Boolean": ua.VariantType.Boolean,
-                 "UInt32": ua.VariantType.UInt32, "String": ua.VariantType.String}
         t0 = time.monotonic()
         wall0 = datetime.datetime.now(datetime.UTC)
         latch = Latch(0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -265,7 +261,7 @@ class SimPlc:
         async def write(role: str, value: Any, at: float | None = None) -> None:
             stamp = wall0 + datetime.timedelta(seconds=time.monotonic() - t0 if at is None
                                                else at)
-            dv = ua.DataValue(ua.Variant(value, kinds[ROLES[role].type]),
+            dv = ua.DataValue(ua.Variant(value, variant_type(ROLES[role].type)),
                               SourceTimestamp=cast(Any, stamp),
                               ServerTimestamp=cast(Any, stamp))
             await server.write_attribute_value(nodes[role].nodeid, dv)

@@ -2,8 +2,9 @@
 each frame is the camera trigger the PLC latched — rendered where the PLC's axis model
 truly was at that trigger (its ``sim_true_*`` nodes), with the encoder's latched position
 as the frame's stage position — and the tracker's corrections are written to the PLC.
-A teaching session on it runs closed loop through the real protocol: the simulated PLC
-(:mod:`core.sim.plc`), or a PLC driving a real stage under a twin that knows the part."""
+The run begins by driving the axes to :func:`start_position`. A teaching session on it
+runs closed loop through the real protocol: the simulated PLC (:mod:`core.sim.plc`), or
+a PLC driving a real stage under a twin that knows the part."""
 
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ def start_position(workpiece: Workpiece, *, rig: SimRig | None = None,
 
 class PlcTwinSource:
     """Frames of ``workpiece`` at the PLC's triggers (see the module). The stage must be
-    connected and the PLC's axes at :func:`start_position`; the run travels at
+    connected; the run drives it to :func:`start_position`, travels at
     ``speed_mm_min`` and ends ``overrun_mm`` after the teaching range. A fault of the
     stage (:attr:`OpcUaStage.fault`) or no trigger for ``trigger_timeout_s`` ends the
     session with its reason (the path so far is kept)."""
@@ -53,6 +54,7 @@ class PlcTwinSource:
         self.renderer = Renderer(self.rig, workpiece, config, seed=seed)
         self._rng = np.random.default_rng([seed, 7])
         start = start_position(workpiece, rig=self.rig, lead_in_mm=lead_in_mm)
+        self._start_at = start
         self._end_sy = start[1] - (workpiece.y_range[1] - workpiece.y_range[0] + lead_in_mm
                                    + overrun_mm)
         self._timeout = trigger_timeout_s
@@ -65,7 +67,7 @@ class PlcTwinSource:
 
     def _start(self) -> None:
         try:
-            self.stage.enable()
+            self.stage.move_to(*self._start_at)
             self.stage.start_travel(self.vy)
         except StageError as exc:
             raise SourceFailed(f"the stage did not start: {exc}") from None

@@ -35,6 +35,14 @@ APPLICATION_URI = "urn:seamteach:stage-client"
 T = TypeVar("T")
 
 
+def variant_type(kind: str) -> Any:
+    """The OPC UA variant type (``asyncua.ua.VariantType``) of a role's value type
+    (:attr:`core.formats.nodemap.Role.type`)."""
+    from asyncua import ua
+
+    return getattr(ua.VariantType, kind)
+
+
 class StageError(RuntimeError):
     """The stage cannot be used as asked: the message names the endpoint, the node or the
     setting, and what to do."""
@@ -108,6 +116,8 @@ class OpcUaStage:
     def __init__(self, options: OpcUaStageOptions) -> None:
         self.options = options
         self.trust: Trust | None = None
+        #: the certificate the server presented (DER; empty before a secure connect)
+        self.server_certificate = b""
         self.fault = ""
         self.state = StageState()
         self.latencies_s: deque[float] = deque(maxlen=10000)
@@ -177,6 +187,7 @@ class OpcUaStage:
                                      f"& Encrypt ({', '.join(offered)}); security: none only "
                                      "if a setting allows it")
                 der = secure[0].ServerCertificate
+                self.server_certificate = der
                 self.trust = check_server(o.pki_dir / "trusted", o.endpoint, der,
                                           pin_first_use=o.pin_first_use)
                 if not self.trust.trusted:
@@ -218,8 +229,6 @@ class OpcUaStage:
     async def _resolve(self) -> None:
         from asyncua import ua
 
-        kinds = {"Double": ua.VariantType.Double, "Boolean": ua.VariantType.Boolean,
-                 "UInt32": ua.VariantType.UInt32, "String": ua.VariantType.String}
         for role, name in self.options.node_map.nodes.items():
             where = f"nodes.{role} ({name})"
             try:
@@ -231,7 +240,7 @@ class OpcUaStage:
             except ua.UaStatusCodeError as exc:
                 raise StageError(f"{where}: not found on the server "
                                  f"({type(exc).__name__})") from None
-            expected = kinds[ROLES[role].type]
+            expected = variant_type(ROLES[role].type)
             if vtype != expected:
                 raise StageError(f"{where}: is a {vtype.name}, the role needs a "
                                  f"{expected.name}")
@@ -360,9 +369,7 @@ class OpcUaStage:
     async def _write(self, role: str, value: Any) -> None:
         from asyncua import ua
 
-        kinds = {"Double": ua.VariantType.Double, "Boolean": ua.VariantType.Boolean,
-                 "UInt32": ua.VariantType.UInt32}
-        await self._nodes[role].write_value(ua.Variant(value, kinds[ROLES[role].type]))
+        await self._nodes[role].write_value(ua.Variant(value, variant_type(ROLES[role].type)))
 
     def _command(self, *writes: tuple[str, Any]) -> float:
         if self._client is None:
@@ -393,6 +400,50 @@ class OpcUaStage:
         if frame_time is not None:
             self.latencies_s.append(time.time() - frame_time)
         return took
+
+    def move_to(self, cross_mm: float, travel_mm: float, *, speed_mm_s: float = 50.0,
+                tolerance_mm: float = 0.005, timeout_s: float = 60.0) -> None:
+        """Drive the axes to (``cross_mm``, ``travel_mm``) with the node map's own commands
+        — a proportional loop on the actual positions, at most ``speed_mm_s`` (a position
+        setpoint for the cross axis in the node map's position mode) — then stop: as an
+        operator jogs to the start. :class:`StageError` outside the soft limits, on a
+        fault, or when not there within ``timeout_s``."""
+        gain = 5.0  # 1/s: the loop's bandwidth, well below the round trip's (~50 Hz)
+        limits = {r: self.value(r) for r in ("travel_min", "travel_max", "cross_min",
+                                             "cross_max")}
+        for axis, target in (("travel", travel_mm), ("cross", cross_mm)):
+            lo, hi = limits[f"{axis}_min"], limits[f"{axis}_max"]
+            if lo is not None and hi is not None and not lo <= target <= hi:
+                raise StageError(f"the start ({axis} {target:.3f} mm) is outside the "
+                                 f"{axis} axis' soft limits [{lo:g}, {hi:g}] mm")
+        position_mode = self.options.node_map.cross_mode == "position"
+        self.enable()
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self._cond:
+                if self.fault:
+                    raise StageError(f"moving to the start: {self.fault}")
+                values = self.state.values
+                x, y = values.get("cross_position"), values.get("travel_position")
+                seen = self.state.arrived.get("travel_position")
+            if x is not None and y is not None:
+                ex, ey = cross_mm - float(x), travel_mm - float(y)
+                if abs(ex) <= tolerance_mm and abs(ey) <= tolerance_mm:
+                    break
+                vy = max(-speed_mm_s, min(speed_mm_s, gain * ey))
+                vx = cross_mm if position_mode else max(-speed_mm_s,
+                                                        min(speed_mm_s, gain * ex))
+                self._command(("travel_speed", vy), ("cross_setpoint", vx),
+                              ("travel_stop", False), ("travel_start", True))
+            if time.monotonic() > deadline:
+                self.stop()
+                raise StageError(f"the stage did not reach the start (cross {cross_mm:.3f}, "
+                                 f"travel {travel_mm:.3f} mm) in {timeout_s:g} s: now at "
+                                 f"{x}, {y}")
+            # the next position the subscription delivers
+            self.wait_for(lambda _, seen=seen: self.state.arrived.get("travel_position")
+                          != seen, 0.2)
+        self.stop()
 
     def stop(self) -> None:
         """A controlled stop of both axes."""

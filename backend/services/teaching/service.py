@@ -11,7 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from backend.errors import Busy, NotFound, NotReady, Unavailable
-from backend.schemas import BaslerSourceSpec, StartTeaching
+from backend.schemas import BaslerSourceSpec, SimulatedSourceSpec, StartTeaching
+from backend.services.stage import StageLink
 from backend.services.teaching.sources import (
     SourcePlace,
     camera_preview,
@@ -32,14 +33,20 @@ from core.teach.truth import TruePart
 SPARE_DELAY_S = 1.0
 
 
+def _in_spare(req: StartTeaching) -> bool:
+    """Is ``req``'s source rendered by a spare sensor process (the twin on its own stage)?"""
+    return isinstance(req.source, SimulatedSourceSpec) and req.source.stage == "twin"
+
+
 class TeachingService:
     def __init__(self, data_dir: Path, preview: Any = None,
                  calibration_file: Path | None = None, *, camera_emulation: Path | None = None,
-                 gentl_producer: Path | None = None) -> None:
+                 gentl_producer: Path | None = None, stage: StageLink | None = None) -> None:
         self.data_dir = data_dir
         self.place = SourcePlace(data_dir=data_dir,
                                  calibration_file=calibration_file or data_dir / "calibration.json",
-                                 camera_emulation=camera_emulation, gentl_producer=gentl_producer)
+                                 camera_emulation=camera_emulation, gentl_producer=gentl_producer,
+                                 stage=stage)
         self.preview = preview  # the idle live view, paused while a session runs
         self._lock = threading.Lock()
         self.session: TeachingSession | None = None
@@ -67,7 +74,7 @@ class TeachingService:
         """The start the operator has set up (not started): a simulated twin is built
         ahead in the spare sensor process, so that the start with these settings is quick.
         False when there is nothing to prepare (another source, no spare kept)."""
-        if req.source.kind != "simulated":
+        if not _in_spare(req):
             return False
         workpiece, kwargs = sensor_args(req)
         self.spare.expect(workpiece, **kwargs)
@@ -108,7 +115,7 @@ class TeachingService:
                     raise Busy("a teaching session is already running; stop it first")
                 self.session.join(5.0)  # it has ended and is releasing its thread
             spare = None
-            if req.source.kind == "simulated":
+            if _in_spare(req):
                 spare = self.spare.take()
                 workpiece, kwargs = sensor_args(req)
                 self.spare.expect(workpiece, **kwargs)  # the next spare builds this twin
@@ -123,7 +130,7 @@ class TeachingService:
             self.session = session
             self.generation += 1
             session.start()
-            if spare is not None or req.source.kind == "simulated":
+            if spare is not None or _in_spare(req):
                 # the next simulated session's sensor: spawned while this one runs (once
                 # its own has started), ready before the operator starts again
                 self.spare.refill(delay_s=SPARE_DELAY_S)
@@ -179,7 +186,10 @@ class TeachingService:
             from dataclasses import replace
 
             st = replace(st, path=process(st.raw_points, session.config.path))
-        return result_document(session, st, detections=detections)
+        doc = result_document(session, st, detections=detections)
+        # a session a fault ended (the stage, the camera): the path up to it, marked
+        doc["statistics"]["partial"] = st.state == "error"
+        return doc
 
     def shutdown(self) -> None:
         session = self.session

@@ -19,6 +19,7 @@ from backend.schemas import (
     SimulatedSourceSpec,
     StartTeaching,
 )
+from backend.services.stage import NOT_CONFIGURED, StageLink
 from core.sim.remote import RemoteSimulatedSource, SensorProcess
 from core.sim.workpieces import Workpiece, make_workpiece
 from core.teach.path import PathParams
@@ -30,13 +31,14 @@ from core.teach.tracking import TrackingParams
 @dataclass(frozen=True, kw_only=True)
 class SourcePlace:
     """Where this server's sources are: the data folder (recordings are confined to it),
-    the sensor's calibration file, pylon's emulation recording and the GenTL producer
-    (None: refused)."""
+    the sensor's calibration file, pylon's emulation recording, the GenTL producer and the
+    link to the cell's PLC (None: refused)."""
 
     data_dir: Path
     calibration_file: Path
     camera_emulation: Path | None = None
     gentl_producer: Path | None = None
+    stage: StageLink | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -96,6 +98,8 @@ def open_source(req: StartTeaching, place: SourcePlace, *, spare: SensorProcess 
     ``release_camera``: called in the worker thread before a Basler camera opens (the
     idle preview lets go of it)."""
     src = req.source
+    if isinstance(src, SimulatedSourceSpec) and src.stage == "opcua":
+        return _over_plc(req, place)
     if isinstance(src, SimulatedSourceSpec):
         workpiece, kwargs = sensor_args(req)
 
@@ -126,6 +130,24 @@ def open_source(req: StartTeaching, place: SourcePlace, *, spare: SensorProcess 
     if isinstance(src, CameraSourceSpec):
         return Opening(source=_genicam(src, req, place))
     raise ValueError(f"unknown source kind {src.kind!r}")
+
+
+def _over_plc(req: StartTeaching, place: SourcePlace) -> Opening:
+    """The twin's camera on the stage the PLC moves: connected here (what is wrong with the
+    link is the answer: :class:`Conflict` naming the endpoint, node or setting), driven to
+    the start and run by the session's worker."""
+    from core.sim.plc_source import PlcTwinSource
+
+    if place.stage is None:
+        raise Unavailable(NOT_CONFIGURED)
+    workpiece, kwargs = sensor_args(req)
+    stage = place.stage.connect()
+
+    def open_over_plc() -> FrameSource:
+        return PlcTwinSource(workpiece, stage, **kwargs)
+
+    return Opening(opener=open_over_plc, name=f"simulated {workpiece.name} over OPC UA",
+                   workpiece=workpiece)
 
 
 def _genicam(src: CameraSourceSpec, req: StartTeaching, place: SourcePlace) -> FrameSource:
