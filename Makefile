@@ -27,8 +27,9 @@ $(STAMP_DEV): pyproject.toml | $(PY)
 	$(PY) -m pip install -e '.[$(TEST_EXTRAS)]'
 	touch $@ $(STAMP_RUN)
 
+# make serve STAGE=sim-plc: the simulated PLC beside it, the stage over OPC UA
 serve: $(STAMP_RUN)
-	$(VENV)/bin/seamteach serve
+	$(VENV)/bin/seamteach serve $(if $(STAGE),--stage $(STAGE),)
 
 # every test on SQLite, then the backend's again on a real PostgreSQL server that the tests
 # start (Debian's postgresql: tests/pg.py); either pass failing (pytest's exit 5, no test

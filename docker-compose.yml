@@ -16,8 +16,26 @@ services:
       SEAMTEACH_API_TOKEN: ${SEAMTEACH_API_TOKEN:?set SEAMTEACH_API_TOKEN (a long random string)}
       # the names browsers reach this machine by (other Host headers are refused)
       SEAMTEACH_ALLOWED_HOSTS: ${SEAMTEACH_ALLOWED_HOSTS:?set SEAMTEACH_ALLOWED_HOSTS (e.g. cell7.plant.example,10.0.0.7)}
+      # the cell's PLC over OPC UA (empty: none); with the sim-plc profile
+      # opc.tcp://sim-plc:4840/seamteach/sim-plc/ (trust its certificate in the Cell tab)
+      SEAMTEACH_STAGE_ENDPOINT: ${SEAMTEACH_STAGE_ENDPOINT:-}
+      SEAMTEACH_STAGE_USER: ${SEAMTEACH_STAGE_USER:-seamteach}
+      SEAMTEACH_STAGE_PASSWORD: ${SEAMTEACH_STAGE_PASSWORD:-}
     volumes:
       - seamteach-data:/data
+    restart: unless-stopped
+
+  # -- the sim-plc profile: the simulated PLC, a stage served over OPC UA ------------
+  # docker compose --profile sim-plc up, with SEAMTEACH_STAGE_ENDPOINT as above
+  sim-plc:
+    profiles: ["sim-plc"]
+    image: seamteach:latest
+    command: ["seamteach", "sim-plc", "--host", "0.0.0.0", "--port", "4840",
+              "--security", "sign_encrypt", "--user", "seamteach", "--pki", "/plc/pki"]
+    environment:
+      SEAMTEACH_SIM_PLC_PASSWORD: ${SEAMTEACH_STAGE_PASSWORD:?set SEAMTEACH_STAGE_PASSWORD (the PLC's user seamteach)}
+    volumes:
+      - seamteach-plc:/plc
     restart: unless-stopped
 
   # -- the cluster profile ------------------------------------------------------------
@@ -95,6 +113,7 @@ services:
 
 volumes:
   seamteach-data:
+  seamteach-plc:
   seamteach-cluster-data:
   seamteach-pg:
   seamteach-archive:

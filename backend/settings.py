@@ -63,6 +63,11 @@ class Settings(BaseSettings):
             return [h.strip() for h in v.split(",") if h.strip()]
         return v
 
+    @field_validator("stage_endpoint", "stage_user", "stage_password", mode="before")
+    @classmethod
+    def _empty_is_unset(cls, v: object) -> object:
+        return None if v == "" else v  # (docker-compose passes an unset variable as "")
+
     @field_validator("api_token")
     @classmethod
     def _token_not_empty(cls, v: str | None) -> str | None:

@@ -161,6 +161,19 @@ class ConsoleActions(Protocol):
 
     def compare(self, reference: int, other: int) -> Comparison: ...
 
+    # -- the stage over OPC UA -------------------------------------------------------
+    def stage(self) -> Any:
+        """The link to the cell's PLC, as ``GET /api/stage`` answers it (``configured``,
+        ``endpoint``, ``security``, ``connected``, ``fault``, ``error``, positions,
+        latencies, ``certificate`` and whether it is trusted)."""
+
+    def stage_connect(self) -> Any:
+        """Connect to the PLC (again after a fault); errors name the endpoint, node or
+        setting."""
+
+    def stage_trust(self, certificate: str) -> Any:
+        """Trust the certificate the PLC presented (its thumbprint), then connect."""
+
     # -- joint inspection ---------------------------------------------------------------
     def specs(self) -> Sequence[Any]:
         """The stored joint specifications, newest version of each (``GET /api/specs``:

@@ -231,6 +231,7 @@ class Panel:
         vision kernels)."""
         self.teach.sync(st, preparing=preparing)
         self.paths.sync(st)
+        self.cell.sync_stage()
 
     def show_tracking(self, history: tuple[tuple[float, float], ...],
                       urgent: bool = False) -> None:

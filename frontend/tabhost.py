@@ -53,6 +53,11 @@ class TabHost(Protocol):
 
     def notify(self, client: Any, title: str, body: str, error: bool = False) -> None: ...
 
+    def set_text(self, handle: Any, key: str, content: str, urgent: bool = False) -> None:
+        """A markdown's content, sent only when it changed (rate-limited unless
+        ``urgent``)."""
+        ...
+
     def ask(self, title: str, text: str, choices: list[tuple[str, Colour | None,
                                                              Callable[[Any], None]]]
             ) -> None:

@@ -273,3 +273,30 @@ def test_the_bench_results_show_what_the_pages_say(monkeypatch) -> None:
     inspection = json.loads((results / "inspection.json").read_text())
     assert len(inspection["seeds"]) >= 3 and not set(inspection["seeds"]) & {0, 1, 2, 7}
     assert len(inspection["rows"]) == 2 * len(inspection["seeds"])
+
+
+def test_the_sim_plc_profile_serves_the_stage_the_console_is_told_of() -> None:
+    """``docker compose --profile sim-plc up``: the simulated PLC on OPC UA's port with
+    Sign & Encrypt and a user, its certificate in a volume; the console's stage settings
+    empty by default (no stage) and read as unset; the command's flags exist."""
+    import subprocess
+    import sys
+
+    from backend.settings import Settings
+
+    compose = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+    plc = compose["services"]["sim-plc"]
+    assert plc["profiles"] == ["sim-plc"]
+    argv = plc["command"]
+    assert argv[:2] == ["seamteach", "sim-plc"] and "sign_encrypt" in argv
+    assert "--user" in argv and "4840" in argv
+    assert plc["environment"]["SEAMTEACH_SIM_PLC_PASSWORD"].startswith(
+        "${SEAMTEACH_STAGE_PASSWORD:?")
+    env = compose["services"]["seamteach"]["environment"]
+    assert env["SEAMTEACH_STAGE_ENDPOINT"] == "${SEAMTEACH_STAGE_ENDPOINT:-}"
+    s = Settings(stage_endpoint="", stage_password="", stage_user="")
+    assert s.stage_endpoint is None and s.stage_password is None
+    r = subprocess.run([str(Path(sys.executable).parent / "seamteach"), "sim-plc", "--help"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0
+    assert all(f in r.stdout for f in argv[2:] if f.startswith("--"))

@@ -120,6 +120,10 @@ def serve(
                                               "calibration, recordings; default ./data).")]
     = None,
     workpiece: Annotated[str | None, typer.Option(help="Simulated workpiece.")] = None,
+    stage: Annotated[str | None, typer.Option(help="sim-plc: start the simulated PLC as a "
+                                              "process beside the console and use its stage "
+                                              "over OPC UA (Sign & Encrypt, its certificate "
+                                              "trusted: this command started it).")] = None,
 ) -> None:
     """Start the console (REST API + viser scene) on the simulated sensor."""
     import uvicorn
@@ -144,6 +148,18 @@ def serve(
         canonical_name(settings.workpiece)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
+    if stage not in (None, "sim-plc"):
+        raise typer.BadParameter("sim-plc (or leave it out)", param_hint="--stage")
+    plc = None
+    if stage == "sim-plc":
+        from backend.cli.simplc import SimPlcProcess
+
+        try:
+            plc = SimPlcProcess.start(settings)
+        except RuntimeError as exc:
+            console.print(f"[red]error:[/] {exc}")
+            raise typer.Exit(1) from None
+        settings = Settings(**{**overrides, **plc.settings()})
     from backend.db.engine import DatabaseFileError, open_database
 
     try:  # before the server: a bad database or a full disk is one line, not a traceback
@@ -158,7 +174,8 @@ def serve(
     console.print(f"seamteach {package_version()}: API on "
                   f"http://{settings.host}:{settings.api_port}, "
                   f"console on http://{settings.host}:{settings.api_port}/console/ "
-                  f"(simulated sensor, workpiece '{settings.workpiece}')")
+                  f"(simulated sensor, workpiece '{settings.workpiece}')"
+                  + (f"; the simulated PLC on {settings.stage_endpoint}" if plc else ""))
     # SIGTERM: open streams (server-sent events) are cut after GRACEFUL_S, so the server
     # always ends within a few seconds
     web = create_app(settings)
@@ -168,8 +185,12 @@ def serve(
             web.state.stopping.set()  # the event streams end now, not at the timeout
             super().handle_exit(sig, frame)
 
-    Server(uvicorn.Config(web, host=settings.host, port=settings.api_port, log_level="info",
-                          timeout_graceful_shutdown=GRACEFUL_S)).run()
+    try:
+        Server(uvicorn.Config(web, host=settings.host, port=settings.api_port,
+                              log_level="info", timeout_graceful_shutdown=GRACEFUL_S)).run()
+    finally:  # (uvicorn ends a SIGTERM'd process by the signal: then the PLC ends itself,
+        if plc is not None:  # --exit-with-parent)
+            plc.stop()
 
 
 #: seconds that open requests get to finish after SIGTERM

@@ -5,16 +5,79 @@ beside it), the benches and docker-compose's ``sim-plc`` service connect to it o
 from __future__ import annotations
 
 import os
+import secrets
 import signal
+import subprocess
+import sys
+import tempfile
 import threading
+import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import typer
 
 from backend.cli._console import console
 
+if TYPE_CHECKING:
+    from backend.settings import Settings
+
 PASSWORD_ENV = "SEAMTEACH_SIM_PLC_PASSWORD"
+#: the user the console logs in to its own simulated PLC with
+SIM_USER = "seamteach"
+
+
+@dataclass
+class SimPlcProcess:
+    """``seamteach sim-plc`` as a child of the console (``seamteach serve --stage
+    sim-plc``): Sign & Encrypt with a password made for this run, its certificate trusted
+    by the console (it started this PLC itself, so nothing is to be checked by hand)."""
+
+    endpoint: str
+    password: str
+    process: subprocess.Popen[bytes]
+
+    @classmethod
+    def start(cls, settings: Settings, timeout_s: float = 60.0) -> SimPlcProcess:
+        from core.sim.plc import APPLICATION_URI
+        from core.stage.pki import application_certificate, trust_server
+
+        pki = settings.pki_dir / "sim-plc"
+        password = secrets.token_urlsafe(24)
+        pki.mkdir(parents=True, exist_ok=True)
+        log = (settings.data_dir / "sim-plc.log").open("ab")  # (the child's output)
+        with tempfile.TemporaryDirectory() as tmp, log:
+            ready = Path(tmp) / "endpoint"
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "backend.cli", "sim-plc", "--port", "0", "--user",
+                 SIM_USER, "--pki", str(pki), "--workpiece", settings.workpiece, "--seed",
+                 str(settings.seed), "--ready-file", str(ready), "--exit-with-parent"],
+                env={**os.environ, PASSWORD_ENV: password}, stdout=log,
+                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            deadline = time.monotonic() + timeout_s
+            while not ready.exists():  # (its imports: a few seconds)
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    proc.kill()
+                    raise RuntimeError("the simulated PLC did not start (see "
+                                       f"{settings.data_dir / 'sim-plc.log'})")
+                time.sleep(0.1)
+            endpoint = ready.read_text()
+        cert = application_certificate(pki, "sim-plc", APPLICATION_URI)
+        trust_server(settings.pki_dir / "trusted", endpoint, cert.certificate.read_bytes())
+        return cls(endpoint, password, proc)
+
+    def settings(self) -> dict[str, Any]:
+        """The console's settings for this PLC."""
+        return {"stage_endpoint": self.endpoint, "stage_security": "sign_encrypt",
+                "stage_user": SIM_USER, "stage_password": self.password}
+
+    def stop(self) -> None:
+        self.process.terminate()
+        try:
+            self.process.wait(10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
 
 
 def sim_plc(
@@ -38,6 +101,9 @@ def sim_plc(
     ready_file: Annotated[Path | None, typer.Option(help="Written with the endpoint once "
                                                     "the server serves (for a parent "
                                                     "process).")] = None,
+    exit_with_parent: Annotated[bool, typer.Option(help="End when the process that started "
+                                                   "this one ends (however it ends).")]
+    = False,
 ) -> None:
     """Serve the simulated PLC over OPC UA until interrupted (SIGINT, SIGTERM)."""
     from core.sim.plc import PlcParams, SimPlc
@@ -75,6 +141,15 @@ def sim_plc(
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())
+    if exit_with_parent:
+        parent = os.getppid()
+
+        def watch_parent() -> None:
+            while not done.wait(0.5):
+                if os.getppid() != parent:  # (re-parented: the parent has ended)
+                    done.set()
+
+        threading.Thread(target=watch_parent, name="parent-watch", daemon=True).start()
     thumb = ""
     if plc.certificate_der:
         from core.stage.pki import thumbprint

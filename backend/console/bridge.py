@@ -32,6 +32,7 @@ from backend.schemas import (
     CheckRequest,
     ExportRequest,
     PathSummary,
+    StageStatusModel,
     StartTeaching,
     first_error,
 )
@@ -46,6 +47,7 @@ from backend.schemas.inspection import (
 )
 from backend.services import calibrations, captures, inspection, library
 from backend.services.captures import Captures
+from backend.services.stage import NOT_CONFIGURED, StageLink
 from backend.services.teaching.service import TeachingService
 from backend.settings import Settings
 from core.export import FORMATS, ExportResult
@@ -278,6 +280,27 @@ class ConsoleBridge:
             raise errors.Invalid(first_error(exc)) from None
         with self.sessions() as db:
             return library.put_cell(db, model)
+
+    def stage(self) -> StageStatusModel:
+        link = self.service.place.stage
+        return link.status() if link is not None else StageStatusModel(
+            configured=False, error=NOT_CONFIGURED)
+
+    def _link(self) -> StageLink:
+        if self.service.place.stage is None:
+            raise errors.Unavailable(NOT_CONFIGURED)
+        return self.service.place.stage
+
+    def stage_connect(self) -> StageStatusModel:
+        link = self._link()
+        link.connect()
+        return link.status()
+
+    def stage_trust(self, certificate: str) -> StageStatusModel:
+        link = self._link()
+        link.trust(certificate)
+        link.connect()
+        return link.status()
 
     def compare(self, reference: int, other: int) -> Comparison:
         return self._heavy(library.compare, reference, other)

@@ -43,6 +43,12 @@ def variant_type(kind: str) -> Any:
     return getattr(ua.VariantType, kind)
 
 
+def _arrival_after(state: StageState, seen: float | None
+                   ) -> Callable[[dict[str, Any]], bool]:
+    """Has a travel position arrived since ``seen`` (monotonic s)?"""
+    return lambda _: state.arrived.get("travel_position") != seen
+
+
 class StageError(RuntimeError):
     """The stage cannot be used as asked: the message names the endpoint, the node or the
     setting, and what to do."""
@@ -148,6 +154,10 @@ class OpcUaStage:
             future.cancel()
             raise StageError(f"{what}: no answer from {self.options.endpoint} in "
                              f"{limit:g} s") from None
+        except StageError:
+            raise
+        except Exception as exc:  # the connection gone, a write refused: named, not raw
+            raise StageError(f"{what}: {type(exc).__name__} {exc}".strip()) from None
 
     def _set_fault(self, reason: str) -> None:
         with self._cond:
@@ -441,8 +451,7 @@ class OpcUaStage:
                                  f"travel {travel_mm:.3f} mm) in {timeout_s:g} s: now at "
                                  f"{x}, {y}")
             # the next position the subscription delivers
-            self.wait_for(lambda _, seen=seen: self.state.arrived.get("travel_position")
-                          != seen, 0.2)
+            self.wait_for(_arrival_after(self.state, seen), 0.2)
         self.stop()
 
     def stop(self) -> None:

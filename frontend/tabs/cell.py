@@ -1,6 +1,7 @@
 """*Cell*: the robot cell the programs are written for — tool TCP and mass, the work
 object, the home joints, the approach speed, the robot — stored as versions on the
-server."""
+server; and the stage's link to the cell's PLC over OPC UA (endpoint, security,
+connected, position, ready, fault, latency, the PLC's certificate to trust)."""
 
 from __future__ import annotations
 
@@ -38,6 +39,43 @@ class CellTab:
         self.apply = gui.add_button("Save cell setup", icon=viser.Icon.DEVICE_FLOPPY)
         self.apply.on_click(guard(self.on_apply))
         self.show(panel.actions.cell())
+        gui.add_markdown("**Stage over OPC UA**")
+        self.stage_info = gui.add_markdown("")
+        self.stage_connect = gui.add_button("Connect stage", icon=viser.Icon.PLUG_CONNECTED,
+                                            hint="connect to the PLC (again after a fault)")
+        self.stage_connect.on_click(guard(self.on_connect))
+        self.stage_trust = gui.add_button("Trust the PLC's certificate", visible=False,
+                                          icon=viser.Icon.SHIELD_CHECK, color="orange",
+                                          hint="only after checking its thumbprint on the "
+                                               "PLC")
+        self.stage_trust.on_click(guard(self.on_trust))
+        self.sync_stage()
+
+    def sync_stage(self) -> None:
+        """The link's state (each refresh: a fault shows at once)."""
+        st = self.panel.actions.stage()
+        self.panel.set_text(self.stage_info, "stage", stage_markdown(st), urgent=True)
+        self.stage_trust.visible = bool(st.certificate) and not st.certificate_trusted
+        self.stage_connect.disabled = not st.configured
+
+    def on_connect(self, event: viser.GuiEvent) -> None:
+        st = self.panel.actions.stage_connect()
+        self.sync_stage()
+        self.panel.notify(event.client, "Stage connected", st.endpoint)
+
+    def on_trust(self, event: viser.GuiEvent) -> None:
+        st = self.panel.actions.stage()
+        self.panel.ask("Trust the PLC's certificate?",
+                       f"The PLC at {st.endpoint} presents the certificate  \n"
+                       f"`{st.certificate}`  \nTrust it only if this is the thumbprint "
+                       "its engineering tool shows.",
+                       [("Trust", "orange", lambda e: self._trusted(e, st.certificate))])
+
+    def _trusted(self, event: Any, certificate: str) -> None:
+        self.panel.actions.stage_trust(certificate)
+        self.sync_stage()
+        self.panel.notify(getattr(event, "client", None), "Certificate trusted",
+                          "the stage is connected")
 
     def show(self, current: Any) -> None:
         """The stored cell setup in the fields."""
@@ -77,3 +115,34 @@ class CellTab:
         saved = actions.put_cell(setup)
         self.show(saved)
         self.panel.notify(event.client, "Cell setup saved", f"version {saved.version}")
+
+
+def _mm(v: float | None) -> str:
+    return "—" if v is None else f"{v:.3f} mm"
+
+
+def stage_markdown(st: Any) -> str:
+    """The stage link's state as the Cell tab shows it (what to do on a fault)."""
+    if not st.configured:
+        return f"*{st.error}*"
+    lines = [f"`{st.endpoint}` ({st.security.replace('_', ' & ')})"]
+    if st.connected:
+        state = "**fault**" if st.fault else "ready" if st.ready else "connected, not ready"
+        lines.append(f"{state}; cross {_mm(st.cross_mm)}, travel {_mm(st.travel_mm)}"
+                     + ("; **E-stop**" if st.estop else "") + ("" if st.homed
+                                                               else "; not homed"))
+        if st.latency_median_ms is not None:
+            lines.append(f"frame → setpoint {st.latency_median_ms:.1f} ms median, "
+                         f"{st.latency_p99_ms:.1f} ms p99")
+    else:
+        lines.append("not connected")
+    if st.fault:
+        lines.append(f"**{st.fault}** — Connect stage again once it is cleared")
+    if st.error:
+        lines.append(f"**{st.error}**")
+    if st.certificate:
+        how = "trusted" if st.certificate_trusted else "**not trusted**"
+        lines.append(f"certificate `{st.certificate[:23]}…` {how}"
+                     + (f" (trusted before: `{st.certificate_pinned[:23]}…`)"
+                        if st.certificate_pinned and not st.certificate_trusted else ""))
+    return "  \n".join(lines)

@@ -13,6 +13,7 @@ from frontend.tabhost import TabHost
 from frontend.tabs import NONE
 
 SOURCES = ("simulated", "recording", "basler", "camera")
+STAGES = ("twin", "OPC UA")
 
 
 class TeachTab:
@@ -28,6 +29,11 @@ class TeachTab:
             "Workpiece", pieces, initial_value=current.name
             if current is not None and current.name in pieces else pieces[0])
         self.workpiece.on_update(guard(self.on_source))
+        #: the stage the twin's part rides on: its own, or the cell's PLC over OPC UA
+        self.stage = gui.add_dropdown("Stage", STAGES, initial_value=STAGES[0],
+                                      visible=actions.stage().configured,
+                                      hint="OPC UA: the PLC moves the stage (Cell tab)")
+        self.stage.on_update(guard(self.on_source))
         self.recording = gui.add_dropdown("Recording", self._recording_options(),
                                           visible=False)
         camera = actions.schema("camera")
@@ -58,6 +64,7 @@ class TeachTab:
         kind = self.source.value
         actions = self.panel.actions
         self.workpiece.visible = kind == "simulated"
+        self.stage.visible = kind == "simulated" and actions.stage().configured
         self.recording.visible = kind == "recording"
         self.device.visible = kind == "camera"
         basler = kind == "basler"
@@ -78,7 +85,7 @@ class TeachTab:
     def on_setup(self, _: viser.GuiEvent) -> None:
         """The operator set up a start (part, speed): the server builds it ahead where
         it can (the simulated twin), so that Start answers at once."""
-        if self.source.value == "simulated":
+        if self.source.value == "simulated" and self.stage.value == STAGES[0]:
             self.panel.actions.prepare(self.start_request("simulated"))
 
     def _list_cameras(self) -> None:
@@ -112,7 +119,8 @@ class TeachTab:
     def source_request(self, kind: str) -> dict[str, Any]:
         """The source as ``POST /api/teach/start`` takes it."""
         if kind == "simulated":
-            return {"kind": kind, "workpiece": self.workpiece.value}
+            return {"kind": kind, "workpiece": self.workpiece.value,
+                    "stage": "opcua" if self.stage.value == "OPC UA" else "twin"}
         if kind == "recording":
             return {"kind": kind, "path": self.recording.value}
         if kind == "basler":
@@ -147,6 +155,6 @@ class TeachTab:
         running = st is not None and not st.finished
         self.start.disabled = running or preparing
         self.stop.disabled = not running
-        for widget in (self.source, self.workpiece, self.recording, self.device, self.speed,
-                       self.camera, self.exposure_led, self.exposure_laser, self.gain):
+        for widget in (self.source, self.workpiece, self.stage, self.recording, self.device,
+                       self.speed, self.camera, self.exposure_led, self.exposure_laser, self.gain):
             widget.disabled = running

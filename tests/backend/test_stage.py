@@ -127,3 +127,44 @@ def test_a_wrong_link_is_a_4xx_naming_it(tmp_path, case):
                 else:
                     assert attempt.status_code == 409 and "nodes.ready" in detail \
                         and "Double" in detail and "Boolean" in detail
+
+
+def test_serve_with_the_simulated_plc_connects_sign_and_encrypt(tmp_path):
+    """``seamteach serve --stage sim-plc`` (``make serve STAGE=sim-plc``): the PLC a process
+    of its own beside the console, reached over Sign & Encrypt with its certificate trusted
+    (the console started it), and gone when the console ends."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    import httpx
+    import psutil
+
+    from tests.backend.conftest import database_env, free_port, wait_healthy
+
+    port, viser = free_port(), free_port()
+    env = {**os.environ, "SEAMTEACH_PREVIEW": "false", "SEAMTEACH_WARM_SENSOR": "false",
+           **database_env(tmp_path)}
+    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(port),
+                             "--viser-port", str(viser), "--data", str(tmp_path), "--stage",
+                             "sim-plc"], env=env, stdout=(tmp_path / "serve.log").open("wb"),
+                            stderr=subprocess.STDOUT)
+    try:
+        url = f"http://127.0.0.1:{port}"
+        assert wait_healthy(url, proc, timeout=120), "the server did not start"
+        children = psutil.Process(proc.pid).children(recursive=True)
+        plcs = [c for c in children if "sim-plc" in " ".join(c.cmdline())]
+        assert len(plcs) == 1
+        r = httpx.post(f"{url}/api/stage/connect", timeout=30)
+        assert r.status_code == 200, r.text
+        st = r.json()
+        assert st["connected"] and st["security"] == "sign_encrypt"
+        assert st["certificate_trusted"] and not st["certificate_first_use"]
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(60)
+    log = (tmp_path / "serve.log").read_text(errors="replace")
+    assert "Traceback" not in log, log[-3000:]
+    _, alive = psutil.wait_procs(plcs, timeout=15)
+    assert not [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
