@@ -9,7 +9,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 from fastapi import FastAPI, Request, Response
 from fastapi.encoders import jsonable_encoder
@@ -25,6 +25,8 @@ from backend.console import relay
 from backend.console.bridge import ConsoleBridge, ConsoleSettings, default_start
 from backend.db.engine import open_database, session_factory
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
+from backend.plc.job import JobRunner
+from backend.plc.server import PlcServer, PlcServerConfig
 from backend.runtime import memory
 from backend.runtime.cameras import enable_emulation
 from backend.runtime.datafolder import relative_message
@@ -93,6 +95,19 @@ def stage_config(settings: Settings) -> StageConfig | None:
                        pki_dir=settings.pki_dir)
 
 
+def plc_server(settings: Settings, service: TeachingService, sessions: Any) -> PlcServer:
+    """seamteach's OPC UA server for the PLC, from the settings."""
+    config = PlcServerConfig(host=settings.plc_server_host,
+                             port=settings.plc_server_port or 4841,
+                             security=settings.plc_server_security,
+                             users={k: v.get_secret_value()
+                                    for k, v in settings.plc_users.items()},
+                             anonymous_read=settings.plc_anonymous_read,
+                             pki_dir=settings.pki_dir)
+    return PlcServer(config, JobRunner(service, sessions,
+                                       program_format=settings.plc_program_format))
+
+
 def _node_map(app: FastAPI) -> NodeMap | None:
     """The node map of the cell setup in use."""
     with app.state.sessions() as db:
@@ -129,6 +144,11 @@ def create_app(settings: Settings | None = None, *,
         if settings.warm_sensor:  # the console's first twin, as its fields start
             service.warm_up(default_start(ConsoleSettings.of(settings)))
             app.state.workers.warm()  # a heavy-work process, imported while nobody waits
+        plc = None
+        if settings.plc_server_port is not None:  # the PLC's door: its jobs and results
+            plc = plc_server(settings, service, app.state.sessions)
+            plc.start()
+        app.state.plc = plc
         console = None
         if settings.viser_enabled:
             # viser on the loopback only: browsers reach it through /console/ (the relay
@@ -144,6 +164,8 @@ def create_app(settings: Settings | None = None, *,
         finally:
             if console is not None:
                 console.stop()
+            if plc is not None:
+                plc.stop()
             service.shutdown()
             stage.shutdown()
             live.stop()

@@ -50,6 +50,17 @@ class Settings(BaseSettings):
     stage_security: Literal["sign_encrypt", "none"] = "sign_encrypt"
     stage_user: str | None = None
     stage_password: SecretStr | None = None
+    #: seamteach's own OPC UA server for the cell's PLC (StartJob, the state, the results:
+    #: docs/cell.md); unset: not served
+    plc_server_port: int | None = Field(None, ge=1, le=65535)
+    plc_server_host: str = "127.0.0.1"
+    plc_server_security: Literal["sign_encrypt", "none"] = "sign_encrypt"
+    #: who may call its methods: ``name:password,name:password`` (none: no one; reading
+    #: stays open to anonymous sessions unless ``plc_anonymous_read`` is false)
+    plc_users: Annotated[dict[str, SecretStr], NoDecode] = Field(default_factory=dict)
+    plc_anonymous_read: bool = True
+    #: the controller format whose program a job says is ready (ProgramReady)
+    plc_program_format: str = "json"
     #: browser origins besides the server's own that may use the console and mutate
     allowed_origins: list[str] = Field(default_factory=list)
     #: host names besides the loopback's (and ``host``) that requests may name in their
@@ -67,6 +78,19 @@ class Settings(BaseSettings):
     @classmethod
     def _empty_is_unset(cls, v: object) -> object:
         return None if v == "" else v  # (docker-compose passes an unset variable as "")
+
+    @field_validator("plc_users", mode="before")
+    @classmethod
+    def _users(cls, v: object) -> object:
+        if not isinstance(v, str):
+            return v
+        users: dict[str, str] = {}
+        for pair in filter(None, (p.strip() for p in v.split(","))):
+            name, sep, password = pair.partition(":")
+            if not sep or not name.strip() or not password:
+                raise ValueError("plc_users: name:password pairs separated by commas")
+            users[name.strip()] = password
+        return users
 
     @field_validator("api_token")
     @classmethod

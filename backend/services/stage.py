@@ -48,6 +48,10 @@ class StageLink:
         self._stage: OpcUaStage | None = None
         self._error = ""
 
+    @property
+    def configured(self) -> bool:
+        return self.config is not None
+
     def _options(self) -> OpcUaStageOptions:
         c = self.config
         if c is None:

@@ -214,11 +214,11 @@ class SimPlc:
                 await node.set_writable()
             nodes[role] = node
 
-        async def inject_method(parent: Any, kind: Any) -> list[Any]:
+        async def inject_method(parent: Any, kind: Any) -> Any:
             try:
                 self.inject(str(kind.Value))
-            except ValueError as exc:
-                raise ua.UaStatusCodeError(ua.StatusCodes.BadInvalidArgument) from exc
+            except ValueError:
+                return ua.StatusCode(ua.StatusCodes.BadInvalidArgument)
             return []
 
         async def reset_method(parent: Any) -> list[Any]:
