@@ -213,16 +213,16 @@ class PlcServer:
         def method(name: str, call: Any, arguments: list[tuple[str, str, str]]) -> Any:
             async def handler(parent: Any, *args: Any) -> Any:
                 if len(args) != len(arguments):
-                    return ua.StatusCode(ua.StatusCodes.BadArgumentsMissing)
+                    return ua.StatusCode(ua.UInt32(ua.StatusCodes.BadArgumentsMissing))
                 values = []
                 for (_, kind, _doc), given in zip(arguments, args, strict=True):
                     v = given.Value
                     ok = isinstance(v, str) if kind == "String" else \
                         isinstance(v, float | int) and not isinstance(v, bool)
                     if not ok:
-                        return ua.StatusCode(ua.StatusCodes.BadTypeMismatch)
+                        return ua.StatusCode(ua.UInt32(ua.StatusCodes.BadTypeMismatch))
                     if kind == "Double" and not math.isfinite(float(v)):
-                        return ua.StatusCode(ua.StatusCodes.BadOutOfRange)
+                        return ua.StatusCode(ua.UInt32(ua.StatusCodes.BadOutOfRange))
                     values.append(float(v) if kind == "Double" else v)
                 try:  # (the job's work blocks: never on this loop)
                     await loop.run_in_executor(None, lambda: call(*values))

@@ -218,7 +218,7 @@ class SimPlc:
             try:
                 self.inject(str(kind.Value))
             except ValueError:
-                return ua.StatusCode(ua.StatusCodes.BadInvalidArgument)
+                return ua.StatusCode(ua.UInt32(ua.StatusCodes.BadInvalidArgument))
             return []
 
         async def reset_method(parent: Any) -> list[Any]:
