@@ -156,7 +156,8 @@ def create_app(settings: Settings | None = None, *,
             console = (console_factory or installed_console())(
                 ConsoleBridge(ConsoleSettings.of(settings), service, app.state.sessions, live,
                               captures=app.state.captures, heavy=app.state.heavy,
-                              workers=app.state.workers),
+                              workers=app.state.workers,
+                              plc_status=None if plc is None else plc.status),
                 host="127.0.0.1", port=settings.viser_port, token=settings.api_token)
             app.state.console = console
         try:

@@ -11,6 +11,7 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request
 from sqlalchemy.orm import Session, sessionmaker
 
+from backend.schemas import PlcServerStatus
 from backend.services.stage import StageLink
 from backend.services.teaching.service import TeachingService
 from backend.settings import Settings
@@ -26,6 +27,11 @@ async def get_service(request: Request) -> TeachingService:
 
 async def get_stage(request: Request) -> StageLink:
     return request.app.state.stage
+
+
+async def get_plc_status(request: Request) -> PlcServerStatus:
+    plc = getattr(request.app.state, "plc", None)  # (a PlcServer, a layer above)
+    return plc.status() if plc is not None else PlcServerStatus(serving=False)
 
 
 async def get_db(request: Request):
@@ -93,5 +99,7 @@ RecordingsDirDep = Annotated[Path, Depends(get_recordings_dir)]
 ServiceDep = Annotated[TeachingService, Depends(get_service)]
 #: the link to the cell's PLC (the OPC UA stage)
 StageDep = Annotated[StageLink, Depends(get_stage)]
+#: seamteach's OPC UA server for the PLC, as it is now
+PlcStatusDep = Annotated[PlcServerStatus, Depends(get_plc_status)]
 DbDep = Annotated[Session, Depends(get_db)]
 Auth = Depends(require_token)

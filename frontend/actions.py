@@ -174,6 +174,10 @@ class ConsoleActions(Protocol):
     def stage_trust(self, certificate: str) -> Any:
         """Trust the certificate the PLC presented (its thumbprint), then connect."""
 
+    def plc_server(self) -> Any:
+        """seamteach's OPC UA server for the PLC, as ``GET /api/plc`` answers it
+        (``serving``, ``endpoint``, the job's ``state`` and ``error``, ``clients``)."""
+
     # -- joint inspection ---------------------------------------------------------------
     def specs(self) -> Sequence[Any]:
         """The stored joint specifications, newest version of each (``GET /api/specs``:

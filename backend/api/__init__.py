@@ -21,6 +21,7 @@ from backend.api import (
 #: every route of the API, in the order of the documentation
 ROUTERS: tuple[APIRouter, ...] = (teach.router, paths.router, paths.formats_router,
                                   inspection.router, inspection.specs_router,
-                                  cell.router, cell.robots_router, stage.router, camera.router,
+                                  cell.router, cell.robots_router, stage.router, stage.plc_router,
+                                  camera.router,
                                   live.router, calibration.router, recordings.router,
                                   system.router)

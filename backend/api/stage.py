@@ -7,8 +7,8 @@ from fastapi import APIRouter
 from pydantic import BaseModel, Field
 
 from backend.api._http import http_errors
-from backend.deps import Auth, StageDep
-from backend.schemas import StageStatusModel
+from backend.deps import Auth, PlcStatusDep, StageDep
+from backend.schemas import PlcServerStatus, StageStatusModel
 
 router = APIRouter(prefix="/api/stage", tags=["stage"])
 
@@ -52,3 +52,13 @@ def trust(body: TrustCertificate, stage: StageDep) -> StageStatusModel:
         stage.trust(body.certificate)
         stage.connect()
     return stage.status()
+
+
+plc_router = APIRouter(prefix="/api/plc", tags=["stage"])
+
+
+@plc_router.get("", response_model=PlcServerStatus)
+def plc_server(status: PlcStatusDep) -> PlcServerStatus:
+    """seamteach's own OPC UA server for the PLC: its endpoint, the job's state, the
+    connections open (``serving`` false: SEAMTEACH_PLC_SERVER_PORT is not set)."""
+    return status

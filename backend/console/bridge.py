@@ -32,6 +32,7 @@ from backend.schemas import (
     CheckRequest,
     ExportRequest,
     PathSummary,
+    PlcServerStatus,
     StageStatusModel,
     StartTeaching,
     first_error,
@@ -113,8 +114,11 @@ def default_start(config: ConsoleSettings) -> StartTeaching | None:
 class ConsoleBridge:
     def __init__(self, config: ConsoleSettings, service: TeachingService, sessions: sessionmaker,
                  live: IdleSensor | None, captures: Captures | None = None, *,
-                 heavy: HeavyLimits | None = None, workers: Workers | None = None) -> None:
+                 heavy: HeavyLimits | None = None, workers: Workers | None = None,
+                 plc_status: Callable[[], PlcServerStatus] | None = None) -> None:
         self.config, self.service, self.sessions, self.live = config, service, sessions, live
+        #: seamteach's OPC UA server for the PLC, as it is now (None: not served)
+        self._plc_status = plc_status
         self.captures = captures or Captures()
         #: the server's admission of heavy work (the console is one more client of it)
         self.heavy = heavy or HeavyLimits()
@@ -285,6 +289,10 @@ class ConsoleBridge:
         link = self.service.place.stage
         return link.status() if link is not None else StageStatusModel(
             configured=False, error=NOT_CONFIGURED)
+
+    def plc_server(self) -> PlcServerStatus:
+        return self._plc_status() if self._plc_status is not None else \
+            PlcServerStatus(serving=False)
 
     def _link(self) -> StageLink:
         if self.service.place.stage is None:

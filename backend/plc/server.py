@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from backend.plc.job import JobRefused, JobRunner, JobState
+from backend.schemas import PlcServerStatus
 from core.stage.pki import application_certificate
 
 NAMESPACE_URI = "urn:seamteach:vision"
@@ -108,6 +109,12 @@ class PlcServer:
             loop.call_soon_threadsafe(stopping.set)
         if self._thread is not None:
             self._thread.join(timeout)
+
+    def status(self) -> PlcServerStatus:
+        st = self.runner.state
+        return PlcServerStatus(serving=self._ready.is_set() and self._error is None,
+                               endpoint=self.endpoint, state=st.state, error=st.error,
+                               clients=self.clients, jobs=st.jobs)
 
     @property
     def clients(self) -> int:

@@ -153,6 +153,17 @@ class StageStatusModel(BaseModel):
                                                     "the PLC presents another")
 
 
+class PlcServerStatus(BaseModel):
+    """seamteach's OPC UA server for the PLC (``GET /api/plc``, the Cell tab)."""
+
+    serving: bool
+    endpoint: str = ""
+    state: str = ""
+    error: str = ""
+    clients: int = 0
+    jobs: int = 0
+
+
 class PathSummary(BaseModel):
     id: int
     name: str

@@ -49,6 +49,8 @@ class CellTab:
                                           hint="only after checking its thumbprint on the "
                                                "PLC")
         self.stage_trust.on_click(guard(self.on_trust))
+        gui.add_markdown("**seamteach's OPC UA server for the PLC**")
+        self.plc_info = gui.add_markdown("")
         self.sync_stage()
 
     def sync_stage(self) -> None:
@@ -57,6 +59,8 @@ class CellTab:
         self.panel.set_text(self.stage_info, "stage", stage_markdown(st), urgent=True)
         self.stage_trust.visible = bool(st.certificate) and not st.certificate_trusted
         self.stage_connect.disabled = not st.configured
+        plc = self.panel.actions.plc_server()
+        self.panel.set_text(self.plc_info, "plc-server", plc_markdown(plc), urgent=True)
 
     def on_connect(self, event: viser.GuiEvent) -> None:
         st = self.panel.actions.stage_connect()
@@ -146,3 +150,13 @@ def stage_markdown(st: Any) -> str:
                      + (f" (trusted before: `{st.certificate_pinned[:23]}…`)"
                         if st.certificate_pinned and not st.certificate_trusted else ""))
     return "  \n".join(lines)
+
+
+def plc_markdown(plc: Any) -> str:
+    """seamteach's OPC UA server for the PLC as the Cell tab shows it."""
+    if not plc.serving:
+        return "*not served: set SEAMTEACH_PLC_SERVER_PORT (docs/cell.md)*"
+    error = f"  \n**{plc.error}** — the PLC acknowledges it (Acknowledge)" if plc.error \
+        else ""
+    return (f"`{plc.endpoint}`: job **{plc.state}**, {plc.jobs} job(s), "
+            f"{plc.clients} client(s) connected{error}")

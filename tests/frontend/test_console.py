@@ -368,3 +368,45 @@ def test_a_panel_is_listed_only_once_it_shows_the_saved_paths(app_client) -> Non
     assert listed_while_loading == [False]
     assert console.panels[7] is panel
     assert panel.paths.saved.value != NONE and not panel.paths.delete.disabled
+
+
+def test_the_cell_tab_shows_the_stage_link_and_trusts_the_plc_after_a_question(tmp_path):
+    """The Cell tab: the stage's endpoint and state, a refused connect with its reason
+    (the PLC's certificate not trusted), the thumbprint asked about before it is trusted,
+    then connected; seamteach's own OPC UA server with its job state; the Teach tab
+    offers the OPC UA stage and starts on it."""
+    from tests.support.plc import sim_plc
+
+    with sim_plc(tmp_path / "plc", security="sign_encrypt", user="cell",
+                 password="pw") as plc:
+        settings = make_settings(tmp_path / "app", viser_enabled=True, viser_port=free_port(),
+                                 stage_endpoint=plc.endpoint, stage_user="cell",
+                                 stage_password="pw", plc_server_port=free_port(),
+                                 plc_server_security="none")
+        with TestClient(create_app(settings)) as client:
+            console = client.app.state.console
+            panel, browser = open_test_panel(console)
+            event = FakeEvent(client=browser)
+            console.refresh()
+            cell = panel.cell
+            assert plc.endpoint in cell.stage_info.content
+            assert "not connected" in cell.stage_info.content
+            assert "job **Idle**" in cell.plc_info.content
+            assert not panel.run(cell.on_connect, event)
+            assert "not trusted" in browser.errors[-1]
+            console.refresh()
+            status = client.get("/api/stage").json()
+            assert cell.stage_trust.visible and status["certificate"]
+            assert panel.run(cell.on_trust, event)
+            assert "Trust" in panel.pending  # asked, with the thumbprint, not yet trusted
+            assert not client.get("/api/stage").json()["certificate_trusted"]
+            assert panel.answer("Trust", event)
+            console.refresh()
+            assert client.get("/api/stage").json()["connected"]
+            assert "ready" in cell.stage_info.content or "connected" in cell.stage_info.content
+            assert "not connected" not in cell.stage_info.content
+            assert not cell.stage_trust.visible
+            teach = panel.teach
+            assert teach.stage.visible
+            teach.stage.value = "OPC UA"
+            assert teach.start_request("simulated")["source"]["stage"] == "opcua"
