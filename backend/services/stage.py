@@ -92,6 +92,7 @@ class StageLink:
         if stage is not None:
             try:
                 stage.stop()
+                stage.enable(False)  # (the PLC's watchdog guards an enabled stage only)
             except StageError:
                 pass  # (gone: the PLC's watchdog stops the axes)
             stage.close()

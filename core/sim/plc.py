@@ -257,6 +257,7 @@ class SimPlc:
         beating = True
         fault_text = ""
         commands: dict[str, Any] = {}
+        published: dict[str, Any] = {}
 
         async def write(role: str, value: Any, at: float | None = None) -> None:
             stamp = wall0 + datetime.timedelta(seconds=time.monotonic() - t0 if at is None
@@ -354,12 +355,15 @@ class SimPlc:
             if text != fault_text:
                 fault_text = text
                 await write("fault_text", text)
-            await write("travel_position", travel.reading(rng, where[0]), at=now)
-            await write("cross_position", cross.reading(rng, where[1]), at=now)
-            await write("travel_velocity", 0.0 if stalled else travel.velocity, at=now)
-            await write("fault", fault, at=now)
-            await write("estop", estop, at=now)
-            await write("ready", enabled and not fault and not estop, at=now)
+            # as a PLC's OPC UA server publishes: a value when it changes
+            for role, value in (("travel_position", travel.reading(rng, where[0])),
+                                ("cross_position", cross.reading(rng, where[1])),
+                                ("travel_velocity", 0.0 if stalled else travel.velocity),
+                                ("fault", fault), ("estop", estop),
+                                ("ready", enabled and not fault and not estop)):
+                if published.get(role) != value:
+                    published[role] = value
+                    await write(role, value, at=now)
             if beating and now >= next_beat:
                 heartbeat_in = (heartbeat_in + 1) % 2**32
                 await write("heartbeat_in", heartbeat_in, at=now)

@@ -9,6 +9,7 @@ a PLC driving a real stage under a twin that knows the part."""
 from __future__ import annotations
 
 import math
+import time
 from typing import Literal
 
 import numpy as np
@@ -64,6 +65,14 @@ class PlcTwinSource:
         self._frame_time: float | None = None
         self._started = False
         self._closed = False
+        #: each frame's latched position less the axis model's truth (travel, cross mm)
+        self.latch_errors: list[tuple[float, float]] = []
+        #: image → setpoint (s): from a frame's image ready (rendered, where a camera's
+        #: would have arrived) to its correction acknowledged by the PLC — seamteach's own
+        #: part of the frame → setpoint latency (the stage's ``latencies_s``: from the
+        #: trigger, the twin's render standing in for the camera's exposure and transfer)
+        self.own_latencies_s: list[float] = []
+        self._image_time: float | None = None
 
     def _start(self) -> None:
         try:
@@ -89,6 +98,7 @@ class PlcTwinSource:
         lost = 0 if self._last is None else latch.counter - self._last - 1
         self._last = latch.counter
         true_sx, true_sy = latch.true_cross, latch.true_travel
+        self.latch_errors.append((latch.travel - true_sy, latch.cross - true_sx))
         if not (math.isfinite(true_sx) and math.isfinite(true_sy)):
             raise SourceFailed("the PLC gives no true position (sim_true_* nodes): the twin "
                                "renders only on the simulated PLC")
@@ -106,6 +116,7 @@ class PlcTwinSource:
         image, _ = self.renderer.render(light, np.array([true_sx, true_sy]), velocity,
                                         self._rng)
         self._frame_time = latch.time
+        self._image_time = time.time()
         return Frame(latch.counter, latch.time - self._t0, light,
                      np.array([latch.cross, latch.travel]), image, lost=lost)
 
@@ -120,6 +131,8 @@ class PlcTwinSource:
             return
         try:
             self.stage.command_cross(vx_mm_s, frame_time=self._frame_time)
+            if self._image_time is not None:
+                self.own_latencies_s.append(time.time() - self._image_time)
         except StageError as exc:
             raise SourceFailed(f"the correction could not be written: {exc}") from None
 
@@ -130,7 +143,8 @@ class PlcTwinSource:
         if self._closed:
             return
         self._closed = True
-        try:
+        try:  # stopped and disabled: the PLC's watchdog then has nothing to guard
             self.stage.stop()
+            self.stage.enable(False)
         except StageError:
             pass  # (the connection is gone: the PLC's watchdog stops the axes)

@@ -32,6 +32,9 @@ from core.formats.nodemap import ROLES, NodeMap, node_kind
 from core.stage.pki import Trust, application_certificate, check_server
 
 APPLICATION_URI = "urn:seamteach:stage-client"
+#: the roles written at each camera trigger, put together by their source timestamp
+LATCH_ROLES = ("latch_counter", "latch_travel", "latch_cross", "sim_true_travel",
+               "sim_true_cross")
 T = TypeVar("T")
 
 
@@ -275,12 +278,19 @@ class OpcUaStage:
 
         self._roles = {self._nodes[r].nodeid: r for r in watched}
         sub = await self._client.create_subscription(self.options.publishing_ms, Handler())
-        # every new source timestamp is a notification, an unchanged value too: a latched
-        # position that repeats is still that trigger's
+        # the latch: every new source timestamp is a notification, an unchanged value too
+        # (a latched position that repeats is still that trigger's); the rest only when
+        # it changes (a PLC rewrites its status every cycle: each one a notification to
+        # decode, for nothing)
+        latch = [r for r in watched if r in LATCH_ROLES]
+        rest = [r for r in watched if r not in LATCH_ROLES]
         every = ua.DataChangeFilter(Trigger=ua.DataChangeTrigger.StatusValueTimestamp)
-        results = await sub._subscribe([self._nodes[r] for r in watched],
-                                       ua.AttributeIds.Value, every, 100)
-        refused = [f"{r} ({res.name})" for r, res in zip(watched, results, strict=True)
+        changed = ua.DataChangeFilter(Trigger=ua.DataChangeTrigger.StatusValue)
+        results = [*await sub._subscribe([self._nodes[r] for r in latch],
+                                         ua.AttributeIds.Value, every, 100),
+                   *await sub._subscribe([self._nodes[r] for r in rest],
+                                         ua.AttributeIds.Value, changed, 10)]
+        refused = [f"{r} ({res.name})" for r, res in zip(latch + rest, results, strict=True)
                    if isinstance(res, ua.StatusCode)]
         if refused:
             raise StageError(f"the PLC refused to report {', '.join(refused)}")
@@ -294,8 +304,7 @@ class OpcUaStage:
         with self._cond:
             self.state.values[role] = value
             self.state.arrived[role] = now
-            if role in ("latch_counter", "latch_travel", "latch_cross", "sim_true_travel",
-                        "sim_true_cross") and stamp is not None:
+            if role in LATCH_ROLES and stamp is not None:
                 key = stamp.timestamp()
                 parts = self._latch_parts.setdefault(key, {})
                 parts[role] = float(value)

@@ -174,3 +174,14 @@ def test_a_fault_on_the_stage_is_an_error_until_acknowledged(tmp_path, kernels_r
                     assert await plc.read("PathId") == 0
 
             asyncio.run(job())
+
+
+def test_docs_cell_lists_every_node_and_method_of_the_server():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "cell.md").read_text()
+    for name, (kind, _, _) in VARIABLES.items():
+        assert f"| `{name}` | {kind} |" in text, name
+    for method in ("StartJob", "Stop", "Reset", "Acknowledge"):
+        assert f"| `{method}` |" in text, method
+    assert NAMESPACE_URI in text
