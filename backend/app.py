@@ -26,7 +26,7 @@ from backend.console.bridge import ConsoleBridge, ConsoleSettings, default_start
 from backend.db.engine import open_database, session_factory
 from backend.middleware import BodyLimit, CrossSiteGuard, HostGuard, SecurityHeaders, trusted_hosts
 from backend.plc.job import JobRunner
-from backend.plc.server import PlcServer, PlcServerConfig
+from backend.plc.server import PlcServer, PlcServerOptions
 from backend.runtime import memory
 from backend.runtime.cameras import enable_emulation
 from backend.runtime.datafolder import relative_message
@@ -34,7 +34,7 @@ from backend.runtime.idle import IdleSensor
 from backend.runtime.offload import HeavyLimits, shared_workers
 from backend.services import calibrations, library
 from backend.services.captures import Captures
-from backend.services.stage import StageConfig, StageLink
+from backend.services.stage import StageAccess, StageLink
 from backend.services.teaching.service import TeachingService
 from backend.settings import Settings
 from core.children import end_children
@@ -84,12 +84,12 @@ def installed_console(name: str = "viser") -> ConsoleFactory:
     return factory
 
 
-def stage_config(settings: Settings) -> StageConfig | None:
+def stage_access(settings: Settings) -> StageAccess | None:
     """The PLC's endpoint and login from the settings (None: no OPC UA stage)."""
     if settings.stage_endpoint is None:
         return None
     password = settings.stage_password
-    return StageConfig(endpoint=settings.stage_endpoint, security=settings.stage_security,
+    return StageAccess(endpoint=settings.stage_endpoint, security=settings.stage_security,
                        user=settings.stage_user,
                        password=None if password is None else password.get_secret_value(),
                        pki_dir=settings.pki_dir)
@@ -97,7 +97,7 @@ def stage_config(settings: Settings) -> StageConfig | None:
 
 def plc_server(settings: Settings, service: TeachingService, sessions: Any) -> PlcServer:
     """seamteach's OPC UA server for the PLC, from the settings."""
-    config = PlcServerConfig(host=settings.plc_server_host,
+    config = PlcServerOptions(host=settings.plc_server_host,
                              port=settings.plc_server_port or 4841,
                              security=settings.plc_server_security,
                              users={k: v.get_secret_value()
@@ -135,7 +135,7 @@ def create_app(settings: Settings | None = None, *,
                           enabled=settings.preview)
         live.start()
         app.state.live = live
-        stage = StageLink(stage_config(settings), node_map=lambda: _node_map(app))
+        stage = StageLink(stage_access(settings), node_map=lambda: _node_map(app))
         app.state.stage = stage
         service = TeachingService(settings.data_dir, live, settings.calibration_file,
                                   camera_emulation=settings.camera_emulation,

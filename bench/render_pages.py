@@ -28,7 +28,8 @@ BENCHES = {"heavy_session": ("heavy_session", "paragraph", "  "),
            "fast_teaching": ("fast_teaching", "paragraph", ""),
            "memory": ("memory", "paragraph", ""),
            "heavy_limits": ("heavy_limits", "table", "  "),
-           "first_run": ("first_run", "paragraph", "")}
+           "first_run": ("first_run", "paragraph", ""),
+           "plc": ("plc", "paragraph", "")}
 
 
 def main() -> None:

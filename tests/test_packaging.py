@@ -196,7 +196,7 @@ def test_every_block_in_the_pages_has_its_bench() -> None:
     assert marks == {"heavy-session", "soak", "export", "vision", "start", "api-heavy",
                      "batch", "console", "calibrate", "accuracy", "robot-check",
                      "inspection", "guided-calibration", "camera", "throughput", "fast-teaching",
-                     "memory", "heavy-limits", "first-run"}
+                     "memory", "heavy-limits", "first-run", "plc"}
     assert {results.replace("_", "-") for results, _, _ in GENERATED.values()} == marks
     assert "docs/console.png" in (ROOT / "README.md").read_text()
     assert (ROOT / "docs" / "console.png").is_file()

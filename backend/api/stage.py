@@ -31,7 +31,7 @@ def stage_status(stage: StageDep) -> StageStatusModel:
 def connect(stage: StageDep) -> StageStatusModel:
     """Connect (again, after a fault): 409 naming the endpoint, node or setting when the
     PLC cannot be used (unreachable, a wrong node or type, the certificate not trusted,
-    the user refused), 503 when no stage is configured."""
+    the user refused, no stage configured)."""
     with http_errors():
         stage.connect()
     return stage.status()

@@ -296,7 +296,7 @@ class ConsoleBridge:
 
     def _link(self) -> StageLink:
         if self.service.place.stage is None:
-            raise errors.Unavailable(NOT_CONFIGURED)
+            raise errors.Conflict(NOT_CONFIGURED)
         return self.service.place.stage
 
     def stage_connect(self) -> StageStatusModel:

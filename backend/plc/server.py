@@ -4,7 +4,7 @@ namespace :data:`NAMESPACE_URI` — its state and error, the job's arguments, th
 the PLC reads, and the methods ``StartJob(Part, Seam, Specification, Speed)``, ``Stop``,
 ``Reset``, ``Acknowledge`` (docs/cell.md lists every node).
 
-Methods need an authenticated user (user name and password, :attr:`PlcServerConfig.users`);
+Methods need an authenticated user (user name and password, :attr:`PlcServerOptions.users`);
 an anonymous session may only read and subscribe (when allowed at all); every variable
 is read-only to clients (a write is ``BadUserAccessDenied`` or ``BadNotWritable``), and a
 method called with arguments of the wrong type or out of range answers a Bad status and
@@ -65,7 +65,7 @@ def _value(state: JobState, where: str) -> Any:
 
 
 @dataclass(frozen=True, kw_only=True)
-class PlcServerConfig:
+class PlcServerOptions:
     host: str = "127.0.0.1"
     port: int = 4841
     security: Literal["sign_encrypt", "none"] = "sign_encrypt"
@@ -80,7 +80,7 @@ class PlcServer:
     """The server in a thread of its own: :meth:`start` returns its endpoint once it
     serves, :meth:`stop` ends it."""
 
-    def __init__(self, config: PlcServerConfig, runner: JobRunner) -> None:
+    def __init__(self, config: PlcServerOptions, runner: JobRunner) -> None:
         self.config, self.runner = config, runner
         self.endpoint = f"opc.tcp://{config.host}:{config.port}/seamteach/"
         self._loop: asyncio.AbstractEventLoop | None = None

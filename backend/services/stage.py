@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from backend.errors import Conflict, Invalid, Unavailable
+from backend.errors import Conflict, Invalid
 from backend.schemas import StageStatusModel
 from core.formats.nodemap import NodeMap, default_node_map
 from core.stage.opcua import OpcUaStage, OpcUaStageOptions, StageError
@@ -25,7 +25,7 @@ NOT_CONFIGURED = ("no OPC UA stage is configured: set SEAMTEACH_STAGE_ENDPOINT (
 
 
 @dataclass(frozen=True, kw_only=True)
-class StageConfig:
+class StageAccess:
     """Where the PLC is and how to log in (the server's settings; the node map is the
     cell setup's)."""
 
@@ -40,7 +40,7 @@ class StageLink:
     """The one link to the PLC (see the module); thread-safe. ``node_map`` gives the
     cell setup's node map at each connect."""
 
-    def __init__(self, config: StageConfig | None, *,
+    def __init__(self, config: StageAccess | None, *,
                  node_map: Callable[[], NodeMap | None] = lambda: None) -> None:
         self.config = config
         self._node_map = node_map
@@ -55,7 +55,7 @@ class StageLink:
     def _options(self) -> OpcUaStageOptions:
         c = self.config
         if c is None:
-            raise Unavailable(NOT_CONFIGURED)
+            raise Conflict(NOT_CONFIGURED)
         try:
             return OpcUaStageOptions(endpoint=c.endpoint,
                                      node_map=self._node_map() or default_node_map(),
@@ -104,7 +104,7 @@ class StageLink:
         seen = getattr(self, "_seen", None)
         der = seen.server_certificate if seen is not None else b""
         if self.config is None:
-            raise Unavailable(NOT_CONFIGURED)
+            raise Conflict(NOT_CONFIGURED)
         if not der:
             raise Conflict("the PLC has presented no certificate yet: connect first")
         if thumbprint(der).lower() != certificate.strip().lower():

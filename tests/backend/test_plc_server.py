@@ -118,6 +118,10 @@ def test_a_job_from_the_plc_with_its_results_and_what_is_refused(tmp_path, kerne
                         (("flat", "s1"), "BadArgumentsMissing")):
                     assert await plc.status_of("StartJob", *args) == status, args
                     assert await plc.read("State") == "Idle"
+                state = await plc.root.get_child([f"{plc.ns}:State"])
+                with pytest.raises(ua.UaStatusCodeError, match="AccessDenied|NotWritable"):
+                    await state.write_value("Done")  # a PLC writing garbage: refused
+                assert await plc.read("State") == "Idle"
                 assert await plc.status_of("Acknowledge") == "BadInvalidState"
                 assert await plc.status_of("Stop") == "BadInvalidState"
                 await plc.call("StartJob", "flat", "seam 1", SPEC["name"], double)

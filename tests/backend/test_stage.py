@@ -116,9 +116,8 @@ def test_a_wrong_link_is_a_4xx_naming_it(tmp_path, case):
             for attempt in (client.post("/api/stage/connect"),
                             client.post("/api/teach/start", json=START)):
                 detail = attempt.json()["detail"]
-                if case == "not configured":  # (the start: this source cannot open here)
-                    assert attempt.status_code in (409, 503) \
-                        and "SEAMTEACH_STAGE_ENDPOINT" in detail
+                if case == "not configured":
+                    assert attempt.status_code == 409 and "SEAMTEACH_STAGE_ENDPOINT" in detail
                 elif case == "unreachable":
                     assert attempt.status_code == 409 and "cannot be reached" in detail
                 elif case == "wrong node":

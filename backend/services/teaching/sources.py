@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from backend.errors import NotFound, Unavailable
+from backend.errors import Conflict, NotFound, Unavailable
 from backend.runtime import cameras
 from backend.runtime.cameras import CameraInfo
 from backend.runtime.datafolder import resolve_inside
@@ -139,7 +139,7 @@ def _over_plc(req: StartTeaching, place: SourcePlace) -> Opening:
     from core.sim.plc_source import PlcTwinSource
 
     if place.stage is None:
-        raise Unavailable(NOT_CONFIGURED)
+        raise Conflict(NOT_CONFIGURED)
     workpiece, kwargs = sensor_args(req)
     stage = place.stage.connect()
 
