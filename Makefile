@@ -72,6 +72,7 @@ bench: $(STAMP_DEV)
 	$(PY) bench/guided_calibration.py
 	$(PY) bench/throughput.py
 	$(PY) bench/fast_teaching.py
+	$(PY) bench/plc.py
 	$(PY) bench/render_pages.py
 
 clean:

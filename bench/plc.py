@@ -9,7 +9,7 @@ start/stop cycles of a session (a connection each: nothing lost, nothing leaked 
 file descriptors, connections on either side); and 20 injected faults of each kind, each
 detected with its reason.
 
-    python bench/plc.py [--seeds 20,21] [--cycles 100] [--faults 20] [--write]
+    python bench/plc.py [--seeds 20,21] [--cycles 100] [--faults 20] [--no-write]
 """
 
 from __future__ import annotations
@@ -248,7 +248,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="20,21")
     ap.add_argument("--cycles", type=int, default=100)
     ap.add_argument("--faults", type=int, default=20)
-    ap.add_argument("--write", action="store_true", help="publish the results")
+    ap.add_argument("--no-write", action="store_true", help="print, do not publish")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     rows = []
@@ -273,7 +273,7 @@ def main() -> None:
     doc = {"workpieces": list(WORKPIECES), "seeds": seeds, "rows": rows, "cycles": cyc,
            "faults": found}
     print(paragraph(doc))
-    if args.write:
+    if not args.no_write:
         publish("plc", doc, paragraph(doc), whole=True)
 
 

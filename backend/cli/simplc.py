@@ -101,6 +101,10 @@ def sim_plc(
     ready_file: Annotated[Path | None, typer.Option(help="Written with the endpoint once "
                                                     "the server serves (for a parent "
                                                     "process).")] = None,
+    cross_mode: Annotated[str, typer.Option(help="What CrossSetpoint is: velocity (mm/s) "
+                                            "or position (mm; the cell setup's node map "
+                                            "then says cross_mode position).")]
+    = "velocity",
     exit_with_parent: Annotated[bool, typer.Option(help="End when the process that started "
                                                    "this one ends (however it ends).")]
     = False,
@@ -108,6 +112,8 @@ def sim_plc(
     """Serve the simulated PLC over OPC UA until interrupted (SIGINT, SIGTERM)."""
     from core.sim.plc import PlcParams, SimPlc
 
+    if cross_mode not in ("velocity", "position"):
+        raise typer.BadParameter("velocity or position", param_hint="--cross-mode")
     if security not in ("sign_encrypt", "none"):
         raise typer.BadParameter("sign_encrypt or none", param_hint="--security")
     mode: Literal["sign_encrypt", "none"] = "sign_encrypt" if security == "sign_encrypt" \
@@ -131,7 +137,9 @@ def sim_plc(
             position = start_position(make_workpiece(workpiece, seed=seed))
         except ValueError as exc:
             raise typer.BadParameter(str(exc), param_hint="--workpiece") from None
-    plc = SimPlc(params=PlcParams(watchdog_s=watchdog), host=host, port=port, security=mode,
+    plc = SimPlc(params=PlcParams(watchdog_s=watchdog,
+                                  cross_mode="position" if cross_mode == "position"
+                                  else "velocity"), host=host, port=port, security=mode,
                  users=users, pki_dir=pki, position=position)
     try:
         endpoint = plc.start()

@@ -33,7 +33,7 @@ from typing import Any, Literal, cast
 import numpy as np
 
 from core.bounds import bounded, check_bounds, param
-from core.formats.nodemap import ROLES, default_node_map
+from core.formats.nodemap import ROLES, CrossMode, default_node_map
 from core.sim.axis import Axis, AxisParams
 from core.stage.opcua import Latch, variant_type
 from core.stage.pki import application_certificate
@@ -68,9 +68,14 @@ class PlcParams:
     publish_s: float = bounded(0.005, 0.001, 1.0, unit="s", doc="how often the actual "
                                "positions and the status are published")
     seed: int = bounded(0, 0, 2**31 - 1, doc="the encoder noise's seed")
+    cross_mode: CrossMode = param("velocity", doc="what cross_setpoint is: the cross "
+                                  "axis' velocity (mm/s) or its position (mm; the node "
+                                  "map's cross_mode must say the same)")
 
     def __post_init__(self) -> None:
         check_bounds(self)
+        if self.cross_mode not in ("velocity", "position"):
+            raise ValueError("cross_mode: velocity or position")
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -322,14 +327,17 @@ class SimPlc:
             run = enabled and bool(commands["travel_start"]) and \
                 not bool(commands["travel_stop"]) and not estop
             v_travel = float(commands["travel_speed"]) if run else 0.0
-            v_cross = float(commands["cross_setpoint"]) if enabled and not estop and \
-                not bool(commands["travel_stop"]) else 0.0
+            holding = not enabled or estop or bool(commands["travel_stop"])
+            setpoint = float(commands["cross_setpoint"])
             if not math.isfinite(v_travel):
                 v_travel = 0.0
-            if not math.isfinite(v_cross):
-                v_cross = 0.0
             travel.set_velocity(v_travel, at=travel.time)
-            cross.set_velocity(v_cross, at=cross.time)
+            if p.cross_mode == "position" and not holding and math.isfinite(setpoint):
+                cross.set_position(setpoint, at=cross.time)
+            else:  # (velocity mode; holding in either)
+                v_cross = setpoint if not holding and math.isfinite(setpoint) and \
+                    p.cross_mode == "velocity" else 0.0
+                cross.set_velocity(v_cross, at=cross.time)
             # advance to now, latching at every trigger on the way
             while next_trigger <= now:
                 travel.advance(next_trigger)

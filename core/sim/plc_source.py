@@ -73,6 +73,9 @@ class PlcTwinSource:
         #: trigger, the twin's render standing in for the camera's exposure and transfer)
         self.own_latencies_s: list[float] = []
         self._image_time: float | None = None
+        #: the planned cross position (mm), when (latch time, s), at what velocity (mm/s)
+        self._cross_target: tuple[float, float, float] | None = None
+        self._latched_cross = 0.0
 
     def _start(self) -> None:
         try:
@@ -116,6 +119,7 @@ class PlcTwinSource:
         image, _ = self.renderer.render(light, np.array([true_sx, true_sy]), velocity,
                                         self._rng)
         self._frame_time = latch.time
+        self._latched_cross = latch.cross
         self._image_time = time.time()
         return Frame(latch.counter, latch.time - self._t0, light,
                      np.array([latch.cross, latch.travel]), image, lost=lost)
@@ -129,12 +133,26 @@ class PlcTwinSource:
             except StageError:
                 pass  # (the connection is gone: the PLC's watchdog stops the axes)
             return
+        value = vx_mm_s
+        if self.stage.options.node_map.cross_mode == "position":
+            value = self._cross_position(vx_mm_s)
         try:
-            self.stage.command_cross(vx_mm_s, frame_time=self._frame_time)
+            self.stage.command_cross(value, frame_time=self._frame_time)
             if self._image_time is not None:
                 self.own_latencies_s.append(time.time() - self._image_time)
         except StageError as exc:
             raise SourceFailed(f"the correction could not be written: {exc}") from None
+
+    def _cross_position(self, vx_mm_s: float) -> float:
+        """The tracker's velocity as a position setpoint: the planned position (from the
+        cross position latched at the first correction, moved at each correction's
+        velocity until the next, by their frames' latch times) plus this one's velocity
+        over an LED frame period (where the axis is to be at the next correction)."""
+        now = self._frame_time or 0.0
+        planned, then, v = self._cross_target or (self._latched_cross, now, 0.0)
+        planned += v * max(0.0, now - then)
+        self._cross_target = (planned, now, vx_mm_s)
+        return planned + vx_mm_s * 2.0 / self.fps
 
     def at_limit(self) -> bool:
         return False  # (the PLC's soft limits fault: read() ends with its reason)

@@ -464,10 +464,14 @@ class OpcUaStage:
         self.stop()
 
     def stop(self) -> None:
-        """A controlled stop of both axes."""
+        """A controlled stop of both axes (in the node map's position mode the cross
+        setpoint becomes the axis' actual position)."""
         self._moving_since = None
-        self._command(("travel_start", False), ("travel_stop", True),
-                      ("cross_setpoint", 0.0))
+        hold: tuple[tuple[str, Any], ...] = (("cross_setpoint", 0.0),)
+        if self.options.node_map.cross_mode == "position":  # (hold where it is)
+            where = self.value("cross_position")
+            hold = (("cross_setpoint", float(where)),) if where is not None else ()
+        self._command(("travel_start", False), ("travel_stop", True), *hold)
 
     # -- reading -------------------------------------------------------------------
     def value(self, role: str) -> Any:

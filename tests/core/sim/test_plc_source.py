@@ -73,3 +73,24 @@ def test_a_fault_mid_seam_ends_the_session_with_its_reason_and_keeps_the_path(
         stage.close()
     assert st.state == "error" and "E-stop pressed" in st.reason
     assert st.raw_count > 10  # the path up to the fault is kept
+
+
+def test_a_position_setpoint_plc_teaches_the_seam_too(tmp_path, kernels_ready):
+    """A PLC whose cross axis takes a position setpoint (the node map's cross_mode
+    position): the tracker's velocity is integrated into positions and the seam taught
+    within the same bound."""
+    import dataclasses
+
+    wp = make_workpiece("s_curve", seed=SEED)
+    params = dataclasses.replace(PATIENT, cross_mode="position")
+    with SimPlc(security="none", position=start_position(wp), params=params) as plc:
+        nodes = dataclasses.replace(default_node_map(), cross_mode="position")
+        stage = OpcUaStage(OpcUaStageOptions(endpoint=plc.endpoint, node_map=nodes,
+                                             security="none", pki_dir=tmp_path,
+                                             plc_heartbeat_timeout_s=5.0))
+        stage.connect()
+        st = TeachingSession(PlcTwinSource(wp, stage, seed=SEED)).run()
+        stage.close()
+    assert st.state == "done", st.reason
+    assert st.path is not None and st.path_length_mm > 100.0
+    assert _rms_to_truth(st.path.p, "s_curve") <= 1.5 * 0.005
