@@ -20,3 +20,9 @@ def bound(claim: str, factor: float = 1.5) -> float:
 def rounded_up(claim: str) -> float:
     """The largest value the page's figure may stand for (half its last digit above)."""
     return float(claim) + 0.5 * 10.0 ** -len(claim.split(".")[1])
+
+#: README, the cell over OPC UA (bench/plc.py): the worst ratio of the path taught through
+#: the simulated PLC to the in-process twin's (its target, 1.2×, is missed: the README
+#: says so), the latched position's worst error (µm)
+PLC_RATIO = "2.21"
+PLC_LATCH_MAX_UM = "0.25"

@@ -94,3 +94,26 @@ def test_a_position_setpoint_plc_teaches_the_seam_too(tmp_path, kernels_ready):
     assert st.state == "done", st.reason
     assert st.path is not None and st.path_length_mm > 100.0
     assert _rms_to_truth(st.path.p, "s_curve") <= 1.5 * 0.005
+
+
+def test_the_published_plc_results_are_what_the_claims_say():
+    """bench/plc.py's published results against the README's figures (its block is
+    generated from them): no worse than the claims, every start/stop cycle kept its
+    points with no connection, thread or process left, every injected fault detected."""
+    import json
+    from pathlib import Path
+
+    from tests.support.claims import PLC_LATCH_MAX_UM, PLC_RATIO, rounded_up
+
+    doc = json.loads((Path(__file__).resolve().parents[3] / "bench" / "results" /
+                      "plc.json").read_text())
+    rows = doc["rows"]
+    assert len({r["workpiece"] for r in rows}) == 5 and len(doc["seeds"]) >= 2
+    assert max(r["plc_rms_mm"] / r["inproc_rms_mm"] for r in rows) <= rounded_up(PLC_RATIO)
+    assert max(r["latch_max_mm"] for r in rows) * 1000 <= rounded_up(PLC_LATCH_MAX_UM)
+    c = doc["cycles"]
+    assert c["cycles"] >= 100 and c["kept"] == c["cycles"]
+    for key in ("threads", "connections", "plc_connections", "children"):
+        assert c["after"][key] <= c["before"][key], key
+    for kind, f in doc["faults"].items():
+        assert f["injected"] >= 20 and f["detected"] == f["injected"], kind
