@@ -188,7 +188,10 @@ def faults(count: int, folder: Path) -> dict[str, dict[str, float]]:
             for _ in range(count):
                 stage = plc.stage()
                 stage.enable()
-                ahead = (stage.value("travel_position") or 0.0) < 100.0
+                # (towards the middle: the position known first — a guess drove the axis
+                # into its soft limit, and a soft-limit fault was counted for the others)
+                stage.wait_for(lambda v: v.get("travel_position") is not None, 5.0)
+                ahead = (stage.value("travel_position") or 0.0) < 0.0
                 stage.start_travel(30.0 if ahead else -30.0)
                 stage.wait_for(lambda v: abs(v.get("travel_velocity") or 0.0) > 29.0, 5.0)
                 t = time.monotonic()
