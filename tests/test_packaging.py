@@ -217,7 +217,11 @@ def test_the_benches_show_what_the_readme_claims() -> None:
     assert tuned["rounds"] >= 40 and tuned["error_count"] == 0
     assert tuned["slope_mb_per_round"] <= 1.5  # a shift needs no restart
     assert tuned["last_quarter_mb"] <= 1.1 * tuned["first_quarter_mb"]
-    assert baseline["slope_mb_per_round"] > 3 * max(tuned["slope_mb_per_round"], 0.5)
+    # the untuned allocator's memory grows: its quarters' medians (robust to the RSS
+    # spikes of single rounds that tilt a fitted slope either way) rise 3x the tuned's
+    grew = baseline["last_quarter_mb"] - baseline["first_quarter_mb"]
+    assert grew > 3 * max(tuned["last_quarter_mb"] - tuned["first_quarter_mb"], 10.0)
+    assert baseline["slope_mb_per_round"] > tuned["slope_mb_per_round"]
     # the heavy requests: admitted, and nothing left running once the client has gone
     limits = json.loads((results / "heavy_limits.json").read_text())
     assert limits["four_at_once"] == {"200": 1, "429": 3}
