@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import time
 
 import pytest
 from fastapi.testclient import TestClient
@@ -17,6 +16,7 @@ from backend.app import create_app
 from backend.plc.server import NAMESPACE_URI, VARIABLES
 from tests.backend.conftest import free_port, make_settings
 from tests.support.plc import call, sim_plc
+from tests.support.wait import wait_until
 
 USERS = "plc:line-7"
 SPEC = {"name": "door 1 mm laser", "thickness_mm": 1.0, "process": "laser welding",
@@ -65,13 +65,26 @@ class Plc:
         return "Good"
 
     async def wait_state(self, states: set[str], timeout: float = 120.0) -> str:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            state = await self.read("State")
-            if state in states:
+        """Wait on the State variable's data changes (a subscription, as a PLC's client
+        is told of them) until it is one of ``states``."""
+        changes: asyncio.Queue[str] = asyncio.Queue()
+
+        class Handler:
+            def datachange_notification(self, node, value, data) -> None:
+                changes.put_nowait(value)
+
+        sub = await self.client.create_subscription(20, Handler())
+        await sub.subscribe_data_change(await self.root.get_child([f"{self.ns}:State"]))
+        try:
+            async with asyncio.timeout(timeout):
+                while (state := await changes.get()) not in states:
+                    pass
                 return state
-            await asyncio.sleep(0.05)
-        raise AssertionError(f"no state in {states}: {await self.read('State')}")
+        except TimeoutError:
+            raise AssertionError(f"no state in {states}: {await self.read('State')}") \
+                from None
+        finally:
+            await sub.delete()
 
 
 def _app(tmp_path, **overrides) -> tuple[TestClient, str]:
@@ -156,10 +169,8 @@ def test_a_fault_on_the_stage_is_an_error_until_acknowledged(tmp_path, kernels_r
                 async with Plc(endpoint, "plc", "line-7") as plc:
                     await plc.call("StartJob", "flat", "seam 1", "", double)
                     await plc.wait_state({"Teaching"}, 60.0)
-                    deadline = time.monotonic() + 60
-                    while client.get("/api/status").json()["raw_points"] < 20:
-                        assert time.monotonic() < deadline
-                        await asyncio.sleep(0.05)
+                    assert await asyncio.to_thread(wait_until, lambda: client.get(
+                        "/api/status").json()["raw_points"] >= 20, 60.0)
                     await asyncio.to_thread(call, stage.endpoint, "InjectFault", "estop")
                     assert await plc.wait_state({"Error", "Done"}) == "Error"
                     assert "E-stop" in await plc.read("Error")

@@ -64,7 +64,7 @@ def test_a_session_on_the_plc_a_fault_mid_seam_and_the_next_session(tmp_path, ke
             assert st["state"] == "done", st["reason"]
             assert st["path_length_mm"] > 100.0
             stage = client.get("/api/stage").json()
-            assert stage["connected"] and stage["latency_median_ms"] is not None
+            assert stage["connected"] and not stage["fault"] and stage["ready"] is False
             # again, and an E-stop half way: the reason over REST, the path so far kept
             assert client.post("/api/teach/start", json=START).status_code == 202
             # (driven back to the start first: the last run ended beyond the seam)
